@@ -1,0 +1,1 @@
+"""Drone brains: explorer and photographer, their MAVLink client side and planners."""

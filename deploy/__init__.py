@@ -1,0 +1,1 @@
+"""Launcher and CLI: starts whole missions or single roles."""

@@ -1,0 +1,1 @@
+"""Ground control station: POI registry, clustering, assignment, photo inbox and score ledger."""
