@@ -1,0 +1,238 @@
+"""Shared pure geometry: rotations, oriented boxes, segment/box slab tests, signed distance.
+
+The one place this math lives; the relay, the world's sensors, the planners and the GCS import it.
+Boxes are yawed about world z (every scenario structure is upright), stored with their rotation so a
+test is a handful of numpy operations. Quaternions are scalar-first [w, x, y, z], body -> world.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
+
+import numpy as np
+
+# Segments shorter than this are treated as points by the slab test [m].
+_EPS_LEN_M = 1e-9
+
+
+def rot_z(yaw_rad: float) -> np.ndarray:
+    """Rotation matrix of a yaw about +z (takes local vectors into the parent frame)."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def quat_to_rot(q: Sequence[float]) -> np.ndarray:
+    """Rotation matrix of a unit quaternion [w, x, y, z] (body -> world for q_BW)."""
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def quat_from_yaw(yaw_rad: float) -> tuple[float, float, float, float]:
+    """Quaternion [w, x, y, z] of a pure yaw about +z."""
+    return (math.cos(yaw_rad / 2), 0.0, 0.0, math.sin(yaw_rad / 2))
+
+
+def yaw_of_quat(q: Sequence[float]) -> float:
+    """Yaw [rad] (rotation about +z, from +x towards +y) of a quaternion [w, x, y, z]."""
+    w, x, y, z = q
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def wrap_angle(a_rad: float) -> float:
+    """Angle wrapped into (-pi, pi]."""
+    return math.atan2(math.sin(a_rad), math.cos(a_rad))
+
+
+@dataclass(frozen=True)
+class OrientedBox:
+    """A box yawed about world z. `R_LW` takes box-local vectors into the world frame."""
+
+    center_W: np.ndarray  # [m] [frame ENU] centre
+    half_m: np.ndarray  # [m] half extents along the box's own x, y, z
+    yaw_rad: float = 0.0  # [rad] rotation about world z
+    name: str = ""
+    R_LW: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center_W", np.asarray(self.center_W, dtype=float).reshape(3))
+        object.__setattr__(self, "half_m", np.asarray(self.half_m, dtype=float).reshape(3))
+        object.__setattr__(self, "R_LW", rot_z(self.yaw_rad))
+
+    @staticmethod
+    def from_size(center_W: Sequence[float], size_m: Sequence[float], yaw_rad: float = 0.0,
+                  name: str = "") -> "OrientedBox":
+        return OrientedBox(np.asarray(center_W, float), np.asarray(size_m, float) / 2.0, yaw_rad, name)
+
+    def inflated(self, margin_m: float) -> "OrientedBox":
+        """The same box grown by `margin_m` on every face."""
+        return OrientedBox(self.center_W, self.half_m + margin_m, self.yaw_rad, self.name)
+
+    def to_local(self, p_W: np.ndarray) -> np.ndarray:
+        """Points (…, 3) from world into box-local coordinates."""
+        return (np.asarray(p_W, float) - self.center_W) @ self.R_LW
+
+    def to_world(self, p_L: np.ndarray) -> np.ndarray:
+        return np.asarray(p_L, float) @ self.R_LW.T + self.center_W
+
+    def contains(self, p_W: np.ndarray, margin_m: float = 0.0) -> bool | np.ndarray:
+        """Whether points lie inside the box grown by `margin_m` (boundary counts as inside)."""
+        local = np.abs(self.to_local(p_W))
+        return np.all(local <= self.half_m + margin_m, axis=-1)
+
+    def signed_distance(self, p_W: np.ndarray) -> float | np.ndarray:
+        """Signed distance [m] from points to the surface: > 0 outside, < 0 inside."""
+        q = np.abs(self.to_local(p_W)) - self.half_m
+        outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
+        inside = np.minimum(np.max(q, axis=-1), 0.0)
+        return outside + inside
+
+    def corners_W(self) -> np.ndarray:
+        """The eight corners (8, 3) in the world frame."""
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+        return self.to_world(signs * self.half_m)
+
+    def segment_intersects(self, a_W: np.ndarray, b_W: np.ndarray, margin_m: float = 0.0) -> bool:
+        """Slab test: whether the closed segment a->b touches the box grown by `margin_m`."""
+        a_L = self.to_local(a_W)
+        d_L = self.to_local(b_W) - a_L
+        half = self.half_m + margin_m
+        t_lo, t_hi = 0.0, 1.0
+        for k in range(3):
+            if abs(d_L[k]) < _EPS_LEN_M:
+                if abs(a_L[k]) > half[k]:
+                    return False
+                continue
+            t1 = (-half[k] - a_L[k]) / d_L[k]
+            t2 = (half[k] - a_L[k]) / d_L[k]
+            if t1 > t2:
+                t1, t2 = t2, t1
+            t_lo, t_hi = max(t_lo, t1), min(t_hi, t2)
+            if t_lo > t_hi:
+                return False
+        return True
+
+
+def segment_blocked(a_W: np.ndarray, b_W: np.ndarray, boxes: Iterable[OrientedBox],
+                    margin_m: float = 0.0) -> bool:
+    """Whether the segment a->b touches any of `boxes` (each grown by `margin_m`)."""
+    a = np.asarray(a_W, float)
+    b = np.asarray(b_W, float)
+    return any(box.segment_intersects(a, b, margin_m) for box in boxes)
+
+
+def min_signed_distance(p_W: np.ndarray, boxes: Sequence[OrientedBox]) -> float:
+    """Smallest signed distance [m] from a point to any box (+inf with no boxes)."""
+    if not boxes:
+        return math.inf
+    return float(min(box.signed_distance(p_W) for box in boxes))
+
+
+@dataclass(frozen=True)
+class BoxFace:
+    """A face of a box that encloses a point, seen from that point."""
+
+    box_index: int  # [-] index into the box list the face came from
+    axis: int  # [-] box-local axis of the face normal (0 x, 1 y, 2 z)
+    sign: float  # [-] +1 or -1: which of the two faces on that axis
+    depth_m: float  # [m] how far the point lies below this face
+    point_W: np.ndarray  # [m] [frame ENU] the point projected onto the face
+    normal_W: np.ndarray  # [-] [frame ENU] outward unit normal
+
+    @property
+    def is_side(self) -> bool:
+        return self.axis != 2
+
+
+def enclosing_faces(p_W: Sequence[float], boxes: Sequence[OrientedBox]) -> list[BoxFace]:
+    """Faces of the boxes containing `p_W` that open to free space, nearest first.
+
+    A face whose projection of the point lies inside another box (two hulls overlapping there) is
+    not a way out and is left off. Empty when the point is inside no box.
+    """
+    p = np.asarray(p_W, float)
+    faces: list[BoxFace] = []
+    for index, box in enumerate(boxes):
+        if not box.contains(p):
+            continue
+        local = box.to_local(p)
+        for axis in range(3):
+            for sign in (-1.0, 1.0):
+                face_L = local.copy()
+                face_L[axis] = sign * box.half_m[axis]
+                n_L = np.zeros(3)
+                n_L[axis] = sign
+                point_W = box.to_world(face_L)
+                normal_W = box.R_LW @ n_L
+                if any(other.contains(point_W + 0.05 * normal_W) for other in boxes):
+                    continue
+                depth = float(box.half_m[axis] - sign * local[axis])
+                faces.append(BoxFace(index, axis, sign, depth, point_W, normal_W))
+    return sorted(faces, key=lambda f: f.depth_m)
+
+
+def preferred_view_face(p_W: Sequence[float], boxes: Sequence[OrientedBox],
+                        slack_m: float) -> BoxFace | None:
+    """The face to photograph an enclosed point through: the nearest side face within `slack_m`
+    of the nearest face (cameras look horizontally), else the nearest face. None if not enclosed."""
+    faces = enclosing_faces(p_W, boxes)
+    if not faces:
+        return None
+    limit = faces[0].depth_m + slack_m
+    sides = [f for f in faces if f.is_side and f.depth_m <= limit]
+    return sides[0] if sides else faces[0]
+
+
+def _ray_exit(box: OrientedBox, p_W: np.ndarray, q_W: np.ndarray) -> tuple[float, int, float]:
+    """For p inside the box: segment parameter t where p->q leaves it, and the face (axis, sign)."""
+    p_L = box.to_local(p_W)
+    d_L = box.to_local(q_W) - p_L
+    best = (math.inf, 0, 1.0)
+    for k in range(3):
+        if abs(d_L[k]) < _EPS_LEN_M:
+            continue
+        sign = 1.0 if d_L[k] > 0 else -1.0
+        t = (sign * box.half_m[k] - p_L[k]) / d_L[k]
+        if t < best[0]:
+            best = (t, k, sign)
+    return best
+
+
+def visible_through_surface(p_W: Sequence[float], viewer_W: Sequence[float],
+                            boxes: Sequence[OrientedBox], slack_m: float) -> bool:
+    """Whether a viewer sees a point that may sit inside the structure's bounding hulls.
+
+    The hulls are conservative (a POI lies 1-8 m below its box's surface), so an enclosed point is
+    seen through its box's surface, but only through a face on its own side of the structure: the
+    line to the viewer must leave the enclosing boxes through a face at most `slack_m` deeper than
+    the nearest open face, and from there on cross no box at all. A point inside no box is visible
+    when the segment to the viewer is clear.
+    """
+    p = np.asarray(p_W, float)
+    v = np.asarray(viewer_W, float)
+    faces = enclosing_faces(p, boxes)
+    enclosing = [i for i, box in enumerate(boxes) if box.contains(p)]
+    if not enclosing:
+        return not segment_blocked(p, v, boxes)
+    if not faces:
+        return False
+    last_t, last_box, last_axis, last_sign = -1.0, -1, 0, 1.0
+    for i in enclosing:
+        t, axis, sign = _ray_exit(boxes[i], p, v)
+        if t > last_t:
+            last_t, last_box, last_axis, last_sign = t, i, axis, sign
+    if last_t >= 1.0:
+        return False  # the viewer is inside the structure
+    local = boxes[last_box].to_local(p)
+    exit_depth = float(boxes[last_box].half_m[last_axis] - last_sign * local[last_axis])
+    if exit_depth > faces[0].depth_m + slack_m:
+        return False
+    exit_W = p + (last_t + 1e-6) * (v - p)
+    exit_W = exit_W + 0.02 * (v - p) / max(float(np.linalg.norm(v - p)), _EPS_LEN_M)
+    return not segment_blocked(exit_W, v, boxes)

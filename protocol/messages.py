@@ -1,0 +1,248 @@
+"""Every message FlockSight sends, one frozen dataclass each, with unit and frame on every field.
+
+Conventions (STYLE.md): `t_s` first (sim seconds), `VERSION` on the class, world frame ENU (`_W`),
+quaternions scalar-first [w, x, y, z] body -> world (`q_BW`). Field metadata carries the bounds the
+codec checks at decode: `rng` (closed numeric range), `choices` (allowed strings), `max_len`
+(strings and lists), `pattern` (regex a string must match). `protocol/codec.py` is the only code that
+turns these into bytes and back.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+DRONE_ID_PATTERN = r"^(explorer|photographer)-[0-9]{1,3}$"
+RUN_PATTERN = r"^[A-Za-z0-9_-]{1,48}$"
+MSG_ID_PATTERN = r"^[A-Za-z0-9_./:-]{1,96}$"
+
+ROLES = ("explorer", "photographer")
+# What a drone is doing, as reported in its status (latest value wins).
+ACTIVITIES = ("boot", "on_ground", "taking_off", "idle", "exploring", "to_cluster", "in_cluster",
+              "returning", "landing", "landed", "fault")
+PHASES = ("accepted", "to_cluster", "in_cluster", "returning", "completed", "failed")
+ACK_KINDS = ("detections", "progress", "photo", "assignment", "command")
+COMMANDS = ("land", "hold", "resume")
+MISSION_STATES = ("waiting", "running", "ending", "ended")
+
+_POS_M = (-1.0e5, 1.0e5)  # sanity bound on any coordinate [m]
+_VEL_M_S = (-500.0, 500.0)
+_RATE_RAD_S = (-1.0e3, 1.0e3)
+_T_S = (-1.0e9, 1.0e10)  # sim time; unix time when run at speed 1 with epoch 0
+_UNIT = (0.0, 1.0)
+_COUNT = (0, 2**31 - 1)
+
+
+def _m(**kw) -> dict:
+    return dict(kw)
+
+
+def _drone_id() -> object:
+    return field(metadata=_m(pattern=DRONE_ID_PATTERN))
+
+
+@dataclass(frozen=True, slots=True)
+class ClockInfo:
+    """The sim clock, announced by the world on `clock` (latest value). See protocol/clock.py."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s] sim time when sent
+    run: str = field(metadata=_m(pattern=RUN_PATTERN))  # [-] run namespace
+    epoch_wall_s: float = field(metadata=_m(rng=(0.0, 1.0e11)))  # [s] wall time of sim t = 0
+    speed: float = field(metadata=_m(rng=(1e-3, 100.0)))  # [-] sim seconds per wall second
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """Ground-truth vehicle state. Published by sim/autopilot on `sim/truth/<id>` (latest value)."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s] sim time of the sample
+    drone_id: str = _drone_id()  # [-] stable id, e.g. "photographer-2"
+    p_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] position
+    v_W: Vec3 = field(metadata=_m(rng=_VEL_M_S))  # [m/s] [frame ENU] velocity
+    q_BW: Quat = field(metadata=_m(rng=(-1.0, 1.0), unit_norm=True))  # [-] [w,x,y,z] body -> world
+    w_B: Vec3 = field(metadata=_m(rng=_RATE_RAD_S))  # [rad/s] [frame body FLU] angular velocity
+    armed: bool = False  # [-]
+    in_air: bool = False  # [-]
+
+
+@dataclass(frozen=True, slots=True)
+class DroneStatus:
+    """A drone's heartbeat to the GCS on `up/<id>/status` (latest value, ~1 Hz)."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s]
+    drone_id: str = _drone_id()  # [-]
+    role: str = field(metadata=_m(choices=ROLES))  # [-]
+    p_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] position the drone believes
+    v_W: Vec3 = field(metadata=_m(rng=_VEL_M_S))  # [m/s] [frame ENU]
+    yaw_rad: float = field(metadata=_m(rng=(-7.0, 7.0)))  # [rad] heading, ENU (0 = +x)
+    activity: str = field(metadata=_m(choices=ACTIVITIES))  # [-]
+    assignment_id: str = field(default="", metadata=_m(max_len=96))  # [-] "" when none
+    coverage_done: bool = False  # [-] explorer: its coverage pattern is flown
+    outbox_pending: int = field(default=0, metadata=_m(rng=_COUNT))  # [-] messages awaiting ack
+    in_air: bool = False  # [-]
+
+
+@dataclass(frozen=True, slots=True)
+class DetectedPoi:
+    """One point of interest as an explorer saw it."""
+
+    poi_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
+    p_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] position
+    n_W: Vec3 = field(metadata=_m(rng=(-1.0, 1.0), unit_norm=True))  # [-] [frame ENU] surface normal
+    t_detected_s: float = field(metadata=_m(rng=_T_S))  # [s] first seen
+
+
+@dataclass(frozen=True, slots=True)
+class PoiDetections:
+    """POIs seen by an explorer. From the world on `sim/sensors/<id>/detections` (report_id "")
+    and from the explorer to the GCS on `up/<id>/detections` (queued until acknowledged)."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s]
+    drone_id: str = _drone_id()  # [-] the explorer
+    report_id: str = field(metadata=_m(max_len=96))  # [-] acknowledged by id; "" from the sensor
+    pois: tuple[DetectedPoi, ...] = field(metadata=_m(max_len=512))
+
+
+@dataclass(frozen=True, slots=True)
+class AssignedPoi:
+    """One POI of a cluster, in visiting order."""
+
+    poi_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
+    p_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU]
+    n_W: Vec3 = field(metadata=_m(rng=(-1.0, 1.0), unit_norm=True))  # [-] [frame ENU] surface normal
+
+
+@dataclass(frozen=True, slots=True)
+class Assignment:
+    """A cluster for one photographer, on `gcs/out/<id>/assignment` (queued until acknowledged)."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s]
+    assignment_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
+    drone_id: str = _drone_id()  # [-] the photographer
+    pois: tuple[AssignedPoi, ...] = field(metadata=_m(max_len=64))  # [-] in visiting order
+    home_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] where to wait afterwards
+    return_radius_m: float = field(metadata=_m(rng=(0.1, 1.0e4)))  # [m] d_COMM around the GCS antenna
+    antenna_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] GCS antenna
+
+
+@dataclass(frozen=True, slots=True)
+class AssignmentProgress:
+    """A photographer's phase change on `up/<id>/progress` (queued until acknowledged)."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s] when the phase began
+    drone_id: str = _drone_id()  # [-]
+    report_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
+    assignment_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
+    phase: str = field(metadata=_m(choices=PHASES))  # [-]
+    pois_captured: tuple[str, ...] = field(default=(), metadata=_m(max_len=64))  # [-] so far
+    compute_s: float = field(default=0.0, metadata=_m(rng=(0.0, 1.0e4)))  # [s] wall time spent planning
+    detail: str = field(default="", metadata=_m(max_len=256))  # [-] e.g. why it failed
+
+
+@dataclass(frozen=True, slots=True)
+class CaptureRequest:
+    """A photographer triggers its camera: `sim/camera/<id>/capture`; the world answers a PhotoRecord."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s]
+    drone_id: str = _drone_id()  # [-]
+    photo_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
+
+
+@dataclass(frozen=True, slots=True)
+class PhotoPoi:
+    """What one photo shows of one POI: its quality terms (FACTS.md scoring)."""
+
+    poi_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
+    q: float = field(metadata=_m(rng=_UNIT))  # [-] q_seen * q_blur * q_res * q_area (0 below 0.2)
+    q_blur: float = field(metadata=_m(rng=_UNIT))  # [-]
+    q_res: float = field(metadata=_m(rng=_UNIT))  # [-]
+    q_area: float = field(metadata=_m(rng=_UNIT))  # [-]
+    depth_m: float = field(metadata=_m(rng=(0.0, 1.0e4)))  # [m] along the optical axis
+
+
+@dataclass(frozen=True, slots=True)
+class PhotoRecord:
+    """A photo: from the world on `sim/camera/<id>/photo`, then up to the GCS on `up/<id>/photo`
+    (queued until acknowledged). Carries the pose it was taken from and the POIs it shows."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s] capture time
+    drone_id: str = _drone_id()  # [-]
+    photo_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
+    p_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] vehicle position at capture
+    v_W: Vec3 = field(metadata=_m(rng=_VEL_M_S))  # [m/s] [frame ENU]
+    q_BW: Quat = field(metadata=_m(rng=(-1.0, 1.0), unit_norm=True))  # [-] attitude at capture
+    pois: tuple[PhotoPoi, ...] = field(metadata=_m(max_len=512))  # [-] POIs with q > 0
+
+
+@dataclass(frozen=True, slots=True)
+class Ack:
+    """Receipt for queued messages: GCS -> drone on `gcs/out/<id>/ack`, drone -> GCS on `up/<id>/ack`."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s]
+    drone_id: str = _drone_id()  # [-] the drone whose link this ack travels
+    kind: str = field(metadata=_m(choices=ACK_KINDS))  # [-] what is acknowledged
+    ids: tuple[str, ...] = field(metadata=_m(max_len=1024))  # [-] report / photo / assignment ids
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """An order from the GCS on `gcs/out/<id>/command` (queued until acknowledged)."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s]
+    drone_id: str = _drone_id()  # [-]
+    command_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
+    command: str = field(metadata=_m(choices=COMMANDS))  # [-]
+
+
+@dataclass(frozen=True, slots=True)
+class MissionStatus:
+    """The GCS's view of the mission on `gcs/status` (latest value, ~1 Hz), for operators."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s]
+    state: str = field(metadata=_m(choices=MISSION_STATES))  # [-]
+    pois_detected: int = field(metadata=_m(rng=_COUNT))  # [-]
+    pois_credited: int = field(metadata=_m(rng=_COUNT))  # [-]
+    quality_sum: float = field(metadata=_m(rng=(0.0, 1.0e6)))  # [-] sum of best q over credited POIs
+    assignments_active: int = field(metadata=_m(rng=_COUNT))  # [-]
+    drones_in_comm: tuple[str, ...] = field(metadata=_m(max_len=256))  # [-]
+    detail: str = field(default="", metadata=_m(max_len=256))  # [-]
+
+
+@dataclass(frozen=True, slots=True)
+class LinkCount:
+    """Relay counters for one drone's link."""
+
+    drone_id: str = _drone_id()  # [-]
+    up_forwarded: int = field(metadata=_m(rng=_COUNT))  # [-] drone -> GCS messages passed
+    up_dropped: int = field(metadata=_m(rng=_COUNT))  # [-] drone -> GCS messages withheld
+    down_forwarded: int = field(metadata=_m(rng=_COUNT))  # [-]
+    down_dropped: int = field(metadata=_m(rng=_COUNT))  # [-]
+    in_comm: bool = False  # [-] gate open at the last check
+
+
+@dataclass(frozen=True, slots=True)
+class RelayStats:
+    """Relay counters on `sim/relay/stats` (latest value, ~1 Hz)."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s]
+    links: tuple[LinkCount, ...] = field(metadata=_m(max_len=256))  # [-]
+
+
+MESSAGE_TYPES: tuple[type, ...] = (
+    ClockInfo, VehicleState, DroneStatus, PoiDetections, Assignment, AssignmentProgress,
+    CaptureRequest, PhotoRecord, Ack, Command, MissionStatus, RelayStats,
+)

@@ -1,0 +1,167 @@
+"""What every FlockSight process does the same way: arguments, logging, signals, the sim clock.
+
+Entry points stay thin (parse, load, log, open the bus, call `run`); this module holds the pieces
+they share so no process re-derives them.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Callable, NoReturn
+
+from protocol import keys
+from protocol.bus import Bus
+from protocol.clock import SimClock
+from protocol.errors import ConfigError
+from protocol.messages import ClockInfo
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_USAGE = 2
+
+
+class OneLineArgumentParser(argparse.ArgumentParser):
+    """argparse that reports a bad argument in one line and exits with code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def vec3_arg(text: str) -> tuple[float, float, float]:
+    """argparse type for 'x,y,z'."""
+    try:
+        parts = [float(p) for p in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected x,y,z in metres, got {text!r}") from None
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected three numbers x,y,z, got {text!r}")
+    return parts[0], parts[1], parts[2]
+
+
+def positive_float_arg(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not v > 0.0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return v
+
+
+class _SimTimeFilter(logging.Filter):
+    def __init__(self, tag: str, clock_ref: "ClockRef") -> None:
+        super().__init__()
+        self._tag = tag
+        self._clock_ref = clock_ref
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        clock = self._clock_ref.clock
+        record.sim_t = f"{clock.now_s():8.2f}" if clock is not None else "     -  "
+        record.tag = self._tag
+        return True
+
+
+class ClockRef:
+    """The process's clock once known (logging reads it to stamp each line with sim time)."""
+
+    clock: SimClock | None = None
+
+
+CLOCK = ClockRef()
+
+
+def setup_logging(level: str, tag: str) -> None:
+    """Log to stderr, one line per record, stamped with sim time and the process's id."""
+    numeric = getattr(logging, level.upper(), None)
+    if not isinstance(numeric, int):
+        raise ConfigError(f"--log-level: unknown level {level!r}")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.addFilter(_SimTimeFilter(tag, CLOCK))
+    handler.setFormatter(logging.Formatter("t=%(sim_t)s %(tag)s %(levelname)s %(name)s: %(message)s"))
+    root = logging.getLogger()
+    root.handlers[:] = [handler]
+    root.setLevel(numeric)
+
+
+def stop_on_signals() -> threading.Event:
+    """An event set by SIGTERM or SIGINT, so loops end cleanly and `finally` blocks run."""
+    stop = threading.Event()
+
+    def _handler(signum: int, _frame) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, _handler)
+    signal.signal(signal.SIGINT, _handler)
+    return stop
+
+
+def wait_for_clock(bus: Bus, stop: threading.Event, timeout_s: float = 30.0) -> SimClock:
+    """The run's sim clock, from the world's ClockInfo announcements on the bus."""
+    inbox = bus.subscribe(keys.clock(bus.ns), ClockInfo, capacity=4)
+    deadline = time.monotonic() + timeout_s
+    try:
+        while not stop.is_set() and time.monotonic() < deadline:
+            for _key, info in inbox.drain():
+                CLOCK.clock = SimClock(info.epoch_wall_s, info.speed)
+                return CLOCK.clock
+            time.sleep(0.02)
+    finally:
+        inbox.close()
+    raise TimeoutError(f"no sim clock announced on {keys.clock(bus.ns)} within {timeout_s:.0f} s")
+
+
+def run_main(body: Callable[[], int], tag: str) -> int:
+    """Run an entry point's body, turning expected failures into one line and an exit code."""
+    log = logging.getLogger(tag)
+    try:
+        return body()
+    except ConfigError as exc:
+        print(f"{tag}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except (ConnectionError, TimeoutError) as exc:
+        log.error("%s", exc)
+        print(f"{tag}: error: {exc}", file=sys.stderr)
+        return EXIT_FAILURE
+    except KeyboardInterrupt:
+        return EXIT_OK
+
+
+def add_common_args(parser: argparse.ArgumentParser) -> None:
+    """--run, --router, --log-level: every bus-attached process takes these."""
+    parser.add_argument("--run", required=True, help="run namespace (keys live under flocksight/<run>/)")
+    parser.add_argument("--router", default="tcp/127.0.0.1:7447", help="router endpoint, e.g. tcp/127.0.0.1:7447")
+    parser.add_argument("--log-level", default="warning", help="debug, info, warning or error")
+
+
+
+def write_json_atomic(path: Path, obj: object) -> None:
+    """Write JSON so a reader never sees half a file (write a sibling, then rename over).
+
+    Non-finite floats (an infinite separation with one drone) are written as null."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(_finite(obj), indent=1, default=_json_default), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _finite(obj: object) -> object:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def _json_default(obj: object) -> object:
+    if hasattr(obj, "tolist"):
+        return _finite(obj.tolist())
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")

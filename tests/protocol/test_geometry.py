@@ -1,0 +1,92 @@
+"""Slab line-of-sight tests, signed distance and the see-through-the-hull rule, by hand."""
+import math
+
+import numpy as np
+import pytest
+
+from protocol.geometry import (OrientedBox, enclosing_faces, preferred_view_face, quat_from_yaw, quat_to_rot,
+                               segment_blocked, visible_through_surface, wrap_angle, yaw_of_quat)
+
+UNIT = OrientedBox.from_size((0, 0, 0), (2, 2, 2))  # the cube [-1, 1]^3
+
+
+@pytest.mark.parametrize("a, b, hit", [
+    ((-5, 0, 0), (5, 0, 0), True),          # straight through the middle
+    ((-5, 2, 0), (5, 2, 0), False),         # passes 1 m beside it
+    ((-5, 1, 0), (5, 1, 0), True),          # grazes the face y = 1 (boundary counts)
+    ((-5, -5, 0), (5, 5, 0), True),         # diagonal through the centre
+    ((-5, -2, 0), (2, 5, 0), False),        # diagonal y = x + 3: passes the corner (-1, 1) at 1.4 m
+    ((-5, 0, 0), (-2, 0, 0), False),        # stops short of the box
+    ((0.5, 0.5, 0.5), (5, 5, 5), True),     # starts inside
+    ((0, 0, 3), (0, 0, 1.5), False),        # vertical, above the top
+    ((0, 0, 3), (0, 0, 1.0), True),         # vertical, ends on the top face
+])
+def test_slab_segment_axis_aligned(a, b, hit):
+    assert UNIT.segment_intersects(np.array(a, float), np.array(b, float)) is hit
+
+
+def test_slab_respects_yaw():
+    # A 4 x 1 x 1 bar turned 90 degrees lies along y: it blocks x = 0 between y = -2 and 2.
+    bar = OrientedBox.from_size((0, 0, 0), (4, 1, 1), math.pi / 2)
+    assert bar.segment_intersects(np.array([-3.0, 1.8, 0.0]), np.array([3.0, 1.8, 0.0]))
+    assert not bar.segment_intersects(np.array([-3.0, 2.2, 0.0]), np.array([3.0, 2.2, 0.0]))
+    # Unturned it would be the other way round.
+    flat = OrientedBox.from_size((0, 0, 0), (4, 1, 1), 0.0)
+    assert not flat.segment_intersects(np.array([-3.0, 1.8, 0.0]), np.array([3.0, 1.8, 0.0]))
+
+
+def test_slab_margin_grows_the_box():
+    a, b = np.array([-5.0, 1.4, 0.0]), np.array([5.0, 1.4, 0.0])
+    assert not UNIT.segment_intersects(a, b)
+    assert UNIT.segment_intersects(a, b, margin_m=0.5)
+    assert segment_blocked(a, b, [UNIT], margin_m=0.5)
+    assert not segment_blocked(a, b, [])
+
+
+def test_signed_distance_by_hand():
+    assert UNIT.signed_distance(np.array([3.0, 0.0, 0.0])) == pytest.approx(2.0)
+    assert UNIT.signed_distance(np.array([2.0, 2.0, 0.0])) == pytest.approx(math.sqrt(2.0))  # to the edge
+    assert UNIT.signed_distance(np.array([0.0, 0.0, 0.0])) == pytest.approx(-1.0)
+    assert UNIT.signed_distance(np.array([0.5, 0.0, 0.0])) == pytest.approx(-0.5)
+    turned = OrientedBox.from_size((10, 0, 0), (4, 2, 2), math.pi / 2)  # long side along y
+    assert turned.signed_distance(np.array([10.0, 4.0, 0.0])) == pytest.approx(2.0)
+    assert turned.signed_distance(np.array([13.0, 0.0, 0.0])) == pytest.approx(2.0)
+
+
+def test_quaternion_helpers():
+    q = quat_from_yaw(math.pi / 2)
+    assert np.allclose(quat_to_rot(q) @ np.array([1.0, 0, 0]), [0, 1, 0])
+    assert yaw_of_quat(q) == pytest.approx(math.pi / 2)
+    assert wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
+
+
+def test_enclosing_faces_nearest_first_and_not_into_other_boxes():
+    big = OrientedBox.from_size((0, 0, 5), (10, 10, 10), name="big")
+    faces = enclosing_faces((4.0, 0.0, 5.0), [big])
+    assert faces[0].depth_m == pytest.approx(1.0)
+    assert np.allclose(faces[0].normal_W, [1, 0, 0])
+    # A neighbour glued to the +x face hides that face: the nearest open one is then y (5 m).
+    glued = OrientedBox.from_size((10, 0, 5), (10, 10, 10), name="glued")
+    faces = enclosing_faces((4.0, 0.0, 5.0), [big, glued])
+    assert all(not np.allclose(f.normal_W, [1, 0, 0]) for f in faces if f.box_index == 0)
+    assert enclosing_faces((20.0, 20.0, 5.0), [big]) == []
+
+
+def test_preferred_face_takes_a_side_within_slack():
+    slab = OrientedBox.from_size((0, 0, 2), (20, 20, 4))  # thin: the top is nearest
+    p = (0.0, 7.0, 3.0)  # 1 m below the top, 3 m inside the +y face
+    assert np.allclose(preferred_view_face(p, [slab], slack_m=4.0).normal_W, [0, 1, 0])
+    assert np.allclose(preferred_view_face(p, [slab], slack_m=1.0).normal_W, [0, 0, 1])
+
+
+def test_visible_through_surface():
+    block = OrientedBox.from_size((0, 0, 5), (8, 8, 10))
+    poi = (0.0, -2.5, 5.0)  # 1.5 m inside the -y face
+    assert visible_through_surface(poi, (0.0, -10.0, 5.0), [block], 4.0)      # in front of its face
+    assert not visible_through_surface(poi, (0.0, 10.0, 5.0), [block], 4.0)   # through the whole block
+    assert visible_through_surface(poi, (-10.0, -3.0, 5.0), [block], 4.0)     # side face 4 m deep: within slack
+    assert not visible_through_surface(poi, (-10.0, -3.0, 5.0), [block], 2.0)  # ... but not within 2 m
+    wall = OrientedBox.from_size((0, -7, 5), (4, 1, 4))
+    assert not visible_through_surface(poi, (0.0, -10.0, 5.0), [block, wall], 4.0)  # a wall in between
+    assert not visible_through_surface(poi, (0.0, 0.0, 5.0), [block], 4.0)    # viewer inside the structure
+    assert visible_through_surface((0.0, -20.0, 5.0), (0.0, -30.0, 5.0), [block], 4.0)  # free-standing point
