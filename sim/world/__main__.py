@@ -1,0 +1,5 @@
+import sys
+
+from sim.world.main import main
+
+sys.exit(main())

@@ -1,0 +1,26 @@
+"""The explorers' POI detection camera (pure): range- and field-of-view-limited, occluded by boxes."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from protocol.camera import CameraModel, in_fov, to_camera
+from sim.world.scene import PoiTruth, Scene
+
+# Explorer detection camera per the benchmark (FACTS.md): HFOV ~102 deg, 75 m range, 16:9.
+EXPLORER_CAMERA = CameraModel(width_px=1280, height_px=720, hfov_deg=102.0, far_m=75.0)
+
+
+@dataclass(frozen=True, slots=True)
+class DetectionConfig:
+    period_s: float = 0.5  # [s] sim time between detection passes per explorer
+
+
+def detect_pois(scene: Scene, cam: CameraModel, p_W: np.ndarray, q_BW: np.ndarray) -> list[PoiTruth]:
+    """POIs the camera at (p_W, q_BW) sees now: in range and view, and not hidden by a box."""
+    if not scene.pois:
+        return []
+    points = np.array([poi.p_W for poi in scene.pois])
+    r_S = to_camera(points, p_W, q_BW)
+    return [poi for poi, r in zip(scene.pois, r_S) if in_fov(cam, r) and scene.poi_visible(poi, p_W)]

@@ -1,0 +1,201 @@
+"""The world process: owns the sim clock and plays every sensor that needs ground truth.
+
+    python -m sim.world --run RUN --router EP --scenario FILE [--pois SET] [--speed X] [--out DIR]
+
+It announces the clock, listens to every autopilot's truth state, runs the explorers' detection
+camera, answers photographers' capture requests with photos and their quality terms, monitors
+collisions and separation, records the mission and keeps `DIR/world_report.json` up to date.
+"""
+from __future__ import annotations
+
+import logging
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from protocol import keys
+from protocol.bus import Bus, BusConfig, open_bus
+from protocol.camera import CameraModel
+from protocol.clock import SimClock
+from protocol.keys import RunNamespace
+from protocol.messages import CaptureRequest, ClockInfo, DetectedPoi, PhotoPoi, PhotoRecord, PoiDetections, VehicleState
+from protocol.runtime import (CLOCK, OneLineArgumentParser, add_common_args, positive_float_arg, run_main,
+                              setup_logging, stop_on_signals, write_json_atomic)
+from protocol.scenario import Scenario, load_scenario, role_of
+from sim.world.detection import EXPLORER_CAMERA, DetectionConfig, detect_pois
+from sim.world.recorder import FlightTimes, Recorder
+from sim.world.safety import SafetyMonitor
+from sim.world.scene import Scene
+from sim.world.scoring import ScoringConfig, photo_quality
+
+log = logging.getLogger(__name__)
+
+PHOTOGRAPHER_CAMERA = CameraModel(width_px=1280, height_px=720, hfov_deg=80.0, far_m=75.0)
+_LOOP_PERIOD_S = 0.01  # [wall s]
+_CLOCK_PERIOD_S = 0.5  # [wall s] how often the clock is re-announced
+_REPORT_PERIOD_S = 2.0  # [wall s]
+_STATE_TIMEOUT_S = 1.0  # [wall s] a state older than this is not used by sensors
+
+
+class World:
+    """Sensors, safety and recording over the latest ground-truth state of every drone."""
+
+    def __init__(self, bus: Bus, scene: Scene, clock: SimClock, out_dir: Path | None) -> None:
+        self.bus = bus
+        self.scene = scene
+        self.clock = clock
+        self.out_dir = out_dir
+        self.scoring = ScoringConfig()
+        self.detection = DetectionConfig()
+        self.safety = SafetyMonitor(scene.boxes)
+        self.flights = FlightTimes()
+        self.recorder = Recorder(out_dir)
+        self.states: dict[str, tuple[VehicleState, float]] = {}  # id -> (state, wall time received)
+        self.detected: dict[str, float] = {}  # poi id -> first detection sim time
+        self.photos = 0
+        self._next_detection_s: dict[str, float] = {}
+        ns = bus.ns
+        self._truth = bus.subscribe(keys.truth(ns, "*"), VehicleState, capacity=2048)
+        self._captures = bus.subscribe(keys.camera_capture(ns, "*"), CaptureRequest, capacity=256)
+
+    def step(self, wall_s: float) -> None:
+        now_s = self.clock.now_s()
+        for key, state in self._truth.drain():
+            if keys.last_segment(key) != state.drone_id:
+                continue  # a state published under another drone's key is not trusted
+            self.states[state.drone_id] = (state, wall_s)
+            self.flights.update(state)
+            self.recorder.state(state)
+        fresh = {d: s for d, (s, seen) in self.states.items() if wall_s - seen <= _STATE_TIMEOUT_S}
+        for event in self.safety.update(now_s, {d: np.asarray(s.p_W) for d, s in fresh.items()},
+                                        {d: s.in_air for d, s in fresh.items()}):
+            log.warning("collision: %s with %s at %s", event.drone_id, event.other, event.p_W)
+            self.recorder.event(event.t_s, "collision", drone_id=event.drone_id, other=event.other, p_W=event.p_W)
+        for drone_id, state in fresh.items():
+            if role_of(drone_id) == "explorer" and now_s >= self._next_detection_s.get(drone_id, -1.0):
+                self._next_detection_s[drone_id] = now_s + self.detection.period_s
+                self._detect(drone_id, state, now_s)
+        for key, req in self._captures.drain():
+            if keys.last_segment(key.rsplit("/", 1)[0]) != req.drone_id:
+                continue
+            self._capture(req, fresh.get(req.drone_id), now_s)
+
+    def _detect(self, drone_id: str, state: VehicleState, now_s: float) -> None:
+        seen = detect_pois(self.scene, EXPLORER_CAMERA, np.asarray(state.p_W), np.asarray(state.q_BW))
+        if not seen:
+            return
+        for poi in seen:
+            if poi.poi_id not in self.detected:
+                self.detected[poi.poi_id] = now_s
+                self.recorder.event(now_s, "poi_seen", drone_id=drone_id, poi_id=poi.poi_id)
+        pois = tuple(DetectedPoi(poi_id=p.poi_id, p_W=_tup(p.p_W), n_W=_tup(p.n_W), t_detected_s=now_s)
+                     for p in seen)
+        self.bus.publish(keys.sensor_detections(self.bus.ns, drone_id),
+                         PoiDetections(t_s=now_s, drone_id=drone_id, report_id="", pois=pois))
+
+    def _capture(self, req: CaptureRequest, state: VehicleState | None, now_s: float) -> None:
+        if state is None:
+            log.warning("capture %s from %s: no fresh state of that drone, no photo", req.photo_id, req.drone_id)
+            return
+        # Move the pose from the sample's time to the trigger's, along its velocity.
+        p_W = np.asarray(state.p_W) + np.asarray(state.v_W) * max(0.0, min(req.t_s - state.t_s, 0.2))
+        shown = []
+        for poi in self.scene.pois:
+            terms = photo_quality(PHOTOGRAPHER_CAMERA, self.scoring, poi.p_W, p_W, np.asarray(state.v_W),
+                                  np.asarray(state.q_BW), self.scene.poi_visible(poi, p_W))
+            if terms.q > 0.0:
+                shown.append(PhotoPoi(poi_id=poi.poi_id, q=terms.q, q_blur=terms.q_blur, q_res=terms.q_res,
+                                      q_area=terms.q_area, depth_m=terms.depth_m))
+        photo = PhotoRecord(t_s=req.t_s, drone_id=req.drone_id, photo_id=req.photo_id, p_W=_tup(p_W),
+                            v_W=state.v_W, q_BW=state.q_BW, pois=tuple(shown))
+        self.photos += 1
+        self.recorder.event(now_s, "photo", drone_id=req.drone_id, photo_id=req.photo_id,
+                            pois={p.poi_id: round(p.q, 3) for p in shown})
+        self.bus.publish(keys.camera_photo(self.bus.ns, req.drone_id), photo)
+
+    def report(self) -> dict:
+        return {
+            "collisions": [{"t_s": c.t_s, "drone_id": c.drone_id, "other": c.other, "p_W": c.p_W}
+                           for c in self.safety.collisions],
+            "min_separation_m": self.safety.min_separation_m,
+            "min_photographer_separation_m": self.safety.min_photographer_separation_m,
+            "takeoff_s": self.flights.takeoff_s,
+            "landing_s": self.flights.landing_s,
+            "distance_m": {k: round(v, 2) for k, v in self.flights.distance_m.items()},
+            "pois_seen_by_explorers": self.detected,
+            "photos_taken": self.photos,
+            "separation_series": _downsample(self.safety.samples),
+        }
+
+    def close(self) -> None:
+        self.recorder.close()
+
+
+def _tup(v: np.ndarray) -> tuple[float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def _downsample(samples: list, period_s: float = 1.0) -> list[list[float]]:
+    """[t, min, mean, min between photographers] at most once per `period_s` of sim time."""
+    out, next_t = [], -1e18
+    for s in samples:
+        if s.t_s >= next_t:
+            next_t = s.t_s + period_s
+            out.append([round(s.t_s, 2), s.min_m, s.mean_m, s.min_photographers_m])
+    return out
+
+
+def run(run_id: str, router: str, scenario: Scenario, poi_set: str | None, speed: float,
+        out_dir: Path | None, stop: threading.Event) -> int:
+    scene = Scene(scenario, poi_set)
+    ns = RunNamespace(run_id)
+    clock = SimClock.starting_now(speed)
+    CLOCK.clock = clock
+    with open_bus(BusConfig(router_endpoint=router), ns) as bus:
+        world = World(bus, scene, clock, out_dir)
+        world.recorder.event(0.0, "world_start", scenario=scenario.name, pois=len(scene.pois), speed=speed)
+        next_clock = next_report = 0.0
+        try:
+            while not stop.is_set():
+                wall = time.time()
+                if wall >= next_clock:
+                    next_clock = wall + _CLOCK_PERIOD_S
+                    bus.publish(keys.clock(ns), ClockInfo(t_s=clock.now_s(), run=run_id,
+                                                          epoch_wall_s=clock.epoch_wall_s, speed=speed))
+                world.step(wall)
+                if out_dir is not None and wall >= next_report:
+                    next_report = wall + _REPORT_PERIOD_S
+                    write_json_atomic(out_dir / "world_report.json", world.report())
+                time.sleep(_LOOP_PERIOD_S)
+        finally:
+            if out_dir is not None:
+                write_json_atomic(out_dir / "world_report.json", world.report())
+            world.close()
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = OneLineArgumentParser(prog="flocksight world", description=__doc__.split("\n")[0])
+    add_common_args(parser)
+    parser.add_argument("--scenario", required=True, help="scenario file")
+    parser.add_argument("--pois", default=None, help="POI set of the scenario (default: its default set)")
+    parser.add_argument("--speed", type=positive_float_arg, default=1.0, help="sim seconds per wall second")
+    parser.add_argument("--out", default=None, help="folder for the recording and world_report.json")
+    args = parser.parse_args(argv)
+
+    def body() -> int:
+        setup_logging(args.log_level, "world")
+        scenario = load_scenario(args.scenario)
+        scenario.pois(args.pois)  # a missing POI set is a usage error before anything starts
+        out = Path(args.out) if args.out else None
+        return run(args.run, args.router, scenario, args.pois, args.speed, out, stop_on_signals())
+
+    return run_main(body, "world")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
