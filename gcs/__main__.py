@@ -1,0 +1,5 @@
+import sys
+
+from gcs.node import main
+
+sys.exit(main())

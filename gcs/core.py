@@ -1,0 +1,345 @@
+"""The GCS's decisions, with no I/O: POI registry, clustering, assignment, crediting, mission end.
+
+`GcsCore` takes decoded messages and the sim time and returns what to send (`Outgoing`); the GCS
+node (gcs/node.py) does the bus, the outbox and the ledger file. Rules, per the paper:
+- POIs accumulate until at least `cluster_size` are pending (any number once every explorer has
+  finished its coverage), then they are clustered, each cluster ordered as an open-path TSP from
+  the photographer, and given to the nearest available photographer (in comm and idle).
+- A POI is credited with the best quality among the photos delivered to the GCS.
+- An assignment that is never acknowledged, or makes no progress for `assignment_timeout_s`, is
+  failed and its uncredited POIs go back to pending (up to `max_attempts` times each).
+- The mission ends when exploration is complete and every detected POI is credited or given up,
+  or at `mission_timeout_s`; then every drone is told to land, and the mission has ended once
+  all of them report landed (or `land_grace_s` passes).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gcs.clustering import centroid, greedy_clusters, nearest, open_tsp_order
+from protocol import keys
+from protocol.errors import ConfigError
+from protocol.messages import (Ack, AssignedPoi, Assignment, AssignmentProgress, Command, DetectedPoi,
+                               DroneStatus, MissionStatus, PhotoRecord, PoiDetections, Vec3)
+from protocol.scenario import role_of
+
+
+@dataclass(frozen=True, slots=True)
+class GcsConfig:
+    cluster_size: int = 3  # [-] N_C: POIs per cluster (and the pending count that triggers one)
+    comm_timeout_s: float = 3.0  # [s] a drone unheard for this long is out of comm
+    ack_timeout_s: float = 60.0  # [s] an assignment not acknowledged by then is failed
+    assignment_timeout_s: float = 600.0  # [s] no progress report for this long fails it
+    photo_wait_s: float = 120.0  # [s] after completion, wait this long for captured photos
+    max_attempts: int = 3  # [-] assignments per POI before it is given up
+    mission_timeout_s: float = 3600.0  # [s] sim time after which the mission is wound up
+    land_grace_s: float = 180.0  # [s] after the land orders, end anyway after this
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.cluster_size <= 64:
+            raise ConfigError(f"gcs.cluster_size: must be in [1, 64], got {self.cluster_size}")
+        for name in ("comm_timeout_s", "ack_timeout_s", "assignment_timeout_s", "photo_wait_s",
+                     "mission_timeout_s", "land_grace_s"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"gcs.{name}: must be > 0, got {getattr(self, name)}")
+        if self.max_attempts < 1:
+            raise ConfigError(f"gcs.max_attempts: must be >= 1, got {self.max_attempts}")
+
+
+@dataclass(frozen=True, slots=True)
+class Site:
+    """What the GCS knows of the site and team before the mission."""
+
+    antenna_W: Vec3  # [m] [frame ENU]
+    d_comm_m: float  # [m] return-sphere radius
+    homes_W: dict[str, Vec3]  # [m] per drone id: where it waits near the GCS
+    team: tuple[str, ...]  # [-] every drone id expected in the mission
+
+
+@dataclass(frozen=True, slots=True)
+class Outgoing:
+    """A message for one drone's downlink; `queue` = (kind, id) when it must be acknowledged."""
+
+    drone_id: str
+    topic: str
+    msg: Any
+    queue: tuple[str, str] | None = None
+
+
+@dataclass
+class PoiRecord:
+    poi_id: str
+    p_W: Vec3
+    n_W: Vec3
+    detected_s: float
+    reported_by: str
+    state: str = "pending"  # pending | assigned | credited | given_up
+    attempts: int = 0
+    best_q: float = 0.0
+    credited_s: float | None = None
+    photos: list[str] = field(default_factory=list)
+
+
+@dataclass
+class AssignmentRecord:
+    assignment_id: str
+    drone_id: str
+    poi_ids: list[str]
+    created_s: float
+    state: str = "sent"  # sent | active | completed | failed
+    acked_s: float | None = None
+    last_progress_s: float = 0.0
+    phases: dict[str, float] = field(default_factory=dict)  # phase -> sim time it began
+    captured: list[str] = field(default_factory=list)
+    compute_s: float = 0.0
+    ended_s: float | None = None
+    detail: str = ""
+
+
+@dataclass
+class DroneRecord:
+    drone_id: str
+    status: DroneStatus | None = None
+    heard_s: float = -math.inf  # [s] sim time the last status arrived
+    first_in_air_s: float | None = None
+    returned_s: float | None = None  # [s] explorer: back home after its coverage
+    landed_ack: bool = False
+
+
+class GcsCore:
+    def __init__(self, cfg: GcsConfig, site: Site) -> None:
+        self.cfg = cfg
+        self.site = site
+        self.pois: dict[str, PoiRecord] = {}
+        self.assignments: dict[str, AssignmentRecord] = {}
+        self.drones: dict[str, DroneRecord] = {d: DroneRecord(d) for d in site.team}
+        self.state = "waiting"
+        self.ending_s: float | None = None
+        self.ended_s: float | None = None
+        self.end_reason = ""
+        self._seq = 0
+
+    # ---- inputs -------------------------------------------------------------------------------
+    def on_status(self, msg: DroneStatus, now_s: float) -> None:
+        rec = self.drones.setdefault(msg.drone_id, DroneRecord(msg.drone_id))
+        rec.status, rec.heard_s = msg, now_s
+        if msg.in_air and rec.first_in_air_s is None:
+            rec.first_in_air_s = msg.t_s
+        if role_of(msg.drone_id) == "explorer" and msg.coverage_done and rec.returned_s is None \
+                and msg.activity in ("landing", "landed"):
+            rec.returned_s = msg.t_s
+
+    def on_detections(self, msg: PoiDetections, now_s: float) -> list[Outgoing]:
+        for poi in msg.pois:
+            self._register(poi, msg.drone_id)
+        if self.state == "waiting" and self.pois:
+            self.state = "running"
+        return [self._ack(msg.drone_id, "detections", msg.report_id, now_s)]
+
+    def on_progress(self, msg: AssignmentProgress, now_s: float) -> list[Outgoing]:
+        rec = self.assignments.get(msg.assignment_id)
+        if rec is not None and rec.drone_id == msg.drone_id:
+            rec.phases.setdefault(msg.phase, msg.t_s)
+            rec.last_progress_s = max(rec.last_progress_s, now_s)
+            rec.compute_s = max(rec.compute_s, msg.compute_s)
+            rec.captured = sorted(set(rec.captured) | set(msg.pois_captured))
+            if rec.state == "sent":
+                rec.state, rec.acked_s = "active", now_s
+            if msg.phase in ("completed", "failed") and rec.state in ("sent", "active"):
+                rec.state, rec.ended_s, rec.detail = msg.phase, msg.t_s, msg.detail
+                # POIs it has photos of wait for those photos; the rest can go to someone else now.
+                self._release(rec, keep_captured=True)
+        return [self._ack(msg.drone_id, "progress", msg.report_id, now_s)]
+
+    def on_photo(self, msg: PhotoRecord, now_s: float) -> list[Outgoing]:
+        for shown in msg.pois:
+            if shown.q <= 0.0:
+                continue
+            rec = self.pois.get(shown.poi_id)
+            if rec is None:  # photographed before any explorer reported it: it still counts
+                rec = self.pois[shown.poi_id] = PoiRecord(shown.poi_id, msg.p_W, (0.0, 0.0, 1.0), msg.t_s,
+                                                          msg.drone_id, state="credited")
+            if msg.photo_id not in rec.photos:
+                rec.photos.append(msg.photo_id)
+            if shown.q > rec.best_q:
+                rec.best_q = shown.q
+            if rec.credited_s is None:
+                rec.credited_s = now_s
+            rec.state = "credited"
+        return [self._ack(msg.drone_id, "photo", msg.photo_id, now_s)]
+
+    def on_drone_ack(self, msg: Ack, now_s: float) -> None:
+        """A drone acknowledged an assignment or command of ours."""
+        if msg.kind == "assignment":
+            for aid in msg.ids:
+                rec = self.assignments.get(aid)
+                if rec is not None and rec.state == "sent":
+                    rec.state, rec.acked_s, rec.last_progress_s = "active", now_s, now_s
+        elif msg.kind == "command":
+            rec = self.drones.get(msg.drone_id)
+            if rec is not None and any(i.endswith("/land") for i in msg.ids):
+                rec.landed_ack = True
+
+    # ---- decisions ----------------------------------------------------------------------------
+    def tick(self, now_s: float) -> list[Outgoing]:
+        out: list[Outgoing] = []
+        self._expire(now_s)
+        if self.state in ("waiting", "running"):
+            out += self._assign(now_s)
+            reason = self._end_reason(now_s)
+            if reason:
+                self.state, self.ending_s, self.end_reason = "ending", now_s, reason
+                out += [self._command(d, "land", now_s) for d in sorted(self.drones)]
+        elif self.state == "ending":
+            landed = all(r.status is not None and r.status.activity == "landed" for r in self.drones.values())
+            if landed or now_s - (self.ending_s or now_s) > self.cfg.land_grace_s:
+                self.state, self.ended_s = "ended", now_s
+                if not landed:
+                    self.end_reason += "; not every drone reported landed"
+        return out
+
+    def _assign(self, now_s: float) -> list[Outgoing]:
+        pending = [p for p in self.pois.values() if p.state == "pending"]
+        if not pending:
+            return []
+        threshold = 1 if self.exploration_done() else self.cfg.cluster_size
+        if len(pending) < threshold:
+            return []
+        free = {d: np.asarray(r.status.p_W) for d, r in self.drones.items() if self._available(r, now_s)}
+        if not free:
+            return []
+        points = np.array([p.p_W for p in pending])
+        clusters = greedy_clusters([p.poi_id for p in pending], points, [p.detected_s for p in pending],
+                                   self.cfg.cluster_size)
+        out = []
+        for cluster in clusters:
+            if len(cluster) < threshold or not free:
+                continue
+            members = [self.pois[i] for i in cluster]
+            drone_id = nearest(centroid(np.array([m.p_W for m in members])), free)
+            start = free.pop(drone_id)
+            order = open_tsp_order(start, np.array([m.p_W for m in members]))
+            out.append(self._make_assignment(drone_id, [members[i] for i in order], now_s))
+        return out
+
+    def _make_assignment(self, drone_id: str, members: list[PoiRecord], now_s: float) -> Outgoing:
+        self._seq += 1
+        aid = f"a{self._seq:04d}-{drone_id}"
+        for m in members:
+            m.state, m.attempts = "assigned", m.attempts + 1
+        self.assignments[aid] = AssignmentRecord(aid, drone_id, [m.poi_id for m in members], now_s,
+                                                 last_progress_s=now_s)
+        msg = Assignment(t_s=now_s, assignment_id=aid, drone_id=drone_id,
+                         pois=tuple(AssignedPoi(m.poi_id, m.p_W, m.n_W) for m in members),
+                         home_W=self.site.homes_W.get(drone_id, self.site.antenna_W),
+                         return_radius_m=self.site.d_comm_m, antenna_W=self.site.antenna_W)
+        return Outgoing(drone_id, keys.ASSIGNMENT, msg, ("assignment", aid))
+
+    def _expire(self, now_s: float) -> None:
+        for rec in self.assignments.values():
+            if rec.state == "sent" and now_s - rec.created_s > self.cfg.ack_timeout_s:
+                rec.state, rec.ended_s, rec.detail = "failed", now_s, "never acknowledged"
+                self._release(rec, keep_captured=False)
+            elif rec.state == "active" and now_s - rec.last_progress_s > self.cfg.assignment_timeout_s:
+                rec.state, rec.ended_s, rec.detail = "failed", now_s, "no progress"
+                self._release(rec, keep_captured=True)
+            elif rec.state == "completed" and rec.ended_s is not None and \
+                    now_s - max(rec.ended_s, rec.last_progress_s) > self.cfg.photo_wait_s:
+                self._release(rec, keep_captured=False)  # captured photos never arrived
+
+    def _release(self, rec: AssignmentRecord, keep_captured: bool) -> None:
+        """Put the assignment's uncredited POIs back to pending (or give them up)."""
+        for pid in rec.poi_ids:
+            poi = self.pois.get(pid)
+            if poi is None or poi.state != "assigned":
+                continue
+            if keep_captured and pid in rec.captured:
+                continue
+            poi.state = "given_up" if poi.attempts >= self.cfg.max_attempts else "pending"
+
+    def _available(self, rec: DroneRecord, now_s: float) -> bool:
+        if role_of(rec.drone_id) != "photographer" or not self.in_comm(rec, now_s):
+            return False
+        if rec.status is None or rec.status.activity != "idle":
+            return False
+        return not any(a.drone_id == rec.drone_id and a.state in ("sent", "active")
+                       for a in self.assignments.values())
+
+    def in_comm(self, rec: DroneRecord, now_s: float) -> bool:
+        return now_s - rec.heard_s <= self.cfg.comm_timeout_s
+
+    def exploration_done(self) -> bool:
+        explorers = [r for r in self.drones.values() if role_of(r.drone_id) == "explorer"]
+        return all(r.status is not None and r.status.coverage_done and r.status.outbox_pending == 0
+                   for r in explorers)
+
+    def _end_reason(self, now_s: float) -> str:
+        if now_s >= self.cfg.mission_timeout_s:
+            return "mission timeout"
+        if not self.exploration_done():
+            return ""
+        busy = any(p.state in ("pending", "assigned") for p in self.pois.values())
+        photographers_idle = all(r.status is not None and r.status.activity in ("idle", "landed")
+                                 for r in self.drones.values() if role_of(r.drone_id) == "photographer")
+        if busy or not photographers_idle:
+            return ""
+        return "every detected POI is credited" if all(p.state == "credited" for p in self.pois.values()) \
+            else "every detected POI is credited or given up"
+
+    # ---- outputs ------------------------------------------------------------------------------
+    def _ack(self, drone_id: str, kind: str, msg_id: str, now_s: float) -> Outgoing:
+        return Outgoing(drone_id, keys.ACK, Ack(t_s=now_s, drone_id=drone_id, kind=kind, ids=(msg_id,)))
+
+    def _command(self, drone_id: str, command: str, now_s: float) -> Outgoing:
+        cid = f"c-{drone_id}/{command}"
+        return Outgoing(drone_id, keys.COMMAND, Command(t_s=now_s, drone_id=drone_id, command_id=cid,
+                                                        command=command), ("command", cid))
+
+    def quality_sum(self) -> float:
+        return sum(p.best_q for p in self.pois.values())
+
+    def status(self, now_s: float) -> MissionStatus:
+        in_comm = tuple(sorted(d for d, r in self.drones.items() if self.in_comm(r, now_s)))
+        return MissionStatus(
+            t_s=now_s, state=self.state, pois_detected=len(self.pois),
+            pois_credited=sum(1 for p in self.pois.values() if p.state == "credited"),
+            quality_sum=self.quality_sum(),
+            assignments_active=sum(1 for a in self.assignments.values() if a.state in ("sent", "active")),
+            drones_in_comm=in_comm, detail=self.end_reason)
+
+    def ledger(self) -> dict:
+        """Everything the GCS knows, for the results folder."""
+        first_detection = min((p.detected_s for p in self.pois.values()), default=None)
+        takeoffs = [r.first_in_air_s for r in self.drones.values() if r.first_in_air_s is not None]
+        returns = [a.phases["completed"] for a in self.assignments.values() if "completed" in a.phases]
+        returns += [r.returned_s for r in self.drones.values() if r.returned_s is not None]
+        return {
+            "state": self.state,
+            "end_reason": self.end_reason,
+            "ended_s": self.ended_s,
+            "first_detection_s": first_detection,
+            "first_takeoff_s": min(takeoffs, default=None),
+            "last_return_s": max(returns, default=None),
+            "quality_sum": self.quality_sum(),
+            "pois": [{"poi_id": p.poi_id, "p_W": list(p.p_W), "n_W": list(p.n_W), "state": p.state,
+                      "detected_s": p.detected_s, "reported_by": p.reported_by, "attempts": p.attempts,
+                      "best_q": p.best_q, "credited_s": p.credited_s, "photos": p.photos}
+                     for p in sorted(self.pois.values(), key=lambda p: p.poi_id)],
+            "assignments": [{"assignment_id": a.assignment_id, "drone_id": a.drone_id, "pois": a.poi_ids,
+                             "state": a.state, "created_s": a.created_s, "acked_s": a.acked_s,
+                             "phases": a.phases, "captured": a.captured, "compute_s": a.compute_s,
+                             "ended_s": a.ended_s, "detail": a.detail}
+                            for a in self.assignments.values()],
+            "drones": {d: {"first_in_air_s": r.first_in_air_s, "returned_s": r.returned_s,
+                           "last_activity": r.status.activity if r.status else None}
+                       for d, r in sorted(self.drones.items())},
+        }
+
+    def _register(self, poi: DetectedPoi, drone_id: str) -> None:
+        if poi.poi_id in self.pois:
+            return
+        self.pois[poi.poi_id] = PoiRecord(poi.poi_id, poi.p_W, poi.n_W, poi.t_detected_s, drone_id)

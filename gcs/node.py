@@ -1,0 +1,146 @@
+"""The GCS process: the bus side of GcsCore, the outbox for its orders, and the ledger file.
+
+    python -m gcs --run RUN --router EP --scenario FILE [--team ID,ID,...] [--out DIR]
+
+It hears drones only on `gcs/in/<id>/...` (what the relay lets through) and speaks only on
+`gcs/out/<id>/...`. Assignments and commands stay in its outbox until the drone acknowledges them.
+"""
+from __future__ import annotations
+
+import logging
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Sequence
+
+from gcs.core import GcsConfig, GcsCore, Outgoing, Site
+from protocol import keys
+from protocol.bus import Bus, BusConfig, open_bus
+from protocol.errors import ConfigError
+from protocol.keys import RunNamespace
+from protocol.messages import Ack, AssignmentProgress, DroneStatus, PhotoRecord, PoiDetections
+from protocol.outbox import Outbox
+from protocol.runtime import (OneLineArgumentParser, add_common_args, run_main, setup_logging, stop_on_signals,
+                              wait_for_clock, write_json_atomic)
+from protocol.scenario import Scenario, home_slot, load_scenario
+
+log = logging.getLogger(__name__)
+
+_LOOP_PERIOD_S = 0.02  # [wall s]
+_STATUS_PERIOD_S = 0.5  # [wall s]
+_LEDGER_PERIOD_S = 2.0  # [wall s]
+HOVER_ALT_M = 5.0  # [m] height of the waiting slots near the GCS
+
+
+def site_from_scenario(scenario: Scenario, team: Sequence[str]) -> Site:
+    homes = {d.drone_id: home_slot(d.start_W, scenario.antenna_W, scenario.comm.d_comm_m, HOVER_ALT_M)
+             for d in scenario.drones}
+    return Site(antenna_W=scenario.antenna_W, d_comm_m=scenario.comm.d_comm_m, homes_W=homes, team=tuple(team))
+
+
+class GcsNode:
+    def __init__(self, bus: Bus, core: GcsCore, out_dir: Path | None) -> None:
+        self.bus = bus
+        self.core = core
+        self.out_dir = out_dir
+        self.outbox = Outbox(resend_interval_s=1.0)
+        self._inbox = bus.subscribe(keys.gcs_in(bus.ns, "*", "*"),
+                                    (DroneStatus, PoiDetections, AssignmentProgress, PhotoRecord, Ack),
+                                    capacity=4096)
+
+    def step(self, now_s: float) -> None:
+        out: list[Outgoing] = []
+        for key, msg in self._inbox.drain():
+            parts = keys.split_link_key(self.bus.ns, key)
+            if parts is None or parts[1] != msg.drone_id:
+                log.warning("ignored %s on %s: sender id does not match the key", type(msg).__name__, key)
+                continue
+            if isinstance(msg, DroneStatus):
+                self.core.on_status(msg, now_s)
+            elif isinstance(msg, PoiDetections):
+                out += self.core.on_detections(msg, now_s)
+            elif isinstance(msg, AssignmentProgress):
+                out += self.core.on_progress(msg, now_s)
+            elif isinstance(msg, PhotoRecord):
+                out += self.core.on_photo(msg, now_s)
+            elif isinstance(msg, Ack):
+                self.outbox.ack(msg.kind, msg.ids)
+                self.core.on_drone_ack(msg, now_s)
+        out += self.core.tick(now_s)
+        for o in out:
+            key = keys.gcs_out(self.bus.ns, o.drone_id, o.topic)
+            if o.queue is not None:
+                self.outbox.put(o.queue[0], o.queue[1], key, o.msg)
+            else:
+                self.bus.publish(key, o.msg)
+        for key, msg in self.outbox.due(now_s):
+            self.bus.publish(key, msg)
+
+    def write_ledger(self) -> None:
+        if self.out_dir is not None:
+            ledger = self.core.ledger()
+            ledger["rejected_messages"] = {f"{k} ({r})": n for (k, r), n in self.bus.rejected.items()}
+            write_json_atomic(self.out_dir / "gcs_ledger.json", ledger)
+
+
+def run(run_id: str, router: str, scenario: Scenario, team: Sequence[str], cfg: GcsConfig,
+        out_dir: Path | None, stop: threading.Event) -> int:
+    ns = RunNamespace(run_id)
+    core = GcsCore(cfg, site_from_scenario(scenario, team))
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    with open_bus(BusConfig(router_endpoint=router), ns) as bus:
+        clock = wait_for_clock(bus, stop)
+        node = GcsNode(bus, core, out_dir)
+        next_status = next_ledger = 0.0
+        last_state = core.state
+        try:
+            while not stop.is_set():
+                wall = time.time()
+                now_s = clock.now_s()
+                node.step(now_s)
+                if core.state != last_state:
+                    log.info("mission %s -> %s %s", last_state, core.state, core.end_reason)
+                    last_state = core.state
+                    next_status = 0.0
+                if wall >= next_status:
+                    next_status = wall + _STATUS_PERIOD_S
+                    bus.publish(keys.gcs_status(ns), core.status(now_s))
+                if wall >= next_ledger:
+                    next_ledger = wall + _LEDGER_PERIOD_S
+                    node.write_ledger()
+                time.sleep(_LOOP_PERIOD_S)
+        finally:
+            node.write_ledger()
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = OneLineArgumentParser(prog="flocksight gcs", description=__doc__.split("\n")[0])
+    add_common_args(parser)
+    parser.add_argument("--scenario", required=True, help="scenario file (site and team)")
+    parser.add_argument("--team", default=None, help="comma-separated drone ids (default: the scenario's)")
+    parser.add_argument("--cluster-size", type=int, default=3, help="N_C, POIs per cluster")
+    parser.add_argument("--mission-timeout", type=float, default=3600.0, help="[sim s] wind the mission up after this")
+    parser.add_argument("--out", default=None, help="folder for gcs_ledger.json")
+    args = parser.parse_args(argv)
+
+    def body() -> int:
+        setup_logging(args.log_level, "gcs")
+        scenario = load_scenario(args.scenario)
+        team = [d.drone_id for d in scenario.drones] if args.team is None else \
+            [t for t in args.team.split(",") if t]
+        known = {d.drone_id for d in scenario.drones}
+        for t in team:
+            if t not in known:
+                raise ConfigError(f"--team: {t!r} is not a drone of scenario {scenario.name!r}")
+        cfg = GcsConfig(cluster_size=args.cluster_size, mission_timeout_s=args.mission_timeout)
+        return run(args.run, args.router, scenario, team, cfg, Path(args.out) if args.out else None,
+                   stop_on_signals())
+
+    return run_main(body, "gcs")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

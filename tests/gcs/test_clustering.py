@@ -1,0 +1,52 @@
+"""Clustering, TSP order and nearest choice on hand-made cases."""
+import numpy as np
+
+from gcs.clustering import greedy_clusters, nearest, open_tsp_order, path_length
+
+
+def test_greedy_clusters_group_neighbours_oldest_first():
+    ids = ["a", "b", "c", "d", "e", "f"]
+    # Two tight groups far apart; "d" (group 2) is the oldest, so group 2 comes first.
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [100, 0, 0], [101, 0, 0], [100, 1, 0]], float)
+    ages = [5, 6, 7, 1, 8, 9]
+    assert greedy_clusters(ids, pts, ages, 3) == [["d", "e", "f"], ["a", "b", "c"]]
+
+
+def test_greedy_clusters_respect_the_size_bound():
+    ids = [f"p{i}" for i in range(7)]
+    pts = np.array([[i, 0, 0] for i in range(7)], float)
+    clusters = greedy_clusters(ids, pts, list(range(7)), 3)
+    assert [len(c) for c in clusters] == [3, 3, 1]
+    assert sorted(sum(clusters, [])) == sorted(ids)
+
+
+def test_open_tsp_from_the_start():
+    # On a line, starting at the left end, the shortest open path visits left to right.
+    pts = np.array([[3, 0, 0], [1, 0, 0], [2, 0, 0]], float)
+    order = open_tsp_order(np.array([0.0, 0, 0]), pts)
+    assert order == [1, 2, 0]
+    assert path_length(np.zeros(3), pts, order) == 3.0
+    # Starting at the right end reverses it.
+    assert open_tsp_order(np.array([4.0, 0, 0]), pts) == [0, 2, 1]
+
+
+def test_open_tsp_square_picks_a_perimeter_walk():
+    pts = np.array([[0, 0, 0], [10, 10, 0], [10, 0, 0], [0, 10, 0]], float)
+    order = open_tsp_order(np.array([-1.0, 0, 0]), pts)
+    assert path_length(np.array([-1.0, 0, 0]), pts, order) == 31.0  # 1 + 10 + 10 + 10
+    assert order[0] == 0
+
+
+def test_open_tsp_large_cluster_uses_2opt_and_is_a_permutation():
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(0, 50, (12, 3))
+    order = open_tsp_order(np.zeros(3), pts)
+    assert sorted(order) == list(range(12))
+    # No worse than visiting in index order.
+    assert path_length(np.zeros(3), pts, order) <= path_length(np.zeros(3), pts, list(range(12)))
+
+
+def test_nearest_breaks_ties_by_id():
+    cands = {"photographer-2": np.array([1.0, 0, 0]), "photographer-1": np.array([-1.0, 0, 0])}
+    assert nearest(np.zeros(3), cands) == "photographer-1"
+    assert nearest(np.zeros(3), {}) is None

@@ -1,0 +1,142 @@
+"""GcsCore decisions: when to assign, to whom, crediting, failures, mission end."""
+import pytest
+
+from gcs.core import GcsConfig, GcsCore, Site
+from protocol.messages import (Ack, AssignmentProgress, DetectedPoi, DroneStatus, PhotoPoi, PhotoRecord,
+                               PoiDetections)
+
+TEAM = ("explorer-1", "photographer-1", "photographer-2")
+SITE = Site(antenna_W=(0.0, 0.0, 5.0), d_comm_m=15.0,
+            homes_W={"photographer-1": (-5.0, 0.0, 5.0), "photographer-2": (5.0, 0.0, 5.0)}, team=TEAM)
+
+
+def status(drone, t, p=(0.0, 0.0, 5.0), activity="idle", coverage_done=False, pending=0):
+    role = drone.split("-")[0]
+    return DroneStatus(t_s=t, drone_id=drone, role=role, p_W=p, v_W=(0, 0, 0), yaw_rad=0.0, activity=activity,
+                       coverage_done=coverage_done, outbox_pending=pending, in_air=activity != "landed")
+
+
+def detections(t, *pois):
+    return PoiDetections(t_s=t, drone_id="explorer-1", report_id=f"explorer-1/d{int(t)}",
+                         pois=tuple(DetectedPoi(pid, p, (1.0, 0.0, 0.0), t) for pid, p in pois))
+
+
+def photo(drone, pid_q, t, photo_id):
+    return PhotoRecord(t_s=t, drone_id=drone, photo_id=photo_id, p_W=(0, 0, 5), v_W=(0, 0, 0), q_BW=(1, 0, 0, 0),
+                       pois=tuple(PhotoPoi(pid, q, 1.0, 1.0, q, 7.0) for pid, q in pid_q))
+
+
+def progress(drone, aid, phase, t, captured=()):
+    return AssignmentProgress(t_s=t, drone_id=drone, report_id=f"{aid}/{phase}", assignment_id=aid, phase=phase,
+                              pois_captured=tuple(captured))
+
+
+def make_core(**cfg):
+    core = GcsCore(GcsConfig(cluster_size=3, **cfg), SITE)
+    core.on_status(status("photographer-1", 0.0, (-5.0, 0.0, 5.0)), 0.0)
+    core.on_status(status("photographer-2", 0.0, (5.0, 0.0, 5.0)), 0.0)
+    core.on_status(status("explorer-1", 0.0, activity="exploring"), 0.0)
+    return core
+
+
+def test_waits_for_a_full_cluster_then_assigns_the_nearest_photographer():
+    core = make_core()
+    acks = core.on_detections(detections(1.0, ("poi-000", (20.0, 0, 5)), ("poi-001", (21.0, 0, 5))), 1.0)
+    assert [a.msg.ids for a in acks] == [("explorer-1/d1",)]
+    assert core.tick(1.0) == []  # 2 pending < N_C = 3 while exploring
+    core.on_detections(detections(2.0, ("poi-002", (22.0, 0, 5))), 2.0)
+    out = core.tick(2.0)
+    assert len(out) == 1
+    a = out[0]
+    assert a.drone_id == "photographer-2"  # at x = 5, nearer the cluster at x = 20..22
+    assert a.queue == ("assignment", a.msg.assignment_id)
+    assert [p.poi_id for p in a.msg.pois] == ["poi-000", "poi-001", "poi-002"]  # TSP from x = 5
+    assert a.msg.home_W == (5.0, 0.0, 5.0)
+    assert core.tick(2.5) == []  # nothing left pending
+
+
+def test_out_of_comm_or_busy_photographers_are_not_available():
+    core = make_core()
+    core.on_status(status("photographer-2", 0.0, (5.0, 0.0, 5.0), activity="to_cluster"), 0.0)
+    core.on_detections(detections(10.0, ("poi-000", (20.0, 0, 5)), ("poi-001", (21.0, 0, 5)),
+                                  ("poi-002", (22.0, 0, 5))), 10.0)
+    # photographer-1 was last heard at t = 0: out of comm at t = 10 (timeout 3 s).
+    assert core.tick(10.0) == []
+    core.on_status(status("photographer-1", 10.0, (-5.0, 0.0, 5.0)), 10.0)
+    out = core.tick(10.0)
+    assert [o.drone_id for o in out] == ["photographer-1"]
+
+
+def test_partial_cluster_goes_out_once_exploration_is_done():
+    core = make_core()
+    core.on_detections(detections(1.0, ("poi-000", (20.0, 0, 5))), 1.0)
+    assert core.tick(1.0) == []
+    core.on_status(status("explorer-1", 2.0, activity="returning", coverage_done=True, pending=1), 2.0)
+    assert core.tick(2.0) == []  # its outbox still holds reports
+    core.on_status(status("explorer-1", 3.0, activity="returning", coverage_done=True, pending=0), 3.0)
+    core.on_status(status("photographer-1", 3.0, (-5.0, 0.0, 5.0)), 3.0)
+    core.on_status(status("photographer-2", 3.0, (5.0, 0.0, 5.0)), 3.0)
+    assert len(core.tick(3.0)) == 1
+
+
+def test_best_delivered_quality_is_credited_and_photos_are_acked():
+    core = make_core()
+    core.on_detections(detections(1.0, ("poi-000", (20.0, 0, 5))), 1.0)
+    acks = core.on_photo(photo("photographer-1", [("poi-000", 0.6)], 5.0, "photographer-1/p0001"), 6.0)
+    assert acks[0].msg.kind == "photo" and acks[0].msg.ids == ("photographer-1/p0001",)
+    core.on_photo(photo("photographer-1", [("poi-000", 0.9)], 7.0, "photographer-1/p0002"), 8.0)
+    core.on_photo(photo("photographer-1", [("poi-000", 0.4)], 9.0, "photographer-1/p0003"), 10.0)
+    rec = core.pois["poi-000"]
+    assert rec.best_q == 0.9 and rec.credited_s == 6.0 and rec.state == "credited"
+    assert core.quality_sum() == pytest.approx(0.9)
+    # A POI no explorer reported still counts when photographed.
+    core.on_photo(photo("photographer-1", [("poi-009", 0.5)], 11.0, "photographer-1/p0004"), 11.0)
+    assert core.pois["poi-009"].best_q == 0.5
+
+
+def test_unacknowledged_assignment_fails_and_its_pois_return_to_pending():
+    core = make_core(ack_timeout_s=30.0)
+    core.on_detections(detections(1.0, *[(f"poi-00{i}", (20.0 + i, 0, 5)) for i in range(3)]), 1.0)
+    out = core.tick(1.0)
+    aid = out[0].msg.assignment_id
+    core.tick(40.0)
+    assert core.assignments[aid].state == "failed"
+    assert all(core.pois[f"poi-00{i}"].state == "pending" for i in range(3))
+
+
+def test_completion_releases_uncaptured_pois_and_keeps_captured_ones():
+    core = make_core()
+    core.on_detections(detections(1.0, *[(f"poi-00{i}", (20.0 + i, 0, 5)) for i in range(3)]), 1.0)
+    a = core.tick(1.0)[0].msg
+    core.on_drone_ack(Ack(t_s=1.5, drone_id=a.drone_id, kind="assignment", ids=(a.assignment_id,)), 1.5)
+    assert core.assignments[a.assignment_id].state == "active"
+    acks = core.on_progress(progress(a.drone_id, a.assignment_id, "completed", 50.0, captured=["poi-000"]), 50.0)
+    assert acks[0].msg.kind == "progress"
+    assert core.pois["poi-000"].state == "assigned"  # its photo is on the way
+    assert core.pois["poi-001"].state == "pending" and core.pois["poi-002"].state == "pending"
+
+
+def test_mission_ends_after_everything_is_credited_and_everyone_landed():
+    core = make_core()
+    core.on_detections(detections(1.0, ("poi-000", (20.0, 0, 5))), 1.0)
+    core.on_photo(photo("photographer-1", [("poi-000", 0.9)], 5.0, "photographer-1/p0001"), 5.0)
+    core.on_status(status("explorer-1", 6.0, activity="landed", coverage_done=True), 6.0)
+    core.on_status(status("photographer-1", 6.0), 6.0)
+    core.on_status(status("photographer-2", 6.0), 6.0)
+    out = core.tick(6.0)
+    assert core.state == "ending"
+    assert sorted(o.drone_id for o in out) == sorted(TEAM) and all(o.msg.command == "land" for o in out)
+    core.tick(7.0)
+    assert core.state == "ending"  # photographers still in the air
+    for d in ("photographer-1", "photographer-2"):
+        core.on_status(status(d, 8.0, activity="landed"), 8.0)
+    core.tick(8.0)
+    assert core.state == "ended"
+    ledger = core.ledger()
+    assert ledger["first_detection_s"] == 1.0 and ledger["last_return_s"] == 6.0
+
+
+def test_mission_timeout_winds_up():
+    core = make_core(mission_timeout_s=100.0)
+    core.tick(101.0)
+    assert core.state == "ending" and core.end_reason == "mission timeout"
