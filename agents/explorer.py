@@ -1,0 +1,140 @@
+"""The explorer: flies its share of the coverage pattern and reports the POIs it sees.
+
+    python -m agents.explorer --run RUN --router EP --id explorer-1 --mavlink-port P --scenario FILE
+
+Detections from its camera (`sim/sensors/<id>/detections`) are batched into reports that stay in
+the GCS link's outbox until acknowledged. When its pattern is flown it returns to its waiting slot
+near the GCS and lands there, in comm, so every report gets through.
+"""
+from __future__ import annotations
+
+import logging
+import sys
+from typing import Sequence
+
+import numpy as np
+
+from agents.node import AgentContext, agent_main, known_boxes
+from agents.pilot import Pilot, Stopped, legs_along
+from agents.planners.astar import PathPlanner
+from agents.planners.coverage import coverage_layers
+from agents.trajectory import Run
+from protocol import keys
+from protocol.geometry import yaw_of_quat
+from protocol.messages import DetectedPoi, PoiDetections
+from protocol.scenario import home_slot, role_of
+
+log = logging.getLogger(__name__)
+
+CRUISE_M_S = 6.0  # [m/s] along the coverage ring
+TRANSIT_M_S = 5.0  # [m/s] to and from the ring
+ACCEL_M_S2 = 2.0  # [m/s^2]
+TAKEOFF_ALT_M = 3.0  # [m]
+HOME_ALT_M = 5.0  # [m]
+REPORT_PERIOD_S = 1.0  # [s] sim time between detection reports
+
+
+class DetectionReporter:
+    """Turns the camera's detections into numbered reports for the GCS, each POI reported once."""
+
+    def __init__(self, ctx: AgentContext) -> None:
+        self.ctx = ctx
+        self._inbox = ctx.bus.subscribe(keys.sensor_detections(ctx.bus.ns, ctx.drone_id), PoiDetections, capacity=64)
+        self._known: set[str] = set()
+        self._batch: dict[str, DetectedPoi] = {}
+        self._seq = 0
+        self._next_report_s = 0.0
+
+    def poll(self) -> None:
+        for _key, msg in self._inbox.drain():
+            for poi in msg.pois:
+                if poi.poi_id not in self._known:
+                    self._known.add(poi.poi_id)
+                    self._batch[poi.poi_id] = poi
+        now = self.ctx.clock.now_s()
+        if self._batch and now >= self._next_report_s:
+            self._next_report_s = now + REPORT_PERIOD_S
+            self._seq += 1
+            rid = f"{self.ctx.drone_id}/d{self._seq:04d}"
+            report = PoiDetections(t_s=now, drone_id=self.ctx.drone_id, report_id=rid,
+                                   pois=tuple(self._batch.values()))
+            self.ctx.link.queue("detections", rid, keys.DETECTIONS, report)
+            log.info("report %s: %d new POIs (%d seen so far)", rid, len(self._batch), len(self._known))
+            self._batch = {}
+
+    @property
+    def seen(self) -> int:
+        return len(self._known)
+
+
+def fly_coverage(ctx: AgentContext) -> int:
+    scenario = ctx.scenario
+    explorers = sorted(d for d in ctx.cfg.team if role_of(d) == "explorer")
+    index = explorers.index(ctx.drone_id)
+    boxes = known_boxes(scenario)
+    layers = coverage_layers(structure_boxes(scenario), np.asarray(scenario.antenna_W), len(explorers), index)
+    spec = scenario.drone(ctx.drone_id)
+    home = np.asarray(home_slot(spec.start_W, scenario.antenna_W, scenario.comm.d_comm_m, HOME_ALT_M))
+    lo = np.minimum(np.asarray(scenario.workspace_min_W), np.min([L.points_W.min(axis=0) for L in layers], axis=0)) - 10
+    hi = np.maximum(np.asarray(scenario.workspace_max_W), np.max([L.points_W.max(axis=0) for L in layers], axis=0)) + 10
+    planner = PathPlanner(boxes, lo, hi, margin_m=2.0, resolution_m=2.0)
+    reporter = DetectionReporter(ctx)
+    pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
+    try:
+        ctx.activity = "taking_off"
+        ctx.vehicle.arm()
+        ctx.vehicle.take_off(TAKEOFF_ALT_M)
+        here = np.asarray(ctx.vehicle.position_W)
+        yaw = yaw_of_quat(ctx.vehicle.q_BW)
+        ctx.vehicle.offboard_start(here, yaw)
+        ctx.activity = "exploring"
+        transit(pilot, planner, here, layers[0].points_W[0], yaw, float(layers[0].yaws_rad[0]), reporter.poll)
+        for k, layer in enumerate(layers):
+            pilot.fly(Run(layer.points_W, layer.yaws_rad, CRUISE_M_S, ACCEL_M_S2), reporter.poll)
+            if k + 1 < len(layers):
+                nxt = layers[k + 1]
+                pilot.fly(Run(np.array([layer.points_W[-1], nxt.points_W[0]]),
+                              np.array([layer.yaws_rad[-1], nxt.yaws_rad[0]]), TRANSIT_M_S, ACCEL_M_S2),
+                          reporter.poll)
+        ctx.coverage_done = True
+        log.info("coverage flown: %d POIs seen; returning", reporter.seen)
+        ctx.activity = "returning"
+        last = layers[-1]
+        transit(pilot, planner, last.points_W[-1], home, float(last.yaws_rad[-1]), float(last.yaws_rad[-1]),
+                reporter.poll)
+        pilot.hold_until(home, float(last.yaws_rad[-1]), lambda: pilot.settled_at(home, 0.5, 0.3), 10.0,
+                         reporter.poll)
+        ctx.activity = "landing"
+        ctx.vehicle.offboard_stop()
+        ctx.vehicle.land()
+        ctx.vehicle.wait_landed(timeout_s=120.0)
+        ctx.activity = "landed"
+        # Stay up (on the ground, in comm) until every report is acknowledged and we are told to stop.
+        while not ctx.stop.wait(0.1):
+            reporter.poll()
+    except Stopped:
+        pass
+    return 0
+
+
+def structure_boxes(scenario) -> list:
+    """The boxes that make up the structure to inspect: those centred inside the workspace."""
+    lo, hi = np.asarray(scenario.workspace_min_W) - 1.0, np.asarray(scenario.workspace_max_W) + 1.0
+    return [b for b in scenario.boxes() if np.all(b.center_W >= lo) and np.all(b.center_W <= hi)]
+
+
+def transit(pilot: Pilot, planner: PathPlanner, a: np.ndarray, b: np.ndarray, yaw_a: float, yaw_b: float,
+            on_tick) -> None:
+    path = planner.plan(np.asarray(a), np.asarray(b))
+    if path is None:
+        raise RuntimeError(f"no collision-free path from {np.round(a, 1)} to {np.round(b, 1)}")
+    for leg in legs_along(path, yaw_a, yaw_b, TRANSIT_M_S, ACCEL_M_S2):
+        pilot.fly(leg, on_tick)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return agent_main("explorer", __doc__, argv, fly_coverage)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,96 @@
+"""A drone's side of the GCS link: heartbeat, store-and-forward outbox, and the downlink inbox.
+
+Runs on its own thread so a blocking flight command never stalls the link. Everything queued
+stays in the outbox, re-sent every `resend_interval_s` of sim time, until the GCS acknowledges it;
+out of comm the relay drops the copies and nothing is lost. Downlink orders (assignments,
+commands) are acknowledged on receipt, every time they arrive (an ack can be lost too), and handed
+to the agent once each.
+"""
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+from typing import Any, Callable
+
+from protocol import keys
+from protocol.bus import Bus
+from protocol.clock import SimClock
+from protocol.messages import Ack, Assignment, Command, DroneStatus
+from protocol.outbox import Outbox
+
+log = logging.getLogger(__name__)
+
+
+class GcsLink:
+    def __init__(self, bus: Bus, drone_id: str, clock: SimClock, status_fn: Callable[[], DroneStatus],
+                 status_period_s: float = 0.5, resend_interval_s: float = 1.0) -> None:
+        self.bus = bus
+        self.drone_id = drone_id
+        self.clock = clock
+        self._status_fn = status_fn
+        self._status_period_s = status_period_s
+        self._outbox = Outbox(resend_interval_s)
+        self._lock = threading.Lock()
+        self._orders: queue.Queue[Assignment | Command] = queue.Queue()
+        self._seen_orders: set[str] = set()
+        self._inbox = bus.subscribe(f"{keys.down(bus.ns, drone_id, '*')}", (Ack, Assignment, Command), capacity=256)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name=f"link-{drone_id}", daemon=True)
+        self.acked = 0
+
+    def start(self) -> "GcsLink":
+        self._thread.start()
+        return self
+
+    def queue(self, kind: str, msg_id: str, topic: str, msg: Any) -> None:
+        """Send `msg` on up/<id>/<topic> until the GCS acknowledges (kind, msg_id)."""
+        with self._lock:
+            self._outbox.put(kind, msg_id, keys.up(self.bus.ns, self.drone_id, topic), msg)
+
+    def pending(self, kind: str | None = None) -> int:
+        with self._lock:
+            return self._outbox.pending(kind)
+
+    def next_order(self) -> Assignment | Command | None:
+        try:
+            return self._orders.get_nowait()
+        except queue.Empty:
+            return None
+
+    def _loop(self) -> None:
+        next_status = -1e18
+        while not self._stop.wait(0.02):
+            now = self.clock.now_s()
+            try:
+                self._poll(now)
+                if now >= next_status:
+                    next_status = now + self._status_period_s
+                    self.bus.publish(keys.up(self.bus.ns, self.drone_id, keys.STATUS), self._status_fn())
+            except Exception:  # the link must outlive any single bad step; say what happened
+                log.exception("link step failed")
+
+    def _poll(self, now_s: float) -> None:
+        for key, msg in self._inbox.drain():
+            if isinstance(msg, Ack):
+                with self._lock:
+                    self.acked += self._outbox.ack(msg.kind, msg.ids)
+                continue
+            if msg.drone_id != self.drone_id:
+                continue
+            order_id = msg.assignment_id if isinstance(msg, Assignment) else msg.command_id
+            kind = "assignment" if isinstance(msg, Assignment) else "command"
+            self.bus.publish(keys.up(self.bus.ns, self.drone_id, keys.ACK),
+                             Ack(t_s=now_s, drone_id=self.drone_id, kind=kind, ids=(order_id,)))
+            if order_id not in self._seen_orders:
+                self._seen_orders.add(order_id)
+                self._orders.put(msg)
+        with self._lock:
+            due = self._outbox.due(now_s)
+        for key, msg in due:
+            self.bus.publish(key, msg)
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)

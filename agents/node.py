@@ -1,0 +1,121 @@
+"""What both drone agents share: arguments, the bus, the clock, the vehicle, the GCS link, status.
+
+An agent's `run` gets an `AgentContext` with all of these open, and closes nothing itself:
+`agent_main` closes the link, the vehicle and the bus on every path out.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import re
+import threading
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from protocol.bus import Bus, BusConfig, open_bus
+from protocol.clock import SimClock
+from protocol.errors import ConfigError
+from protocol.geometry import OrientedBox, yaw_of_quat
+from protocol.keys import RunNamespace
+from protocol.messages import DRONE_ID_PATTERN, DroneStatus
+from protocol.runtime import OneLineArgumentParser, add_common_args, run_main, setup_logging, stop_on_signals, \
+    wait_for_clock
+from protocol.scenario import Scenario, load_scenario, role_of
+from agents.link import GcsLink
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    run: str
+    router: str
+    drone_id: str
+    mavlink_port: int
+    scenario_path: str
+    team: tuple[str, ...] = ()  # every drone id of the mission (explorers split coverage by it)
+    connect_timeout_s: float = 60.0
+
+    def __post_init__(self) -> None:
+        if not re.fullmatch(DRONE_ID_PATTERN, self.drone_id):
+            raise ConfigError(f"--id: must look like explorer-1 or photographer-2, got {self.drone_id!r}")
+        if not 1024 <= self.mavlink_port <= 65535:
+            raise ConfigError(f"--mavlink-port: must be in [1024, 65535], got {self.mavlink_port}")
+
+
+@dataclass
+class AgentContext:
+    cfg: AgentConfig
+    scenario: Scenario
+    bus: Bus
+    clock: SimClock
+    vehicle: object
+    link: GcsLink
+    stop: threading.Event
+    activity: str = "boot"
+    assignment_id: str = ""
+    coverage_done: bool = False
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def drone_id(self) -> str:
+        return self.cfg.drone_id
+
+    def status(self) -> DroneStatus:
+        v = self.vehicle
+        p, vel, q = np.asarray(v.position_W), np.asarray(v.velocity_W), np.asarray(v.q_BW)
+        return DroneStatus(t_s=self.clock.now_s(), drone_id=self.drone_id, role=role_of(self.drone_id),
+                           p_W=tuple(float(x) for x in p), v_W=tuple(float(x) for x in vel),
+                           yaw_rad=yaw_of_quat(q), activity=self.activity, assignment_id=self.assignment_id,
+                           coverage_done=self.coverage_done, outbox_pending=self.link.pending(),
+                           in_air=bool(v.in_air))
+
+
+def known_boxes(scenario: Scenario) -> list[OrientedBox]:
+    """The structure model the agents plan against: every box the site description gives."""
+    return scenario.boxes() + [b.box() for b in scenario.planner_obstacles]
+
+
+def build_parser(role: str, doc: str) -> argparse.ArgumentParser:
+    parser = OneLineArgumentParser(prog=f"flocksight {role}", description=doc.split("\n")[0])
+    add_common_args(parser)
+    parser.add_argument("--id", required=True, help=f"drone id, e.g. {role}-1")
+    parser.add_argument("--mavlink-port", type=int, required=True, help="UDP port its autopilot sends to")
+    parser.add_argument("--scenario", required=True, help="site description (structure boxes, GCS, comm)")
+    parser.add_argument("--team", default=None, help="comma-separated drone ids of the mission (default: the scenario's)")
+    return parser
+
+
+def agent_main(role: str, doc: str, argv: Sequence[str] | None,
+               body: Callable[[AgentContext], int]) -> int:
+    args = build_parser(role, doc).parse_args(argv)
+
+    def run() -> int:
+        setup_logging(args.log_level, args.id)
+        scenario = load_scenario(args.scenario)
+        team = tuple(d.drone_id for d in scenario.drones) if args.team is None else \
+            tuple(t for t in args.team.split(",") if t)
+        cfg = AgentConfig(run=args.run, router=args.router, drone_id=args.id, mavlink_port=args.mavlink_port,
+                          scenario_path=args.scenario, team=team)
+        if role_of(cfg.drone_id) != role:
+            raise ConfigError(f"--id: {cfg.drone_id} is not a {role}")
+        if cfg.drone_id not in team:
+            raise ConfigError(f"--id: {cfg.drone_id} is not in the team {','.join(team)}")
+        stop = stop_on_signals()
+        from agents.vehicle import Vehicle  # MAVSDK loads only once the arguments are known good
+        with open_bus(BusConfig(router_endpoint=cfg.router), RunNamespace(cfg.run)) as bus:
+            clock = wait_for_clock(bus, stop)
+            vehicle = Vehicle.connect(cfg.mavlink_port, timeout_s=cfg.connect_timeout_s)
+            ctx: AgentContext | None = None
+            try:
+                ctx = AgentContext(cfg, scenario, bus, clock, vehicle, link=None, stop=stop)  # type: ignore[arg-type]
+                ctx.link = GcsLink(bus, cfg.drone_id, clock, ctx.status).start()
+                return body(ctx)
+            finally:
+                if ctx is not None and ctx.link is not None:
+                    ctx.link.close()
+                vehicle.close()
+
+    return run_main(run, role)

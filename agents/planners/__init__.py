@@ -1,0 +1,1 @@
+"""Photographer and explorer planning: viewpoints, grid A* paths, coverage patterns (pure)."""

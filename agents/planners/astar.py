@@ -1,0 +1,150 @@
+"""Collision-free paths among boxes: straight when clear, else A* over an inflated voxel grid.
+
+The grid marks a cell occupied when its centre lies within `margin_m` plus half a cell diagonal of
+a box, so any path through free cell centres keeps at least `margin_m` from every box. The found
+path is then shortened by line-of-sight shortcuts (checked exactly against the inflated boxes) so
+the vehicle flies few, long, straight legs.
+"""
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from protocol.geometry import OrientedBox, segment_blocked
+
+_NEIGHBOURS = np.array([d for d in itertools.product((-1, 0, 1), repeat=3) if d != (0, 0, 0)])
+_STEP_COST = np.linalg.norm(_NEIGHBOURS, axis=1)
+MIN_ALTITUDE_M = 2.0  # [m] paths keep at least this high off the ground
+
+
+@dataclass
+class VoxelGrid:
+    origin_W: np.ndarray  # [m] centre of cell (0, 0, 0)
+    resolution_m: float
+    occupied: np.ndarray  # bool (nx, ny, nz)
+
+    @staticmethod
+    def build(boxes: list[OrientedBox], lo_W: np.ndarray, hi_W: np.ndarray, resolution_m: float,
+              margin_m: float) -> "VoxelGrid":
+        lo = np.asarray(lo_W, float)
+        shape = np.maximum(np.ceil((np.asarray(hi_W, float) - lo) / resolution_m).astype(int) + 1, 1)
+        axes = [lo[k] + resolution_m * np.arange(shape[k]) for k in range(3)]
+        centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        grow = margin_m + resolution_m * math.sqrt(3) / 2.0
+        occ = np.zeros(len(centres), bool)
+        for box in boxes:
+            occ |= box.contains(centres, grow)
+        occ |= centres[:, 2] < MIN_ALTITUDE_M  # keep clear of the ground
+        return VoxelGrid(lo, resolution_m, occ.reshape(tuple(shape)))
+
+    def index_of(self, p_W: np.ndarray) -> tuple[int, int, int]:
+        idx = np.rint((np.asarray(p_W, float) - self.origin_W) / self.resolution_m).astype(int)
+        idx = np.clip(idx, 0, np.array(self.occupied.shape) - 1)
+        return int(idx[0]), int(idx[1]), int(idx[2])
+
+    def centre_of(self, idx: tuple[int, int, int]) -> np.ndarray:
+        return self.origin_W + self.resolution_m * np.asarray(idx, float)
+
+    def nearest_free(self, idx: tuple[int, int, int], max_radius: int = 6) -> tuple[int, int, int] | None:
+        if not self.occupied[idx]:
+            return idx
+        shape = np.array(self.occupied.shape)
+        for r in range(1, max_radius + 1):
+            best = None
+            for d in itertools.product(range(-r, r + 1), repeat=3):
+                if max(abs(c) for c in d) != r:
+                    continue
+                c = np.asarray(idx) + d
+                if np.any(c < 0) or np.any(c >= shape) or self.occupied[tuple(c)]:
+                    continue
+                dist = float(np.linalg.norm(d))
+                if best is None or dist < best[0]:
+                    best = (dist, (int(c[0]), int(c[1]), int(c[2])))
+            if best is not None:
+                return best[1]
+        return None
+
+
+def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, int],
+          max_expansions: int = 400_000) -> list[tuple[int, int, int]] | None:
+    """Shortest 26-connected cell path from start to goal through free cells, or None."""
+    shape = grid.occupied.shape
+    occ = grid.occupied
+    goal_a = np.asarray(goal)
+    g = {start: 0.0}
+    parent: dict[tuple[int, int, int], tuple[int, int, int]] = {}
+    heap = [(float(np.linalg.norm(np.asarray(start) - goal_a)), 0.0, start)]
+    closed: set[tuple[int, int, int]] = set()
+    expansions = 0
+    while heap:
+        _, g_here, node = heapq.heappop(heap)
+        if node in closed:
+            continue
+        if node == goal:
+            path = [node]
+            while node in parent:
+                node = parent[node]
+                path.append(node)
+            return path[::-1]
+        closed.add(node)
+        expansions += 1
+        if expansions > max_expansions:
+            return None
+        x, y, z = node
+        for (dx, dy, dz), cost in zip(_NEIGHBOURS.tolist(), _STEP_COST.tolist()):
+            n = (x + dx, y + dy, z + dz)
+            if not (0 <= n[0] < shape[0] and 0 <= n[1] < shape[1] and 0 <= n[2] < shape[2]):
+                continue
+            if occ[n] or n in closed:
+                continue
+            g_new = g_here + cost
+            if g_new < g.get(n, math.inf):
+                g[n] = g_new
+                parent[n] = node
+                h = math.sqrt((n[0] - goal[0]) ** 2 + (n[1] - goal[1]) ** 2 + (n[2] - goal[2]) ** 2)
+                heapq.heappush(heap, (g_new + h, g_new, n))
+    return None
+
+
+def shortcut(points: list[np.ndarray], boxes: list[OrientedBox], margin_m: float) -> list[np.ndarray]:
+    """Greedy line-of-sight decimation: from each kept point, jump to the farthest visible one."""
+    if len(points) <= 2:
+        return points
+    out = [points[0]]
+    i = 0
+    while i < len(points) - 1:
+        j = len(points) - 1
+        while j > i + 1 and segment_blocked(points[i], points[j], boxes, margin_m):
+            j -= 1
+        out.append(points[j])
+        i = j
+    return out
+
+
+class PathPlanner:
+    """Paths among one set of known boxes, keeping `margin_m` clear of them."""
+
+    def __init__(self, boxes: list[OrientedBox], lo_W: np.ndarray, hi_W: np.ndarray, margin_m: float = 1.5,
+                 resolution_m: float = 1.0) -> None:
+        self.boxes = boxes
+        self.margin_m = margin_m
+        self.grid = VoxelGrid.build(boxes, lo_W, hi_W, resolution_m, margin_m)
+
+    def plan(self, a_W: np.ndarray, b_W: np.ndarray) -> list[np.ndarray] | None:
+        """Waypoints from a to b (both included), or None if no path exists in the grid."""
+        a, b = np.asarray(a_W, float), np.asarray(b_W, float)
+        if not segment_blocked(a, b, self.boxes, self.margin_m):
+            return [a, b]
+        start = self.grid.nearest_free(self.grid.index_of(a))
+        goal = self.grid.nearest_free(self.grid.index_of(b))
+        if start is None or goal is None:
+            return None
+        cells = astar(self.grid, start, goal)
+        if cells is None:
+            return None
+        points = [a] + [self.grid.centre_of(c) for c in cells[1:-1]] + [b]
+        return shortcut(points, self.boxes, self.margin_m * 0.9)

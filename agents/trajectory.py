@@ -1,0 +1,110 @@
+"""Time-parameterised flight legs: what the agents stream to the autopilot as p, v, a, yaw setpoints.
+
+A `Run` follows a polyline with one trapezoidal speed profile from rest to rest (so it never
+stops at the polyline's inner vertices, and only gentle corners belong in one run); a `Hold`
+stays at a point. Pure: `sample(t)` returns the setpoint t seconds into the leg.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from protocol.geometry import wrap_angle
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    p_W: np.ndarray  # [m] [frame ENU]
+    v_W: np.ndarray  # [m/s]
+    a_W: np.ndarray  # [m/s^2]
+    yaw_rad: float  # [rad] ENU heading
+    yaw_rate_rad_s: float  # [rad/s]
+
+
+def trapezoid(length_m: float, v_max_m_s: float, a_max_m_s2: float) -> tuple[float, float, float]:
+    """(duration, time spent accelerating, peak speed) of a rest-to-rest move along `length_m`."""
+    if length_m <= 0.0:
+        return 0.0, 0.0, 0.0
+    if length_m >= v_max_m_s ** 2 / a_max_m_s2:
+        t_acc = v_max_m_s / a_max_m_s2
+        return 2 * t_acc + (length_m - v_max_m_s ** 2 / a_max_m_s2) / v_max_m_s, t_acc, v_max_m_s
+    v_peak = math.sqrt(length_m * a_max_m_s2)
+    return 2 * v_peak / a_max_m_s2, v_peak / a_max_m_s2, v_peak
+
+
+def _profile(t: float, duration: float, t_acc: float, v_peak: float, a: float) -> tuple[float, float, float]:
+    """Arc length, speed and tangential acceleration at time t of a trapezoid."""
+    t = min(max(t, 0.0), duration)
+    if t < t_acc:
+        return 0.5 * a * t * t, a * t, a
+    s_acc = 0.5 * a * t_acc * t_acc
+    t_dec = duration - t_acc
+    if t <= t_dec:
+        return s_acc + v_peak * (t - t_acc), v_peak, 0.0
+    tau = duration - t
+    total = 2 * s_acc + v_peak * (t_dec - t_acc)
+    return total - 0.5 * a * tau * tau, a * tau, -a
+
+
+class Run:
+    """Along a polyline, rest to rest, with yaw interpolated along arc length between vertices."""
+
+    def __init__(self, points_W: np.ndarray, yaws_rad: np.ndarray, v_max_m_s: float, a_max_m_s2: float) -> None:
+        pts = np.asarray(points_W, float).reshape(-1, 3)
+        if len(pts) < 2:
+            pts = np.vstack([pts, pts])
+        self.points = pts
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        self.cum = np.concatenate([[0.0], np.cumsum(seg)])
+        self.length_m = float(self.cum[-1])
+        yaws = np.asarray(yaws_rad, float).reshape(-1)
+        if len(yaws) != len(pts):
+            yaws = np.full(len(pts), float(yaws[0]))
+        unwrapped = [yaws[0]]
+        for y in yaws[1:]:
+            unwrapped.append(unwrapped[-1] + wrap_angle(y - unwrapped[-1]))
+        self.yaws = np.asarray(unwrapped)
+        self.a_max = a_max_m_s2
+        self.duration_s, self._t_acc, self._v_peak = trapezoid(self.length_m, v_max_m_s, a_max_m_s2)
+        if self.length_m <= 1e-9:
+            # A pure turn on the spot: give it time at a gentle yaw rate.
+            self.duration_s = abs(float(self.yaws[-1] - self.yaws[0])) / 0.8
+
+    @property
+    def end_W(self) -> np.ndarray:
+        return self.points[-1]
+
+    def sample(self, t: float) -> Setpoint:
+        if self.length_m <= 1e-9:
+            frac = 1.0 if self.duration_s <= 0 else min(max(t / self.duration_s, 0.0), 1.0)
+            rate = 0.0 if self.duration_s <= 0 or t >= self.duration_s else \
+                float(self.yaws[-1] - self.yaws[0]) / self.duration_s
+            yaw = float(self.yaws[0] + frac * (self.yaws[-1] - self.yaws[0]))
+            return Setpoint(self.points[0].copy(), np.zeros(3), np.zeros(3), wrap_angle(yaw), rate)
+        s, sdot, sddot = _profile(t, self.duration_s, self._t_acc, self._v_peak, self.a_max)
+        k = int(np.clip(np.searchsorted(self.cum, s, side="right") - 1, 0, len(self.points) - 2))
+        seg_len = self.cum[k + 1] - self.cum[k]
+        u = (self.points[k + 1] - self.points[k]) / seg_len if seg_len > 1e-12 else np.zeros(3)
+        frac = (s - self.cum[k]) / seg_len if seg_len > 1e-12 else 0.0
+        p = self.points[k] + frac * (self.points[k + 1] - self.points[k])
+        dyaw_ds = (self.yaws[k + 1] - self.yaws[k]) / seg_len if seg_len > 1e-12 else 0.0
+        yaw = self.yaws[k] + frac * (self.yaws[k + 1] - self.yaws[k])
+        return Setpoint(p, u * sdot, u * sddot, wrap_angle(float(yaw)), float(dyaw_ds * sdot))
+
+
+class Hold:
+    """Stay at a point with a fixed yaw for `duration_s`."""
+
+    def __init__(self, p_W: np.ndarray, yaw_rad: float, duration_s: float) -> None:
+        self.p = np.asarray(p_W, float)
+        self.yaw = float(yaw_rad)
+        self.duration_s = float(duration_s)
+
+    @property
+    def end_W(self) -> np.ndarray:
+        return self.p
+
+    def sample(self, t: float) -> Setpoint:
+        return Setpoint(self.p.copy(), np.zeros(3), np.zeros(3), self.yaw, 0.0)

@@ -1,0 +1,48 @@
+"""Legs the agents stream: trapezoid timing by hand, continuity, yaw interpolation."""
+import math
+
+import numpy as np
+import pytest
+
+from agents.trajectory import Hold, Run, trapezoid
+
+
+def test_trapezoid_by_hand():
+    # 20 m at v 4, a 2: 2 s accelerating (4 m), 3 s cruising (12 m), 2 s braking (4 m).
+    assert trapezoid(20.0, 4.0, 2.0) == pytest.approx((7.0, 2.0, 4.0))
+    # 2 m is too short to reach 4 m/s: a triangle with v_peak = sqrt(2 * 2) = 2, T = 2 s.
+    assert trapezoid(2.0, 4.0, 2.0) == pytest.approx((2.0, 1.0, 2.0))
+    assert trapezoid(0.0, 4.0, 2.0) == (0.0, 0.0, 0.0)
+
+
+def test_run_samples_start_middle_end():
+    run = Run(np.array([[0, 0, 5], [20, 0, 5]], float), np.array([0.0, 0.0]), 4.0, 2.0)
+    assert run.duration_s == pytest.approx(7.0)
+    s0, s_mid, s_end = run.sample(0.0), run.sample(3.5), run.sample(7.0)
+    assert np.allclose(s0.p_W, [0, 0, 5]) and np.allclose(s0.v_W, 0)
+    assert np.allclose(s_mid.p_W, [10, 0, 5]) and np.allclose(s_mid.v_W, [4, 0, 0]) and np.allclose(s_mid.a_W, 0)
+    assert np.allclose(s_end.p_W, [20, 0, 5]) and np.allclose(s_end.v_W, 0)
+    assert np.allclose(run.sample(1.0).a_W, [2, 0, 0]) and np.allclose(run.sample(6.0).a_W, [-2, 0, 0])
+    assert np.allclose(run.sample(99.0).p_W, [20, 0, 5])  # clamps past the end
+
+
+def test_run_is_continuous_through_polyline_vertices():
+    pts = np.array([[0, 0, 0], [10, 0, 0], [20, 1, 0]], float)
+    run = Run(pts, np.zeros(3), 3.0, 1.0)
+    ts = np.linspace(0, run.duration_s, 400)
+    ps = np.array([run.sample(t).p_W for t in ts])
+    assert np.max(np.linalg.norm(np.diff(ps, axis=0), axis=1)) < 3.0 * (ts[1] - ts[0]) * 1.01
+
+
+def test_yaw_takes_the_short_way_round():
+    run = Run(np.array([[0, 0, 0], [10, 0, 0]], float), np.array([math.radians(170), math.radians(-170)]), 2.0, 1.0)
+    mid = run.sample(run.duration_s / 2).yaw_rad
+    assert abs(abs(mid) - math.pi) < 1e-6  # through 180, not through 0
+
+
+def test_turn_on_the_spot_and_hold():
+    turn = Run(np.array([[1, 1, 1], [1, 1, 1]], float), np.array([0.0, 1.6]), 2.0, 1.0)
+    assert turn.duration_s == pytest.approx(2.0)
+    assert turn.sample(1.0).yaw_rad == pytest.approx(0.8)
+    hold = Hold(np.array([1.0, 2.0, 3.0]), 0.5, 4.0)
+    assert np.allclose(hold.sample(2.0).p_W, [1, 2, 3]) and hold.sample(2.0).yaw_rad == 0.5
