@@ -99,7 +99,7 @@ def run(run_id: str, scenario: Scenario, listen: str, cfg: RelayConfig, seed: in
     ns = RunNamespace(run_id)
     gate = LinkGate(np.asarray(scenario.antenna_W), scenario.boxes(), cfg)
     with open_router_bus(listen, ns) as bus:
-        locators = router_locators(bus)
+        locators = router_locators(bus.session)
         print(f"READY {locators[0] if locators else listen}", flush=True)
         relay = Relay(bus, gate, cfg, np.random.default_rng(seed))
         clock_thread_stop = threading.Event()
