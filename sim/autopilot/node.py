@@ -1,0 +1,61 @@
+"""One autopilot attached to a run: MAVLink to its agent, ground truth to the world.
+
+    python -m sim.autopilot.node --run RUN --router EP --drone-id ID --mavlink-port P --start x,y,z
+
+The vehicle's physics follow the run's sim clock (announced by the world); its ground-truth state
+goes out on `sim/truth/<id>` as a VehicleState at the autopilot's state rate. Without a world,
+use `python -m sim.autopilot --standalone`.
+"""
+from __future__ import annotations
+
+import sys
+from typing import Sequence
+
+from protocol import keys
+from protocol.bus import BusConfig, open_bus
+from protocol.keys import RunNamespace
+from protocol.messages import VehicleState
+from protocol.runtime import (OneLineArgumentParser, add_common_args, run_main, setup_logging, stop_on_signals,
+                              vec3_arg, wait_for_clock)
+from sim.autopilot.config import AutopilotConfig
+from sim.autopilot.core import AutopilotState
+from sim.autopilot.dynamics import VehicleModel
+from sim.autopilot.main import run
+from sim.autopilot.modes import LandedState
+
+
+def to_vehicle_state(drone_id: str, s: AutopilotState) -> VehicleState:
+    return VehicleState(t_s=s.t_s, drone_id=drone_id, p_W=s.p_W, v_W=s.v_W, q_BW=s.q_BW, w_B=s.w_B,
+                        armed=s.armed, in_air=s.landed_state != LandedState.ON_GROUND)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = OneLineArgumentParser(prog="flocksight autopilot", description=__doc__.split("\n")[0])
+    add_common_args(parser)
+    parser.add_argument("--drone-id", required=True, help="the drone this autopilot flies, e.g. explorer-1")
+    parser.add_argument("--mavlink-port", type=int, required=True, help="UDP port its client listens on")
+    parser.add_argument("--start", type=vec3_arg, default=(0.0, 0.0, 0.0), help="start x,y,z [m] world ENU")
+    parser.add_argument("--yaw-rad", type=float, default=0.0, help="start heading [rad] ENU (0 = east)")
+    parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id")
+    parser.add_argument("--model", choices=[m.value for m in VehicleModel], default=VehicleModel.RIGID_BODY_6DOF.value)
+    args = parser.parse_args(argv)
+
+    def body() -> int:
+        setup_logging(args.log_level, f"autopilot-{args.drone_id}")
+        cfg = AutopilotConfig(mavlink_port=args.mavlink_port, drone_id=args.drone_id, sysid=args.sysid,
+                              model=VehicleModel(args.model), start_W=tuple(args.start), yaw_rad=args.yaw_rad)
+        stop = stop_on_signals()
+        with open_bus(BusConfig(router_endpoint=args.router), RunNamespace(args.run)) as bus:
+            clock = wait_for_clock(bus, stop)
+            key = keys.truth(bus.ns, args.drone_id)
+
+            def publish(_t_s: float, state: AutopilotState) -> None:
+                bus.publish(key, to_vehicle_state(args.drone_id, state))
+
+            return run(cfg, clock, on_state=publish, stop=stop)
+
+    return run_main(body, "autopilot")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
