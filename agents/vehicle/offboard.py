@@ -1,0 +1,165 @@
+"""Offboard setpoints in the world frame ENU, sent through MAVSDK's Offboard plugin.
+
+Three setpoint kinds, each with a heading given either as an angle (`yaw_rad`, ENU: 0 = east,
+counter-clockwise) or as a rate (`yaw_rate_rad_s`, about world up), or neither (keep heading):
+
+- position:      type mask 0x09F8 (yaw) on the wire
+- velocity:      0x09C7
+- p + v + a:     0x0800
+
+MAVSDK's plugin repeats the latest setpoint at 20 Hz (wall) by itself, so a setpoint holds until
+the next one; the autopilot propagates it with its own velocity and acceleration in between.
+The plugin has no yaw-rate field for these kinds, so for a yaw rate the plugin stream carries
+yaw = NaN ("keep heading command") and the same p/v/a plus the rate go out once per call as a
+raw SET_POSITION_TARGET_LOCAL_NED (yaw ignored, yaw rate set) through MAVSDK's MavlinkDirect.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+from mavsdk.plugins.mavlink_direct.mavlink_direct import MavlinkDirect, MavlinkMessage
+from mavsdk.plugins.offboard.offboard import (AccelerationNed, Offboard, PositionNedYaw,
+                                              VelocityNedYaw)
+
+from agents.vehicle import _mavsdk
+from agents.vehicle.errors import FlightError, FlightResult
+from protocol import frames
+
+
+class SetpointKind(Enum):
+    POSITION = "position"
+    VELOCITY = "velocity"
+    PVA = "position_velocity_acceleration"
+
+
+# Type masks of the raw yaw-rate variant: yaw ignored (0x400), yaw rate used.
+_RATE_MASK = {SetpointKind.POSITION: 0x05F8, SetpointKind.VELOCITY: 0x05C7, SetpointKind.PVA: 0x0400}
+
+
+def _vec3(name: str, value) -> tuple[float, float, float]:
+    try:
+        arr = np.asarray(value, dtype=float).reshape(3)
+    except (TypeError, ValueError):
+        raise FlightError(FlightResult.INVALID_ARGUMENT, "setpoint", f"{name} must be 3 numbers") from None
+    if not np.all(np.isfinite(arr)):
+        raise FlightError(FlightResult.INVALID_ARGUMENT, "setpoint", f"{name} must be finite: {value}")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+@dataclass(frozen=True, slots=True)
+class Setpoint:
+    """One offboard setpoint, world ENU. Build with `position`, `velocity` or `pva`."""
+
+    kind: SetpointKind
+    p_W: tuple[float, float, float] | None = None  # [m]
+    v_W: tuple[float, float, float] | None = None  # [m/s]
+    a_W: tuple[float, float, float] | None = None  # [m/s^2]
+    yaw_rad: float | None = None  # [rad] ENU heading
+    yaw_rate_rad_s: float | None = None  # [rad/s] about world up
+
+    @staticmethod
+    def _yaw(yaw_rad, yaw_rate_rad_s):
+        if yaw_rad is not None and yaw_rate_rad_s is not None:
+            raise FlightError(FlightResult.INVALID_ARGUMENT, "setpoint",
+                              "give yaw_rad or yaw_rate_rad_s, not both")
+        for name, v in (("yaw_rad", yaw_rad), ("yaw_rate_rad_s", yaw_rate_rad_s)):
+            if v is not None and not math.isfinite(v):
+                raise FlightError(FlightResult.INVALID_ARGUMENT, "setpoint", f"{name} must be finite")
+        return (None if yaw_rad is None else float(yaw_rad),
+                None if yaw_rate_rad_s is None else float(yaw_rate_rad_s))
+
+    @classmethod
+    def position(cls, p_W, yaw_rad: float | None = None,
+                 yaw_rate_rad_s: float | None = None) -> "Setpoint":
+        y, r = cls._yaw(yaw_rad, yaw_rate_rad_s)
+        return cls(SetpointKind.POSITION, p_W=_vec3("p_W", p_W), yaw_rad=y, yaw_rate_rad_s=r)
+
+    @classmethod
+    def velocity(cls, v_W, yaw_rad: float | None = None,
+                 yaw_rate_rad_s: float | None = None) -> "Setpoint":
+        y, r = cls._yaw(yaw_rad, yaw_rate_rad_s)
+        return cls(SetpointKind.VELOCITY, v_W=_vec3("v_W", v_W), yaw_rad=y, yaw_rate_rad_s=r)
+
+    @classmethod
+    def pva(cls, p_W, v_W, a_W, yaw_rad: float | None = None,
+            yaw_rate_rad_s: float | None = None) -> "Setpoint":
+        y, r = cls._yaw(yaw_rad, yaw_rate_rad_s)
+        return cls(SetpointKind.PVA, p_W=_vec3("p_W", p_W), v_W=_vec3("v_W", v_W),
+                   a_W=_vec3("a_W", a_W), yaw_rad=y, yaw_rate_rad_s=r)
+
+
+class OffboardControl:
+    """Start/stop offboard and stream ENU setpoints for one system."""
+
+    def __init__(self, system, sysid: int) -> None:
+        self._offboard = Offboard(system)
+        self._system = system
+        self._sysid = int(sysid)
+        self._direct: MavlinkDirect | None = None
+        self._has_setpoint = False
+
+    @property
+    def is_active(self) -> bool:
+        """True while MAVSDK streams setpoints (after start, until stop)."""
+        return bool(self._offboard.is_active())
+
+    def set(self, sp: Setpoint) -> None:
+        """Send `sp` now; MAVSDK repeats it until the next call. Raises FlightError."""
+        yaw_deg = math.nan
+        if sp.yaw_rad is not None:
+            yaw_deg = math.degrees(frames.yaw_enu_to_ned(sp.yaw_rad))
+        ob = self._offboard
+        if sp.kind is SetpointKind.POSITION:
+            n, e, d = frames.enu_to_ned(sp.p_W).tolist()
+            _mavsdk.call("set_position()", ob.set_position_ned, PositionNedYaw(n, e, d, yaw_deg))
+        elif sp.kind is SetpointKind.VELOCITY:
+            n, e, d = frames.enu_to_ned(sp.v_W).tolist()
+            _mavsdk.call("set_velocity()", ob.set_velocity_ned, VelocityNedYaw(n, e, d, yaw_deg))
+        else:
+            n, e, d = frames.enu_to_ned(sp.p_W).tolist()
+            vn, ve, vd = frames.enu_to_ned(sp.v_W).tolist()
+            an, ae, ad = frames.enu_to_ned(sp.a_W).tolist()
+            _mavsdk.call("set_pva()", ob.set_position_velocity_acceleration_ned,
+                         PositionNedYaw(n, e, d, yaw_deg), VelocityNedYaw(vn, ve, vd, yaw_deg),
+                         AccelerationNed(an, ae, ad))
+        self._has_setpoint = True
+        if sp.yaw_rate_rad_s is not None:
+            self._send_yaw_rate(sp)
+
+    def _send_yaw_rate(self, sp: Setpoint) -> None:
+        if self._direct is None:
+            self._direct = MavlinkDirect(self._system)
+        z3 = (0.0, 0.0, 0.0)
+        p = frames.enu_to_ned(sp.p_W if sp.p_W is not None else z3).tolist()
+        v = frames.enu_to_ned(sp.v_W if sp.v_W is not None else z3).tolist()
+        a = frames.enu_to_ned(sp.a_W if sp.a_W is not None else z3).tolist()
+        fields = {
+            "time_boot_ms": 0, "target_system": self._sysid, "target_component": 1,
+            "coordinate_frame": 1, "type_mask": _RATE_MASK[sp.kind],
+            "x": p[0], "y": p[1], "z": p[2], "vx": v[0], "vy": v[1], "vz": v[2],
+            "afx": a[0], "afy": a[1], "afz": a[2], "yaw": 0.0,
+            "yaw_rate": frames.yaw_rate_enu_to_ned(sp.yaw_rate_rad_s),
+        }
+        msg = MavlinkMessage(message_name="SET_POSITION_TARGET_LOCAL_NED",
+                             target_system_id=self._sysid, target_component_id=1,
+                             fields_json=json.dumps(fields))
+        try:
+            self._direct.send_message(msg)
+        except Exception as exc:  # MavlinkDirectError
+            raise FlightError(FlightResult.NO_LINK, "set_yaw_rate()", str(exc)) from None
+
+    def start(self, initial: Setpoint | None = None) -> None:
+        """Enter offboard. With `initial`, send it first; without it, a setpoint must have been
+        set already, else FlightError(DENIED) (MAVSDK refuses, as PX4 would)."""
+        if initial is not None:
+            self.set(initial)
+        _mavsdk.call("offboard_start()", self._offboard.start)
+
+    def stop(self) -> None:
+        """Leave offboard: the vehicle switches to hold. Raises FlightError."""
+        _mavsdk.call("offboard_stop()", self._offboard.stop)
+        self._has_setpoint = False

@@ -1,0 +1,118 @@
+"""python -m sim.autopilot --standalone --mavlink-port P [options]: one vehicle, no world, no Zenoh.
+
+Bad arguments print one line naming the argument and exit with code 2. SIGTERM and Ctrl-C stop
+the vehicle cleanly (exit code 0).
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import signal
+import sys
+import threading
+
+from protocol.clock import SimClock
+from protocol.errors import ConfigError
+from sim.autopilot.config import AutopilotConfig
+from sim.autopilot.dynamics import VehicleModel
+from sim.autopilot.main import run
+
+PROG = "sim.autopilot"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, no usage block
+        sys.stderr.write(f"{PROG}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def _int_in(lo: int, hi: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"must be in [{lo}, {hi}], got {value}")
+        return value
+    return parse
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def _speed(text: str) -> float:
+    value = _finite(text)
+    if not 0.0 < value <= 100.0:
+        raise argparse.ArgumentTypeError(f"must be in (0, 100], got {value:g}")
+    return value
+
+
+def _xyz(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected x,y,z in metres, got {text!r}")
+    values = tuple(_finite(p.strip()) for p in parts)
+    if values[2] < 0.0:
+        raise argparse.ArgumentTypeError(f"z must be >= 0 (the floor), got {values[2]:g}")
+    return values  # type: ignore[return-value]
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=f"python -m {PROG}", description="PX4-like software autopilot (MAVLink 2/UDP)")
+    p.add_argument("--standalone", action="store_true",
+                   help="run one vehicle without a world or Zenoh (required for this entry point)")
+    p.add_argument("--mavlink-port", type=_int_in(1, 65535), required=True,
+                   help="UDP port the client listens on (udpin://127.0.0.1:PORT)")
+    p.add_argument("--start", type=_xyz, default=(0.0, 0.0, 0.0), help="start x,y,z [m] world ENU")
+    p.add_argument("--yaw-deg", type=_finite, default=0.0, help="start heading [deg] ENU (0 = east)")
+    p.add_argument("--speed", type=_speed, default=1.0, help="sim speed factor (0, 100]")
+    p.add_argument("--epoch-wall-s", type=_finite, default=None,
+                   help="wall time (Unix s) of sim t = 0, to share a clock (default: now)")
+    p.add_argument("--sysid", type=_int_in(1, 254), default=1, help="MAVLink system id")
+    p.add_argument("--drone-id", default=None, help="drone id for log lines (default drone-<sysid>)")
+    p.add_argument("--model", choices=[m.value for m in VehicleModel],
+                   default=VehicleModel.RIGID_BODY_6DOF.value, help="vehicle physics")
+    p.add_argument("--log-level", type=str.upper, default="WARNING",
+                   choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="log level (default WARNING)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if not args.standalone:
+        sys.stderr.write(f"{PROG}: error: argument --standalone: required (world mode is hosted "
+                         "by the world process through sim.autopilot.run)\n")
+        return 2
+    logging.basicConfig(level=args.log_level, stream=sys.stderr,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    try:
+        cfg = AutopilotConfig(mavlink_port=args.mavlink_port, sysid=args.sysid,
+                              drone_id=args.drone_id or f"drone-{args.sysid}",
+                              model=VehicleModel(args.model), start_W=args.start,
+                              yaw_rad=math.radians(args.yaw_deg))
+        clock = (SimClock.starting_now(speed=args.speed) if args.epoch_wall_s is None
+                 else SimClock(epoch_wall_s=args.epoch_wall_s, speed=args.speed))
+    except ConfigError as exc:
+        sys.stderr.write(f"{PROG}: error: {exc}\n")
+        return 2
+    stop = threading.Event()
+
+    def _on_signal(signum, frame) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, _on_signal)
+    signal.signal(signal.SIGINT, _on_signal)
+    return run(cfg, clock, stop=stop)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

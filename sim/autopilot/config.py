@@ -1,0 +1,76 @@
+"""Typed configuration of one autopilot process."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from protocol.errors import ConfigError
+from sim.autopilot.battery import BatteryParams
+from sim.autopilot.controller import ControllerGains
+from sim.autopilot.dynamics import GustParams, VehicleModel, VehicleParams
+from sim.autopilot.modes import ModeTimings
+from sim.autopilot.params import ParamStore
+
+
+@dataclass(frozen=True, slots=True)
+class AutopilotConfig:
+    """Everything one autopilot needs. Frames: world ENU; the MAVLink side converts to NED.
+
+    The MAVLink local frame (LOCAL_POSITION_NED) is the world frame itself (origin = world
+    origin), so every drone's telemetry is directly comparable; GLOBAL_POSITION_INT places the
+    world origin at (origin_lat_deg, origin_lon_deg, origin_alt_m). HOME_POSITION is the start
+    point.
+    """
+
+    mavlink_port: int = 14540  # [-] UDP port the client listens on (udpin://127.0.0.1:P)
+    drone_id: str = "drone-1"  # [-] stable id, used in log lines
+    sysid: int = 1  # [-] MAVLink system id (component id is always 1)
+    host: str = "127.0.0.1"  # [-] where the client listens
+    model: VehicleModel = VehicleModel.RIGID_BODY_6DOF
+    start_W: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [m] world ENU start (and home)
+    yaw_rad: float = 0.0  # [rad] ENU start heading (0 = east)
+    origin_lat_deg: float = 47.397742  # [deg] geodetic latitude of the world origin
+    origin_lon_deg: float = 8.545594  # [deg] geodetic longitude of the world origin
+    origin_alt_m: float = 488.0  # [m] AMSL altitude of the world origin
+    physics_rate_hz: float = 250.0  # [Hz] sim-time physics + control rate (>= 200)
+    telemetry_rate_hz: float = 50.0  # [Hz] wall rate of position/attitude telemetry
+    state_rate_hz: float = 50.0  # [Hz] wall rate of the on_state callback
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    gains: ControllerGains = field(default_factory=ControllerGains)
+    timings: ModeTimings = field(default_factory=ModeTimings)
+    battery: BatteryParams = field(default_factory=BatteryParams)
+    gusts: GustParams = field(default_factory=GustParams)
+    gust_seed: int = 0  # [-] seed of the gust generator
+    params: tuple[tuple[str, float], ...] = ()  # [-] MAVLink parameter overrides (name, value)
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.mavlink_port <= 65535:
+            raise ConfigError(f"autopilot.mavlink_port: must be in [1, 65535], got {self.mavlink_port}")
+        if not 1 <= self.sysid <= 254:
+            raise ConfigError(f"autopilot.sysid: must be in [1, 254], got {self.sysid}")
+        if not self.drone_id or len(self.drone_id) > 64:
+            raise ConfigError(f"autopilot.drone_id: must be 1-64 characters, got {self.drone_id!r}")
+        if not isinstance(self.model, VehicleModel):
+            raise ConfigError(f"autopilot.model: must be a VehicleModel, got {self.model!r}")
+        if len(self.start_W) != 3 or not all(math.isfinite(c) for c in self.start_W):
+            raise ConfigError(f"autopilot.start_W: three finite values, got {self.start_W}")
+        if self.start_W[2] < 0.0:
+            raise ConfigError(f"autopilot.start_W: z must be >= 0 (the floor), got {self.start_W[2]}")
+        if not math.isfinite(self.yaw_rad):
+            raise ConfigError(f"autopilot.yaw_rad: must be finite, got {self.yaw_rad}")
+        if not -90.0 < self.origin_lat_deg < 90.0:
+            raise ConfigError(f"autopilot.origin_lat_deg: must be in (-90, 90), got {self.origin_lat_deg}")
+        if not -180.0 <= self.origin_lon_deg <= 180.0:
+            raise ConfigError(f"autopilot.origin_lon_deg: must be in [-180, 180], got {self.origin_lon_deg}")
+        if not math.isfinite(self.origin_alt_m):
+            raise ConfigError(f"autopilot.origin_alt_m: must be finite, got {self.origin_alt_m}")
+        if not 200.0 <= self.physics_rate_hz <= 2000.0:
+            raise ConfigError(f"autopilot.physics_rate_hz: must be in [200, 2000], got {self.physics_rate_hz}")
+        if not 1.0 <= self.telemetry_rate_hz <= 200.0:
+            raise ConfigError(f"autopilot.telemetry_rate_hz: must be in [1, 200], got {self.telemetry_rate_hz}")
+        if not 1.0 <= self.state_rate_hz <= 500.0:
+            raise ConfigError(f"autopilot.state_rate_hz: must be in [1, 500], got {self.state_rate_hz}")
+        try:
+            ParamStore(dict(self.params))
+        except ValueError as exc:
+            raise ConfigError(f"autopilot.params: {exc}") from None

@@ -1,0 +1,124 @@
+"""The autopilot process loop: advance the physics to the sim clock, serve MAVLink, report state.
+
+`run` is importable so that a world process can host an autopilot and wire `on_state` to its bus.
+One thread, no fork. Each loop iteration:
+
+1. advance the core in fixed sim-time steps up to ``clock.now_s()`` (so at speed factor 5 the
+   physics take 5x more steps per wall second);
+2. read every waiting MAVLink packet and act on it at that sim time;
+3. send the telemetry that is due (wall-time schedule) and, if due, call ``on_state``;
+4. sleep in ``select`` until the next deadline or the next packet (at most 20 ms).
+"""
+from __future__ import annotations
+
+import logging
+import select
+import threading
+import time
+from typing import Callable
+
+from protocol.clock import SimClock
+from sim.autopilot.config import AutopilotConfig
+from sim.autopilot.core import AutopilotCore, AutopilotState
+from sim.autopilot.mavlink_link import MavlinkLink
+from sim.autopilot.mavlink_server import MavlinkServer
+
+log = logging.getLogger(__name__)
+
+_MAX_SLEEP_S = 0.02  # [s] wall: longest select timeout (bounds stop latency)
+_MAX_CATCH_UP_SIM_S = 0.25  # [s] sim: most physics done per iteration before serving I/O again
+
+OnState = Callable[[float, AutopilotState], None]
+
+
+class _SimTimeLog(logging.LoggerAdapter):
+    """Prefixes every line with the drone id and the core's sim time."""
+
+    def __init__(self, logger: logging.Logger, drone_id: str, core: AutopilotCore) -> None:
+        super().__init__(logger, {})
+        self._id = drone_id
+        self._core = core
+
+    def process(self, msg, kwargs):
+        return f"[{self._id} t={self._core.t_s:.2f}] {msg}", kwargs
+
+
+def run(cfg: AutopilotConfig, clock: SimClock, on_state: OnState | None = None,
+        stop: threading.Event | None = None) -> int:
+    """Fly one vehicle until `stop` is set; returns the exit code (0 = clean stop).
+
+    Args:
+        cfg: the vehicle, its MAVLink identity and port, rates.
+        clock: the shared simulation clock; physics follow ``clock.now_s()``.
+        on_state: called as ``on_state(t_s, state)`` with the ground truth at
+            ``cfg.state_rate_hz`` (wall); an exception in it is logged once and the loop goes on.
+        stop: set it (from any thread or a signal handler) to end the loop.
+
+    Returns:
+        0 after a clean stop, 1 if the MAVLink socket could not be opened.
+    """
+    stop = stop or threading.Event()
+    core = AutopilotCore(cfg, t0_s=clock.now_s())
+    alog = _SimTimeLog(log, cfg.drone_id, core)
+    prefix = cfg.drone_id
+    try:
+        link = MavlinkLink(cfg.mavlink_port, cfg.sysid, cfg.host, log_prefix=f"[{cfg.drone_id}] ")
+    except OSError as exc:
+        alog.error("cannot open the MAVLink socket: %s", exc)
+        return 1
+    server = MavlinkServer(core, link, cfg, alog)
+    alog.info("autopilot up: sysid %d, model %s, sending to udp %s:%d from port %d, speed %g",
+              cfg.sysid, cfg.model.value, cfg.host, cfg.mavlink_port, link.local_port, clock.speed)
+    max_steps = max(1, int(_MAX_CATCH_UP_SIM_S / core.dt_s))
+    state_interval = 1.0 / cfg.state_rate_hz
+    next_state = time.monotonic()
+    behind_logged = False
+    state_errors = 0
+    try:
+        server.send_heartbeat()
+        while not stop.is_set():
+            target = clock.now_s()
+            core.advance_to(target, max_steps)
+            behind = target - core.t_s > 2.0 * core.dt_s
+            if behind and not behind_logged and target - core.t_s > 1.0:
+                alog.warning("physics %.2f s behind the clock (CPU starved?)", target - core.t_s)
+                behind_logged = True
+            _drain_events(core, prefix)
+            server.handle(link.receive())
+            _drain_events(core, prefix)
+            now = time.monotonic()
+            server.send_due(now)
+            if on_state is not None and now >= next_state:
+                next_state = max(next_state + state_interval, now)
+                try:
+                    on_state(core.t_s, core.snapshot())
+                except Exception as exc:  # the integrator's callback must not kill the vehicle
+                    state_errors += 1
+                    if state_errors == 1:
+                        alog.exception("on_state raised (logged once): %r", exc)
+            if behind:
+                continue
+            deadline = server.next_due()
+            if on_state is not None:
+                deadline = min(deadline, next_state)
+            timeout = min(max(deadline - time.monotonic(), 0.0), _MAX_SLEEP_S)
+            if timeout > 0.0:
+                try:
+                    select.select([link.sock], [], [], timeout)
+                except InterruptedError:
+                    pass
+    finally:
+        link.close()
+        c = link.counters
+        alog.info("autopilot stopped: rx %d tx %d bad %d send errors %d; counters %s",
+                  c["rx"], c["tx"], c["bad"], c["send_errors"],
+                  {k: v for k, v in c.items() if k not in ("rx", "tx", "bad", "send_errors")})
+    return 0
+
+
+def _drain_events(core: AutopilotCore, drone_id: str) -> None:
+    events = core.modes.events
+    if events:
+        for t_s, text in events:
+            log.info("[%s t=%.2f] %s", drone_id, t_s, text)
+        events.clear()

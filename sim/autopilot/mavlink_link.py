@@ -1,0 +1,120 @@
+"""MAVLink 2 over UDP: the autopilot's socket, parser and peers (pymavlink). I/O only.
+
+Convention: the autopilot is started with a port P. It sends from its own (ephemeral) socket to
+127.0.0.1:P, where the client listens (MAVSDK ``udpin://127.0.0.1:P``), and it also replies to
+any other address that talks to it (seen within the last `PEER_TIMEOUT_S`).
+
+Received bytes go through pymavlink's parser in robust mode: a malformed packet becomes a
+"bad data" item that is counted and logged once per kind, never an exception.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402  (needs MAVLINK20 first)
+
+log = logging.getLogger(__name__)
+
+COMPONENT_ID = 1  # MAV_COMP_ID_AUTOPILOT1
+PEER_TIMEOUT_S = 5.0  # [s] wall: forget a replying peer after this long without packets
+_MAX_DATAGRAM = 65535
+
+
+class _Fanout:
+    """File-like sink pymavlink writes packed messages to; sends each to every peer."""
+
+    def __init__(self, link: "MavlinkLink") -> None:
+        self._link = link
+
+    def write(self, buf: bytes) -> None:
+        self._link._sendto_all(buf)
+
+
+class MavlinkLink:
+    """One UDP endpoint speaking MAVLink 2 as (sysid, compid 1)."""
+
+    def __init__(self, port: int, sysid: int, host: str = "127.0.0.1", log_prefix: str = "") -> None:
+        self.target = (host, int(port))
+        self.sysid = int(sysid)
+        self._prefix = log_prefix
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((host, 0))
+        self.sock.setblocking(False)
+        self.mav = mavlink.MAVLink(_Fanout(self), srcSystem=self.sysid, srcComponent=COMPONENT_ID)
+        self.mav.robust_parsing = True
+        self._peers: dict[tuple[str, int], float] = {}  # addr -> wall time of the last packet
+        self.counters: dict[str, int] = {"rx": 0, "tx": 0, "bad": 0, "send_errors": 0}
+        self._logged: set[str] = set()
+
+    @property
+    def local_port(self) -> int:
+        return self.sock.getsockname()[1]
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def log_once(self, key: str, level: int, text: str) -> None:
+        """Log `text` the first time `key` is seen; later occurrences only count."""
+        self.counters[key] = self.counters.get(key, 0) + 1
+        if key not in self._logged:
+            self._logged.add(key)
+            log.log(level, "%s%s (logged once; counted as %r)", self._prefix, text, key)
+
+    def _sendto_all(self, buf: bytes) -> None:
+        now = time.monotonic()
+        dests = [self.target]
+        for addr, seen in list(self._peers.items()):
+            if now - seen > PEER_TIMEOUT_S:
+                del self._peers[addr]
+            elif addr != self.target:
+                dests.append(addr)
+        for addr in dests:
+            try:
+                self.sock.sendto(buf, addr)
+                self.counters["tx"] += 1
+            except OSError as exc:  # e.g. ECONNREFUSED surfacing from ICMP, ENOBUFS
+                self.counters["send_errors"] += 1
+                self.log_once(f"send_error:{exc.errno}", logging.DEBUG, f"send to {addr} failed: {exc}")
+
+    def send(self, msg) -> None:
+        """Pack and send a pymavlink message object to every peer."""
+        self.mav.send(msg)
+
+    def receive(self) -> list:
+        """All messages waiting on the socket (non-blocking); bad data counted and dropped."""
+        out = []
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(_MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError as exc:
+                self.log_once(f"recv_error:{exc.errno}", logging.DEBUG, f"receive failed: {exc}")
+                break
+            self._peers[addr] = time.monotonic()
+            try:
+                msgs = self.mav.parse_buffer(data) or []
+            except Exception as exc:  # pymavlink may still raise on odd input
+                self.counters["bad"] += 1
+                self.log_once("parse_exception", logging.WARNING, f"unparsable packet from {addr}: {exc}")
+                continue
+            for msg in msgs:
+                if msg.get_type() == "BAD_DATA":
+                    self.counters["bad"] += 1
+                    reason = getattr(msg, "reason", "bad data")
+                    self.log_once(f"bad_data:{reason}", logging.WARNING,
+                                  f"malformed MAVLink from {addr}: {reason}")
+                    continue
+                self.counters["rx"] += 1
+                out.append(msg)
+        return out
+
+    def close(self) -> None:
+        try:
+            self.sock.close()
+        except OSError:
+            pass
