@@ -180,15 +180,17 @@ class MavlinkServer:
     def _command(self, msg, command: int, p) -> None:
         core = self.core
         if command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            if p[0] >= 0.5:
+            if _as_int(p[0]) == 1:
                 result, why = core.arm()
+            elif _as_int(p[0]) == 0:
+                result, why = core.disarm(force=_as_int(p[1]) == 21196)
             else:
-                result, why = core.disarm(force=int(round(p[1])) == 21196)
+                result, why = CommandResult.DENIED, f"param1 must be 0 or 1, got {p[0]}"
         elif command == mavlink.MAV_CMD_DO_SET_MODE:
-            if not int(p[0]) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            if not _as_int(p[0]) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 result, why = CommandResult.DENIED, "only custom (PX4) modes are supported"
             else:
-                result, why = core.set_mode(int(p[1]), int(p[2]))
+                result, why = core.set_mode(_as_int(p[1]), _as_int(p[2]))
         elif command == mavlink.MAV_CMD_NAV_TAKEOFF:
             alt_amsl = p[6]
             if math.isfinite(alt_amsl):
@@ -199,7 +201,7 @@ class MavlinkServer:
         elif command == mavlink.MAV_CMD_NAV_LAND:
             result, why = core.land()
         elif command == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            msg_id = int(p[0])
+            msg_id = _as_int(p[0], -1)
             sender = self._senders.get(msg_id)
             if sender is None:
                 result, why = CommandResult.UNSUPPORTED, f"message {msg_id} not available"
@@ -208,7 +210,8 @@ class MavlinkServer:
                 sender()
                 return
         elif command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            result, why = self._set_interval(int(p[0]), p[1])
+            interval = p[1] if math.isfinite(p[1]) else 0.0
+            result, why = self._set_interval(_as_int(p[0], -1), interval)
         else:
             result, why = CommandResult.UNSUPPORTED, "command not supported"
             self.link.log_once(f"unsupported_cmd:{command}", logging.INFO,
@@ -438,6 +441,11 @@ class MavlinkServer:
         uid = 0x4653000000000000 | self.link.sysid  # "FS" + sysid: stable per vehicle
         self.mav.autopilot_version_send(_CAPABILITIES, _FLIGHT_SW_VERSION, 0, 0, 0,
                                         b"\0" * 8, b"\0" * 8, b"\0" * 8, 0, 0, uid, [0] * 18)
+
+
+def _as_int(value: float, default: int = 0) -> int:
+    """A command parameter as an integer; NaN/inf (MAVLink's "unused") -> default."""
+    return int(round(value)) if math.isfinite(value) else default
 
 
 def _i16(value: float) -> int:

@@ -262,13 +262,13 @@ class FlightModeMachine:
             delay = self.params.get("COM_DISARM_LAND")
             if delay >= 0.0 and self._landed_since is not None and t_s - self._landed_since >= delay:
                 self._do_disarm(t_s, "auto-disarmed after landing")
+        if (self.mode is NavMode.OFFBOARD
+                and self.setpoint_age_s(t_s) > self.params.get("COM_OF_LOSS_T")):
+            self._begin_hold(x)
+            self._set_mode(t_s, NavMode.AUTO_LOITER, "offboard setpoints lost: hold")
         if not self.armed:
             return Demand(DemandKind.OFF)
         mode = self.mode
-        if mode is NavMode.OFFBOARD and self.setpoint_age_s(t_s) > self.params.get("COM_OF_LOSS_T"):
-            self._begin_hold(x)
-            self._set_mode(t_s, NavMode.AUTO_LOITER, "offboard setpoints lost: hold")
-            mode = self.mode
         if mode is NavMode.OFFBOARD:
             return Demand(DemandKind.TRACK, self._offboard_setpoint(t_s, x))
         if mode is NavMode.AUTO_TAKEOFF:

@@ -1,0 +1,165 @@
+"""The autopilot process at the MAVLink level, with a bare pymavlink ground station."""
+import math
+import time
+
+import pytest
+
+from rawlink import PX4_LOITER, PX4_OFFBOARD, RawLink, custom_mode, mavlink
+from sim.autopilot.launch import StandaloneAutopilot, free_udp_port
+
+pytestmark = pytest.mark.timeout(60)
+
+
+@pytest.fixture
+def link_and_ap(request):
+    speed = getattr(request, "param", 1.0)
+    port = free_udp_port()
+    with StandaloneAutopilot(port, sysid=3, speed=speed) as ap:
+        link = RawLink(port, sysid=3)
+        try:
+            assert link.heartbeat(5.0) is not None, ap.stderr_text()
+            link.send_heartbeat()  # lets the autopilot learn our address too
+            yield link, ap
+        finally:
+            link.close()
+            assert ap.stop() == 0
+            assert "Traceback" not in ap.stderr_text(), ap.stderr_text()
+
+
+def test_heartbeat_identifies_a_px4_quadrotor(link_and_ap):
+    link, _ = link_and_ap
+    hb = link.heartbeat()
+    assert hb.get_srcSystem() == 3 and hb.get_srcComponent() == 1
+    assert hb.type == mavlink.MAV_TYPE_QUADROTOR
+    assert hb.autopilot == mavlink.MAV_AUTOPILOT_PX4
+    assert hb.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    assert hb.custom_mode == custom_mode(*PX4_LOITER)
+
+
+def test_telemetry_streams_and_health_bits(link_and_ap):
+    link, _ = link_and_ap
+    for kind in ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "ATTITUDE", "ATTITUDE_QUATERNION",
+                 "EXTENDED_SYS_STATE", "SYS_STATUS", "BATTERY_STATUS", "GPS_RAW_INT", "HOME_POSITION"):
+        assert link.recv(kind, 3.0) is not None, kind
+    st = link.recv("SYS_STATUS")
+    need = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+            | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+            | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
+    for field in ("onboard_control_sensors_present", "onboard_control_sensors_enabled",
+                  "onboard_control_sensors_health"):
+        assert getattr(st, field) & need == need
+    assert link.recv("GPS_RAW_INT").fix_type == mavlink.GPS_FIX_TYPE_3D_FIX
+    assert link.recv("EXTENDED_SYS_STATE").landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+    # Fast streams at ~50 Hz.
+    t0 = time.monotonic()
+    n = 0
+    while time.monotonic() - t0 < 1.0:
+        if link.recv("LOCAL_POSITION_NED", 0.2) is not None:
+            n += 1
+    assert 35 <= n <= 65
+
+
+def test_unsupported_command_is_acked_unsupported(link_and_ap):
+    link, _ = link_and_ap
+    ack = link.command(mavlink.MAV_CMD_DO_REPOSITION, -1, 0, 0, math.nan, 0, 0, 10)
+    assert ack is not None and ack.result == mavlink.MAV_RESULT_UNSUPPORTED
+    ack = link.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    ver = link.recv("AUTOPILOT_VERSION")
+    assert ver.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    ack = link.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    assert link.recv("HOME_POSITION") is not None
+
+
+def test_offboard_needs_a_fresh_setpoint(link_and_ap):
+    link, _ = link_and_ap
+    ack = link.set_mode(*PX4_OFFBOARD)
+    assert ack.result == mavlink.MAV_RESULT_DENIED  # never had a setpoint
+    link.setpoint_position_ned(0, 0, -2)
+    time.sleep(0.8)  # now 0.8 s old: too old (limit 0.5 s)
+    ack = link.set_mode(*PX4_OFFBOARD)
+    assert ack.result == mavlink.MAV_RESULT_DENIED
+    assert link.heartbeat().custom_mode == custom_mode(*PX4_LOITER)
+    link.setpoint_position_ned(0, 0, -2)
+    ack = link.set_mode(*PX4_OFFBOARD)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    hb = link.recv("HEARTBEAT", 1.0, lambda m: m.custom_mode == custom_mode(*PX4_OFFBOARD))
+    assert hb is not None  # sent at once on the change, not a second later
+    # No more setpoints: back to hold after ~1 s.
+    t0 = time.monotonic()
+    link.drain()
+    hb = link.recv("HEARTBEAT", 3.0, lambda m: m.custom_mode == custom_mode(*PX4_LOITER))
+    assert hb is not None and 0.5 < time.monotonic() - t0 < 1.5
+
+
+def test_arm_takeoff_with_param_altitude(link_and_ap):
+    link, _ = link_and_ap
+    link.conn.mav.param_set_send(3, 1, b"MIS_TAKEOFF_ALT", 4.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    pv = link.recv("PARAM_VALUE", 2.0, lambda m: m.param_id == "MIS_TAKEOFF_ALT")
+    assert pv.param_value == pytest.approx(4.0)
+    assert link.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
+    hb = link.recv("HEARTBEAT", 1.0, lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert hb is not None
+    ack = link.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    assert link.recv("HEARTBEAT", 1.0, lambda m: m.custom_mode == custom_mode(4, 2)) is not None
+    assert link.recv("HEARTBEAT", 10.0, lambda m: m.custom_mode == custom_mode(*PX4_LOITER)) is not None
+    pos = link.recv("LOCAL_POSITION_NED")
+    assert pos.z == pytest.approx(-4.0, abs=0.15)
+    assert link.recv("EXTENDED_SYS_STATE").landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
+    ack = link.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+    assert ack.result == mavlink.MAV_RESULT_DENIED  # in the air
+
+
+def test_params_read_list_and_range_checks(link_and_ap):
+    link, _ = link_and_ap
+    link.conn.mav.param_request_read_send(3, 1, b"MIS_TAKEOFF_ALT", -1)
+    pv = link.recv("PARAM_VALUE", 2.0)
+    assert pv.param_id == "MIS_TAKEOFF_ALT" and pv.param_value == pytest.approx(2.5)
+    count = pv.param_count
+    link.conn.mav.param_request_list_send(3, 1)
+    names = set()
+    deadline = time.monotonic() + 3.0
+    while len(names) < count and time.monotonic() < deadline:
+        m = link.recv("PARAM_VALUE", 0.5)
+        if m is not None:
+            names.add(m.param_id)
+    assert len(names) == count and "COM_OF_LOSS_T" in names
+    # Out of range: refused, the reply carries the unchanged value.
+    link.conn.mav.param_set_send(3, 1, b"MIS_TAKEOFF_ALT", 1000.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    pv = link.recv("PARAM_VALUE", 2.0, lambda m: m.param_id == "MIS_TAKEOFF_ALT")
+    assert pv.param_value == pytest.approx(2.5)
+
+
+def test_malformed_packets_are_ignored(link_and_ap):
+    link, ap = link_and_ap
+    link.raw(b"\xfd\x09garbage-not-mavlink" * 3)
+    link.raw(b"\x00" * 300)
+    # A valid frame with a broken checksum.
+    good = link.conn.mav.command_long_encode(3, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(link.conn.mav)
+    link.raw(good[:-2] + bytes([good[-2] ^ 0xFF, good[-1]]))
+    # An unexpected message and a setpoint in an unsupported frame.
+    link.conn.mav.set_attitude_target_send(0, 3, 1, 0, [1, 0, 0, 0], 0, 0, 0, 0.5)
+    link.conn.mav.set_position_target_local_ned_send(0, 3, 1, mavlink.MAV_FRAME_BODY_NED, 0x09F8,
+                                                     1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+    time.sleep(0.3)
+    assert ap.proc.poll() is None
+    hb = link.heartbeat()
+    assert hb is not None and not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # not armed
+    assert link.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
+
+
+@pytest.mark.parametrize("link_and_ap", [5.0], indirect=True)
+def test_time_fields_are_sim_time(link_and_ap):
+    link, _ = link_and_ap
+    link.drain()
+    a = link.recv("ATTITUDE")
+    t_wall = time.monotonic()
+    time.sleep(1.0)
+    link.drain()
+    b = link.recv("ATTITUDE")
+    dt_wall = time.monotonic() - t_wall
+    dt_sim = (b.time_boot_ms - a.time_boot_ms) / 1000.0
+    assert dt_sim == pytest.approx(5.0 * dt_wall, rel=0.1)
