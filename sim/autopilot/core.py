@@ -156,8 +156,10 @@ class AutopilotCore:
 
     def _point_mass_yaw(self, sp: Setpoint, dt: float) -> float:
         g = self.cfg.gains
-        err = (sp.yaw_rad - self._pm_yaw + math.pi) % (2.0 * math.pi) - math.pi
-        rate = g.att_p_yaw * err + sp.yaw_rate_rad_s
+        yaw_sp = self._pm_yaw if math.isnan(sp.yaw_rad) else sp.yaw_rad
+        ff = 0.0 if math.isnan(sp.yaw_rate_rad_s) else sp.yaw_rate_rad_s
+        err = (yaw_sp - self._pm_yaw + math.pi) % (2.0 * math.pi) - math.pi
+        rate = g.att_p_yaw * err + ff
         rmax = min(g.yaw_rate_max_rad_s, self.vehicle.rate_max_rad_s)
         rate = min(max(rate, -rmax), rmax)
         return self._pm_yaw + rate * dt

@@ -333,7 +333,11 @@ class MavlinkServer:
             interval = self._interval[mid]
             if interval is None or now_wall < due:
                 continue
-            self._senders[mid]()
+            try:
+                self._senders[mid]()
+            except Exception as exc:  # a bad value must not stop the telemetry or the vehicle
+                self.link.log_once(f"send_error:{mid}", logging.ERROR,
+                                   f"could not send message {mid}: {exc!r}")
             nxt = due + interval
             self._due[mid] = nxt if nxt > now_wall else now_wall + interval
 

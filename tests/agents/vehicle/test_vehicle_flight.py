@@ -20,11 +20,21 @@ START_YAW_DEG = 30.0
 TAKEOFF_ALT_M = 3.0
 
 
+# The default 6-DoF vehicle in real time, and the point mass at twice real time.
+MODELS = [("rigid_body_6dof", 1.0), ("point_mass", 2.0)]
+
+
+@pytest.fixture(scope="module", params=MODELS, ids=[m for m, _ in MODELS])
+def model_speed(request):
+    return request.param
+
+
 @pytest.fixture(scope="module")
-def vehicle():
+def vehicle(model_speed):
+    model, speed = model_speed
     port = free_udp_port()
-    with StandaloneAutopilot(port, start=START, yaw_deg=START_YAW_DEG, sysid=7,
-                             drone_id="photographer-7") as ap:
+    with StandaloneAutopilot(port, start=START, yaw_deg=START_YAW_DEG, sysid=7, model=model,
+                             speed=speed, drone_id="photographer-7") as ap:
         v = Vehicle.connect(port, timeout_s=10.0)
         try:
             yield v
@@ -98,8 +108,9 @@ def test_offboard_position_setpoint_reaches_target(vehicle):
     assert v.flight_mode is FlightMode.OFFBOARD
 
 
-def test_offboard_velocity_setpoint_reaches_velocity(vehicle):
+def test_offboard_velocity_setpoint_reaches_velocity(vehicle, model_speed):
     v = vehicle
+    speed = model_speed[1]
     vel = np.array([-1.5, 1.0, 0.0])
     v.set_velocity(vel, yaw_rate_rad_s=0.4)
     yaw0 = v.yaw_rad
@@ -109,7 +120,7 @@ def test_offboard_velocity_setpoint_reaches_velocity(vehicle):
     np.testing.assert_allclose(v.velocity_W, vel, atol=0.1)
     # Turning at 0.4 rad/s while moving (wrap-safe difference).
     turned = math.atan2(math.sin(v.yaw_rad - yaw0), math.cos(v.yaw_rad - yaw0))
-    assert turned == pytest.approx(0.4 * (time.monotonic() - t0), abs=0.25)
+    assert turned == pytest.approx(0.4 * speed * (time.monotonic() - t0), abs=0.25)
 
 
 def test_offboard_pva_setpoint_reaches_target(vehicle):
