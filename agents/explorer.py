@@ -15,11 +15,13 @@ from typing import Sequence
 import numpy as np
 
 from agents.node import AgentContext, agent_main, known_boxes
-from agents.pilot import Pilot, Stopped, legs_along
+from agents.pilot import Pilot, legs_along
 from agents.planners.astar import PathPlanner
 from agents.planners.coverage import coverage_layers
 from agents.trajectory import Run
+from agents.vehicle import Setpoint
 from protocol import keys
+from protocol.runtime import Stopped
 from protocol.geometry import yaw_of_quat
 from protocol.messages import DetectedPoi, PoiDetections
 from protocol.scenario import home_slot, role_of
@@ -86,7 +88,8 @@ def fly_coverage(ctx: AgentContext) -> int:
         ctx.vehicle.take_off(TAKEOFF_ALT_M)
         here = np.asarray(ctx.vehicle.position_W)
         yaw = yaw_of_quat(ctx.vehicle.q_BW)
-        ctx.vehicle.offboard_start(here, yaw)
+        ctx.vehicle.offboard_start(Setpoint.position(here, yaw_rad=yaw))
+        pilot.start(here, yaw)
         ctx.activity = "exploring"
         transit(pilot, planner, here, layers[0].points_W[0], yaw, float(layers[0].yaws_rad[0]), reporter.poll)
         for k, layer in enumerate(layers):
@@ -105,6 +108,7 @@ def fly_coverage(ctx: AgentContext) -> int:
         pilot.hold_until(home, float(last.yaws_rad[-1]), lambda: pilot.settled_at(home, 0.5, 0.3), 10.0,
                          reporter.poll)
         ctx.activity = "landing"
+        pilot.halt()
         ctx.vehicle.offboard_stop()
         ctx.vehicle.land()
         ctx.vehicle.wait_landed(timeout_s=120.0)

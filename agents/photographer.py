@@ -19,10 +19,12 @@ from typing import Sequence
 import numpy as np
 
 from agents.node import AgentContext, agent_main, known_boxes
-from agents.pilot import Pilot, Stopped, legs_along
+from agents.pilot import Pilot, legs_along
 from agents.planners.astar import PathPlanner
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
+from agents.vehicle import Setpoint
 from protocol import keys
+from protocol.runtime import Stopped
 from protocol.geometry import yaw_of_quat
 from protocol.messages import Assignment, AssignmentProgress, CaptureRequest, Command, PhotoRecord
 from protocol.scenario import home_slot
@@ -75,10 +77,11 @@ class Photographer:
             ctx.vehicle.take_off(TAKEOFF_ALT_M)
             here = np.asarray(ctx.vehicle.position_W)
             self.yaw = yaw_of_quat(ctx.vehicle.q_BW)
-            ctx.vehicle.offboard_start(here, self.yaw)
+            ctx.vehicle.offboard_start(Setpoint.position(here, yaw_rad=self.yaw))
+            self.pilot.start(here, self.yaw)
             self.go_to(here, self.home)
             ctx.activity = "idle"
-            while True:
+            while not ctx.stop.is_set():
                 order = ctx.link.next_order()
                 if isinstance(order, Assignment):
                     self.execute(order)
@@ -86,10 +89,7 @@ class Photographer:
                 elif isinstance(order, Command) and order.command == "land":
                     self.land()
                     break
-                if ctx.stop.is_set():
-                    raise Stopped()
-                self.pilot.hover(self.home, self.yaw)
-                time.sleep(self.pilot.period_s)
+                ctx.stop.wait(0.05)
             while not ctx.stop.wait(0.1):
                 pass  # landed in comm: the link keeps delivering what is queued
         except Stopped:
@@ -98,6 +98,7 @@ class Photographer:
 
     def land(self) -> None:
         self.ctx.activity = "landing"
+        self.pilot.halt()
         self.ctx.vehicle.offboard_stop()
         self.ctx.vehicle.land()
         self.ctx.vehicle.wait_landed(timeout_s=120.0)
@@ -178,8 +179,6 @@ class Photographer:
                     if photo.pois:
                         ctx.link.queue("photo", pid, keys.PHOTO, photo)
                     return photo
-            if self.pilot.last is not None:
-                self.pilot.send(self.pilot.last)  # keep the offboard stream alive while waiting
             time.sleep(0.02)
         log.warning("no photo came back for %s", pid)
         return None

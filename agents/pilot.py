@@ -1,14 +1,15 @@
 """Flies planned legs: streams their setpoints to the autopilot through the vehicle facade.
 
-Setpoints are indexed by sim time and sent at `rate_hz` of wall time (the autopilot carries each
-one forward with its velocity and acceleration until the next, so the stream rate need not scale
-with the speed factor). The only module of the agents that commands the vehicle in flight.
+A streamer thread samples the active leg by sim time and sends it at `rate_hz` of wall time, and
+after the leg's end keeps sending its final setpoint (a hover). So the setpoint stream never
+pauses while the agent plans, waits for a photo or talks to the GCS: an autopilot left without
+setpoints carries the last one forward and then falls back to hold, which is not what we want in
+the middle of a manoeuvre. The only module of the agents that commands the vehicle in flight.
 """
 from __future__ import annotations
 
 import logging
 import threading
-import time
 from typing import Callable, Protocol
 
 import numpy as np
@@ -16,8 +17,11 @@ import numpy as np
 from agents.trajectory import Hold, Run, Setpoint
 from protocol.clock import SimClock
 from protocol.geometry import wrap_angle
+from protocol.runtime import Stopped
 
 log = logging.getLogger(__name__)
+
+_TICK_S = 0.02  # [wall s] how often the flying thread checks progress
 
 
 class Leg(Protocol):
@@ -26,55 +30,85 @@ class Leg(Protocol):
     def sample(self, t: float) -> Setpoint: ...
 
 
-class Stopped(Exception):
-    """The process was asked to stop while flying."""
-
-
 class Pilot:
     def __init__(self, vehicle, clock: SimClock, stop: threading.Event, rate_hz: float = 20.0) -> None:
         self.vehicle = vehicle
         self.clock = clock
         self.stop = stop
         self.period_s = 1.0 / rate_hz
+        self._lock = threading.Lock()
+        self._leg: Leg | None = None
+        self._leg_t0_s = 0.0
         self.last: Setpoint | None = None
+        self.send_errors = 0
+        self._thread: threading.Thread | None = None
 
-    def send(self, sp: Setpoint) -> None:
-        self.vehicle.set_pva(sp.p_W, sp.v_W, sp.a_W, sp.yaw_rad)
-        self.last = sp
+    # ---- the stream -----------------------------------------------------------------------
+    def start(self, p_W: np.ndarray, yaw_rad: float) -> None:
+        """Begin streaming a hover at p_W (call once offboard is active)."""
+        self.set_leg(Hold(p_W, yaw_rad, 0.0))
+        self._thread = threading.Thread(target=self._stream, name="setpoints", daemon=True)
+        self._thread.start()
+
+    def halt(self) -> None:
+        """Stop streaming (before leaving offboard)."""
+        thread, self._thread = self._thread, None
+        if thread is not None:
+            self._leg = None
+            thread.join(timeout=2.0)
+
+    def set_leg(self, leg: Leg) -> None:
+        with self._lock:
+            self._leg, self._leg_t0_s = leg, self.clock.now_s()
+
+    def _stream(self) -> None:
+        while self._thread is not None and not self.stop.is_set():
+            with self._lock:
+                leg, t0 = self._leg, self._leg_t0_s
+            if leg is None:
+                return
+            sp = leg.sample(self.clock.now_s() - t0)
+            try:
+                if isinstance(leg, Hold):  # hovering: a plain position setpoint, no feed-forward
+                    self.vehicle.set_position(sp.p_W, sp.yaw_rad)
+                else:
+                    self.vehicle.set_pva(sp.p_W, sp.v_W, sp.a_W, sp.yaw_rad)
+                self.last = sp
+            except Exception as exc:  # a transient MAVSDK failure must not end the stream
+                self.send_errors += 1
+                if self.send_errors == 1 or self.send_errors % 100 == 0:
+                    log.warning("setpoint not sent (%d so far): %s", self.send_errors, exc)
+            self.stop.wait(self.period_s)
+
+    # ---- flying ---------------------------------------------------------------------------
+    def fly(self, leg: Leg, on_tick: Callable[[], None] | None = None) -> None:
+        """Fly one leg to its end (raises Stopped on a stop request)."""
+        self.set_leg(leg)
+        t_end = self.clock.now_s() + leg.duration_s
+        while self.clock.now_s() < t_end:
+            self._tick(on_tick)
 
     def hover(self, p_W: np.ndarray, yaw_rad: float) -> None:
-        """One setpoint holding a point (call it every period to keep the stream alive)."""
-        self.send(Hold(p_W, yaw_rad, 0.0).sample(0.0))
-
-    def fly(self, leg: Leg, on_tick: Callable[[], None] | None = None) -> None:
-        """Stream one leg from its start to its end (raises Stopped on a stop request)."""
-        t0 = self.clock.now_s()
-        while True:
-            if self.stop.is_set():
-                raise Stopped()
-            t = self.clock.now_s() - t0
-            self.send(leg.sample(t))
-            if on_tick is not None:
-                on_tick()
-            if t >= leg.duration_s:
-                return
-            time.sleep(self.period_s)
+        """Hold a point from now on (returns at once)."""
+        self.set_leg(Hold(p_W, yaw_rad, 0.0))
 
     def hold_until(self, p_W: np.ndarray, yaw_rad: float, done: Callable[[], bool], timeout_s: float,
                    on_tick: Callable[[], None] | None = None) -> bool:
         """Hover at a point until `done()` or `timeout_s` of sim time; returns whether done."""
-        hold = Hold(p_W, yaw_rad, timeout_s)
+        self.hover(p_W, yaw_rad)
         t_end = self.clock.now_s() + timeout_s
         while self.clock.now_s() < t_end:
-            if self.stop.is_set():
-                raise Stopped()
-            self.send(hold.sample(0.0))
-            if on_tick is not None:
-                on_tick()
             if done():
                 return True
-            time.sleep(self.period_s)
-        return False
+            self._tick(on_tick)
+        return done()
+
+    def _tick(self, on_tick: Callable[[], None] | None) -> None:
+        if self.stop.is_set():
+            raise Stopped()
+        if on_tick is not None:
+            on_tick()
+        self.stop.wait(_TICK_S)
 
     def settled_at(self, p_W: np.ndarray, pos_tol_m: float, speed_tol_m_s: float) -> bool:
         p = np.asarray(self.vehicle.position_W)

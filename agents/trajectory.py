@@ -35,8 +35,10 @@ def trapezoid(length_m: float, v_max_m_s: float, a_max_m_s2: float) -> tuple[flo
 
 
 def _profile(t: float, duration: float, t_acc: float, v_peak: float, a: float) -> tuple[float, float, float]:
-    """Arc length, speed and tangential acceleration at time t of a trapezoid."""
-    t = min(max(t, 0.0), duration)
+    """Arc length, speed and tangential acceleration at time t of a trapezoid (at rest after it)."""
+    if t >= duration:
+        return 2 * (0.5 * a * t_acc * t_acc) + v_peak * (duration - 2 * t_acc), 0.0, 0.0
+    t = max(t, 0.0)
     if t < t_acc:
         return 0.5 * a * t * t, a * t, a
     s_acc = 0.5 * a * t_acc * t_acc

@@ -116,13 +116,13 @@ class Launcher:
         team = ",".join(cfg.team)
         self._spawn("gcs", "gcs", common + ["--scenario", scenario_path, "--team", team, "--out", str(cfg.out_dir),
                                             "--mission-timeout", str(cfg.mission_timeout_s)])
-        for drone_id in cfg.team:
+        for index, drone_id in enumerate(cfg.team):
             spec = cfg.scenario.drone(drone_id)
             port = free_udp_port()
             start = ",".join(f"{c:.3f}" for c in spec.start_W)
             self._spawn(f"autopilot-{drone_id}", "sim.autopilot.node",
-                        common + ["--drone-id", drone_id, "--mavlink-port", str(port), "--start", start,
-                                  "--yaw-rad", f"{spec.yaw_rad:.6f}"])
+                        common + ["--drone-id", drone_id, "--mavlink-port", str(port), f"--start={start}",
+                                  f"--yaw-rad={spec.yaw_rad:.6f}", f"--sysid={index + 1}"])
             self._spawn(drone_id, f"agents.{role_of(drone_id)}",
                         common + ["--id", drone_id, "--mavlink-port", str(port), "--scenario", scenario_path,
                                   "--team", team])

@@ -20,12 +20,16 @@ from typing import Callable, NoReturn
 from protocol import keys
 from protocol.bus import Bus
 from protocol.clock import SimClock
-from protocol.errors import ConfigError
+from protocol.errors import ConfigError, FlockSightError
 from protocol.messages import ClockInfo
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
+
+
+class Stopped(FlockSightError):
+    """The process was asked to stop (SIGTERM or Ctrl-C) while waiting or flying."""
 
 
 class OneLineArgumentParser(argparse.ArgumentParser):
@@ -115,6 +119,8 @@ def wait_for_clock(bus: Bus, stop: threading.Event, timeout_s: float = 30.0) -> 
             time.sleep(0.02)
     finally:
         inbox.close()
+    if stop.is_set():
+        raise Stopped()
     raise TimeoutError(f"no sim clock announced on {keys.clock(bus.ns)} within {timeout_s:.0f} s")
 
 
@@ -130,7 +136,7 @@ def run_main(body: Callable[[], int], tag: str) -> int:
         log.error("%s", exc)
         print(f"{tag}: error: {exc}", file=sys.stderr)
         return EXIT_FAILURE
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Stopped):
         return EXIT_OK
 
 

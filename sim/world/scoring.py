@@ -51,7 +51,7 @@ def q_area(cam: CameraModel, cfg: ScoringConfig, r_S: np.ndarray) -> float:
     h = cfg.face_m / 2.0
     overlap_x = max(0.0, min(x + h, half_w) - max(x - h, -half_w))
     overlap_y = max(0.0, min(y + h, half_h) - max(y - h, -half_h))
-    return overlap_x * overlap_y / (cfg.face_m * cfg.face_m)
+    return min(1.0, overlap_x * overlap_y / (cfg.face_m * cfg.face_m))  # rounding can pass 1 by 1 ulp
 
 
 def photo_quality(cam: CameraModel, cfg: ScoringConfig, poi_W: np.ndarray, p_W: np.ndarray,

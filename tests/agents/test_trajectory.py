@@ -46,3 +46,12 @@ def test_turn_on_the_spot_and_hold():
     assert turn.sample(1.0).yaw_rad == pytest.approx(0.8)
     hold = Hold(np.array([1.0, 2.0, 3.0]), 0.5, 4.0)
     assert np.allclose(hold.sample(2.0).p_W, [1, 2, 3]) and hold.sample(2.0).yaw_rad == 0.5
+
+
+def test_a_finished_run_is_at_rest_with_no_acceleration_feed_forward():
+    # An acceleration feed-forward left at the end of a move would push the vehicle on its own.
+    for length in (20.0, 2.0):
+        run = Run(np.array([[0, 0, 0], [length, 0, 0]], float), np.zeros(2), 4.0, 2.0)
+        end = run.sample(run.duration_s)
+        assert np.allclose(end.p_W, [length, 0, 0]) and np.allclose(end.v_W, 0) and np.allclose(end.a_W, 0)
+        assert np.allclose(run.sample(run.duration_s - 1e-3).a_W, [-2, 0, 0])
