@@ -278,7 +278,7 @@ def run_mission(cfg: MissionConfig) -> int:
     error = ""
     t0 = time.time()
     try:
-        print(f"FlockSight: {cfg.scenario.name}, team {', '.join(cfg.team)}, speed x{cfg.speed:g}, "
+        print(f"FlockSight run {launcher.run_id}: {cfg.scenario.name}, team {', '.join(cfg.team)}, speed x{cfg.speed:g}, "
               f"results in {cfg.out_dir}", flush=True)
         launcher.start()
         final = launcher.watch(stop)
