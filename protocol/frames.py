@@ -23,10 +23,8 @@ from typing import Sequence
 import numpy as np
 
 _H = math.sqrt(0.5)
-# q_NE: rotation taking ENU vectors into NED (180 deg about the axis (1, 1, 0)/sqrt 2).
-_Q_NED_FROM_ENU = np.array([0.0, _H, _H, 0.0])
-# q_LR: rotation taking FRD vectors into FLU (180 deg about body x); its own inverse.
-_Q_FLU_FROM_FRD = np.array([0.0, 1.0, 0.0, 0.0])
+# q_NE = [0, h, h, 0]: rotation taking ENU vectors into NED (180 deg about (1, 1, 0)/sqrt 2).
+# q_LR = [0, 1, 0, 0]: rotation taking FRD vectors into FLU (180 deg about body x).
 
 EARTH_RADIUS_M = 6378137.0  # [m] WGS-84 equatorial radius, used for the local tangent plane
 
@@ -51,37 +49,44 @@ def frd_to_flu(v_frd: Sequence[float]) -> np.ndarray:
     return np.array([float(v_frd[0]), -float(v_frd[1]), -float(v_frd[2])])
 
 
+def _qmul(a, b) -> tuple[float, float, float, float]:
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw)
+
+
 def quat_multiply(a: Sequence[float], b: Sequence[float]) -> np.ndarray:
     """Hamilton product a * b of scalar-first quaternions."""
-    aw, ax, ay, az = (float(x) for x in a)
-    bw, bx, by, bz = (float(x) for x in b)
-    return np.array([
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ])
+    return np.array(_qmul([float(c) for c in a], [float(c) for c in b]))
 
 
-def _canonical(q: np.ndarray) -> np.ndarray:
-    n = float(np.linalg.norm(q))
+def _canonical(q) -> np.ndarray:
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     if not n > 0.0:
         raise ValueError("quaternion has zero norm")
-    q = q / n
-    return -q if q[0] < 0.0 else q
+    if q[0] < 0.0:
+        n = -n
+    return np.array((q[0] / n, q[1] / n, q[2] / n, q[3] / n))
+
+
+def _fixed_rotations(q) -> np.ndarray:
+    # q_NE * q * q_LR. Both fixed rotations are 180 deg turns, hence their own inverses, so
+    # this one function converts in both directions.
+    t = _qmul((0.0, _H, _H, 0.0), [float(c) for c in q])
+    return _canonical(_qmul(t, (0.0, 1.0, 0.0, 0.0)))
 
 
 def quat_enu_flu_to_ned_frd(q_BW_enu: Sequence[float]) -> np.ndarray:
     """Attitude body(FLU)->world(ENU) -> attitude body(FRD)->world(NED), normalised, w >= 0."""
-    q = quat_multiply(quat_multiply(_Q_NED_FROM_ENU, q_BW_enu), _Q_FLU_FROM_FRD)
-    return _canonical(q)
+    return _fixed_rotations(q_BW_enu)
 
 
 def quat_ned_frd_to_enu_flu(q_BW_ned: Sequence[float]) -> np.ndarray:
     """Attitude body(FRD)->world(NED) -> attitude body(FLU)->world(ENU), normalised, w >= 0."""
-    # Both fixed rotations are 180 deg turns, hence their own inverses.
-    q = quat_multiply(quat_multiply(_Q_NED_FROM_ENU, q_BW_ned), _Q_FLU_FROM_FRD)
-    return _canonical(q)
+    return _fixed_rotations(q_BW_ned)
 
 
 def wrap_pi(angle_rad: float) -> float:

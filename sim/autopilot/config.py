@@ -32,7 +32,8 @@ class AutopilotConfig:
     origin_lat_deg: float = 47.397742  # [deg] geodetic latitude of the world origin
     origin_lon_deg: float = 8.545594  # [deg] geodetic longitude of the world origin
     origin_alt_m: float = 488.0  # [m] AMSL altitude of the world origin
-    physics_rate_hz: float = 250.0  # [Hz] sim-time physics + control rate (>= 200)
+    physics_rate_hz: float = 250.0  # [Hz] sim-time physics + attitude-control rate (>= 200)
+    outer_loop_divisor: int = 2  # [-] modes + position loop run every N-th physics step
     telemetry_rate_hz: float = 50.0  # [Hz] wall rate of position/attitude telemetry
     state_rate_hz: float = 50.0  # [Hz] wall rate of the on_state callback
     vehicle: VehicleParams = field(default_factory=VehicleParams)
@@ -66,6 +67,9 @@ class AutopilotConfig:
             raise ConfigError(f"autopilot.origin_alt_m: must be finite, got {self.origin_alt_m}")
         if not 200.0 <= self.physics_rate_hz <= 2000.0:
             raise ConfigError(f"autopilot.physics_rate_hz: must be in [200, 2000], got {self.physics_rate_hz}")
+        if not (isinstance(self.outer_loop_divisor, int) and 1 <= self.outer_loop_divisor <= 10):
+            raise ConfigError(
+                f"autopilot.outer_loop_divisor: must be an integer in [1, 10], got {self.outer_loop_divisor}")
         if not 1.0 <= self.telemetry_rate_hz <= 200.0:
             raise ConfigError(f"autopilot.telemetry_rate_hz: must be in [1, 200], got {self.telemetry_rate_hz}")
         if not 1.0 <= self.state_rate_hz <= 500.0:

@@ -65,6 +65,8 @@ class AutopilotCore:
         self._limits_version = -1
         self._limits = MotionLimits()
         self.last_setpoint: Setpoint | None = None  # what the controller tracked last step
+        self._demand = None  # held between outer-loop ticks; None = recompute next step
+        self._acc = (0.0, 0.0, 0.0)
 
     # ---- time ----------------------------------------------------------------------------
     @property
@@ -84,18 +86,23 @@ class AutopilotCore:
 
     # ---- commands (act at the current sim time) -----------------------------------------
     def arm(self) -> tuple[CommandResult, str]:
+        self._demand = None
         return self.modes.arm(self.t_s, self.x)
 
     def disarm(self, force: bool = False) -> tuple[CommandResult, str]:
+        self._demand = None
         return self.modes.disarm(self.t_s, self.x, force)
 
     def takeoff(self, alt_rel_m: float | None = None) -> tuple[CommandResult, str]:
+        self._demand = None
         return self.modes.takeoff(self.t_s, self.x, alt_rel_m)
 
     def land(self) -> tuple[CommandResult, str]:
+        self._demand = None
         return self.modes.land(self.t_s, self.x)
 
     def set_mode(self, main: int, sub: int) -> tuple[CommandResult, str]:
+        self._demand = None
         return self.modes.set_mode(self.t_s, self.x, main, sub)
 
     def offboard_setpoint(self, sp: Setpoint) -> None:
@@ -104,6 +111,8 @@ class AutopilotCore:
             sp = Setpoint(t_s=self.t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, yaw_rad=sp.yaw_rad,
                           yaw_rate_rad_s=sp.yaw_rate_rad_s)
         self.modes.offboard_setpoint(self.t_s, sp, self.x)
+        if self.modes.mode is NavMode.OFFBOARD:
+            self._demand = None
 
     # ---- the step ------------------------------------------------------------------------
     def _motion_limits(self) -> MotionLimits:
@@ -117,41 +126,51 @@ class AutopilotCore:
         return self._limits
 
     def step(self) -> None:
-        """One fixed step: modes -> controller -> physics -> battery."""
+        """One fixed step. Every `outer_loop_divisor`-th step (and right after a command) the
+        modes and the position loop run; the attitude loop and the physics run every step."""
         t = self.t_s
         dt = self.dt_s
         x = self.x
         veh = self.vehicle
-        demand = self.modes.tick(t, x)
+        div = self.cfg.outer_loop_divisor
+        if self._demand is None or self._k % div == 0:
+            demand = self.modes.tick(t, x)
+            self._demand = demand
+            if demand.kind is DemandKind.TRACK:
+                self.last_setpoint = demand.setpoint
+                self._acc = self.pos_ctl.update(x[0:3], x[3:6], demand.setpoint,
+                                                self._motion_limits(), dt * div)
+            else:
+                self.pos_ctl.reset()
+                self.last_setpoint = None
+            self.battery = drain(self.battery, self.thrust_n, veh.hover_thrust_n, dt * div,
+                                 self.cfg.battery)
+        demand = self._demand
         if self._gusty:
             self.wind_W = dyn.step_wind(self.wind_W, dt, self.cfg.gusts, self._rng)
             self._wind = tuple(self.wind_W.tolist())
         v_old = (x[3], x[4], x[5])
         if demand.kind is DemandKind.TRACK:
             sp = demand.setpoint
-            self.last_setpoint = sp
-            acc = self.pos_ctl.update(x[0:3], x[3:6], sp, self._motion_limits(), dt)
+            acc = self._acc
             if self.cfg.model is VehicleModel.RIGID_BODY_6DOF:
                 thrust, moment = self.att_ctl.update((x[6], x[7], x[8], x[9]), (x[10], x[11], x[12]),
                                                      acc, sp.yaw_rad, sp.yaw_rate_rad_s)
-                new = dyn._rk4_list(tuple(x), thrust, moment, dt, veh, self._wind)
+                new = dyn._rk4_list(x, thrust, moment, dt, veh, self._wind)
             else:
                 self._pm_yaw = self._point_mass_yaw(sp, dt)
                 new = dyn._point_mass_list(x, acc, self._pm_yaw, dt, veh, self._wind)
                 thrust = veh.mass_kg * math.sqrt(acc[0] ** 2 + acc[1] ** 2 + (acc[2] + GRAVITY_M_S2) ** 2)
         else:
-            self.pos_ctl.reset()
-            self.last_setpoint = None
             thrust = _IDLE_THRUST_FRAC * veh.thrust_max_n if demand.kind is DemandKind.IDLE else 0.0
             if self.cfg.model is VehicleModel.RIGID_BODY_6DOF:
-                new = dyn._rk4_list(tuple(x), thrust, (0.0, 0.0, 0.0), dt, veh, self._wind)
+                new = dyn._rk4_list(x, thrust, (0.0, 0.0, 0.0), dt, veh, self._wind)
             else:
                 a_idle = (0.0, 0.0, thrust / veh.mass_kg - GRAVITY_M_S2)
                 new = dyn._point_mass_list(x, a_idle, self._pm_yaw, dt, veh, self._wind)
         self.x = new
         self.thrust_n = thrust
         self.a_W = ((new[3] - v_old[0]) / dt, (new[4] - v_old[1]) / dt, (new[5] - v_old[2]) / dt)
-        self.battery = drain(self.battery, thrust, veh.hover_thrust_n, dt, self.cfg.battery)
         self._k += 1
 
     def _point_mass_yaw(self, sp: Setpoint, dt: float) -> float:

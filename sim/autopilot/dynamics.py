@@ -154,7 +154,7 @@ def _deriv(s, T, Mx, My, Mz, m, Jx, Jy, Jz, c_m, wind):
 
 
 def _axpy(s, k, h):
-    return tuple(si + h * ki for si, ki in zip(s, k))
+    return [si + h * ki for si, ki in zip(s, k)]
 
 
 def _ground_contact(out: list, thrust_up_n: float, weight_n: float) -> None:
@@ -184,9 +184,9 @@ def step_rigid_body(x: np.ndarray, thrust_n: float, moment_B, dt_s: float,
     return np.array(_rk4_list(s, thrust_n, moment_B, dt_s, params, wind_W))
 
 
-def _rk4_list(s: tuple, thrust_n: float, moment_B, dt_s: float, params: VehicleParams,
+def _rk4_list(s, thrust_n: float, moment_B, dt_s: float, params: VehicleParams,
               wind_W) -> list:
-    """RK4 on a 13-tuple; returns the new state as a list (floor applied, q renormalised)."""
+    """RK4 on a 13-sequence; returns the new state as a list (floor applied, q renormalised)."""
     T = min(max(float(thrust_n), 0.0), params.thrust_max_n)
     mmx, mmy, mmz = params.moment_max_n_m
     Mx = min(max(float(moment_B[0]), -mmx), mmx)

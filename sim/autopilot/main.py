@@ -76,6 +76,7 @@ def run(cfg: AutopilotConfig, clock: SimClock, on_state: OnState | None = None,
     state_errors = 0
     try:
         server.send_heartbeat()
+        link.flush()
         while not stop.is_set():
             target = clock.now_s()
             core.advance_to(target, max_steps)
@@ -88,6 +89,7 @@ def run(cfg: AutopilotConfig, clock: SimClock, on_state: OnState | None = None,
             _drain_events(core, prefix)
             now = time.monotonic()
             server.send_due(now)
+            link.flush()
             if on_state is not None and now >= next_state:
                 next_state = max(next_state + state_interval, now)
                 try:

@@ -6,6 +6,11 @@ any other address that talks to it (seen within the last `PEER_TIMEOUT_S`).
 
 Received bytes go through pymavlink's parser in robust mode: a malformed packet becomes a
 "bad data" item that is counted and logged once per kind, never an exception.
+
+Outgoing packets are batched: everything sent during one loop iteration goes out in as few
+datagrams as fit `MAX_BATCH_BYTES` when the loop calls `flush()` (MAVLink over UDP allows
+several packets per datagram; MAVSDK and pymavlink parse them all). One sendto per iteration
+instead of one per message cuts the kernel cost, the main CPU cost of telemetry.
 """
 from __future__ import annotations
 
@@ -21,6 +26,7 @@ log = logging.getLogger(__name__)
 
 COMPONENT_ID = 1  # MAV_COMP_ID_AUTOPILOT1
 PEER_TIMEOUT_S = 5.0  # [s] wall: forget a replying peer after this long without packets
+MAX_BATCH_BYTES = 1200  # [B] flush a batch before it grows past this (stays under the MTU)
 _MAX_DATAGRAM = 65535
 
 
@@ -31,7 +37,7 @@ class _Fanout:
         self._link = link
 
     def write(self, buf: bytes) -> None:
-        self._link._sendto_all(buf)
+        self._link._queue(buf)
 
 
 class MavlinkLink:
@@ -47,6 +53,7 @@ class MavlinkLink:
         self.mav = mavlink.MAVLink(_Fanout(self), srcSystem=self.sysid, srcComponent=COMPONENT_ID)
         self.mav.robust_parsing = True
         self._peers: dict[tuple[str, int], float] = {}  # addr -> wall time of the last packet
+        self._pending = bytearray()
         self.counters: dict[str, int] = {"rx": 0, "tx": 0, "bad": 0, "send_errors": 0}
         self._logged: set[str] = set()
 
@@ -63,6 +70,18 @@ class MavlinkLink:
         if key not in self._logged:
             self._logged.add(key)
             log.log(level, "%s%s (logged once; counted as %r)", self._prefix, text, key)
+
+    def _queue(self, buf: bytes) -> None:
+        if len(self._pending) + len(buf) > MAX_BATCH_BYTES:
+            self.flush()
+        self._pending += buf
+
+    def flush(self) -> None:
+        """Send the queued packets (call once per loop iteration)."""
+        if self._pending:
+            data = bytes(self._pending)
+            self._pending.clear()
+            self._sendto_all(data)
 
     def _sendto_all(self, buf: bytes) -> None:
         now = time.monotonic()
@@ -81,7 +100,7 @@ class MavlinkLink:
                 self.log_once(f"send_error:{exc.errno}", logging.DEBUG, f"send to {addr} failed: {exc}")
 
     def send(self, msg) -> None:
-        """Pack and send a pymavlink message object to every peer."""
+        """Pack and queue a pymavlink message object for every peer (sent on `flush`)."""
         self.mav.send(msg)
 
     def receive(self) -> list:
@@ -115,6 +134,7 @@ class MavlinkLink:
 
     def close(self) -> None:
         try:
+            self.flush()
             self.sock.close()
         except OSError:
             pass

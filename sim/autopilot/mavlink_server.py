@@ -112,6 +112,8 @@ class MavlinkServer:
             mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._send_autopilot_version,
         }
         self._last_hb_key = None
+        self._q_ned_at = None
+        self._q_ned_cache = None
         self._last_landed_state = None
         self._handlers = {
             "COMMAND_LONG": self._on_command_long,
@@ -384,7 +386,12 @@ class MavlinkServer:
             int(round(rel * 1000.0)), _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0), hdg)
 
     def _q_ned(self):
-        return frames.quat_enu_flu_to_ned_frd(self.core.x[6:10])
+        # ATTITUDE and ATTITUDE_QUATERNION go out together: convert once per physics step.
+        k = self.core.t_s
+        if self._q_ned_at != k:
+            self._q_ned_cache = frames.quat_enu_flu_to_ned_frd(self.core.x[6:10])
+            self._q_ned_at = k
+        return self._q_ned_cache
 
     def _send_attitude(self) -> None:
         x = self.core.x

@@ -23,7 +23,10 @@ def test_run_calls_on_state_at_its_rate_and_follows_the_clock(speed):
     states = []
     stop = threading.Event()
     result = []
-    th = threading.Thread(target=lambda: result.append(run(cfg, clock, lambda t, s: states.append((t, s)), stop)))
+    def on_state(t, s):
+        states.append((t, s, time.monotonic()))
+
+    th = threading.Thread(target=lambda: result.append(run(cfg, clock, on_state, stop)))
     th.start()
     try:
         link = RawLink(port)
@@ -36,11 +39,11 @@ def test_run_calls_on_state_at_its_rate_and_follows_the_clock(speed):
     assert result == [0]
     assert not th.is_alive()
     n = len(states)
-    assert 60 <= n <= 100  # ~40 Hz wall over ~2.1 s
-    t_first, t_last = states[0][0], states[-1][0]
-    wall = 2.0
-    assert (t_last - t_first) == pytest.approx(speed * wall, rel=0.15)  # sim time runs at speed
-    t, s = states[-1]
+    wall = states[-1][2] - states[0][2]
+    assert n == pytest.approx(40.0 * wall, rel=0.15)  # ~40 Hz wall
+    sim = states[-1][0] - states[0][0]
+    assert sim == pytest.approx(speed * wall, rel=0.05)  # sim time runs at the speed factor
+    t, s, _ = states[-1]
     assert isinstance(s, AutopilotState) and s.t_s == t
     assert s.p_W == pytest.approx((1.0, 2.0, 0.0)) and s.mode is NavMode.AUTO_LOITER
     assert s.armed is False and s.landed is True
