@@ -89,3 +89,7 @@ class FlightControl:
     def hold(self) -> None:
         """Hold the current position (PX4 AUTO_LOITER)."""
         _mavsdk.call("hold()", self._action.hold)
+
+    def return_to_launch(self) -> None:
+        """Climb to RTL_RETURN_ALT, fly home, land (returns at once; DENIED when landed)."""
+        _mavsdk.call("return_to_launch()", self._action.return_to_launch)

@@ -160,6 +160,9 @@ class Vehicle:
     def hold(self) -> None:
         self.flight.hold()
 
+    def return_to_launch(self) -> None:
+        self.flight.return_to_launch()
+
     # ---- offboard ------------------------------------------------------------------------
     def offboard_start(self, initial: Setpoint | None = None) -> None:
         """Enter offboard, sending `initial` first (needed unless a setpoint was already set)."""

@@ -6,6 +6,7 @@ the vehicle cleanly (exit code 0).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import math
 import signal
@@ -72,15 +73,17 @@ def _parser() -> argparse.ArgumentParser:
                    help="run one vehicle without a world or Zenoh (required for this entry point)")
     p.add_argument("--mavlink-port", type=_int_in(1, 65535), required=True,
                    help="UDP port the client listens on (udpin://127.0.0.1:PORT)")
-    p.add_argument("--start", type=_xyz, default=(0.0, 0.0, 0.0), help="start x,y,z [m] world ENU")
-    p.add_argument("--yaw-deg", type=_finite, default=0.0, help="start heading [deg] ENU (0 = east)")
+    p.add_argument("--config", default=None,
+                   help="AutopilotConfig as .json/.toml; the options below override it")
+    p.add_argument("--start", type=_xyz, default=None, help="start x,y,z [m] world ENU (0,0,0)")
+    p.add_argument("--yaw-deg", type=_finite, default=None, help="start heading [deg] ENU (0 = east)")
     p.add_argument("--speed", type=_speed, default=1.0, help="sim speed factor (0, 100]")
     p.add_argument("--epoch-wall-s", type=_finite, default=None,
                    help="wall time (Unix s) of sim t = 0, to share a clock (default: now)")
-    p.add_argument("--sysid", type=_int_in(1, 254), default=1, help="MAVLink system id")
+    p.add_argument("--sysid", type=_int_in(1, 254), default=None, help="MAVLink system id (1)")
     p.add_argument("--drone-id", default=None, help="drone id for log lines (default drone-<sysid>)")
-    p.add_argument("--model", choices=[m.value for m in VehicleModel],
-                   default=VehicleModel.RIGID_BODY_6DOF.value, help="vehicle physics")
+    p.add_argument("--model", choices=[m.value for m in VehicleModel], default=None,
+                   help=f"vehicle physics (default {VehicleModel.RIGID_BODY_6DOF.value})")
     p.add_argument("--log-level", type=str.upper, default="WARNING",
                    choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="log level (default WARNING)")
     return p
@@ -95,10 +98,21 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=args.log_level, stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
-        cfg = AutopilotConfig(mavlink_port=args.mavlink_port, sysid=args.sysid,
-                              drone_id=args.drone_id or f"drone-{args.sysid}",
-                              model=VehicleModel(args.model), start_W=args.start,
-                              yaw_rad=math.radians(args.yaw_deg))
+        base = AutopilotConfig.from_file(args.config) if args.config else AutopilotConfig()
+        overrides = {"mavlink_port": args.mavlink_port}
+        if args.sysid is not None:
+            overrides["sysid"] = args.sysid
+        if args.model is not None:
+            overrides["model"] = VehicleModel(args.model)
+        if args.start is not None:
+            overrides["start_W"] = args.start
+        if args.yaw_deg is not None:
+            overrides["yaw_rad"] = math.radians(args.yaw_deg)
+        if args.drone_id is not None:
+            overrides["drone_id"] = args.drone_id
+        elif not args.config:
+            overrides["drone_id"] = f"drone-{overrides.get('sysid', base.sysid)}"
+        cfg = dataclasses.replace(base, **overrides)
         clock = (SimClock.starting_now(speed=args.speed) if args.epoch_wall_s is None
                  else SimClock(epoch_wall_s=args.epoch_wall_s, speed=args.speed))
     except ConfigError as exc:

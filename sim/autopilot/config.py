@@ -1,8 +1,14 @@
-"""Typed configuration of one autopilot process."""
+"""Typed configuration of one autopilot process, loadable from a JSON or TOML file."""
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
+import tomllib
+import typing
 from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
 
 from protocol.errors import ConfigError
 from sim.autopilot.battery import BatteryParams
@@ -78,3 +84,73 @@ class AutopilotConfig:
             ParamStore(dict(self.params))
         except ValueError as exc:
             raise ConfigError(f"autopilot.params: {exc}") from None
+
+    @classmethod
+    def from_dict(cls, data: typing.Mapping[str, typing.Any]) -> "AutopilotConfig":
+        """Build from plain data (nested tables for vehicle/gains/timings/battery/gusts; `params`
+        as a table {NAME: value}). Unknown keys and wrong types raise ConfigError naming them."""
+        return _build(cls, data, "autopilot")
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> "AutopilotConfig":
+        """Load a .json or .toml file (see `from_dict`)."""
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+            data = tomllib.loads(text) if path.suffix == ".toml" else json.loads(text)
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"autopilot config {path}: {exc}") from None
+        if not isinstance(data, dict):
+            raise ConfigError(f"autopilot config {path}: top level must be a table")
+        return cls.from_dict(data)
+
+
+def _build(cls, data, prefix: str):
+    if not isinstance(data, typing.Mapping):
+        raise ConfigError(f"{prefix}: must be a table, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in data.items():
+        if key not in names:
+            raise ConfigError(f"{prefix}.{key}: unknown key")
+        kwargs[key] = _convert(hints[key], value, f"{prefix}.{key}")
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:
+        raise ConfigError(f"{prefix}: {exc}") from None
+
+
+def _convert(tp, value, name: str):
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        return _build(tp, value, name)
+    if isinstance(tp, type) and issubclass(tp, Enum):
+        try:
+            return tp(value)
+        except ValueError:
+            raise ConfigError(f"{name}: must be one of {[m.value for m in tp]}, got {value!r}") from None
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if isinstance(value, typing.Mapping):  # params = {NAME = value}
+            value = list(value.items())
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{name}: must be a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], v, f"{name}[{i}]") for i, v in enumerate(value))
+        if len(args) != len(value):
+            raise ConfigError(f"{name}: must have {len(args)} values, got {len(value)}")
+        return tuple(_convert(a, v, f"{name}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{name}: must be a number, got {value!r}")
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{name}: must be an integer, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{name}: must be a string, got {value!r}")
+        return value
+    return value

@@ -62,7 +62,8 @@ def run(cfg: AutopilotConfig, clock: SimClock, on_state: OnState | None = None,
     alog = _SimTimeLog(log, cfg.drone_id, core)
     prefix = cfg.drone_id
     try:
-        link = MavlinkLink(cfg.mavlink_port, cfg.sysid, cfg.host, log_prefix=f"[{cfg.drone_id}] ")
+        link = MavlinkLink(cfg.mavlink_port, cfg.sysid, cfg.host,
+                           log_prefix=lambda: f"[{cfg.drone_id} t={core.t_s:.2f}] ")
     except OSError as exc:
         alog.error("cannot open the MAVLink socket: %s", exc)
         return 1

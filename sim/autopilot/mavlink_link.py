@@ -18,6 +18,7 @@ import logging
 import os
 import socket
 import time
+from typing import Callable
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402  (needs MAVLINK20 first)
@@ -43,10 +44,11 @@ class _Fanout:
 class MavlinkLink:
     """One UDP endpoint speaking MAVLink 2 as (sysid, compid 1)."""
 
-    def __init__(self, port: int, sysid: int, host: str = "127.0.0.1", log_prefix: str = "") -> None:
+    def __init__(self, port: int, sysid: int, host: str = "127.0.0.1",
+                 log_prefix: Callable[[], str] | str = "") -> None:
         self.target = (host, int(port))
         self.sysid = int(sysid)
-        self._prefix = log_prefix
+        self._prefix = log_prefix if callable(log_prefix) else (lambda: log_prefix)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, 0))
         self.sock.setblocking(False)
@@ -69,7 +71,7 @@ class MavlinkLink:
         self.counters[key] = self.counters.get(key, 0) + 1
         if key not in self._logged:
             self._logged.add(key)
-            log.log(level, "%s%s (logged once; counted as %r)", self._prefix, text, key)
+            log.log(level, "%s%s (logged once; counted as %r)", self._prefix(), text, key)
 
     def _queue(self, buf: bytes) -> None:
         if len(self._pending) + len(buf) > MAX_BATCH_BYTES:

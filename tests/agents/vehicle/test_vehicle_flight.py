@@ -143,6 +143,14 @@ def test_offboard_stop_holds(vehicle):
     assert v.in_air
 
 
+def test_return_to_launch_then_hold(vehicle):
+    # In the air RTL is accepted; switch straight back to hold (the flight goes on).
+    vehicle.return_to_launch()
+    assert wait(lambda: vehicle.flight_mode is FlightMode.RETURN_TO_LAUNCH, 2.0)
+    vehicle.hold()
+    assert wait(lambda: vehicle.flight_mode is FlightMode.HOLD, 2.0)
+
+
 def test_disarm_in_air_is_denied(vehicle):
     with pytest.raises(FlightError) as err:
         vehicle.disarm()
@@ -162,3 +170,6 @@ def test_land_then_disarmed_on_the_ground(vehicle):
     np.testing.assert_allclose(p[:2], xy, atol=0.2)
     np.testing.assert_allclose(v.velocity_W, 0.0, atol=1e-6)
     assert v.battery.remaining < 1.0  # flying used charge
+    with pytest.raises(FlightError) as err:
+        v.return_to_launch()  # nothing to return from on the ground
+    assert err.value.result is FlightResult.DENIED

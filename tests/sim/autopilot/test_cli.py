@@ -60,6 +60,15 @@ def test_signal_stops_cleanly_with_exit_0(sig):
         ap.stop()
 
 
+def test_bad_config_file_gives_one_line_and_exit_2(tmp_path):
+    bad = tmp_path / "ap.toml"
+    bad.write_text("[vehicle]\nmass = 2.0\n")
+    r = run_cli("--standalone", "--mavlink-port", "14540", "--config", str(bad))
+    assert r.returncode == 2
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "autopilot.vehicle.mass" in lines[0], r.stderr
+
+
 def test_help_exits_0():
     r = run_cli("--help")
     assert r.returncode == 0 and "--mavlink-port" in r.stdout
