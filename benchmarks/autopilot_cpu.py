@@ -76,15 +76,19 @@ def main() -> int:
             threads.append(th)
         time.sleep(args.warmup_s)
         before = [cpu_seconds(p.pid) for p in procs]
+        own0 = time.process_time()
         t0 = time.monotonic()
         time.sleep(args.duration_s)
         wall = time.monotonic() - t0
         after = [cpu_seconds(p.pid) for p in procs]
+        own = time.process_time() - own0
         print(f"autopilot CPU share over {wall:.1f} s wall, side by side "
               f"({len(procs)} autopilots + their MAVSDK clients, {os.cpu_count()} cores):")
         for (model, speed), p, b, a in zip(runs, procs, before, after):
             print(f"  model {model:16s} speed {speed:4g}: {100.0 * (a - b) / wall:5.1f} % of one core"
                   f" (pid {p.pid})")
+        print(f"  (this process: {len(vehicles)} MAVSDK clients streaming setpoints, "
+              f"{100.0 * own / wall:.1f} % of one core, {100.0 * own / wall / len(vehicles):.1f} % each)")
         for v in vehicles:
             mode = v.flight_mode.value
             if mode != "offboard":
