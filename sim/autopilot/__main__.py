@@ -84,6 +84,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--drone-id", default=None, help="drone id for log lines (default drone-<sysid>)")
     p.add_argument("--model", choices=[m.value for m in VehicleModel], default=None,
                    help=f"vehicle physics (default {VehicleModel.RIGID_BODY_6DOF.value})")
+    p.add_argument("--truth-csv", default=None,
+                   help="write the ground truth (t_s, p_W, v_W, q_BW, armed, mode) to this CSV "
+                        "at the state rate")
     p.add_argument("--log-level", type=str.upper, default="WARNING",
                    choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="log level (default WARNING)")
     return p
@@ -125,7 +128,21 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, _on_signal)
     signal.signal(signal.SIGINT, _on_signal)
-    return run(cfg, clock, stop=stop)
+    if args.truth_csv is None:
+        return run(cfg, clock, stop=stop)
+    try:
+        out = open(args.truth_csv, "w", encoding="utf-8")
+    except OSError as exc:
+        sys.stderr.write(f"{PROG}: error: argument --truth-csv: {exc}\n")
+        return 2
+    with out:
+        out.write("t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,qw,qx,qy,qz,armed,mode\n")
+
+        def on_state(t_s, s) -> None:
+            out.write("%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.7f,%.7f,%.7f,%.7f,%d,%s\n" % (
+                t_s, *s.p_W, *s.v_W, *s.q_BW, s.armed, s.mode.name))
+
+        return run(cfg, clock, on_state=on_state, stop=stop)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, field
 
 from protocol.errors import ConfigError
-from sim.autopilot.dynamics import GRAVITY_M_S2, VehicleParams, body_z, _quat_from_b3_yaw
+from sim.autopilot.dynamics import GRAVITY_M_S2, VehicleParams, _quat_from_b3_yaw, body_z, rotate
 
 NAN = float("nan")
 NAN3 = (NAN, NAN, NAN)
@@ -41,6 +41,7 @@ class Setpoint:
     yaw_rad: float = NAN  # [rad] ENU heading (0 = east, counter-clockwise)
     yaw_rate_rad_s: float = NAN  # [rad/s] about world up
     j_W: tuple[float, float, float] = NAN3  # [m/s^3] jerk, estimated by the receiver (not sent)
+    j_horizon_s: float = 0.0  # [s] how long the jerk is extrapolated (then a stays constant)
 
     def same_motion(self, other: "Setpoint") -> bool:
         """True if p, v and a are identical (NaN equals NaN): a repeat of the same sample."""
@@ -56,13 +57,15 @@ def propagate(sp: Setpoint, t_s: float, horizon_s: float) -> Setpoint:
 
     Per axis where the terms are given, with dt = t_s - sp.t_s clipped to [0, horizon_s]:
     p(t) = p + v dt + a dt^2/2 + j dt^3/6, v(t) = v + a dt + j dt^2/2, a(t) = a + j dt,
-    yaw(t) = yaw + yaw_rate dt.
+    yaw(t) = yaw + yaw_rate dt. The jerk acts only for the first `sp.j_horizon_s`; after that
+    the acceleration it reached stays constant (a lost stream must not extrapolate cubically).
     """
     dt = min(max(t_s - sp.t_s, 0.0), horizon_s)
     if dt == 0.0:
         return sp
     p, v, a, j = sp.p_W, sp.v_W, sp.a_W, sp.j_W
-    dt2 = dt * dt
+    tj = min(dt, sp.j_horizon_s)  # jerk phase
+    tc = dt - tj  # constant-acceleration phase after it
     np_ = []
     nv = []
     na = []
@@ -71,20 +74,26 @@ def propagate(sp: Setpoint, t_s: float, horizon_s: float) -> Setpoint:
         vi0 = 0.0 if _isnan(vi) else vi
         ai0 = 0.0 if _isnan(ai) else ai
         ji0 = 0.0 if _isnan(ji) else ji
-        np_.append(pi if _isnan(pi) else pi + vi0 * dt + 0.5 * ai0 * dt2 + ji0 * dt2 * dt / 6.0)
-        nv.append(vi if _isnan(vi) else vi + ai0 * dt + 0.5 * ji0 * dt2)
-        na.append(ai if _isnan(ai) else ai + ji0 * dt)
+        # end of the jerk phase
+        a1 = ai0 + ji0 * tj
+        v1 = vi0 + ai0 * tj + 0.5 * ji0 * tj * tj
+        d1 = vi0 * tj + 0.5 * ai0 * tj * tj + ji0 * tj * tj * tj / 6.0
+        np_.append(pi if _isnan(pi) else pi + d1 + v1 * tc + 0.5 * a1 * tc * tc)
+        nv.append(vi if _isnan(vi) else v1 - vi0 + vi + a1 * tc)
+        na.append(ai if _isnan(ai) else a1)
     yaw = sp.yaw_rad
     if not _isnan(yaw) and not _isnan(sp.yaw_rate_rad_s):
         yaw = yaw + sp.yaw_rate_rad_s * dt
+    jerk_left = sp.j_horizon_s - tj
     return Setpoint(t_s=t_s, p_W=(np_[0], np_[1], np_[2]), v_W=(nv[0], nv[1], nv[2]),
                     a_W=(na[0], na[1], na[2]), yaw_rad=yaw, yaw_rate_rad_s=sp.yaw_rate_rad_s,
-                    j_W=j)
+                    j_W=j if jerk_left > 0.0 else NAN3, j_horizon_s=max(jerk_left, 0.0))
 
 
 def estimate_jerk(prev: Setpoint, new: Setpoint, window_s: float, limit_m_s3: float) -> tuple:
     """Backward-difference jerk between two acceleration samples, per axis where both give an
-    acceleration and they are at most `window_s` apart; clipped to +-limit_m_s3. NaN elsewhere."""
+    acceleration and they are at most `window_s` apart; clipped to +-limit_m_s3. NaN elsewhere.
+    (The caller extrapolates it for about one sample interval: see Setpoint.j_horizon_s.)"""
     dt = new.t_s - prev.t_s
     if not 0.0 < dt <= window_s:
         return NAN3
@@ -215,6 +224,12 @@ class PositionControl:
         return (acc[0], acc[1], acc[2])
 
 
+def _rotate_inv(q, v) -> tuple[float, float, float]:
+    """R(q)^T v: a world vector in the body frame."""
+    w, x, y, z = q
+    return rotate((w, -x, -y, -z), v)
+
+
 @dataclass(slots=True)
 class AttitudeControl:
     """Desired acceleration + heading -> collective thrust [N] and body moments [N m]."""
@@ -222,8 +237,13 @@ class AttitudeControl:
     gains: ControllerGains
     vehicle: VehicleParams
 
-    def update(self, q, w, acc_W, yaw_sp_rad: float, yaw_rate_ff_rad_s: float) -> tuple:
-        """Return (thrust_n, (Mx, My, Mz)) for attitude q (body->world) and body rates w."""
+    def update(self, q, w, acc_W, yaw_sp_rad: float, yaw_rate_ff_rad_s: float,
+               jerk_W=None) -> tuple:
+        """Return (thrust_n, (Mx, My, Mz)) for attitude q (body->world) and body rates w.
+
+        `jerk_W` [m/s^3] (optional, NaN = none) feeds forward the body rate that turns the thrust
+        axis as fast as the reference acceleration turns: w_ff = b3 x d(b3)/dt.
+        """
         g = self.gains
         veh = self.vehicle
         m = veh.mass_kg
@@ -255,6 +275,22 @@ class AttitudeControl:
         rsp_x = g.att_p_rp * s * ex
         rsp_y = g.att_p_rp * s * ey
         rsp_z = g.att_p_yaw * s * ez
+        if jerk_W is not None and fn > 1e-6:
+            jx_, jy_, jz_ = (0.0 if _isnan(c) else m * c for c in jerk_W)
+            if jx_ or jy_ or jz_:
+                dot = b3d[0] * jx_ + b3d[1] * jy_ + b3d[2] * jz_
+                # d(b3)/dt = (f' - b3 (b3 . f')) / |f|; world rate = b3 x d(b3)/dt
+                d0 = (jx_ - b3d[0] * dot) / fn
+                d1 = (jy_ - b3d[1] * dot) / fn
+                d2 = (jz_ - b3d[2] * dot) / fn
+                ox = b3d[1] * d2 - b3d[2] * d1
+                oy = b3d[2] * d0 - b3d[0] * d2
+                oz = b3d[0] * d1 - b3d[1] * d0
+                # into the body frame: R(q)^T omega
+                bx, by, bz_ = _rotate_inv(q, (ox, oy, oz))
+                rsp_x += bx
+                rsp_y += by
+                rsp_z += bz_
         if yaw_rate_ff_rad_s != 0.0:
             # World up expressed in the body frame: third row of R(q).
             ux = 2.0 * (x0 * z0 - w0 * y0)

@@ -155,7 +155,7 @@ class AutopilotCore:
             acc = self._acc
             if self.cfg.model is VehicleModel.RIGID_BODY_6DOF:
                 thrust, moment = self.att_ctl.update((x[6], x[7], x[8], x[9]), (x[10], x[11], x[12]),
-                                                     acc, sp.yaw_rad, sp.yaw_rate_rad_s)
+                                                     acc, sp.yaw_rad, sp.yaw_rate_rad_s, sp.j_W)
                 new = dyn._rk4_list(x, thrust, moment, dt, veh, self._wind)
             else:
                 self._pm_yaw = self._point_mass_yaw(sp, dt)

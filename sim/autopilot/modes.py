@@ -236,7 +236,10 @@ class FlightModeMachine:
             if self._motion is not None:
                 jerk = estimate_jerk(self._motion, new, self.timings.jerk_window_s,
                                      self.timings.jerk_max_m_s3)
-                new = Setpoint(t_s=t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, j_W=jerk)
+                # Extrapolate the jerk for 1.5 sample intervals: one late sample is covered, a
+                # lost stream soon continues at constant acceleration only.
+                new = Setpoint(t_s=t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, j_W=jerk,
+                               j_horizon_s=1.5 * (t_s - self._motion.t_s))
             self._motion = new
         yaw_in = (sp.yaw_rad, sp.yaw_rate_rad_s)
         yaw_given = not math.isnan(sp.yaw_rad)
@@ -340,7 +343,7 @@ class FlightModeMachine:
                 self._yaw_cmd = (t_s, yaw_t, rate)
             yaw = yaw_t
         return Setpoint(t_s=t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, yaw_rad=yaw,
-                        yaw_rate_rad_s=0.0 if math.isnan(rate) else rate)
+                        yaw_rate_rad_s=0.0 if math.isnan(rate) else rate, j_W=sp.j_W)
 
     def _takeoff_demand(self, t_s: float, x) -> Demand:
         t0, tx, ty, z0, z1, yaw = self._takeoff

@@ -4,7 +4,7 @@ import time
 
 import pytest
 
-from rawlink import PX4_LOITER, PX4_OFFBOARD, RawLink, custom_mode, mavlink
+from autopilot_rawlink import PX4_LOITER, PX4_OFFBOARD, RawLink, custom_mode, mavlink
 from sim.autopilot.launch import StandaloneAutopilot, free_udp_port
 
 pytestmark = pytest.mark.timeout(60)

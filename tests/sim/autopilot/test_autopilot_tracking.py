@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-import figure8
+import autopilot_figure8 as figure8
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.controller import Setpoint
 from sim.autopilot.core import AutopilotCore

@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from rawlink import RawLink
+from autopilot_rawlink import RawLink
 from sim.autopilot.launch import REPO_ROOT, StandaloneAutopilot, free_udp_port
 
 pytestmark = pytest.mark.timeout(60)

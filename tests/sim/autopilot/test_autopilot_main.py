@@ -5,7 +5,7 @@ import time
 import pytest
 
 from protocol.clock import SimClock
-from rawlink import RawLink
+from autopilot_rawlink import RawLink
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.core import AutopilotState
 from sim.autopilot.launch import free_udp_port

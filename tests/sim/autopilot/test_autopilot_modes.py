@@ -137,10 +137,20 @@ def test_propagate_by_hand():
     q = propagate(only_v, 1.0, 1.0)
     assert all(math.isnan(c) for c in q.p_W) and q.v_W == (1.0, 0.0, 0.0)
     with_jerk = Setpoint(0.0, p_W=(0.0, 0.0, 0.0), v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0),
-                         j_W=(6.0, 0.0, 0.0))
+                         j_W=(6.0, 0.0, 0.0), j_horizon_s=2.0)
     q = propagate(with_jerk, 1.0, 2.0)  # p = j t^3/6, v = j t^2/2, a = j t
     assert q.p_W[0] == pytest.approx(1.0) and q.v_W[0] == pytest.approx(3.0)
     assert q.a_W[0] == pytest.approx(6.0)
+    # Jerk only for the first 0.5 s, then constant a = 3: p = 0.125 + 0.75 * 0.5 + 1.5 * 0.25.
+    short = Setpoint(0.0, p_W=(0.0, 0.0, 0.0), v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0),
+                     j_W=(6.0, 0.0, 0.0), j_horizon_s=0.5)
+    q = propagate(short, 1.0, 2.0)
+    assert q.p_W[0] == pytest.approx(0.875) and q.v_W[0] == pytest.approx(2.25)
+    assert q.a_W[0] == pytest.approx(3.0) and math.isnan(q.j_W[0])
+    # Propagating in two hops equals one hop.
+    mid = propagate(short, 0.3, 2.0)
+    q2 = propagate(mid, 1.0, 2.0)
+    assert q2.p_W[0] == pytest.approx(0.875) and q2.v_W[0] == pytest.approx(2.25)
 
 
 def test_estimate_jerk_by_hand():

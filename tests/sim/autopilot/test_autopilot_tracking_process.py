@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-import figure8
+import autopilot_figure8 as figure8
 from agents.vehicle import FlightMode, Setpoint, Vehicle
 from protocol.clock import SimClock
 from sim.autopilot.launch import StandaloneAutopilot, free_udp_port
@@ -18,10 +18,12 @@ STREAM_HZ = 50.0
 
 
 @pytest.mark.parametrize("speed", [1.0, 5.0])
-def test_figure8_through_mavsdk(speed):
+def test_figure8_through_mavsdk(speed, tmp_path):
     port = free_udp_port()
     clock = SimClock(epoch_wall_s=time.time(), speed=speed)
-    with StandaloneAutopilot(port, speed=speed, epoch_wall_s=clock.epoch_wall_s) as ap:
+    truth_csv = tmp_path / "truth.csv"
+    with StandaloneAutopilot(port, speed=speed, epoch_wall_s=clock.epoch_wall_s,
+                             extra_args=("--truth-csv", str(truth_csv))) as ap:
         v = Vehicle.connect(port, timeout_s=10.0)
         try:
             v.wait_healthy()
@@ -49,14 +51,24 @@ def test_figure8_through_mavsdk(speed):
         finally:
             v.close()
         assert ap.stop() == 0
-    errors = []
+    # Ground truth from the autopilot itself, at exact sim times (50 Hz wall).
+    truth = np.loadtxt(truth_csv, delimiter=",", skiprows=1, usecols=range(11))
+    errors = [math.dist(figure8.reference(row[0] - t0, CENTRE)[0], row[1:4])
+              for row in truth if figure8.scored(row[0] - t0)]
+    e = np.array(errors)
+    rms, worst = float(np.sqrt(np.mean(e * e))), float(e.max())
+    # What the agent sees: telemetry samples, timed by their arrival (adds link latency).
+    seen = []
     for mono, p_W, _ in samples:
         t = (mono + wall_minus_mono - clock.epoch_wall_s) * speed - t0
         if figure8.scored(t):
-            errors.append(math.dist(figure8.reference(t, CENTRE)[0], p_W))
-    e = np.array(errors)
-    rms, worst = float(np.sqrt(np.mean(e * e))), float(e.max())
-    print(f"speed {speed:g}: {len(e)} samples, rms {rms:.3f} m, max {worst:.3f} m")
-    assert len(e) > 0.8 * 50.0 * figure8.PERIOD_S / speed  # telemetry kept coming at ~50 Hz
+            seen.append(math.dist(figure8.reference(t, CENTRE)[0], p_W))
+    s_ = np.array(seen)
+    rms_seen = float(np.sqrt(np.mean(s_ * s_)))
+    print(f"speed {speed:g}: truth {len(e)} samples rms {rms:.3f} m max {worst:.3f} m; "
+          f"telemetry {len(s_)} samples rms {rms_seen:.3f} m max {s_.max():.3f} m")
+    assert len(e) > 0.8 * 50.0 * figure8.PERIOD_S / speed
+    assert len(s_) > 0.8 * 50.0 * figure8.PERIOD_S / speed  # telemetry kept coming at ~50 Hz
     assert rms <= 0.15
     assert worst <= 0.4
+    assert rms_seen <= 0.15
