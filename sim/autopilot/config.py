@@ -38,7 +38,7 @@ class AutopilotConfig:
     origin_lat_deg: float = 47.397742  # [deg] geodetic latitude of the world origin
     origin_lon_deg: float = 8.545594  # [deg] geodetic longitude of the world origin
     origin_alt_m: float = 488.0  # [m] AMSL altitude of the world origin
-    physics_rate_hz: float = 250.0  # [Hz] sim-time physics + attitude-control rate (>= 200)
+    physics_rate_hz: float = 200.0  # [Hz] sim-time physics + attitude-control rate (>= 200)
     outer_loop_divisor: int = 2  # [-] modes + position loop run every N-th physics step
     telemetry_rate_hz: float = 50.0  # [Hz] wall rate of position/attitude telemetry
     state_rate_hz: float = 50.0  # [Hz] wall rate of the on_state callback

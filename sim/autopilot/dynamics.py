@@ -20,7 +20,8 @@ derived from the commanded thrust direction (a_cmd + g e3) and the yaw, so telem
 w_B is the finite-difference rate of that attitude.
 
 Inner loops run scalar Python floats on purpose: for a 13-element state a numpy call costs more than
-the arithmetic it wraps (measured: RK4 step ~25 us scalar vs ~150 us with numpy temporaries).
+the arithmetic it wraps (measured on this 2-core machine: one RK4 step ~10 us scalar vs ~125 us
+written with numpy arrays).
 Integration functions take a state and return a new state; they never modify their input.
 """
 from __future__ import annotations

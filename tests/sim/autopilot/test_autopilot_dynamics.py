@@ -8,7 +8,7 @@ from sim.autopilot import dynamics as dyn
 from sim.autopilot.dynamics import GRAVITY_M_S2 as G, VehicleParams
 
 PARAMS = VehicleParams()
-DT = 1.0 / 250.0
+DT = 1.0 / 200.0  # the slowest physics rate the autopilot allows
 
 
 def test_hover_thrust_holds_altitude():
