@@ -1,4 +1,4 @@
-"""Arming, take-off, landing and holding through MAVSDK's Action plugin, with typed failures.
+"""Connecting, arming, take-off, landing and holding through MAVSDK, with typed failures.
 
 Blocking calls. `timeout_s` arguments are WALL seconds (the client runs on the wall clock; with a
 sim speed factor > 1 the vehicle gets there sooner).
@@ -6,12 +6,70 @@ sim speed factor > 1 the vehicle gets there sooner).
 from __future__ import annotations
 
 import math
+import socket
+from dataclasses import dataclass
 
+from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk
 from mavsdk.plugins.action.action import Action
 
 from agents.vehicle import _mavsdk
 from agents.vehicle.errors import FlightError, FlightResult
 from agents.vehicle.telemetry import FlightMode, VehicleTelemetry
+
+
+def udp_port_is_free(host: str, port: int) -> bool:
+    """True if nothing is bound to udp host:port. Bound without SO_REUSEADDR, so this fails even
+    next to a SO_REUSEADDR socket (a leftover MAVSDK), which MAVSDK itself would not notice."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind((host, port))
+        except OSError:
+            return False
+    return True
+
+
+@dataclass(slots=True)
+class Link:
+    """An open MAVSDK instance and the autopilot system it heard. `close` releases both."""
+
+    mavsdk: Mavsdk
+    config: Configuration
+    system: object  # mavsdk.System
+    port: int
+
+    def close(self) -> None:
+        self.mavsdk.destroy()
+        self.config.destroy()
+
+
+def connect(port: int, timeout_s: float = 10.0, host: str = "127.0.0.1") -> Link:
+    """Listen on ``udpin://host:port`` for an autopilot for up to `timeout_s` wall seconds.
+
+    Raises FlightError: INVALID_ARGUMENT (bad port), PORT_IN_USE (another socket is bound to the
+    port), NO_LINK (no autopilot heard in time).
+    """
+    if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
+        raise FlightError(FlightResult.INVALID_ARGUMENT, "connect()", f"port {port!r}")
+    if not udp_port_is_free(host, port):
+        raise FlightError(FlightResult.PORT_IN_USE, "connect()", f"udp {host}:{port} is taken")
+    _mavsdk.silence_mavsdk_log()
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    instance = Mavsdk(config)
+    try:
+        result = instance.add_any_connection(f"udpin://{host}:{port}")
+        if result != ConnectionResult.SUCCESS:
+            kind = (FlightResult.PORT_IN_USE if result == ConnectionResult.BIND_ERROR
+                    else FlightResult.NO_LINK)
+            raise FlightError(kind, "connect()", f"udpin://{host}:{port}: {result.name}")
+        system = instance.first_autopilot(float(timeout_s))
+        if system is None:
+            raise FlightError(FlightResult.NO_LINK, "connect()",
+                              f"no autopilot heard on udp {host}:{port} within {timeout_s} s")
+    except BaseException:
+        instance.destroy()
+        config.destroy()
+        raise
+    return Link(instance, config, system, port)
 
 TAKEOFF_ALT_RANGE_M = (0.5, 100.0)  # [m] what the autopilot's MIS_TAKEOFF_ALT accepts
 TAKEOFF_TOLERANCE_M = 0.3  # [m] take_off(wait=True) returns within this of the target height

@@ -15,39 +15,23 @@ thread. Agent code never sees NED, MAVSDK types or MAVLink numbers.
 from __future__ import annotations
 
 import logging
-import socket
 
 import numpy as np
-from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk
 
-from agents.vehicle import _mavsdk
-from agents.vehicle.errors import FlightError, FlightResult
-from agents.vehicle.flight import FlightControl
+from agents.vehicle.flight import FlightControl, Link, connect
 from agents.vehicle.offboard import OffboardControl, Setpoint
 from agents.vehicle.telemetry import Battery, FlightMode, Health, VehicleTelemetry
 
 log = logging.getLogger(__name__)
 
 
-def _port_is_free(host: str, port: int) -> bool:
-    # Bound without SO_REUSEADDR: fails if any socket, even a SO_REUSEADDR one a leftover MAVSDK
-    # holds, is bound to the port. MAVSDK itself would bind silently next to it.
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind((host, port))
-        except OSError:
-            return False
-    return True
-
-
 class Vehicle:
     """One connected vehicle. Build it with `Vehicle.connect`; `close` (or `with`) releases it."""
 
-    def __init__(self, mavsdk_instance: Mavsdk, config: Configuration, system, port: int) -> None:
-        self._mavsdk = mavsdk_instance
-        self._config = config
-        self._system = system
-        self.port = port
+    def __init__(self, link: Link) -> None:
+        self._link = link
+        system = link.system
+        self.port = link.port
         self.sysid = int(system.get_system_id())
         self.telemetry = VehicleTelemetry(system)
         self.flight = FlightControl(system, self.telemetry)
@@ -61,31 +45,12 @@ class Vehicle:
         Raises FlightError: INVALID_ARGUMENT (bad port), PORT_IN_USE (another process is bound
         to the port), NO_LINK (no autopilot heard in time).
         """
-        if not isinstance(port, int) or not 1 <= port <= 65535:
-            raise FlightError(FlightResult.INVALID_ARGUMENT, "connect()", f"port {port!r}")
-        if not _port_is_free(host, port):
-            raise FlightError(FlightResult.PORT_IN_USE, "connect()", f"udp {host}:{port} is taken")
-        _mavsdk.silence_mavsdk_log()
-        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-        instance = Mavsdk(config)
-        ok = False
+        link = connect(port, timeout_s, host)
         try:
-            result = instance.add_any_connection(f"udpin://{host}:{port}")
-            if result != ConnectionResult.SUCCESS:
-                kind = (FlightResult.PORT_IN_USE if result == ConnectionResult.BIND_ERROR
-                        else FlightResult.NO_LINK)
-                raise FlightError(kind, "connect()", f"udpin://{host}:{port}: {result.name}")
-            system = instance.first_autopilot(float(timeout_s))
-            if system is None:
-                raise FlightError(FlightResult.NO_LINK, "connect()",
-                                  f"no autopilot heard on udp {host}:{port} within {timeout_s} s")
-            vehicle = cls(instance, config, system, port)
-            ok = True
-            return vehicle
-        finally:
-            if not ok:
-                instance.destroy()
-                config.destroy()
+            return cls(link)
+        except BaseException:
+            link.close()
+            raise
 
     # ---- telemetry (world ENU) -----------------------------------------------------------
     @property
@@ -200,8 +165,7 @@ class Vehicle:
         try:
             self.telemetry.close()
         finally:
-            self._mavsdk.destroy()
-            self._config.destroy()
+            self._link.close()
 
     def __enter__(self) -> "Vehicle":
         return self
