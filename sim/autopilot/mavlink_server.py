@@ -144,7 +144,7 @@ class MavlinkServer:
         for msg in msgs:
             kind = msg.get_type()
             if kind not in self._handlers:
-                self.link.log_once(f"ignored:{kind}", logging.DEBUG, f"ignoring {kind}")
+                self.link.log_once(f"ignored:{kind}", logging.INFO, f"ignoring unexpected {kind}")
                 continue
             handler = self._handlers[kind]
             if handler is None:

@@ -139,7 +139,8 @@ def test_malformed_packets_are_ignored(link_and_ap):
     link.raw(b"\x00" * 300)
     # A valid frame with a broken checksum.
     good = link.conn.mav.command_long_encode(3, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(link.conn.mav)
-    link.raw(good[:-2] + bytes([good[-2] ^ 0xFF, good[-1]]))
+    for _ in range(5):  # the same broken packet five times: logged once, counted five times
+        link.raw(good[:-2] + bytes([good[-2] ^ 0xFF, good[-1]]))
     # An unexpected message and a setpoint in an unsupported frame.
     link.conn.mav.set_attitude_target_send(0, 3, 1, 0, [1, 0, 0, 0], 0, 0, 0, 0.5)
     link.conn.mav.set_position_target_local_ned_send(0, 3, 1, mavlink.MAV_FRAME_BODY_NED, 0x09F8,
@@ -149,6 +150,11 @@ def test_malformed_packets_are_ignored(link_and_ap):
     hb = link.heartbeat()
     assert hb is not None and not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # not armed
     assert link.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
+    ap.stop()
+    err = ap.stderr_text()
+    crc_lines = [line for line in err.splitlines() if "malformed MAVLink" in line and "CRC" in line]
+    assert len(crc_lines) == 1, err
+    assert "ignoring unexpected SET_ATTITUDE_TARGET" in err and "frame 8 unsupported" in err
 
 
 @pytest.mark.parametrize("link_and_ap", [5.0], indirect=True)
