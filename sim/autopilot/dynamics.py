@@ -20,7 +20,8 @@ derived from the commanded thrust direction (a_cmd + g e3) and the yaw, so telem
 w_B is the finite-difference rate of that attitude.
 
 Inner loops run scalar Python floats on purpose: for a 13-element state a numpy call costs more than
-the arithmetic it wraps (measured: RK4 step ~25 us scalar vs ~150 us with numpy temporaries).
+the arithmetic it wraps (measured on this 2-core machine: one RK4 step ~10 us scalar vs ~125 us
+written with numpy arrays).
 Integration functions take a state and return a new state; they never modify their input.
 """
 from __future__ import annotations
@@ -154,7 +155,7 @@ def _deriv(s, T, Mx, My, Mz, m, Jx, Jy, Jz, c_m, wind):
 
 
 def _axpy(s, k, h):
-    return tuple(si + h * ki for si, ki in zip(s, k))
+    return [si + h * ki for si, ki in zip(s, k)]
 
 
 def _ground_contact(out: list, thrust_up_n: float, weight_n: float) -> None:
@@ -184,9 +185,9 @@ def step_rigid_body(x: np.ndarray, thrust_n: float, moment_B, dt_s: float,
     return np.array(_rk4_list(s, thrust_n, moment_B, dt_s, params, wind_W))
 
 
-def _rk4_list(s: tuple, thrust_n: float, moment_B, dt_s: float, params: VehicleParams,
+def _rk4_list(s, thrust_n: float, moment_B, dt_s: float, params: VehicleParams,
               wind_W) -> list:
-    """RK4 on a 13-tuple; returns the new state as a list (floor applied, q renormalised)."""
+    """RK4 on a 13-sequence; returns the new state as a list (floor applied, q renormalised)."""
     T = min(max(float(thrust_n), 0.0), params.thrust_max_n)
     mmx, mmy, mmz = params.moment_max_n_m
     Mx = min(max(float(moment_B[0]), -mmx), mmx)

@@ -62,7 +62,8 @@ def run(cfg: AutopilotConfig, clock: SimClock, on_state: OnState | None = None,
     alog = _SimTimeLog(log, cfg.drone_id, core)
     prefix = cfg.drone_id
     try:
-        link = MavlinkLink(cfg.mavlink_port, cfg.sysid, cfg.host, log_prefix=f"[{cfg.drone_id}] ")
+        link = MavlinkLink(cfg.mavlink_port, cfg.sysid, cfg.host,
+                           log_prefix=lambda: f"[{cfg.drone_id} t={core.t_s:.2f}] ")
     except OSError as exc:
         alog.error("cannot open the MAVLink socket: %s", exc)
         return 1
@@ -76,6 +77,7 @@ def run(cfg: AutopilotConfig, clock: SimClock, on_state: OnState | None = None,
     state_errors = 0
     try:
         server.send_heartbeat()
+        link.flush()
         while not stop.is_set():
             target = clock.now_s()
             core.advance_to(target, max_steps)
@@ -88,6 +90,7 @@ def run(cfg: AutopilotConfig, clock: SimClock, on_state: OnState | None = None,
             _drain_events(core, prefix)
             now = time.monotonic()
             server.send_due(now)
+            link.flush()
             if on_state is not None and now >= next_state:
                 next_state = max(next_state + state_interval, now)
                 try:
