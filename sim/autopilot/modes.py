@@ -233,7 +233,9 @@ class FlightModeMachine:
             self._yaw_cmd = (t_s, self._yaw_at(t_s), self._yaw_cmd[2])
         if self._motion is None or not sp.same_motion(self._motion):
             new = Setpoint(t_s=t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W)
-            if self._motion is not None:
+            # A sample at rest (zero velocity and acceleration) means "stop there": no jerk is
+            # extrapolated from the step down to zero acceleration, or the hold would drift away.
+            if self._motion is not None and not _at_rest(new):
                 jerk = estimate_jerk(self._motion, new, self.timings.jerk_window_s,
                                      self.timings.jerk_max_m_s3)
                 # Extrapolate the jerk for 1.5 sample intervals: one late sample is covered, a
@@ -410,3 +412,9 @@ def _climb_profile(t_s: float, dist_m: float, speed_m_s: float, acc_m_s2: float)
 
 def _same(a: tuple, b: tuple) -> bool:
     return all(x == y or (math.isnan(x) and math.isnan(y)) for x, y in zip(a, b))
+
+
+def _at_rest(sp: Setpoint) -> bool:
+    """Every given velocity and acceleration component is zero (and at least one is given)."""
+    given = [c for c in (*sp.v_W, *sp.a_W) if not math.isnan(c)]
+    return bool(given) and all(c == 0.0 for c in given)

@@ -94,6 +94,26 @@ def test_repeated_setpoint_does_not_restart_the_propagation():
     assert m.tick(0.8, x).setpoint.p_W[0] == pytest.approx(0.6)  # a new sample restarts it
 
 
+def test_a_rest_setpoint_after_braking_holds_its_point():
+    # The last sample of a move still brakes (a = -2); the next says "at rest here" and is then
+    # repeated. Extrapolating the step from -2 to 0 m/s^2 as a jerk pushed the hold 4 m away.
+    x = hovering_state(5.0)
+    m = machine(x)
+    m.landed, m.armed = False, True
+    m.offboard_setpoint(0.0, Setpoint(0.0, p_W=(0.0, 0.0, 5.0), v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0),
+                                      yaw_rad=0.0), x)
+    m.set_mode(0.0, x, 6, 0)
+    m.offboard_setpoint(0.2, Setpoint(0.2, p_W=(9.9, 0.0, 5.0), v_W=(0.4, 0.0, 0.0), a_W=(-2.0, 0.0, 0.0),
+                                      yaw_rad=0.0), x)
+    rest = Setpoint(0.4, p_W=(10.0, 0.0, 5.0), v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0), yaw_rad=0.0)
+    for k in range(10):  # the same rest sample, repeated every 0.2 s as MAVSDK does
+        t = 0.4 + 0.2 * k
+        m.offboard_setpoint(t, rest, x)
+        sp = m.tick(t + 0.15, x).setpoint
+        assert sp.p_W == pytest.approx((10.0, 0.0, 5.0)) and sp.v_W == pytest.approx((0.0, 0.0, 0.0))
+        assert sp.a_W == pytest.approx((0.0, 0.0, 0.0))
+
+
 def test_yaw_rate_integrates_while_setpoints_keep_coming():
     x = hovering_state()
     m = machine(x)
