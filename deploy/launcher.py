@@ -13,7 +13,6 @@ import logging
 import os
 import secrets
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -28,6 +27,7 @@ from protocol.errors import ConfigError, FlockSightError
 from protocol.keys import RunNamespace
 from protocol.messages import MissionStatus
 from protocol.scenario import Scenario, poi_id, role_of
+from protocol.ports import free_udp_port
 from protocol.runtime import write_json_atomic
 
 log = logging.getLogger(__name__)
@@ -69,13 +69,6 @@ class Child:
     popen: subprocess.Popen
     log_file: IO[bytes]
     expected_exit: bool = False
-
-
-def free_udp_port() -> int:
-    """A UDP port nobody holds on 127.0.0.1 right now (the OS picks it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @dataclass

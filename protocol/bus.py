@@ -171,29 +171,27 @@ class Bus:
 
 
 @contextlib.contextmanager
-def open_bus(cfg: BusConfig, ns: RunNamespace) -> Iterator[Bus]:
+def _bus_over(session: zenoh.Session, ns: RunNamespace) -> Iterator[Bus]:
+    bus = Bus(session, ns)
+    try:
+        yield bus
+    finally:
+        bus.close()
+        session.close()
+
+
+def open_bus(cfg: BusConfig, ns: RunNamespace) -> contextlib.AbstractContextManager[Bus]:
     """A client bus attached to the run's router; closed on every path out."""
     zenoh.init_log_from_env_or("error")
     try:
         session = zenoh.open(client_config(cfg))
     except zenoh.ZError as exc:
         raise ConnectionError(f"cannot reach the router at {cfg.router_endpoint}: {exc}") from None
-    bus = Bus(session, ns)
-    try:
-        yield bus
-    finally:
-        bus.close()
-        session.close()
+    return _bus_over(session, ns)
 
 
-@contextlib.contextmanager
-def open_router_bus(listen_endpoint: str, ns: RunNamespace, lease_ms: int = 2000) -> Iterator[Bus]:
+def open_router_bus(listen_endpoint: str, ns: RunNamespace, lease_ms: int = 2000
+                    ) -> contextlib.AbstractContextManager[Bus]:
     """A router session (the run's hub) wrapped as a Bus; closed on every path out."""
     zenoh.init_log_from_env_or("error")
-    session = zenoh.open(router_config(listen_endpoint, lease_ms))
-    bus = Bus(session, ns)
-    try:
-        yield bus
-    finally:
-        bus.close()
-        session.close()
+    return _bus_over(zenoh.open(router_config(listen_endpoint, lease_ms)), ns)

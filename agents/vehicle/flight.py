@@ -6,26 +6,15 @@ sim speed factor > 1 the vehicle gets there sooner).
 from __future__ import annotations
 
 import math
-import socket
 from dataclasses import dataclass
 
 from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk
 from mavsdk.plugins.action.action import Action
 
 from agents.vehicle import _mavsdk
+from protocol.ports import udp_port_is_free
 from agents.vehicle.errors import FlightError, FlightResult
 from agents.vehicle.telemetry import FlightMode, VehicleTelemetry
-
-
-def udp_port_is_free(host: str, port: int) -> bool:
-    """True if nothing is bound to udp host:port. Bound without SO_REUSEADDR, so this fails even
-    next to a SO_REUSEADDR socket (a leftover MAVSDK), which MAVSDK itself would not notice."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind((host, port))
-        except OSError:
-            return False
-    return True
 
 
 @dataclass(slots=True)
@@ -50,7 +39,7 @@ def connect(port: int, timeout_s: float = 10.0, host: str = "127.0.0.1") -> Link
     """
     if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
         raise FlightError(FlightResult.INVALID_ARGUMENT, "connect()", f"port {port!r}")
-    if not udp_port_is_free(host, port):
+    if not udp_port_is_free(port, host):
         raise FlightError(FlightResult.PORT_IN_USE, "connect()", f"udp {host}:{port} is taken")
     _mavsdk.silence_mavsdk_log()
     config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)

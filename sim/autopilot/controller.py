@@ -17,7 +17,8 @@ import math
 from dataclasses import dataclass, field
 
 from protocol.errors import ConfigError
-from sim.autopilot.dynamics import GRAVITY_M_S2, VehicleParams, _quat_from_b3_yaw, body_z, rotate
+from sim.autopilot.dynamics import (GRAVITY_M_S2, VehicleParams, _quat_from_b3_yaw, body_z, rotate,
+                                    shortest_rotation_vector)
 
 NAN = float("nan")
 NAN3 = (NAN, NAN, NAN)
@@ -264,17 +265,11 @@ class AttitudeControl:
         t_min = g.thrust_min_frac * veh.thrust_max_n
         thrust = min(max(fx * bz[0] + fy * bz[1] + fz * bz[2], t_min), veh.thrust_max_n)
 
-        # Attitude error in the body frame: q_e = q^-1 * q_d (current body -> desired body).
-        w0, x0, y0, z0 = q
-        w1, x1, y1, z1 = qd
-        ew = w0 * w1 + x0 * x1 + y0 * y1 + z0 * z1
-        ex = w0 * x1 - x0 * w1 - y0 * z1 + z0 * y1
-        ey = w0 * y1 + x0 * z1 - y0 * w1 - z0 * x1
-        ez = w0 * z1 - x0 * y1 + y0 * x1 - z0 * w1
-        s = 2.0 if ew >= 0.0 else -2.0
-        rsp_x = g.att_p_rp * s * ex
-        rsp_y = g.att_p_rp * s * ey
-        rsp_z = g.att_p_yaw * s * ez
+        # Attitude error in the body frame, from q^-1 * q_d (current body -> desired body).
+        ex, ey, ez = shortest_rotation_vector(q, qd)
+        rsp_x = g.att_p_rp * ex
+        rsp_y = g.att_p_rp * ey
+        rsp_z = g.att_p_yaw * ez
         if jerk_W is not None and fn > 1e-6:
             jx_, jy_, jz_ = (0.0 if _isnan(c) else m * c for c in jerk_W)
             if jx_ or jy_ or jz_:
@@ -293,6 +288,7 @@ class AttitudeControl:
                 rsp_z += bz_
         if yaw_rate_ff_rad_s != 0.0:
             # World up expressed in the body frame: third row of R(q).
+            w0, x0, y0, z0 = q
             ux = 2.0 * (x0 * z0 - w0 * y0)
             uy = 2.0 * (y0 * z0 + w0 * x0)
             uz = 1.0 - 2.0 * (x0 * x0 + y0 * y0)

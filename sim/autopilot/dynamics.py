@@ -127,6 +127,19 @@ def rotate(q, v) -> tuple[float, float, float]:
             vz + w * tz + (x * ty - y * tx))
 
 
+def shortest_rotation_vector(q_from, q_to) -> tuple[float, float, float]:
+    """2 vec(q_from^-1 q_to), sign-fixed to the short way round: for small rotations the
+    rotation vector [rad] (body frame of q_from) that carries q_from into q_to."""
+    w0, x0, y0, z0 = q_from
+    w1, x1, y1, z1 = q_to
+    dw = w0 * w1 + x0 * x1 + y0 * y1 + z0 * z1
+    dx = w0 * x1 - x0 * w1 - y0 * z1 + z0 * y1
+    dy = w0 * y1 + x0 * z1 - y0 * w1 - z0 * x1
+    dz = w0 * z1 - x0 * y1 + y0 * x1 - z0 * w1
+    s = 2.0 if dw >= 0.0 else -2.0
+    return s * dx, s * dy, s * dz
+
+
 def body_z(q) -> tuple[float, float, float]:
     """Third column of R(q): the body z (thrust) axis in the world frame."""
     w, x, y, z = q
@@ -302,14 +315,8 @@ def _point_mass_list(s: list, a_cmd_W, yaw_rad: float, dt_s: float, params: Vehi
     q_new = attitude_from_accel((ax, ay, az), yaw_rad)
     out.extend(q_new)
     # Body rate that carries q_old into q_new over the step: w = 2 vec(q_old^-1 q_new) / h.
-    ow, ox, oy, oz = q_old
-    nw, nx, ny, nz = q_new
-    dw = ow * nw + ox * nx + oy * ny + oz * nz
-    dx = ow * nx - ox * nw - oy * nz + oz * ny
-    dy = ow * ny + ox * nz - oy * nw - oz * nx
-    dz = ow * nz - ox * ny + oy * nx - oz * nw
-    sign = 1.0 if dw >= 0.0 else -1.0
-    out.extend((2.0 * sign * dx / h, 2.0 * sign * dy / h, 2.0 * sign * dz / h))
+    rx, ry, rz = shortest_rotation_vector(q_old, q_new)
+    out.extend((rx / h, ry / h, rz / h))
     thrust_up = params.mass_kg * (az + GRAVITY_M_S2)
     _ground_contact(out, thrust_up, params.mass_kg * GRAVITY_M_S2)
     return out

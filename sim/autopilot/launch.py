@@ -6,31 +6,14 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
+from protocol.ports import free_udp_port, udp_port_is_free  # noqa: F401  (re-exported for tests and tools)
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
-
-
-def free_udp_port(host: str = "127.0.0.1") -> int:
-    """A UDP port nobody on `host` is bound to right now (bound without SO_REUSEADDR, so a
-    socket that MAVSDK left behind with SO_REUSEADDR still makes the port count as taken)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((host, 0))
-        return s.getsockname()[1]
-
-
-def udp_port_is_free(port: int, host: str = "127.0.0.1") -> bool:
-    """True if nothing is bound to `host:port` (UDP)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind((host, port))
-        except OSError:
-            return False
-        return True
 
 
 class StandaloneAutopilot:
