@@ -153,13 +153,16 @@ class BoxFace:
 def enclosing_faces(p_W: Sequence[float], boxes: Sequence[OrientedBox]) -> list[BoxFace]:
     """Faces of the boxes containing `p_W` that open to free space, nearest first.
 
-    A face whose projection of the point lies inside another box (two hulls overlapping there) is
-    not a way out and is left off. Empty when the point is inside no box.
+    A face is closed when its projection of the point lies inside a box that does not contain the
+    point (the sky deck sitting on a tower's top face). Boxes that do contain it are hulls of the
+    same piece of structure and close nothing. Empty when the point is inside no box.
     """
     p = np.asarray(p_W, float)
+    own = [box.contains(p) for box in boxes]
+    others = [box for box, mine in zip(boxes, own) if not mine]
     faces: list[BoxFace] = []
     for index, box in enumerate(boxes):
-        if not box.contains(p):
+        if not own[index]:
             continue
         local = box.to_local(p)
         for axis in range(3):
@@ -170,7 +173,7 @@ def enclosing_faces(p_W: Sequence[float], boxes: Sequence[OrientedBox]) -> list[
                 n_L[axis] = sign
                 point_W = box.to_world(face_L)
                 normal_W = box.R_LW @ n_L
-                if any(other.contains(point_W + 0.05 * normal_W) for other in boxes):
+                if any(other.contains(point_W + 0.05 * normal_W) for other in others):
                     continue
                 depth = float(box.half_m[axis] - sign * local[axis])
                 faces.append(BoxFace(index, axis, sign, depth, point_W, normal_W))
@@ -179,8 +182,8 @@ def enclosing_faces(p_W: Sequence[float], boxes: Sequence[OrientedBox]) -> list[
 
 def preferred_view_face(p_W: Sequence[float], boxes: Sequence[OrientedBox],
                         slack_m: float) -> BoxFace | None:
-    """The face to photograph an enclosed point through: the nearest side face within `slack_m`
-    of the nearest face (cameras look horizontally), else the nearest face. None if not enclosed."""
+    """The face to see an enclosed point through: the nearest side face within `slack_m` of the
+    nearest open face (cameras look horizontally), else the nearest face. None if not enclosed."""
     faces = enclosing_faces(p_W, boxes)
     if not faces:
         return None
@@ -189,50 +192,22 @@ def preferred_view_face(p_W: Sequence[float], boxes: Sequence[OrientedBox],
     return sides[0] if sides else faces[0]
 
 
-def _ray_exit(box: OrientedBox, p_W: np.ndarray, q_W: np.ndarray) -> tuple[float, int, float]:
-    """For p inside the box: segment parameter t where p->q leaves it, and the face (axis, sign)."""
-    p_L = box.to_local(p_W)
-    d_L = box.to_local(q_W) - p_L
-    best = (math.inf, 0, 1.0)
-    for k in range(3):
-        if abs(d_L[k]) < _EPS_LEN_M:
-            continue
-        sign = 1.0 if d_L[k] > 0 else -1.0
-        t = (sign * box.half_m[k] - p_L[k]) / d_L[k]
-        if t < best[0]:
-            best = (t, k, sign)
-    return best
+def visible_from(p_W: Sequence[float], normal_W: Sequence[float] | None, viewer_W: Sequence[float],
+                 boxes: Sequence[OrientedBox], max_angle_deg: float) -> bool:
+    """Whether a viewer sees a point of the structure that faces `normal_W`.
 
-
-def visible_through_surface(p_W: Sequence[float], viewer_W: Sequence[float],
-                            boxes: Sequence[OrientedBox], slack_m: float) -> bool:
-    """Whether a viewer sees a point that may sit inside the structure's bounding hulls.
-
-    The hulls are conservative (a POI lies 1-8 m below its box's surface), so an enclosed point is
-    seen through its box's surface, but only through a face on its own side of the structure: the
-    line to the viewer must leave the enclosing boxes through a face at most `slack_m` deeper than
-    the nearest open face, and from there on cross no box at all. A point inside no box is visible
-    when the segment to the viewer is clear.
+    The boxes are conservative hulls (a POI lies 1-8 m inside its box), so the hulls that contain
+    the point do not hide it; it is seen from its own side: the viewer stands outside every box,
+    within `max_angle_deg` of the point's outward normal, and the segment between them crosses no
+    other box. A free-standing point (normal None) only needs the clear segment.
     """
     p = np.asarray(p_W, float)
     v = np.asarray(viewer_W, float)
-    faces = enclosing_faces(p, boxes)
-    enclosing = [i for i, box in enumerate(boxes) if box.contains(p)]
-    if not enclosing:
-        return not segment_blocked(p, v, boxes)
-    if not faces:
+    if any(box.contains(v) for box in boxes):
         return False
-    last_t, last_box, last_axis, last_sign = -1.0, -1, 0, 1.0
-    for i in enclosing:
-        t, axis, sign = _ray_exit(boxes[i], p, v)
-        if t > last_t:
-            last_t, last_box, last_axis, last_sign = t, i, axis, sign
-    if last_t >= 1.0:
-        return False  # the viewer is inside the structure
-    local = boxes[last_box].to_local(p)
-    exit_depth = float(boxes[last_box].half_m[last_axis] - last_sign * local[last_axis])
-    if exit_depth > faces[0].depth_m + slack_m:
-        return False
-    exit_W = p + (last_t + 1e-6) * (v - p)
-    exit_W = exit_W + 0.02 * (v - p) / max(float(np.linalg.norm(v - p)), _EPS_LEN_M)
-    return not segment_blocked(exit_W, v, boxes)
+    if normal_W is not None:
+        d = v - p
+        dist = float(np.linalg.norm(d))
+        if dist < _EPS_LEN_M or float(np.dot(d, normal_W)) < dist * math.cos(math.radians(max_angle_deg)):
+            return False
+    return not segment_blocked(p, v, [box for box in boxes if not box.contains(p)])

@@ -5,13 +5,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from protocol.geometry import BoxFace, OrientedBox, preferred_view_face, visible_through_surface
+from protocol.geometry import BoxFace, OrientedBox, preferred_view_face, visible_from
 from protocol.scenario import Scenario, poi_id
 
-# A POI is seen through a face at most this much deeper than its nearest open face: the hulls are
-# conservative (POIs 1-8 m inside), and a side face a few metres deeper than a top or bottom face
-# is still the structure's surface on the POI's side [m].
+# A POI shows on a side face rather than a top or bottom face that is at most this much nearer:
+# the hulls are conservative (POIs 1-8 m inside) and the cameras look horizontally [m].
 FACE_SLACK_M = 4.0
+# A POI is seen from at most this far off its surface normal [deg].
+MAX_VIEW_ANGLE_DEG = 75.0
 
 
 @dataclass(frozen=True)
@@ -29,11 +30,13 @@ class PoiTruth:
 class Scene:
     def __init__(self, scenario: Scenario, poi_set: str | None = None) -> None:
         self.scenario = scenario
-        self.boxes: list[OrientedBox] = scenario.boxes()
+        # Both hull sets of the structure hide what is behind them and tell which side a POI is on.
+        self.boxes: list[OrientedBox] = scenario.boxes() + [b.box() for b in scenario.planner_obstacles]
         self.pois: list[PoiTruth] = [
             PoiTruth(poi_id(i), np.asarray(p, float), preferred_view_face(p, self.boxes, FACE_SLACK_M))
             for i, p in enumerate(scenario.pois(poi_set))
         ]
 
     def poi_visible(self, poi: PoiTruth, viewer_W: np.ndarray) -> bool:
-        return visible_through_surface(poi.p_W, viewer_W, self.boxes, FACE_SLACK_M)
+        normal = poi.face.normal_W if poi.face is not None else None
+        return visible_from(poi.p_W, normal, viewer_W, self.boxes, MAX_VIEW_ANGLE_DEG)

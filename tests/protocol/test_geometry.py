@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from protocol.geometry import (OrientedBox, enclosing_faces, preferred_view_face, quat_from_yaw, quat_to_rot,
-                               segment_blocked, visible_through_surface, wrap_angle, yaw_of_quat)
+                               segment_blocked, visible_from, wrap_angle, yaw_of_quat)
 
 UNIT = OrientedBox.from_size((0, 0, 0), (2, 2, 2))  # the cube [-1, 1]^3
 
@@ -65,10 +65,15 @@ def test_enclosing_faces_nearest_first_and_not_into_other_boxes():
     faces = enclosing_faces((4.0, 0.0, 5.0), [big])
     assert faces[0].depth_m == pytest.approx(1.0)
     assert np.allclose(faces[0].normal_W, [1, 0, 0])
-    # A neighbour glued to the +x face hides that face: the nearest open one is then y (5 m).
+    # A neighbour glued to the +x face closes that face: the nearest open one is then 5 m deep.
     glued = OrientedBox.from_size((10, 0, 5), (10, 10, 10), name="glued")
     faces = enclosing_faces((4.0, 0.0, 5.0), [big, glued])
-    assert all(not np.allclose(f.normal_W, [1, 0, 0]) for f in faces if f.box_index == 0)
+    assert faces[0].depth_m == pytest.approx(5.0)
+    assert all(not np.allclose(f.normal_W, [1, 0, 0]) for f in faces)
+    # A second, looser hull around the same point closes nothing: its faces and the tight one's count.
+    loose = OrientedBox.from_size((0, 0, 5), (14, 14, 14), name="loose")
+    faces = enclosing_faces((4.0, 0.0, 5.0), [big, loose])
+    assert faces[0].depth_m == pytest.approx(1.0) and faces[0].box_index == 0
     assert enclosing_faces((20.0, 20.0, 5.0), [big]) == []
 
 
@@ -79,14 +84,16 @@ def test_preferred_face_takes_a_side_within_slack():
     assert np.allclose(preferred_view_face(p, [slab], slack_m=1.0).normal_W, [0, 0, 1])
 
 
-def test_visible_through_surface():
-    block = OrientedBox.from_size((0, 0, 5), (8, 8, 10))
-    poi = (0.0, -2.5, 5.0)  # 1.5 m inside the -y face
-    assert visible_through_surface(poi, (0.0, -10.0, 5.0), [block], 4.0)      # in front of its face
-    assert not visible_through_surface(poi, (0.0, 10.0, 5.0), [block], 4.0)   # through the whole block
-    assert visible_through_surface(poi, (-10.0, -3.0, 5.0), [block], 4.0)     # side face 4 m deep: within slack
-    assert not visible_through_surface(poi, (-10.0, -3.0, 5.0), [block], 2.0)  # ... but not within 2 m
-    wall = OrientedBox.from_size((0, -7, 5), (4, 1, 4))
-    assert not visible_through_surface(poi, (0.0, -10.0, 5.0), [block, wall], 4.0)  # a wall in between
-    assert not visible_through_surface(poi, (0.0, 0.0, 5.0), [block], 4.0)    # viewer inside the structure
-    assert visible_through_surface((0.0, -20.0, 5.0), (0.0, -30.0, 5.0), [block], 4.0)  # free-standing point
+def test_visible_from_its_own_side_only():
+    block = OrientedBox.from_size((0, 0, 5), (12, 12, 10))
+    poi, n = (0.0, -4.5, 5.0), (0.0, -1.0, 0.0)  # 1.5 m inside the -y face
+    assert visible_from(poi, n, (0.0, -12.0, 5.0), [block], 75.0)       # straight in front
+    assert not visible_from(poi, n, (0.0, 12.0, 5.0), [block], 75.0)    # from behind the block
+    # 60 degrees off the normal is fine, 80 is not (tan 60 = 1.732, tan 80 = 5.671).
+    assert visible_from(poi, n, (1.732 * 7.5, -12.0, 5.0), [block], 75.0)
+    assert not visible_from(poi, n, (5.671 * 7.5, -12.0, 5.0), [block], 75.0)
+    wall = OrientedBox.from_size((0, -9, 5), (4, 1, 4))
+    assert not visible_from(poi, n, (0.0, -12.0, 5.0), [block, wall], 75.0)  # a wall in between
+    assert not visible_from(poi, n, (0.0, -5.0, 5.0), [block], 75.0)         # viewer inside the hull
+    assert visible_from((0.0, -20.0, 5.0), None, (0.0, -30.0, 5.0), [block], 75.0)  # free-standing
+    assert not visible_from((0.0, -20.0, 5.0), None, (0.0, 20.0, 5.0), [block], 75.0)

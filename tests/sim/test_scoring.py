@@ -81,3 +81,24 @@ def test_behind_far_and_occluded():
     assert photo_quality(CAM, CFG, np.array([80.0, 0, 0]), ORIGIN, np.zeros(3), LEVEL, True).q == 0.0
     t = photo_quality(CAM, CFG, np.array([7.0, 0, 0]), ORIGIN, np.zeros(3), LEVEL, False)
     assert t.q == 0.0 and t.q_seen == 0.0
+
+
+def test_a_box_between_camera_and_poi_hides_it():
+    import copy
+    import json
+    from pathlib import Path
+
+    from protocol.scenario import scenario_from_dict
+    from sim.world.scene import Scene
+
+    raw = json.loads((Path(__file__).parents[2] / "deploy" / "scenarios" / "small.json").read_text())
+    scene = Scene(scenario_from_dict(raw))
+    poi = scene.pois[0]  # (0, -4.5, 5) on the block's -y face
+    cam_p, facing = np.array([0.0, -12.0, 5.0]), np.array(quat_from_yaw(math.pi / 2))
+    seen = photo_quality(CAM, CFG, poi.p_W, cam_p, np.zeros(3), facing, scene.poi_visible(poi, cam_p))
+    assert seen.q == pytest.approx(1.0)
+    walled = copy.deepcopy(raw)
+    walled["obstacles"].append({"name": "screen", "center_W": [0.0, -9.0, 5.0], "size_m": [3.0, 0.5, 3.0]})
+    scene2 = Scene(scenario_from_dict(walled))
+    hidden = photo_quality(CAM, CFG, poi.p_W, cam_p, np.zeros(3), facing, scene2.poi_visible(scene2.pois[0], cam_p))
+    assert hidden.q == 0.0 and hidden.q_seen == 0.0
