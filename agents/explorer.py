@@ -91,6 +91,8 @@ def fly_coverage(ctx: AgentContext) -> int:
         ctx.vehicle.offboard_start(Setpoint.position(here, yaw_rad=yaw))
         pilot.start(here, yaw)
         ctx.activity = "exploring"
+        coverage = f"{ctx.drone_id}-coverage"
+        ctx.report(coverage, "exploring")
         transit(pilot, planner, here, layers[0].points_W[0], yaw, float(layers[0].yaws_rad[0]), reporter.poll)
         for k, layer in enumerate(layers):
             pilot.fly(Run(layer.points_W, layer.yaws_rad, CRUISE_M_S, ACCEL_M_S2), reporter.poll)
@@ -102,6 +104,7 @@ def fly_coverage(ctx: AgentContext) -> int:
         ctx.coverage_done = True
         log.info("coverage flown: %d POIs seen; returning", reporter.seen)
         ctx.activity = "returning"
+        ctx.report(coverage, "returning")
         last = layers[-1]
         transit(pilot, planner, last.points_W[-1], home, float(last.yaws_rad[-1]), float(last.yaws_rad[-1]),
                 reporter.poll)
@@ -113,6 +116,7 @@ def fly_coverage(ctx: AgentContext) -> int:
         ctx.vehicle.land()
         ctx.vehicle.wait_landed(timeout_s=120.0)
         ctx.activity = "landed"
+        ctx.report(coverage, "completed")
         # Stay up (on the ground, in comm) until every report is acknowledged and we are told to stop.
         while not ctx.stop.wait(0.1):
             reporter.poll()

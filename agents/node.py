@@ -9,7 +9,7 @@ import argparse
 import logging
 import re
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
@@ -19,13 +19,16 @@ from protocol.clock import SimClock
 from protocol.errors import ConfigError
 from protocol.geometry import OrientedBox, yaw_of_quat
 from protocol.keys import RunNamespace
-from protocol.messages import DRONE_ID_PATTERN, DroneStatus
+from protocol import keys
+from protocol.messages import DRONE_ID_PATTERN, AssignmentProgress, DroneStatus
 from protocol.runtime import OneLineArgumentParser, add_common_args, run_main, setup_logging, stop_on_signals, \
     wait_for_clock
 from protocol.scenario import Scenario, load_scenario, role_of
 from agents.link import GcsLink
 
 log = logging.getLogger(__name__)
+
+PLANNERS = ("astar",)  # photographer planners: A* paths flown stop-and-go
 
 
 @dataclass(frozen=True)
@@ -36,6 +39,7 @@ class AgentConfig:
     mavlink_port: int
     scenario_path: str
     team: tuple[str, ...] = ()  # every drone id of the mission (explorers split coverage by it)
+    planner: str = "astar"  # photographers: how trajectories are planned
     connect_timeout_s: float = 60.0
 
     def __post_init__(self) -> None:
@@ -57,11 +61,20 @@ class AgentContext:
     activity: str = "boot"
     assignment_id: str = ""
     coverage_done: bool = False
-    extra: dict = field(default_factory=dict)
+    reports: int = 0
+
 
     @property
     def drone_id(self) -> str:
         return self.cfg.drone_id
+
+    def report(self, assignment_id: str, phase: str, captured: tuple[str, ...] = (), compute_s: float = 0.0) -> None:
+        """Queue a phase change for the GCS (kept until acknowledged)."""
+        self.reports += 1
+        rid = f"{assignment_id}/{self.reports:03d}-{phase}"
+        self.link.queue("progress", rid, keys.PROGRESS, AssignmentProgress(
+            t_s=self.clock.now_s(), drone_id=self.drone_id, report_id=rid, assignment_id=assignment_id,
+            phase=phase, pois_captured=captured, compute_s=compute_s))
 
     def status(self) -> DroneStatus:
         v = self.vehicle
@@ -85,6 +98,8 @@ def build_parser(role: str, doc: str) -> argparse.ArgumentParser:
     parser.add_argument("--mavlink-port", type=int, required=True, help="UDP port its autopilot sends to")
     parser.add_argument("--scenario", required=True, help="site description (structure boxes, GCS, comm)")
     parser.add_argument("--team", default=None, help="comma-separated drone ids of the mission (default: the scenario's)")
+    if role == "photographer":
+        parser.add_argument("--planner", choices=PLANNERS, default="astar", help="trajectory planner")
     return parser
 
 
@@ -98,7 +113,7 @@ def agent_main(role: str, doc: str, argv: Sequence[str] | None,
         team = tuple(d.drone_id for d in scenario.drones) if args.team is None else \
             tuple(t for t in args.team.split(",") if t)
         cfg = AgentConfig(run=args.run, router=args.router, drone_id=args.id, mavlink_port=args.mavlink_port,
-                          scenario_path=args.scenario, team=team)
+                          scenario_path=args.scenario, team=team, planner=getattr(args, "planner", "astar"))
         if role_of(cfg.drone_id) != role:
             raise ConfigError(f"--id: {cfg.drone_id} is not a {role}")
         if cfg.drone_id not in team:

@@ -13,7 +13,6 @@ from __future__ import annotations
 import logging
 import sys
 import time
-from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
@@ -26,7 +25,7 @@ from agents.vehicle import Setpoint
 from protocol import keys
 from protocol.runtime import Stopped
 from protocol.geometry import yaw_of_quat
-from protocol.messages import Assignment, AssignmentProgress, CaptureRequest, Command, PhotoRecord
+from protocol.messages import Assignment, CaptureRequest, Command, PhotoRecord
 from protocol.scenario import home_slot
 
 log = logging.getLogger(__name__)
@@ -41,15 +40,6 @@ SETTLE_TIMEOUT_S = 8.0  # [s] capture anyway after hovering this long
 CAPTURES_PER_POI = 3  # [-] shots per viewpoint, the best one counts
 CAPTURE_SPACING_S = 0.3  # [s]
 PHOTO_WAIT_S = 2.0  # [wall s] for the camera's answer
-
-
-@dataclass
-class Mission:
-    """The photographer's running assignment."""
-
-    assignment: Assignment
-    captured: list[str]
-    reports: int = 0
 
 
 class Photographer:
@@ -107,16 +97,21 @@ class Photographer:
     # ---- one assignment -----------------------------------------------------------------------
     def execute(self, a: Assignment) -> None:
         ctx = self.ctx
-        mission = Mission(a, captured=[])
+        captured: list[str] = []
         ctx.assignment_id = a.assignment_id
-        self.report(mission, "accepted")
+
+        def report(phase: str) -> None:
+            ctx.report(a.assignment_id, phase, tuple(captured), compute_s)
+
+        compute_s = 0.0
+        report("accepted")
         t0 = time.perf_counter()
         views: list[tuple[str, Viewpoint | None]] = [
             (p.poi_id, viewpoint_for(np.asarray(p.p_W), np.asarray(p.n_W), self.boxes)) for p in a.pois]
         compute_s = time.perf_counter() - t0
         here = np.asarray(ctx.vehicle.position_W)
         ctx.activity = "to_cluster"
-        self.report(mission, "to_cluster", compute_s=compute_s)
+        report("to_cluster")
         first = True
         for poi_id, view in views:
             if view is None:
@@ -132,14 +127,14 @@ class Photographer:
             here = view.p_W
             if first:
                 ctx.activity = "in_cluster"
-                self.report(mission, "in_cluster", compute_s=compute_s)
+                report("in_cluster")
                 first = False
             if self.photograph(poi_id, view):
-                mission.captured.append(poi_id)
+                captured.append(poi_id)
         ctx.activity = "returning"
-        self.report(mission, "returning", compute_s=compute_s)
+        report("returning")
         self.go_to(here, self.home)
-        self.report(mission, "completed", compute_s=compute_s)
+        report("completed")
         ctx.assignment_id = ""
 
     def go_to(self, a: np.ndarray, b: np.ndarray) -> None:
@@ -182,15 +177,6 @@ class Photographer:
             time.sleep(0.02)
         log.warning("no photo came back for %s", pid)
         return None
-
-    def report(self, mission: Mission, phase: str, compute_s: float = 0.0) -> None:
-        ctx = self.ctx
-        mission.reports += 1
-        rid = f"{mission.assignment.assignment_id}/{mission.reports:02d}-{phase}"
-        ctx.link.queue("progress", rid, keys.PROGRESS, AssignmentProgress(
-            t_s=ctx.clock.now_s(), drone_id=ctx.drone_id, report_id=rid,
-            assignment_id=mission.assignment.assignment_id, phase=phase,
-            pois_captured=tuple(mission.captured), compute_s=compute_s))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from agents.node import PLANNERS
 from protocol.errors import ConfigError
 from protocol.runtime import EXIT_USAGE, OneLineArgumentParser, positive_float_arg
 from protocol.scenario import Scenario, load_scenario
@@ -46,6 +47,7 @@ def _run(argv: Sequence[str]) -> int:
     p = OneLineArgumentParser(prog="flocksight run", description="Run a whole mission on this machine.")
     p.add_argument("--scenario", default="mbs", help="bundled name (mbs, powerline, small) or a scenario file")
     p.add_argument("--pois", default=None, help="POI set of the scenario, e.g. 10 or 50")
+    p.add_argument("--planner", choices=PLANNERS, default="astar", help="photographer trajectory planner")
     p.add_argument("--speed", type=positive_float_arg, default=4.0, help="sim seconds per wall second (default 4)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random choice (relay loss)")
     p.add_argument("--out", default="results/latest", help="results folder (default results/latest)")
@@ -70,7 +72,8 @@ def _run(argv: Sequence[str]) -> int:
         team += ids
     cfg = MissionConfig(scenario=scenario, poi_set=args.pois, speed=args.speed, seed=args.seed,
                         out_dir=Path(args.out), team=tuple(team), mission_timeout_s=args.mission_timeout,
-                        wall_timeout_s=args.timeout, log_level=args.log_level, progress=not args.quiet)
+                        wall_timeout_s=args.timeout, log_level=args.log_level, progress=not args.quiet,
+                        planner=args.planner)
     return run_mission(cfg)
 
 

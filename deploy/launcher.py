@@ -29,6 +29,7 @@ from protocol.messages import MissionStatus
 from protocol.scenario import Scenario, poi_id, role_of
 from protocol.ports import free_udp_port
 from protocol.runtime import write_json_atomic
+from deploy.plots import write_plots
 
 log = logging.getLogger(__name__)
 
@@ -53,6 +54,7 @@ class MissionConfig:
     log_level: str = "warning"
     relay_loss: float = 0.0
     progress: bool = True
+    planner: str = "astar"
 
     def __post_init__(self) -> None:
         if not 0.0 < self.speed <= 100.0:
@@ -116,9 +118,10 @@ class Launcher:
             self._spawn(f"autopilot-{drone_id}", "sim.autopilot.node",
                         common + ["--drone-id", drone_id, "--mavlink-port", str(port), f"--start={start}",
                                   f"--yaw-rad={spec.yaw_rad:.6f}", f"--sysid={index + 1}"])
+            planner = ["--planner", cfg.planner] if role_of(drone_id) == "photographer" else []
             self._spawn(drone_id, f"agents.{role_of(drone_id)}",
                         common + ["--id", drone_id, "--mavlink-port", str(port), "--scenario", scenario_path,
-                                  "--team", team])
+                                  "--team", team] + planner)
 
     def _read_ready(self, router: Child) -> str:
         assert router.popen.stdout is not None
@@ -214,10 +217,20 @@ def summarize(cfg: MissionConfig, run_id: str, exit_codes: dict[str, int | None]
     first_det, first_to, last_ret = (ledger.get("first_detection_s"), ledger.get("first_takeoff_s"),
                                      ledger.get("last_return_s"))
     assignments = ledger.get("assignments", [])
+    series = world.get("separation_series", [])
+    means = [row[2] for row in series if row[2] is not None]
+    per_drone = {}
+    for drone in cfg.team:
+        rec = ledger.get("drones", {}).get(drone, {})
+        per_drone[drone] = {"work_s": rec.get("work_s", {}), "assignments": rec.get("assignments", 0),
+                            "distance_m": world.get("distance_m", {}).get(drone),
+                            "takeoff_s": world.get("takeoff_s", {}).get(drone),
+                            "landing_s": world.get("landing_s", {}).get(drone)}
     return {
         "run": run_id,
         "scenario": cfg.scenario.name,
         "poi_set": cfg.poi_set or cfg.scenario.default_poi_set,
+        "planner": cfg.planner,
         "pois_total": len(truth),
         "team": list(cfg.team),
         "speed": cfg.speed,
@@ -230,8 +243,12 @@ def summarize(cfg: MissionConfig, run_id: str, exit_codes: dict[str, int | None]
         "collision_events": world.get("collisions", []),
         "min_separation_m": world.get("min_separation_m"),
         "min_photographer_separation_m": world.get("min_photographer_separation_m"),
+        "mean_separation_m": sum(means) / len(means) if means else None,
         "compute_per_assignment_s": [a.get("compute_s", 0.0) for a in assignments],
         "assignments": len(assignments),
+        "assignments_failed": sum(1 for a in assignments if a.get("state") == "failed"),
+        "per_drone": per_drone,
+        "photos_taken": world.get("photos_taken", 0),
         "end_reason": ledger.get("end_reason", ""),
         "error": error,
         "wall_time_s": round(wall_s, 1),
@@ -251,7 +268,10 @@ def print_summary(summary: dict) -> None:
     print(f"  collisions          {summary['collisions']}")
     print(f"  min separation      {fmt(summary['min_separation_m'], ' m')} (photographers "
           f"{fmt(summary['min_photographer_separation_m'], ' m')})")
-    print(f"  assignments         {summary['assignments']}")
+    compute = summary["compute_per_assignment_s"]
+    print(f"  assignments         {summary['assignments']} ({summary['assignments_failed']} failed), planner "
+          f"{summary['planner']}, compute per assignment "
+          f"{'n/a' if not compute else f'median {sorted(compute)[len(compute) // 2]:.3f} s'}")
     print(f"  ended because       {summary['end_reason'] or summary['error'] or 'n/a'}")
     bad = {k: v for k, v in summary["exit_codes"].items() if v not in (0, None)}
     print(f"  processes           {len(summary['exit_codes'])} started, "
@@ -262,7 +282,8 @@ def print_summary(summary: dict) -> None:
 def run_mission(cfg: MissionConfig) -> int:
     """Run one mission end to end; writes summary.json and prints the summary. Returns an exit code."""
     cfg.out_dir.mkdir(parents=True, exist_ok=True)
-    for stale in ("gcs_ledger.json", "world_report.json", "recording.jsonl", "summary.json"):
+    for stale in ("gcs_ledger.json", "world_report.json", "recording.jsonl", "events.jsonl", "summary.json",
+                  "score.png", "utilization.png", "separation.png"):
         (cfg.out_dir / stale).unlink(missing_ok=True)
     launcher = Launcher(cfg)
     stop = threading.Event()
@@ -287,6 +308,12 @@ def run_mission(cfg: MissionConfig) -> int:
         signal.signal(signal.SIGTERM, previous_term)
     summary = summarize(cfg, launcher.run_id, codes, time.time() - t0, error)
     write_json_atomic(cfg.out_dir / "summary.json", summary)
+    try:
+        write_plots(cfg.out_dir, read_json(cfg.out_dir / "gcs_ledger.json"),
+                    read_json(cfg.out_dir / "world_report.json"), summary["pois_total"],
+                    f"{cfg.scenario.name}-{summary['poi_set']} {cfg.planner}")
+    except Exception as exc:  # plots are a convenience: a failure must not cost the summary
+        print(f"flocksight run: warning: plots not written: {exc}", file=sys.stderr)
     print_summary(summary)
     if error:
         print(f"flocksight run: error: {error}", file=sys.stderr)

@@ -82,6 +82,7 @@ class PoiRecord:
     best_q: float = 0.0
     credited_s: float | None = None
     photos: list[str] = field(default_factory=list)
+    history: list[tuple[float, float]] = field(default_factory=list)  # (sim time, best q) at each gain
 
 
 @dataclass
@@ -108,6 +109,7 @@ class DroneRecord:
     first_in_air_s: float | None = None
     returned_s: float | None = None  # [s] explorer: back home after its coverage
     landed_ack: bool = False
+    phases: list[tuple[float, str, str]] = field(default_factory=list)  # (t_s, phase, assignment id)
 
 
 class GcsCore:
@@ -121,6 +123,7 @@ class GcsCore:
         self.ending_s: float | None = None
         self.ended_s: float | None = None
         self.end_reason = ""
+        self.events: list[dict] = []  # what happened, in order; the node writes them to events.jsonl
         self._seq = 0
 
     # ---- inputs -------------------------------------------------------------------------------
@@ -129,18 +132,27 @@ class GcsCore:
         rec.status, rec.heard_s = msg, now_s
         if msg.in_air and rec.first_in_air_s is None:
             rec.first_in_air_s = msg.t_s
-        if role_of(msg.drone_id) == "explorer" and msg.coverage_done and rec.returned_s is None \
-                and msg.activity in ("landing", "landed"):
-            rec.returned_s = msg.t_s
+            self._event(now_s, "first_heard_in_air", drone_id=msg.drone_id, t_status_s=msg.t_s)
 
     def on_detections(self, msg: PoiDetections, now_s: float) -> list[Outgoing]:
         for poi in msg.pois:
-            self._register(poi, msg.drone_id)
+            if self._register(poi, msg.drone_id):
+                self._event(now_s, "poi_detected", poi_id=poi.poi_id, drone_id=msg.drone_id,
+                            t_detected_s=poi.t_detected_s)
         if self.state == "waiting" and self.pois:
             self.state = "running"
         return [self._ack(msg.drone_id, "detections", msg.report_id, now_s)]
 
     def on_progress(self, msg: AssignmentProgress, now_s: float) -> list[Outgoing]:
+        drone = self.drones.setdefault(msg.drone_id, DroneRecord(msg.drone_id))
+        entry = (msg.t_s, msg.phase, msg.assignment_id)
+        if entry not in drone.phases:  # a re-sent report is acknowledged again but counted once
+            drone.phases.append(entry)
+            drone.phases.sort()
+            self._event(now_s, "phase", drone_id=msg.drone_id, phase=msg.phase, assignment_id=msg.assignment_id,
+                        t_phase_s=msg.t_s)
+        if role_of(msg.drone_id) == "explorer" and msg.phase == "completed" and drone.returned_s is None:
+            drone.returned_s = msg.t_s
         rec = self.assignments.get(msg.assignment_id)
         if rec is not None and rec.drone_id == msg.drone_id:
             rec.phases.setdefault(msg.phase, msg.t_s)
@@ -167,6 +179,9 @@ class GcsCore:
                 rec.photos.append(msg.photo_id)
             if shown.q > rec.best_q:
                 rec.best_q = shown.q
+                rec.history.append((now_s, shown.q))
+                self._event(now_s, "credited", poi_id=shown.poi_id, q=shown.q, photo_id=msg.photo_id,
+                            drone_id=msg.drone_id)
             if rec.credited_s is None:
                 rec.credited_s = now_s
             rec.state = "credited"
@@ -179,6 +194,7 @@ class GcsCore:
                 rec = self.assignments.get(aid)
                 if rec is not None and rec.state == "sent":
                     rec.state, rec.acked_s, rec.last_progress_s = "active", now_s, now_s
+                    self._event(now_s, "assignment_acked", assignment_id=aid, drone_id=msg.drone_id)
         elif msg.kind == "command":
             rec = self.drones.get(msg.drone_id)
             if rec is not None and any(i.endswith("/land") for i in msg.ids):
@@ -193,6 +209,7 @@ class GcsCore:
             reason = self._end_reason(now_s)
             if reason:
                 self.state, self.ending_s, self.end_reason = "ending", now_s, reason
+                self._event(now_s, "mission_ending", reason=reason)
                 out += [self._command(d, "land", now_s) for d in sorted(self.drones)]
         elif self.state == "ending":
             landed = all(r.status is not None and r.status.activity == "landed" for r in self.drones.values())
@@ -200,6 +217,7 @@ class GcsCore:
                 self.state, self.ended_s = "ended", now_s
                 if not landed:
                     self.end_reason += "; not every drone reported landed"
+                self._event(now_s, "mission_ended", reason=self.end_reason)
         return out
 
     def _assign(self, now_s: float) -> list[Outgoing]:
@@ -233,6 +251,7 @@ class GcsCore:
             m.state, m.attempts = "assigned", m.attempts + 1
         self.assignments[aid] = AssignmentRecord(aid, drone_id, [m.poi_id for m in members], now_s,
                                                  last_progress_s=now_s)
+        self._event(now_s, "assigned", assignment_id=aid, drone_id=drone_id, pois=[m.poi_id for m in members])
         msg = Assignment(t_s=now_s, assignment_id=aid, drone_id=drone_id,
                          pois=tuple(AssignedPoi(m.poi_id, m.p_W, m.n_W) for m in members),
                          home_W=self.site.homes_W.get(drone_id, self.site.antenna_W),
@@ -243,9 +262,11 @@ class GcsCore:
         for rec in self.assignments.values():
             if rec.state == "sent" and now_s - rec.created_s > self.cfg.ack_timeout_s:
                 rec.state, rec.ended_s, rec.detail = "failed", now_s, "never acknowledged"
+                self._event(now_s, "assignment_failed", assignment_id=rec.assignment_id, reason=rec.detail)
                 self._release(rec, keep_captured=False)
             elif rec.state == "active" and now_s - rec.last_progress_s > self.cfg.assignment_timeout_s:
                 rec.state, rec.ended_s, rec.detail = "failed", now_s, "no progress"
+                self._event(now_s, "assignment_failed", assignment_id=rec.assignment_id, reason=rec.detail)
                 self._release(rec, keep_captured=True)
             elif rec.state == "completed" and rec.ended_s is not None and \
                     now_s - max(rec.ended_s, rec.last_progress_s) > self.cfg.photo_wait_s:
@@ -327,7 +348,8 @@ class GcsCore:
             "quality_sum": self.quality_sum(),
             "pois": [{"poi_id": p.poi_id, "p_W": list(p.p_W), "n_W": list(p.n_W), "state": p.state,
                       "detected_s": p.detected_s, "reported_by": p.reported_by, "attempts": p.attempts,
-                      "best_q": p.best_q, "credited_s": p.credited_s, "photos": p.photos}
+                      "best_q": p.best_q, "credited_s": p.credited_s, "photos": p.photos,
+                      "history": p.history}
                      for p in sorted(self.pois.values(), key=lambda p: p.poi_id)],
             "assignments": [{"assignment_id": a.assignment_id, "drone_id": a.drone_id, "pois": a.poi_ids,
                              "state": a.state, "created_s": a.created_s, "acked_s": a.acked_s,
@@ -335,11 +357,32 @@ class GcsCore:
                              "ended_s": a.ended_s, "detail": a.detail}
                             for a in self.assignments.values()],
             "drones": {d: {"first_in_air_s": r.first_in_air_s, "returned_s": r.returned_s,
-                           "last_activity": r.status.activity if r.status else None}
+                           "last_activity": r.status.activity if r.status else None,
+                           "work_s": self.work_by_phase(d, self.ended_s),
+                           "assignments": sum(1 for a in self.assignments.values() if a.drone_id == d)}
                        for d, r in sorted(self.drones.items())},
         }
 
-    def _register(self, poi: DetectedPoi, drone_id: str) -> None:
+    def _register(self, poi: DetectedPoi, drone_id: str) -> bool:
         if poi.poi_id in self.pois:
-            return
+            return False
         self.pois[poi.poi_id] = PoiRecord(poi.poi_id, poi.p_W, poi.n_W, poi.t_detected_s, drone_id)
+        return True
+
+    def _event(self, now_s: float, what: str, **details: Any) -> None:
+        self.events.append({"t_s": round(now_s, 3), "event": what, **details})
+
+    def work_by_phase(self, drone_id: str, end_s: float | None = None) -> dict[str, float]:
+        """Seconds a drone spent in each reported phase (a phase lasts until the next report;
+        "completed" and "failed" end the work). The last open phase runs to `end_s`."""
+        rec = self.drones.get(drone_id)
+        out: dict[str, float] = {}
+        if rec is None:
+            return out
+        for (t0, phase, _a), nxt in zip(rec.phases, rec.phases[1:] + [None]):
+            if phase in ("completed", "failed", "accepted"):
+                continue
+            t1 = nxt[0] if nxt is not None else end_s
+            if t1 is not None and t1 > t0:
+                out[phase] = out.get(phase, 0.0) + (t1 - t0)
+        return out

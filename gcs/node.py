@@ -7,6 +7,7 @@ It hears drones only on `gcs/in/<id>/...` (what the relay lets through) and spea
 """
 from __future__ import annotations
 
+import json
 import logging
 import sys
 import threading
@@ -45,6 +46,7 @@ class GcsNode:
         self.core = core
         self.out_dir = out_dir
         self.outbox = Outbox(resend_interval_s=1.0)
+        self._events_written = 0
         self._inbox = bus.subscribe(keys.gcs_in(bus.ns, "*", "*"),
                                     (DroneStatus, PoiDetections, AssignmentProgress, PhotoRecord, Ack),
                                     capacity=4096)
@@ -76,6 +78,17 @@ class GcsNode:
                 self.bus.publish(key, o.msg)
         for key, msg in self.outbox.due(now_s):
             self.bus.publish(key, msg)
+
+    def write_events(self) -> None:
+        """Append the core's new events to events.jsonl."""
+        if self.out_dir is None:
+            return
+        new = self.core.events[self._events_written:]
+        if new:
+            with open(self.out_dir / "events.jsonl", "a", encoding="utf-8") as f:
+                for event in new:
+                    f.write(json.dumps(event) + "\n")
+            self._events_written += len(new)
 
     def write_ledger(self) -> None:
         if self.out_dir is not None:
@@ -110,9 +123,11 @@ def run(run_id: str, router: str, scenario: Scenario, team: Sequence[str], cfg: 
                 if wall >= next_ledger:
                     next_ledger = wall + _LEDGER_PERIOD_S
                     node.write_ledger()
+                    node.write_events()
                 time.sleep(_LOOP_PERIOD_S)
         finally:
             node.write_ledger()
+            node.write_events()
     return 0
 
 

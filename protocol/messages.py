@@ -22,7 +22,9 @@ ROLES = ("explorer", "photographer")
 # What a drone is doing, as reported in its status (latest value wins).
 ACTIVITIES = ("boot", "on_ground", "taking_off", "idle", "exploring", "to_cluster", "in_cluster",
               "returning", "landing", "landed", "fault")
-PHASES = ("accepted", "to_cluster", "in_cluster", "returning", "completed", "failed")
+# Phases a drone reports: photographers per assignment; explorers for their coverage
+# ("exploring", then "returning", then "completed" once landed at home).
+PHASES = ("accepted", "to_cluster", "in_cluster", "returning", "completed", "failed", "exploring")
 ACK_KINDS = ("detections", "progress", "photo", "assignment", "command")
 COMMANDS = ("land", "hold", "resume")
 MISSION_STATES = ("waiting", "running", "ending", "ended")
@@ -134,7 +136,8 @@ class Assignment:
 
 @dataclass(frozen=True, slots=True)
 class AssignmentProgress:
-    """A photographer's phase change on `up/<id>/progress` (queued until acknowledged)."""
+    """A drone's phase change on `up/<id>/progress` (queued until acknowledged). Photographers
+    report per assignment; an explorer reports its coverage under assignment id "<id>-coverage"."""
 
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s] when the phase began

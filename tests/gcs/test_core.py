@@ -120,6 +120,7 @@ def test_mission_ends_after_everything_is_credited_and_everyone_landed():
     core = make_core()
     core.on_detections(detections(1.0, ("poi-000", (20.0, 0, 5))), 1.0)
     core.on_photo(photo("photographer-1", [("poi-000", 0.9)], 5.0, "photographer-1/p0001"), 5.0)
+    core.on_progress(progress("explorer-1", "explorer-1-coverage", "completed", 6.0), 6.0)
     core.on_status(status("explorer-1", 6.0, activity="landed", coverage_done=True), 6.0)
     core.on_status(status("photographer-1", 6.0), 6.0)
     core.on_status(status("photographer-2", 6.0), 6.0)
@@ -140,3 +141,30 @@ def test_mission_timeout_winds_up():
     core = make_core(mission_timeout_s=100.0)
     core.tick(101.0)
     assert core.state == "ending" and core.end_reason == "mission timeout"
+
+
+def test_work_time_by_phase_from_progress_reports():
+    core = make_core()
+    core.on_detections(detections(1.0, *[(f"poi-00{i}", (20.0 + i, 0, 5)) for i in range(3)]), 1.0)
+    a = core.tick(1.0)[0].msg
+    for phase, t in (("accepted", 2.0), ("to_cluster", 2.0), ("in_cluster", 12.0), ("returning", 40.0),
+                     ("completed", 55.0)):
+        core.on_progress(progress(a.drone_id, a.assignment_id, phase, t), t)
+    core.on_progress(progress(a.drone_id, a.assignment_id, "in_cluster", 12.0), 60.0)  # a re-sent copy
+    assert core.work_by_phase(a.drone_id) == {"to_cluster": 10.0, "in_cluster": 28.0, "returning": 15.0}
+    for phase, t in (("exploring", 3.0), ("returning", 100.0)):
+        core.on_progress(progress("explorer-1", "explorer-1-coverage", phase, t), t)
+    assert core.work_by_phase("explorer-1", end_s=110.0) == {"exploring": 97.0, "returning": 10.0}
+    assert core.drones["explorer-1"].returned_s is None
+    core.on_progress(progress("explorer-1", "explorer-1-coverage", "completed", 108.0), 108.0)
+    assert core.drones["explorer-1"].returned_s == 108.0
+    assert core.ledger()["last_return_s"] == 108.0
+    kinds = [e["event"] for e in core.events]
+    assert kinds.count("assigned") == 1 and kinds.count("phase") == 8 and kinds.count("poi_detected") == 3
+
+
+def test_credit_history_records_each_improvement():
+    core = make_core()
+    for q, t in ((0.5, 5.0), (0.4, 6.0), (0.8, 7.0)):
+        core.on_photo(photo("photographer-1", [("poi-000", q)], t, f"photographer-1/p{int(t)}"), t)
+    assert core.pois["poi-000"].history == [(5.0, 0.5), (7.0, 0.8)]

@@ -1,24 +1,39 @@
-"""A whole mission of real processes on the small scenario: every POI credited, nothing left behind."""
+"""A whole mission of real processes on the small scenario, run once and examined by several tests:
+every POI credited, nothing left behind, photos taken out of comm credited only once back."""
 from __future__ import annotations
 
 import json
 import subprocess
 import sys
+from pathlib import Path
 
+import numpy as np
 import pytest
 
-from tests.multiprocess.conftest import ROOT, pids_mentioning
+from protocol.scenario import load_scenario
+from sim.relay import link_open
+from tests.multiprocess.conftest import ROOT, SCENARIOS, pids_mentioning
 
 
-@pytest.mark.timeout(300)
-def test_small_mission_credits_every_poi_and_cleans_up(tmp_path):
-    out = tmp_path / "results"
+@pytest.fixture(scope="module")
+def mission(tmp_path_factory):
+    out = tmp_path_factory.mktemp("small") / "results"
     proc = subprocess.run([sys.executable, "-m", "deploy", "run", "--scenario", "small", "--speed", "4",
                            "--out", str(out), "--timeout", "200", "--quiet"],
                           cwd=ROOT, capture_output=True, text=True, timeout=280)
+    return proc, out
+
+
+def _load(out: Path, name: str) -> dict:
+    return json.loads((out / name).read_text())
+
+
+@pytest.mark.timeout(300)
+def test_small_mission_credits_every_poi_and_cleans_up(mission):
+    proc, out = mission
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["pois_total"] == 4
+    summary = _load(out, "summary.json")
+    assert summary["pois_total"] == 4 and summary["planner"] == "astar"
     assert all(p["best_q"] > 0 for p in summary["pois"]), summary["pois"]
     assert summary["score"] == pytest.approx(sum(p["best_q"] for p in summary["pois"]) / 4)
     assert summary["score"] > 0.9
@@ -32,6 +47,36 @@ def test_small_mission_credits_every_poi_and_cleans_up(tmp_path):
     assert all(code == 0 for code in summary["exit_codes"].values()), summary["exit_codes"]
     assert pids_mentioning(summary["run"]) == []
     assert "score" in proc.stdout and "all exited cleanly" in proc.stdout
-    # The results folder holds what the README promises.
-    for name in ("gcs_ledger.json", "world_report.json", "recording.jsonl", "logs/gcs.log"):
+    for name in ("gcs_ledger.json", "world_report.json", "recording.jsonl", "events.jsonl", "score.png",
+                 "utilization.png", "separation.png", "logs/gcs.log"):
         assert (out / name).exists(), name
+    work = summary["per_drone"]["explorer-1"]["work_s"]
+    assert work["exploring"] > 0 and work["returning"] > 0
+
+
+@pytest.mark.timeout(300)
+def test_a_photo_taken_out_of_comm_is_credited_only_once_back_in_range(mission):
+    _proc, out = mission
+    scenario = load_scenario(SCENARIOS / "small.json")
+    antenna, boxes, d_max = np.asarray(scenario.antenna_W), scenario.boxes(), scenario.comm.d_max_m
+    rows = [json.loads(line) for line in (out / "recording.jsonl").read_text().splitlines()]
+    ledger = _load(out, "gcs_ledger.json")
+    credited = {p["poi_id"]: p["credited_s"] for p in ledger["pois"]}
+
+    def states_of(drone: str) -> list[dict]:
+        return [r for r in rows if r["kind"] == "state" and r["drone_id"] == drone]
+
+    out_of_comm = []
+    for photo in (r for r in rows if r.get("event") == "photo" and r["pois"]):
+        track = states_of(photo["drone_id"])
+        at_shot = min(track, key=lambda s: abs(s["t_s"] - photo["t_s"]))
+        if link_open(np.asarray(at_shot["p_W"]), antenna, boxes, d_max):
+            continue
+        out_of_comm.append(photo)
+        back = next(s["t_s"] for s in track if s["t_s"] > photo["t_s"]
+                    and link_open(np.asarray(s["p_W"]), antenna, boxes, d_max))
+        for poi_id in photo["pois"]:
+            # Credited no earlier than the photographer's return into comm (one state sample of slack).
+            assert credited[poi_id] >= back - 0.25, (poi_id, photo["t_s"], back, credited[poi_id])
+    # The block shades its far (+y) face from the antenna: that POI's photos are taken out of comm.
+    assert any("poi-002" in p["pois"] for p in out_of_comm), "expected poi-002 to be shot out of comm"
