@@ -24,7 +24,7 @@ from protocol import keys
 from protocol.runtime import Stopped
 from protocol.geometry import yaw_of_quat
 from protocol.messages import DetectedPoi, PoiDetections
-from protocol.scenario import home_slot, role_of
+from protocol.scenario import home_slots, role_of
 
 log = logging.getLogger(__name__)
 
@@ -32,7 +32,6 @@ CRUISE_M_S = 6.0  # [m/s] along the coverage ring
 TRANSIT_M_S = 5.0  # [m/s] to and from the ring
 ACCEL_M_S2 = 2.0  # [m/s^2]
 TAKEOFF_ALT_M = 3.0  # [m]
-HOME_ALT_M = 5.0  # [m]
 REPORT_PERIOD_S = 1.0  # [s] sim time between detection reports
 
 
@@ -74,18 +73,16 @@ def fly_coverage(ctx: AgentContext) -> int:
     explorers = sorted(d for d in ctx.cfg.team if role_of(d) == "explorer")
     index = explorers.index(ctx.drone_id)
     boxes = known_boxes(scenario)
-    layers = coverage_layers(structure_boxes(scenario), np.asarray(scenario.antenna_W), len(explorers), index)
-    spec = scenario.drone(ctx.drone_id)
-    home = np.asarray(home_slot(spec.start_W, scenario.antenna_W, scenario.comm.d_comm_m, HOME_ALT_M))
+    starts = [np.asarray(scenario.drone(d).start_W) for d in explorers]
+    layers = coverage_layers(scenario.structure_boxes(), np.asarray(scenario.antenna_W), starts, index)
+    home = np.asarray(home_slots(scenario, ctx.cfg.team)[ctx.drone_id])
     lo = np.minimum(np.asarray(scenario.workspace_min_W), np.min([L.points_W.min(axis=0) for L in layers], axis=0)) - 10
     hi = np.maximum(np.asarray(scenario.workspace_max_W), np.max([L.points_W.max(axis=0) for L in layers], axis=0)) + 10
     planner = PathPlanner(boxes, lo, hi, margin_m=2.0, resolution_m=2.0)
     reporter = DetectionReporter(ctx)
     pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
     try:
-        ctx.activity = "taking_off"
-        ctx.vehicle.arm()
-        ctx.vehicle.take_off(TAKEOFF_ALT_M)
+        ctx.take_off(TAKEOFF_ALT_M)
         here = np.asarray(ctx.vehicle.position_W)
         yaw = yaw_of_quat(ctx.vehicle.q_BW)
         ctx.vehicle.offboard_start(Setpoint.position(here, yaw_rad=yaw))
@@ -123,12 +120,6 @@ def fly_coverage(ctx: AgentContext) -> int:
     except Stopped:
         pass
     return 0
-
-
-def structure_boxes(scenario) -> list:
-    """The boxes that make up the structure to inspect: those centred inside the workspace."""
-    lo, hi = np.asarray(scenario.workspace_min_W) - 1.0, np.asarray(scenario.workspace_max_W) + 1.0
-    return [b for b in scenario.boxes() if np.all(b.center_W >= lo) and np.all(b.center_W <= hi)]
 
 
 def transit(pilot: Pilot, planner: PathPlanner, a: np.ndarray, b: np.ndarray, yaw_a: float, yaw_b: float,

@@ -68,13 +68,22 @@ class AgentContext:
     def drone_id(self) -> str:
         return self.cfg.drone_id
 
-    def report(self, assignment_id: str, phase: str, captured: tuple[str, ...] = (), compute_s: float = 0.0) -> None:
-        """Queue a phase change for the GCS (kept until acknowledged)."""
+    def report(self, assignment_id: str, phase: str, captured: tuple[str, ...] = (), compute_s: float = 0.0,
+               t_s: float | None = None) -> None:
+        """Queue a phase change (that began at `t_s`, default now) for the GCS, kept until acknowledged."""
         self.reports += 1
         rid = f"{assignment_id}/{self.reports:03d}-{phase}"
         self.link.queue("progress", rid, keys.PROGRESS, AssignmentProgress(
-            t_s=self.clock.now_s(), drone_id=self.drone_id, report_id=rid, assignment_id=assignment_id,
-            phase=phase, pois_captured=captured, compute_s=compute_s))
+            t_s=self.clock.now_s() if t_s is None else t_s, drone_id=self.drone_id, report_id=rid,
+            assignment_id=assignment_id, phase=phase, pois_captured=captured, compute_s=compute_s))
+
+    def take_off(self, altitude_m: float) -> None:
+        """Arm and take off; tells the GCS when (the mission duration starts at the first take-off)."""
+        self.activity = "taking_off"
+        self.vehicle.arm()
+        t_s = self.clock.now_s()
+        self.vehicle.take_off(altitude_m)
+        self.report(f"{self.drone_id}-flight", "takeoff", t_s=t_s)
 
     def status(self) -> DroneStatus:
         v = self.vehicle

@@ -26,14 +26,13 @@ from protocol import keys
 from protocol.runtime import Stopped
 from protocol.geometry import yaw_of_quat
 from protocol.messages import Assignment, CaptureRequest, Command, PhotoRecord
-from protocol.scenario import home_slot
+from protocol.scenario import home_slots
 
 log = logging.getLogger(__name__)
 
 CRUISE_M_S = 4.0  # [m/s]
 ACCEL_M_S2 = 2.0  # [m/s^2]
 TAKEOFF_ALT_M = 3.0  # [m]
-HOME_ALT_M = 5.0  # [m] must match the GCS's waiting slots
 EPS_POS_M = 0.5  # [m] capture only this close to the viewpoint (paper: eps_pos)
 EPS_VEL_M_S = 0.1  # [m/s] and this slow (paper: eps_vel)
 SETTLE_TIMEOUT_S = 8.0  # [s] capture anyway after hovering this long
@@ -46,8 +45,7 @@ class Photographer:
     def __init__(self, ctx: AgentContext) -> None:
         self.ctx = ctx
         s = ctx.scenario
-        spec = s.drone(ctx.drone_id)
-        self.home = np.asarray(home_slot(spec.start_W, s.antenna_W, s.comm.d_comm_m, HOME_ALT_M))
+        self.home = np.asarray(home_slots(s, ctx.cfg.team)[ctx.drone_id])  # the GCS's slots too
         self.boxes = known_boxes(s)
         lo = np.asarray(s.workspace_min_W) - 25.0
         hi = np.asarray(s.workspace_max_W) + 25.0
@@ -62,9 +60,7 @@ class Photographer:
     def run(self) -> int:
         ctx = self.ctx
         try:
-            ctx.activity = "taking_off"
-            ctx.vehicle.arm()
-            ctx.vehicle.take_off(TAKEOFF_ALT_M)
+            ctx.take_off(TAKEOFF_ALT_M)
             here = np.asarray(ctx.vehicle.position_W)
             self.yaw = yaw_of_quat(ctx.vehicle.q_BW)
             ctx.vehicle.offboard_start(Setpoint.position(here, yaw_rad=self.yaw))

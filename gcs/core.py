@@ -106,7 +106,8 @@ class DroneRecord:
     drone_id: str
     status: DroneStatus | None = None
     heard_s: float = -math.inf  # [s] sim time the last status arrived
-    first_in_air_s: float | None = None
+    first_in_air_s: float | None = None  # [s] time of the first status heard in the air
+    takeoff_s: float | None = None  # [s] the drone's own report of its take-off
     returned_s: float | None = None  # [s] explorer: back home after its coverage
     landed_ack: bool = False
     phases: list[tuple[float, str, str]] = field(default_factory=list)  # (t_s, phase, assignment id)
@@ -153,6 +154,8 @@ class GcsCore:
                         t_phase_s=msg.t_s)
         if role_of(msg.drone_id) == "explorer" and msg.phase == "completed" and drone.returned_s is None:
             drone.returned_s = msg.t_s
+        if msg.phase == "takeoff":
+            drone.takeoff_s = msg.t_s
         rec = self.assignments.get(msg.assignment_id)
         if rec is not None and rec.drone_id == msg.drone_id:
             rec.phases.setdefault(msg.phase, msg.t_s)
@@ -335,7 +338,8 @@ class GcsCore:
     def ledger(self) -> dict:
         """Everything the GCS knows, for the results folder."""
         first_detection = min((p.detected_s for p in self.pois.values()), default=None)
-        takeoffs = [r.first_in_air_s for r in self.drones.values() if r.first_in_air_s is not None]
+        takeoffs = [r.takeoff_s if r.takeoff_s is not None else r.first_in_air_s for r in self.drones.values()
+                    if r.takeoff_s is not None or r.first_in_air_s is not None]
         returns = [a.phases["completed"] for a in self.assignments.values() if "completed" in a.phases]
         returns += [r.returned_s for r in self.drones.values() if r.returned_s is not None]
         return {
@@ -380,7 +384,7 @@ class GcsCore:
         if rec is None:
             return out
         for (t0, phase, _a), nxt in zip(rec.phases, rec.phases[1:] + [None]):
-            if phase in ("completed", "failed", "accepted"):
+            if phase in ("completed", "failed", "accepted", "takeoff"):
                 continue
             t1 = nxt[0] if nxt is not None else end_s
             if t1 is not None and t1 > t0:

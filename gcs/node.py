@@ -24,20 +24,18 @@ from protocol.messages import Ack, AssignmentProgress, DroneStatus, PhotoRecord,
 from protocol.outbox import Outbox
 from protocol.runtime import (OneLineArgumentParser, add_common_args, run_main, setup_logging, stop_on_signals,
                               wait_for_clock, write_json_atomic)
-from protocol.scenario import Scenario, home_slot, load_scenario
+from protocol.scenario import Scenario, home_slots, load_scenario
 
 log = logging.getLogger(__name__)
 
 _LOOP_PERIOD_S = 0.02  # [wall s]
 _STATUS_PERIOD_S = 0.5  # [wall s]
 _LEDGER_PERIOD_S = 2.0  # [wall s]
-HOVER_ALT_M = 5.0  # [m] height of the waiting slots near the GCS
 
 
 def site_from_scenario(scenario: Scenario, team: Sequence[str]) -> Site:
-    homes = {d.drone_id: home_slot(d.start_W, scenario.antenna_W, scenario.comm.d_comm_m, HOVER_ALT_M)
-             for d in scenario.drones}
-    return Site(antenna_W=scenario.antenna_W, d_comm_m=scenario.comm.d_comm_m, homes_W=homes, team=tuple(team))
+    return Site(antenna_W=scenario.antenna_W, d_comm_m=scenario.comm.d_comm_m, homes_W=home_slots(scenario, team),
+                team=tuple(team))
 
 
 class GcsNode:

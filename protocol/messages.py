@@ -22,9 +22,10 @@ ROLES = ("explorer", "photographer")
 # What a drone is doing, as reported in its status (latest value wins).
 ACTIVITIES = ("boot", "on_ground", "taking_off", "idle", "exploring", "to_cluster", "in_cluster",
               "returning", "landing", "landed", "fault")
-# Phases a drone reports: photographers per assignment; explorers for their coverage
-# ("exploring", then "returning", then "completed" once landed at home).
-PHASES = ("accepted", "to_cluster", "in_cluster", "returning", "completed", "failed", "exploring")
+# Phases a drone reports: "takeoff" once (assignment id "<id>-flight"); photographers per
+# assignment; explorers for their coverage ("exploring", "returning", then "completed" once
+# landed at home).
+PHASES = ("accepted", "to_cluster", "in_cluster", "returning", "completed", "failed", "exploring", "takeoff")
 ACK_KINDS = ("detections", "progress", "photo", "assignment", "command")
 COMMANDS = ("land", "hold", "resume")
 MISSION_STATES = ("waiting", "running", "ending", "ended")

@@ -29,7 +29,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -92,6 +92,12 @@ class Scenario:
 
     def boxes(self) -> list[OrientedBox]:
         return [b.box() for b in self.obstacles]
+
+    def structure_boxes(self) -> list[OrientedBox]:
+        """The boxes that make up the structure to inspect: those centred inside the workspace
+        (other obstacles of the site, like a wall near the GCS, are not to be covered)."""
+        lo, hi = np.asarray(self.workspace_min_W) - 1.0, np.asarray(self.workspace_max_W) + 1.0
+        return [b for b in self.boxes() if np.all(b.center_W >= lo) and np.all(b.center_W <= hi)]
 
     def planner_boxes(self) -> list[OrientedBox]:
         return [b.box() for b in (self.planner_obstacles or self.obstacles)]
@@ -272,17 +278,33 @@ def _poi_sets(raw: Any) -> dict[str, tuple[Vec3, ...]]:
     return out
 
 
-def home_slot(start_W: Vec3, antenna_W: Vec3, d_comm_m: float, hover_alt_m: float) -> Vec3:
-    """Where a drone waits near the GCS: above its own start, pulled inside the return sphere.
 
-    Distinct starts give distinct slots, so drones waiting at home keep their start spacing.
+HOME_ALT_M = 6.0  # [m] height of the waiting slots near the GCS
+HOME_SPACING_M = 6.0  # [m] between neighbouring slots
+
+
+def home_slots(scenario: "Scenario", team: Sequence[str], hover_alt_m: float = HOME_ALT_M,
+               spacing_m: float = HOME_SPACING_M) -> dict[str, Vec3]:
+    """Where each drone waits near the GCS: one slot each, on an arc inside the return sphere.
+
+    The arc (radius 0.6 d_COMM round the antenna) faces away from the structure, so drones waiting
+    at home stay clear of the explorers' ring round it, and its slots are `spacing_m` apart (fewer
+    metres only if the whole circle is too small). Drones take slots in the order of their starts
+    across the arc, so nobody crosses anybody on the way. The GCS and every agent compute the same
+    slots from the scenario and the team.
     """
-    a = np.asarray(antenna_W, float)
-    p = np.array([start_W[0], start_W[1], hover_alt_m])
-    r = 0.8 * d_comm_m
-    off = p - a
-    dist = float(np.linalg.norm(off))
-    if dist > r:
-        p = a + off * (r / dist)
-        p[2] = max(p[2], 1.0)
-    return (float(p[0]), float(p[1]), float(p[2]))
+    a = np.asarray(scenario.antenna_W, float)
+    centre = np.mean([b.center_W[:2] for b in scenario.structure_boxes()] or [a[:2]], axis=0)
+    away = a[:2] - centre
+    theta0 = math.atan2(away[1], away[0]) if np.linalg.norm(away) > 1e-6 else -math.pi / 2
+    radius = 0.6 * scenario.comm.d_comm_m
+    n = len(team)
+    step = min(2 * math.asin(min(1.0, spacing_m / (2 * radius))), 2 * math.pi / max(n, 1))  # chord = spacing
+    angles = [theta0 + (k - (n - 1) / 2) * step for k in range(n)]
+
+    # Order drones by where they start across the arc's axis: slot k lies that way too, so the
+    # flights from the starts to the slots do not cross.
+    across = np.array([-math.sin(theta0), math.cos(theta0)])
+    ordered = sorted(team, key=lambda d: (float(np.dot(np.asarray(scenario.drone(d).start_W)[:2] - a[:2], across)), d))
+    return {d: (float(a[0] + radius * math.cos(t)), float(a[1] + radius * math.sin(t)), float(hover_alt_m))
+            for d, t in zip(ordered, angles)}

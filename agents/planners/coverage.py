@@ -5,10 +5,12 @@ by `standoff_m`, giving a closed ring that no box can touch. The ring is cut int
 explorer, starting at the point nearest the GCS, so every explorer begins and ends near the GCS
 where its reports get through. Each explorer sweeps its arc back and forth at altitude layers from
 low to above the structure, the camera turned towards the structure (inward). With an even number
-of layers each explorer finishes at the GCS end of its arc.
+of layers each explorer finishes at the GCS end of its arc. Neighbouring arcs leave a gap of
+`arc_gap_m` at each end, so two explorers that start or turn together stay apart.
 """
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -26,6 +28,7 @@ class CoverageConfig:
     above_top_m: float = 3.0  # [m] the highest layer flies this much above the structure
     ring_step_m: float = 2.0  # [m] spacing of ring points
     arc_step_deg: float = 15.0  # [deg] corner arcs are cut into steps of this size
+    arc_gap_m: float = 6.0  # [m] left between neighbouring explorers' arcs, at each end
 
     def __post_init__(self) -> None:
         if not self.standoff_m > 0:
@@ -97,9 +100,11 @@ def layer_altitudes(top_m: float, cfg: CoverageConfig) -> np.ndarray:
     return np.linspace(cfg.lowest_layer_m, highest, n)
 
 
-def coverage_layers(boxes: list[OrientedBox], antenna_W: np.ndarray, n_explorers: int, index: int,
+def coverage_layers(boxes: list[OrientedBox], antenna_W: np.ndarray, starts_W: list[np.ndarray], index: int,
                     cfg: CoverageConfig = CoverageConfig()) -> list[CoverageLayer]:
-    """The layers explorer `index` (0-based) of `n_explorers` flies, in flight order."""
+    """The layers explorer `index` flies, in flight order, given every explorer's start position
+    (the same list, in the same order, for every explorer, so they agree without talking)."""
+    n_explorers = len(starts_W)
     if not 0 <= index < n_explorers:
         raise ConfigError(f"coverage: explorer index {index} outside 0..{n_explorers - 1}")
     corners = np.vstack([b.corners_W() for b in boxes])
@@ -110,11 +115,17 @@ def coverage_layers(boxes: list[OrientedBox], antenna_W: np.ndarray, n_explorers
     ring, normals = np.roll(ring, -start, axis=0), np.roll(normals, -start, axis=0)
     ring, normals = np.vstack([ring, ring[:1]]), np.vstack([normals, normals[:1]])
     cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ring, axis=0), axis=1))])
-    lo, hi = cum[-1] * index / n_explorers, cum[-1] * (index + 1) / n_explorers
-    sel = (cum >= lo - 1e-9) & (cum <= hi + 1e-9)
-    arc, arc_n = ring[sel], normals[sel]
-    if index % 2 == 1:
-        arc, arc_n = arc[::-1], arc_n[::-1]  # odd explorers sweep the other way from the GCS end
+    # Neighbouring arcs meet where both explorers start (near the GCS) and turn: a gap keeps them apart.
+    gap = min(cfg.arc_gap_m, cum[-1] / (4 * n_explorers)) if n_explorers > 1 else 0.0
+    arcs = []
+    for k in range(n_explorers):
+        lo, hi = cum[-1] * k / n_explorers + gap, cum[-1] * (k + 1) / n_explorers - gap
+        sel = (cum >= lo - 1e-9) & (cum <= hi + 1e-9)
+        arc, arc_n = ring[sel], normals[sel]
+        if k % 2 == 1:
+            arc, arc_n = arc[::-1], arc_n[::-1]  # odd arcs are swept the other way from the GCS end
+        arcs.append((arc, arc_n))
+    arc, arc_n = arcs[assign_arcs([np.asarray(p)[:2] for p in starts_W], [a[0] for a, _ in arcs])[index]]
     yaws = np.arctan2(-arc_n[:, 1], -arc_n[:, 0])
     top = float(np.max(corners[:, 2]))
     layers = []
@@ -125,3 +136,19 @@ def coverage_layers(boxes: list[OrientedBox], antenna_W: np.ndarray, n_explorers
         else:
             layers.append(CoverageLayer(pts[::-1], yaws[::-1]))
     return layers
+
+
+def assign_arcs(starts_xy: list[np.ndarray], arc_starts_xy: list[np.ndarray]) -> list[int]:
+    """Arc index per explorer, minimising the total flight to the arcs' first points (so two
+    explorers do not cross each other on the way there). Exact for up to 7 explorers."""
+    n = len(starts_xy)
+    cost = np.array([[float(np.linalg.norm(s - a)) for a in arc_starts_xy] for s in starts_xy])
+    if n <= 7:
+        best = min(itertools.permutations(range(n)), key=lambda perm: sum(cost[i, perm[i]] for i in range(n)))
+        return list(best)
+    order, free = [], set(range(n))
+    for i in range(n):
+        j = min(free, key=lambda j: cost[i, j])
+        order.append(j)
+        free.remove(j)
+    return order

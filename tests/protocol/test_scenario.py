@@ -6,7 +6,9 @@ from pathlib import Path
 import pytest
 
 from protocol.errors import ConfigError
-from protocol.scenario import home_slot, load_scenario, scenario_from_dict
+import numpy as np
+
+from protocol.scenario import home_slots, load_scenario, scenario_from_dict
 
 BUNDLED = Path(__file__).parents[2] / "deploy" / "scenarios"
 SMALL = json.loads((BUNDLED / "small.json").read_text())
@@ -68,9 +70,25 @@ def test_file_errors_name_the_file(tmp_path):
         load_scenario(BUNDLED / "small.json").pois("50")
 
 
-def test_home_slot_is_pulled_into_the_return_sphere():
-    # Start 5 m from the antenna: the slot is right above it.
-    assert home_slot((5.0, 0.0, 0.0), (0.0, 0.0, 5.0), 15.0, 5.0) == (5.0, 0.0, 5.0)
-    # Start 30 m away: pulled in to 0.8 * 15 = 12 m from the antenna, along the same bearing.
-    x, y, z = home_slot((30.0, 0.0, 0.0), (0.0, 0.0, 5.0), 15.0, 5.0)
-    assert (x, y, z) == pytest.approx((12.0, 0.0, 5.0))
+@pytest.mark.parametrize("name", ["mbs", "powerline", "small"])
+def test_home_slots_are_apart_inside_the_return_sphere_and_clear(name):
+    s = load_scenario(BUNDLED / f"{name}.json")
+    team = [d.drone_id for d in s.drones]
+    slots = home_slots(s, team)
+    assert sorted(slots) == sorted(team)
+    pts = np.array(list(slots.values()))
+    antenna = np.asarray(s.antenna_W)
+    assert np.all(np.linalg.norm(pts - antenna, axis=1) <= 0.7 * s.comm.d_comm_m)
+    gaps = [np.linalg.norm(a - b) for i, a in enumerate(pts) for b in pts[i + 1:]]
+    assert min(gaps) >= 5.9
+    boxes = s.boxes() + [b.box() for b in s.planner_obstacles]
+    assert min(float(b.signed_distance(p)) for b in boxes for p in pts) > 3.0
+    # Away from the structure: farther from its centre than the antenna is.
+    centre = np.mean([b.center_W[:2] for b in s.structure_boxes()], axis=0)
+    assert np.all(np.linalg.norm(pts[:, :2] - centre, axis=1) > np.linalg.norm(antenna[:2] - centre))
+
+
+def test_home_slots_by_hand():
+    s = load_scenario(BUNDLED / "small.json")  # antenna (0, -22, 3), block centred at the origin
+    slots = home_slots(s, ["photographer-1"])
+    assert slots["photographer-1"] == pytest.approx((0.0, -22.0 - 6.0, 6.0))  # 0.6 * 10 m, straight away

@@ -5,7 +5,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.explorer import structure_boxes
 from agents.planners.coverage import coverage_layers
 from protocol.geometry import quat_from_yaw
 from protocol.scenario import load_scenario
@@ -21,10 +20,10 @@ SCENARIOS = Path(__file__).parents[2] / "deploy" / "scenarios"
 def test_coverage_pattern_detects_every_poi(name, poi_set):
     scenario = load_scenario(SCENARIOS / f"{name}.json")
     scene = Scene(scenario, poi_set)
-    explorers = scenario.drones_of("explorer")
+    starts = [np.asarray(d.start_W) for d in scenario.drones_of("explorer")]
     seen: set[str] = set()
-    for index in range(len(explorers)):
-        for layer in coverage_layers(structure_boxes(scenario), np.asarray(scenario.antenna_W), len(explorers), index):
+    for index in range(len(starts)):
+        for layer in coverage_layers(scenario.structure_boxes(), np.asarray(scenario.antenna_W), starts, index):
             # Sample every 1 m along the layer, with the heading interpolated like the flight does.
             pts, yaws = layer.points_W, np.unwrap(layer.yaws_rad)
             seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
