@@ -15,10 +15,11 @@ from typing import Sequence
 import numpy as np
 
 from agents.node import AgentContext, agent_main, known_boxes
-from agents.pilot import Pilot, legs_along
-from agents.planners.astar import PathPlanner
+from agents.pilot import Pilot
+from agents.planners.astar import PathPlanner, PlanningError
 from agents.planners.coverage import coverage_layers
 from agents.trajectory import Run
+from agents.traffic_flight import TrafficAwareFlight
 from agents.vehicle import Setpoint
 from protocol import keys
 from protocol.runtime import Stopped
@@ -81,6 +82,7 @@ def fly_coverage(ctx: AgentContext) -> int:
     planner = PathPlanner(boxes, lo, hi, margin_m=2.0, resolution_m=2.0)
     reporter = DetectionReporter(ctx)
     pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
+    flight = TrafficAwareFlight(ctx, pilot, planner, TRANSIT_M_S, ACCEL_M_S2)
     try:
         ctx.take_off(TAKEOFF_ALT_M)
         here = np.asarray(ctx.vehicle.position_W)
@@ -90,7 +92,7 @@ def fly_coverage(ctx: AgentContext) -> int:
         ctx.activity = "exploring"
         coverage = f"{ctx.drone_id}-coverage"
         ctx.report(coverage, "exploring")
-        transit(pilot, planner, here, layers[0].points_W[0], yaw, float(layers[0].yaws_rad[0]), reporter.poll)
+        transit(flight, here, layers[0].points_W[0], yaw, float(layers[0].yaws_rad[0]), reporter.poll)
         for k, layer in enumerate(layers):
             pilot.fly(Run(layer.points_W, layer.yaws_rad, CRUISE_M_S, ACCEL_M_S2), reporter.poll)
             if k + 1 < len(layers):
@@ -103,8 +105,7 @@ def fly_coverage(ctx: AgentContext) -> int:
         ctx.activity = "returning"
         ctx.report(coverage, "returning")
         last = layers[-1]
-        transit(pilot, planner, last.points_W[-1], home, float(last.yaws_rad[-1]), float(last.yaws_rad[-1]),
-                reporter.poll)
+        transit(flight, last.points_W[-1], home, float(last.yaws_rad[-1]), float(last.yaws_rad[-1]), reporter.poll)
         pilot.hold_until(home, float(last.yaws_rad[-1]), lambda: pilot.settled_at(home, 0.5, 0.3), 10.0,
                          reporter.poll)
         ctx.activity = "landing"
@@ -122,13 +123,12 @@ def fly_coverage(ctx: AgentContext) -> int:
     return 0
 
 
-def transit(pilot: Pilot, planner: PathPlanner, a: np.ndarray, b: np.ndarray, yaw_a: float, yaw_b: float,
+def transit(flight: TrafficAwareFlight, a: np.ndarray, b: np.ndarray, yaw_a: float, yaw_b: float,
             on_tick) -> None:
-    path = planner.plan(np.asarray(a), np.asarray(b))
+    path = flight.planner.plan(np.asarray(a), np.asarray(b))
     if path is None:
-        raise RuntimeError(f"no collision-free path from {np.round(a, 1)} to {np.round(b, 1)}")
-    for leg in legs_along(path, yaw_a, yaw_b, TRANSIT_M_S, ACCEL_M_S2):
-        pilot.fly(leg, on_tick)
+        raise PlanningError(f"no collision-free path from {np.round(a, 1)} to {np.round(b, 1)}")
+    flight.fly_path(path, yaw_a, yaw_b, on_tick)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,6 +1,7 @@
 """A drone's side of the GCS link: heartbeat, store-and-forward outbox, and the downlink inbox.
 
-Runs on its own thread so a blocking flight command never stalls the link. Everything queued
+Runs on its own thread so a blocking flight command never stalls the link. The GCS's traffic
+reports (where the other drones are) are kept as the latest value. Everything queued
 stays in the outbox, re-sent every `resend_interval_s` of sim time, until the GCS acknowledges it;
 out of comm the relay drops the copies and nothing is lost. Downlink orders (assignments,
 commands) are acknowledged on receipt, every time they arrive (an ack can be lost too), and handed
@@ -16,7 +17,7 @@ from typing import Any, Callable
 from protocol import keys
 from protocol.bus import Bus
 from protocol.clock import SimClock
-from protocol.messages import Ack, Assignment, Command, DroneStatus
+from protocol.messages import Ack, Assignment, Command, DroneStatus, Traffic, TrafficEntry
 from protocol.outbox import Outbox
 
 log = logging.getLogger(__name__)
@@ -34,7 +35,9 @@ class GcsLink:
         self._lock = threading.Lock()
         self._orders: queue.Queue[Assignment | Command] = queue.Queue()
         self._seen_orders: set[str] = set()
-        self._inbox = bus.subscribe(f"{keys.down(bus.ns, drone_id, '*')}", (Ack, Assignment, Command), capacity=256)
+        self._inbox = bus.subscribe(f"{keys.down(bus.ns, drone_id, '*')}", (Ack, Assignment, Command, Traffic),
+                                    capacity=256)
+        self._traffic: Traffic | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name=f"link-{drone_id}", daemon=True)
         self.acked = 0
@@ -51,6 +54,13 @@ class GcsLink:
     def pending(self, kind: str | None = None) -> int:
         with self._lock:
             return self._outbox.pending(kind)
+
+    def traffic(self, now_s: float, max_age_s: float) -> list[TrafficEntry]:
+        """The other drones as the GCS last reported them, if that report is recent enough."""
+        t = self._traffic
+        if t is None or now_s - t.t_s > max_age_s:
+            return []
+        return [e for e in t.others if now_s - e.t_s <= max_age_s]
 
     def next_order(self) -> Assignment | Command | None:
         try:
@@ -75,6 +85,10 @@ class GcsLink:
             if isinstance(msg, Ack):
                 with self._lock:
                     self.acked += self._outbox.ack(msg.kind, msg.ids)
+                continue
+            if isinstance(msg, Traffic):
+                if msg.drone_id == self.drone_id:
+                    self._traffic = msg
                 continue
             if msg.drone_id != self.drone_id:
                 continue

@@ -69,13 +69,13 @@ class AgentContext:
         return self.cfg.drone_id
 
     def report(self, assignment_id: str, phase: str, captured: tuple[str, ...] = (), compute_s: float = 0.0,
-               t_s: float | None = None) -> None:
+               t_s: float | None = None, detail: str = "") -> None:
         """Queue a phase change (that began at `t_s`, default now) for the GCS, kept until acknowledged."""
         self.reports += 1
         rid = f"{assignment_id}/{self.reports:03d}-{phase}"
         self.link.queue("progress", rid, keys.PROGRESS, AssignmentProgress(
             t_s=self.clock.now_s() if t_s is None else t_s, drone_id=self.drone_id, report_id=rid,
-            assignment_id=assignment_id, phase=phase, pois_captured=captured, compute_s=compute_s))
+            assignment_id=assignment_id, phase=phase, pois_captured=captured, compute_s=compute_s, detail=detail))
 
     def take_off(self, altitude_m: float) -> None:
         """Arm and take off; tells the GCS when (the mission duration starts at the first take-off)."""

@@ -18,9 +18,10 @@ from typing import Sequence
 import numpy as np
 
 from agents.node import AgentContext, agent_main, known_boxes
-from agents.pilot import Pilot, legs_along
-from agents.planners.astar import PathPlanner
+from agents.pilot import Pilot
+from agents.planners.astar import PathPlanner, PlanningError
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
+from agents.traffic_flight import TrafficAwareFlight
 from agents.vehicle import Setpoint
 from protocol import keys
 from protocol.runtime import Stopped
@@ -52,6 +53,7 @@ class Photographer:
         lo[2], hi[2] = 0.0, max(hi[2], 10.0)
         self.planner = PathPlanner(self.boxes, lo, hi, margin_m=2.0, resolution_m=2.0)
         self.pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
+        self.flight = TrafficAwareFlight(ctx, self.pilot, self.planner, CRUISE_M_S, ACCEL_M_S2)
         self._photos = ctx.bus.subscribe(keys.camera_photo(ctx.bus.ns, ctx.drone_id), PhotoRecord, capacity=64)
         self._photo_seq = 0
         self.yaw = 0.0
@@ -70,7 +72,7 @@ class Photographer:
             while not ctx.stop.is_set():
                 order = ctx.link.next_order()
                 if isinstance(order, Assignment):
-                    self.execute(order)
+                    self.execute_safely(order)
                     ctx.activity = "idle"
                 elif isinstance(order, Command) and order.command == "land":
                     self.land()
@@ -91,6 +93,21 @@ class Photographer:
         self.ctx.activity = "landed"
 
     # ---- one assignment -----------------------------------------------------------------------
+    def execute_safely(self, a: Assignment) -> None:
+        """Fly an assignment; if it cannot be flown, tell the GCS why and go home."""
+        try:
+            self.execute(a)
+        except PlanningError as exc:
+            log.error("%s failed: %s", a.assignment_id, exc)
+            self.ctx.report(a.assignment_id, "failed", detail=str(exc)[:200])
+            self.ctx.assignment_id = ""
+            here = np.asarray(self.ctx.vehicle.position_W)
+            try:
+                self.go_to(here, self.home)
+            except PlanningError as again:
+                log.error("cannot get home from %s: %s; holding", np.round(here, 1), again)
+                self.pilot.hover(here, self.yaw)
+
     def execute(self, a: Assignment) -> None:
         ctx = self.ctx
         captured: list[str] = []
@@ -136,13 +153,12 @@ class Photographer:
     def go_to(self, a: np.ndarray, b: np.ndarray) -> None:
         path = self.planner.plan(a, b)
         if path is None:
-            raise RuntimeError(f"no collision-free path from {np.round(a, 1)} to {np.round(b, 1)}")
+            raise PlanningError(f"no collision-free path from {np.round(a, 1)} to {np.round(b, 1)}")
         self.fly_path(path, self.yaw)
         self.pilot.hold_until(b, self.yaw, lambda: self.pilot.settled_at(b, EPS_POS_M, 0.3), 10.0)
 
     def fly_path(self, path: list[np.ndarray], yaw_end: float) -> None:
-        for leg in legs_along(path, self.yaw, yaw_end, CRUISE_M_S, ACCEL_M_S2):
-            self.pilot.fly(leg)
+        self.flight.fly_path(path, self.yaw, yaw_end)
         self.yaw = yaw_end
 
     def photograph(self, poi_id: str, view: Viewpoint) -> bool:

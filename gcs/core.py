@@ -5,6 +5,8 @@ node (gcs/node.py) does the bus, the outbox and the ledger file. Rules, per the 
 - POIs accumulate until at least `cluster_size` are pending (any number once every explorer has
   finished its coverage), then they are clustered, each cluster ordered as an open-path TSP from
   the photographer, and given to the nearest available photographer (in comm and idle).
+- No cluster goes out while any of its POIs lies within `exclusion_radius_m` of a POI another
+  photographer is working on, so two photographers never share a viewpoint's airspace.
 - A POI is credited with the best quality among the photos delivered to the GCS.
 - An assignment that is never acknowledged, or makes no progress for `assignment_timeout_s`, is
   failed and its uncredited POIs go back to pending (up to `max_attempts` times each).
@@ -24,7 +26,8 @@ from gcs.clustering import centroid, greedy_clusters, nearest, open_tsp_order
 from protocol import keys
 from protocol.errors import ConfigError
 from protocol.messages import (Ack, AssignedPoi, Assignment, AssignmentProgress, Command, DetectedPoi,
-                               DroneStatus, MissionStatus, PhotoRecord, PoiDetections, Vec3)
+                               DroneStatus, MissionStatus, PhotoRecord, PoiDetections, Traffic, TrafficEntry,
+                               Vec3)
 from protocol.scenario import role_of
 
 
@@ -38,12 +41,13 @@ class GcsConfig:
     max_attempts: int = 3  # [-] assignments per POI before it is given up
     mission_timeout_s: float = 3600.0  # [s] sim time after which the mission is wound up
     land_grace_s: float = 180.0  # [s] after the land orders, end anyway after this
+    exclusion_radius_m: float = 12.0  # [m] no two photographers work on POIs closer than this
 
     def __post_init__(self) -> None:
         if not 1 <= self.cluster_size <= 64:
             raise ConfigError(f"gcs.cluster_size: must be in [1, 64], got {self.cluster_size}")
         for name in ("comm_timeout_s", "ack_timeout_s", "assignment_timeout_s", "photo_wait_s",
-                     "mission_timeout_s", "land_grace_s"):
+                     "mission_timeout_s", "land_grace_s", "exclusion_radius_m"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"gcs.{name}: must be > 0, got {getattr(self, name)}")
         if self.max_attempts < 1:
@@ -236,16 +240,27 @@ class GcsCore:
         points = np.array([p.p_W for p in pending])
         clusters = greedy_clusters([p.poi_id for p in pending], points, [p.detected_s for p in pending],
                                    self.cfg.cluster_size)
+        busy = [np.asarray(self.pois[pid].p_W) for a in self.assignments.values() if a.state in ("sent", "active")
+                for pid in a.poi_ids if pid in self.pois]
         out = []
         for cluster in clusters:
             if len(cluster) < threshold or not free:
                 continue
             members = [self.pois[i] for i in cluster]
+            if self._too_close(members, busy):
+                continue  # another photographer works there now: this cluster waits its turn
             drone_id = nearest(centroid(np.array([m.p_W for m in members])), free)
             start = free.pop(drone_id)
             order = open_tsp_order(start, np.array([m.p_W for m in members]))
             out.append(self._make_assignment(drone_id, [members[i] for i in order], now_s))
+            busy += [np.asarray(m.p_W) for m in members]
         return out
+
+    def _too_close(self, members: list[PoiRecord], busy: list[np.ndarray]) -> bool:
+        """Whether any POI of a candidate cluster lies within the exclusion radius of a POI that
+        another photographer is working on (their viewpoints would be within metres)."""
+        r = self.cfg.exclusion_radius_m
+        return any(float(np.linalg.norm(np.asarray(m.p_W) - b)) < r for m in members for b in busy)
 
     def _make_assignment(self, drone_id: str, members: list[PoiRecord], now_s: float) -> Outgoing:
         self._seq += 1
@@ -322,6 +337,17 @@ class GcsCore:
         cid = f"c-{drone_id}/{command}"
         return Outgoing(drone_id, keys.COMMAND, Command(t_s=now_s, drone_id=drone_id, command_id=cid,
                                                         command=command), ("command", cid))
+
+    def traffic(self, now_s: float) -> list[Outgoing]:
+        """For every drone in comm, where the other drones it might meet were last heard."""
+        heard = {d: r for d, r in self.drones.items() if r.status is not None and r.status.in_air
+                 and self.in_comm(r, now_s)}
+        out = []
+        for d in heard:
+            others = tuple(TrafficEntry(o, r.status.p_W, r.status.v_W, r.status.t_s)
+                           for o, r in sorted(heard.items()) if o != d)
+            out.append(Outgoing(d, keys.TRAFFIC, Traffic(t_s=now_s, drone_id=d, others=others)))
+        return out
 
     def quality_sum(self) -> float:
         return sum(p.best_q for p in self.pois.values())

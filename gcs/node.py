@@ -31,6 +31,7 @@ log = logging.getLogger(__name__)
 _LOOP_PERIOD_S = 0.02  # [wall s]
 _STATUS_PERIOD_S = 0.5  # [wall s]
 _LEDGER_PERIOD_S = 2.0  # [wall s]
+TRAFFIC_PERIOD_S = 0.5  # [sim s] how often drones in comm hear where the others are
 
 
 def site_from_scenario(scenario: Scenario, team: Sequence[str]) -> Site:
@@ -45,6 +46,7 @@ class GcsNode:
         self.out_dir = out_dir
         self.outbox = Outbox(resend_interval_s=1.0)
         self._events_written = 0
+        self._next_traffic_s = 0.0
         self._inbox = bus.subscribe(keys.gcs_in(bus.ns, "*", "*"),
                                     (DroneStatus, PoiDetections, AssignmentProgress, PhotoRecord, Ack),
                                     capacity=4096)
@@ -68,6 +70,9 @@ class GcsNode:
                 self.outbox.ack(msg.kind, msg.ids)
                 self.core.on_drone_ack(msg, now_s)
         out += self.core.tick(now_s)
+        if now_s >= self._next_traffic_s:
+            self._next_traffic_s = now_s + TRAFFIC_PERIOD_S
+            out += self.core.traffic(now_s)
         for o in out:
             key = keys.gcs_out(self.bus.ns, o.drone_id, o.topic)
             if o.queue is not None:

@@ -21,6 +21,7 @@ PHOTO = "photo"
 ACK = "ack"
 ASSIGNMENT = "assignment"
 COMMAND = "command"
+TRAFFIC = "traffic"
 
 
 @dataclass(frozen=True, slots=True)

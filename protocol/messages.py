@@ -211,6 +211,27 @@ class Command:
 
 
 @dataclass(frozen=True, slots=True)
+class TrafficEntry:
+    """Where another drone was when the GCS last heard from it."""
+
+    drone_id: str = _drone_id()  # [-]
+    p_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU]
+    v_W: Vec3 = field(metadata=_m(rng=_VEL_M_S))  # [m/s] [frame ENU]
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s] time of that status
+
+
+@dataclass(frozen=True, slots=True)
+class Traffic:
+    """The other drones the GCS hears, for one drone in comm, on `gcs/out/<id>/traffic` (latest
+    value, ~2 Hz). Drones never talk to each other; this is how they learn where the others are."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s]
+    drone_id: str = _drone_id()  # [-] the recipient
+    others: tuple[TrafficEntry, ...] = field(metadata=_m(max_len=256))  # [-]
+
+
+@dataclass(frozen=True, slots=True)
 class MissionStatus:
     """The GCS's view of the mission on `gcs/status` (latest value, ~1 Hz), for operators."""
 
@@ -248,5 +269,5 @@ class RelayStats:
 
 MESSAGE_TYPES: tuple[type, ...] = (
     ClockInfo, VehicleState, DroneStatus, PoiDetections, Assignment, AssignmentProgress,
-    CaptureRequest, PhotoRecord, Ack, Command, MissionStatus, RelayStats,
+    CaptureRequest, PhotoRecord, Ack, Command, MissionStatus, RelayStats, Traffic,
 )

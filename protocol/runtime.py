@@ -132,12 +132,12 @@ def run_main(body: Callable[[], int], tag: str) -> int:
     except ConfigError as exc:
         print(f"{tag}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except (ConnectionError, TimeoutError) as exc:
+    except (KeyboardInterrupt, Stopped):
+        return EXIT_OK
+    except (ConnectionError, TimeoutError, FlockSightError) as exc:
         log.error("%s", exc)
         print(f"{tag}: error: {exc}", file=sys.stderr)
         return EXIT_FAILURE
-    except (KeyboardInterrupt, Stopped):
-        return EXIT_OK
 
 
 def add_common_args(parser: argparse.ArgumentParser) -> None:

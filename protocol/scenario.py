@@ -280,14 +280,14 @@ def _poi_sets(raw: Any) -> dict[str, tuple[Vec3, ...]]:
 
 
 HOME_ALT_M = 6.0  # [m] height of the waiting slots near the GCS
-HOME_SPACING_M = 6.0  # [m] between neighbouring slots
+HOME_SPACING_M = 8.0  # [m] between neighbouring slots (a drone flying between two keeps 4 m)
 
 
 def home_slots(scenario: "Scenario", team: Sequence[str], hover_alt_m: float = HOME_ALT_M,
                spacing_m: float = HOME_SPACING_M) -> dict[str, Vec3]:
     """Where each drone waits near the GCS: one slot each, on an arc inside the return sphere.
 
-    The arc (radius 0.6 d_COMM round the antenna) faces away from the structure, so drones waiting
+    The arc (radius 0.7 d_COMM round the antenna) faces away from the structure, so drones waiting
     at home stay clear of the explorers' ring round it, and its slots are `spacing_m` apart (fewer
     metres only if the whole circle is too small). Drones take slots in the order of their starts
     across the arc, so nobody crosses anybody on the way. The GCS and every agent compute the same
@@ -297,7 +297,7 @@ def home_slots(scenario: "Scenario", team: Sequence[str], hover_alt_m: float = H
     centre = np.mean([b.center_W[:2] for b in scenario.structure_boxes()] or [a[:2]], axis=0)
     away = a[:2] - centre
     theta0 = math.atan2(away[1], away[0]) if np.linalg.norm(away) > 1e-6 else -math.pi / 2
-    radius = 0.6 * scenario.comm.d_comm_m
+    radius = 0.7 * scenario.comm.d_comm_m
     n = len(team)
     step = min(2 * math.asin(min(1.0, spacing_m / (2 * radius))), 2 * math.pi / max(n, 1))  # chord = spacing
     angles = [theta0 + (k - (n - 1) / 2) * step for k in range(n)]

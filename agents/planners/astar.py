@@ -14,11 +14,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.errors import FlockSightError
 from protocol.geometry import OrientedBox, segment_blocked
 
 _NEIGHBOURS = np.array([d for d in itertools.product((-1, 0, 1), repeat=3) if d != (0, 0, 0)])
 _STEP_COST = np.linalg.norm(_NEIGHBOURS, axis=1)
 MIN_ALTITUDE_M = 2.0  # [m] paths keep at least this high off the ground
+
+
+class PlanningError(FlockSightError):
+    """No collision-free path or plan exists for the request; the message says between what."""
 
 
 @dataclass
@@ -49,23 +54,25 @@ class VoxelGrid:
     def centre_of(self, idx: tuple[int, int, int]) -> np.ndarray:
         return self.origin_W + self.resolution_m * np.asarray(idx, float)
 
-    def nearest_free(self, idx: tuple[int, int, int], max_radius: int = 6) -> tuple[int, int, int] | None:
+    def nearest_free(self, idx: tuple[int, int, int], p_W: np.ndarray, boxes: list[OrientedBox],
+                     link_margin_m: float, max_radius: int = 6) -> tuple[int, int, int] | None:
+        """The nearest free cell whose centre a straight, `link_margin_m`-clear segment joins to
+        p_W (which may lie in an occupied cell: a viewpoint close to a face), or None."""
         if not self.occupied[idx]:
             return idx
         shape = np.array(self.occupied.shape)
         for r in range(1, max_radius + 1):
-            best = None
+            ring = []
             for d in itertools.product(range(-r, r + 1), repeat=3):
                 if max(abs(c) for c in d) != r:
                     continue
                 c = np.asarray(idx) + d
                 if np.any(c < 0) or np.any(c >= shape) or self.occupied[tuple(c)]:
                     continue
-                dist = float(np.linalg.norm(d))
-                if best is None or dist < best[0]:
-                    best = (dist, (int(c[0]), int(c[1]), int(c[2])))
-            if best is not None:
-                return best[1]
+                ring.append((float(np.linalg.norm(d)), (int(c[0]), int(c[1]), int(c[2]))))
+            for _dist, cell in sorted(ring):
+                if not segment_blocked(p_W, self.centre_of(cell), boxes, link_margin_m):
+                    return cell
         return None
 
 
@@ -111,7 +118,8 @@ def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, in
 
 
 def shortcut(points: list[np.ndarray], boxes: list[OrientedBox], margin_m: float) -> list[np.ndarray]:
-    """Greedy line-of-sight decimation: from each kept point, jump to the farthest visible one."""
+    """Greedy line-of-sight decimation: from each kept point, jump to the farthest visible one
+    (the next point when none is: the caller checks the legs it keeps)."""
     if len(points) <= 2:
         return points
     out = [points[0]]
@@ -132,19 +140,25 @@ class PathPlanner:
                  resolution_m: float = 1.0) -> None:
         self.boxes = boxes
         self.margin_m = margin_m
+        self.grid_lo, self.grid_hi = np.asarray(lo_W, float), np.asarray(hi_W, float)
         self.grid = VoxelGrid.build(boxes, lo_W, hi_W, resolution_m, margin_m)
 
     def plan(self, a_W: np.ndarray, b_W: np.ndarray) -> list[np.ndarray] | None:
-        """Waypoints from a to b (both included), or None if no path exists in the grid."""
+        """Waypoints from a to b (both included) whose every leg keeps `margin_m` from the boxes
+        (the legs joining a and b to the grid: 0.75 `margin_m`), or None if there is no such path."""
         a, b = np.asarray(a_W, float), np.asarray(b_W, float)
         if not segment_blocked(a, b, self.boxes, self.margin_m):
             return [a, b]
-        start = self.grid.nearest_free(self.grid.index_of(a))
-        goal = self.grid.nearest_free(self.grid.index_of(b))
+        link = 0.75 * self.margin_m
+        start = self.grid.nearest_free(self.grid.index_of(a), a, self.boxes, link)
+        goal = self.grid.nearest_free(self.grid.index_of(b), b, self.boxes, link)
         if start is None or goal is None:
             return None
         cells = astar(self.grid, start, goal)
         if cells is None:
             return None
-        points = [a] + [self.grid.centre_of(c) for c in cells[1:-1]] + [b]
-        return shortcut(points, self.boxes, self.margin_m * 0.9)
+        points = [a] + [self.grid.centre_of(c) for c in cells] + [b]
+        path = shortcut(points, self.boxes, link)
+        if any(segment_blocked(p, q, self.boxes, link) for p, q in zip(path[:-1], path[1:])):
+            return None  # never hand out a leg that cuts a corner
+        return path

@@ -24,7 +24,7 @@ from protocol.geometry import OrientedBox
 class CoverageConfig:
     standoff_m: float = 12.0  # [m] ring distance outside the footprint
     layer_spacing_m: float = 20.0  # [m] at most this much between altitude layers
-    lowest_layer_m: float = 4.0  # [m]
+    lowest_layer_m: float = 8.0  # [m] above the photographers waiting near the GCS (6 m)
     above_top_m: float = 3.0  # [m] the highest layer flies this much above the structure
     ring_step_m: float = 2.0  # [m] spacing of ring points
     arc_step_deg: float = 15.0  # [deg] corner arcs are cut into steps of this size

@@ -25,7 +25,7 @@ def test_layers_even_count_from_low_to_above_the_top():
     alts = layer_altitudes(12.0, CoverageConfig(lowest_layer_m=4.0, above_top_m=3.0, layer_spacing_m=20.0))
     assert alts.tolist() == [4.0, 15.0]
     alts = layer_altitudes(62.0, CoverageConfig(layer_spacing_m=20.0))
-    assert len(alts) % 2 == 0 and alts[0] == 4.0 and alts[-1] == 65.0
+    assert len(alts) % 2 == 0 and alts[0] == 8.0 and alts[-1] == 65.0
     assert np.max(np.diff(alts)) <= 20.0
 
 

@@ -168,3 +168,17 @@ def test_credit_history_records_each_improvement():
     for q, t in ((0.5, 5.0), (0.4, 6.0), (0.8, 7.0)):
         core.on_photo(photo("photographer-1", [("poi-000", q)], t, f"photographer-1/p{int(t)}"), t)
     assert core.pois["poi-000"].history == [(5.0, 0.5), (7.0, 0.8)]
+
+
+def test_no_cluster_next_to_one_being_worked_on():
+    core = make_core()
+    core.on_detections(detections(1.0, *[(f"poi-00{i}", (20.0 + i, 0, 5)) for i in range(3)]), 1.0)
+    first = core.tick(1.0)
+    assert len(first) == 1
+    # Three more POIs, 5 m from the first cluster: photographer-1 is free but must wait.
+    core.on_detections(detections(2.0, *[(f"poi-01{i}", (25.0 + i, 3.0, 5)) for i in range(3)]), 2.0)
+    assert core.tick(2.0) == []
+    # Far away ones go out at once.
+    core.on_detections(detections(3.0, *[(f"poi-02{i}", (-60.0 - i, 0, 5)) for i in range(3)]), 3.0)
+    out = core.tick(3.0)
+    assert len(out) == 1 and [p.poi_id for p in out[0].msg.pois][0].startswith("poi-02")

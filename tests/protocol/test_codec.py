@@ -8,7 +8,8 @@ from protocol.codec import MAX_MESSAGE_BYTES, decode, encode
 from protocol.errors import DecodeError
 from protocol.messages import (MESSAGE_TYPES, Ack, AssignedPoi, Assignment, AssignmentProgress, CaptureRequest,
                                ClockInfo, Command, DetectedPoi, DroneStatus, LinkCount, MissionStatus, PhotoPoi,
-                               PhotoRecord, PoiDetections, RelayStats, VehicleState)
+                               PhotoRecord, PoiDetections, RelayStats, Traffic, TrafficEntry,
+                               VehicleState)
 
 SAMPLES = [
     ClockInfo(t_s=1.0, run="r1", epoch_wall_s=1.7e9, speed=4.0),
@@ -32,6 +33,8 @@ SAMPLES = [
     MissionStatus(t_s=10.0, state="running", pois_detected=3, pois_credited=1, quality_sum=0.9,
                   assignments_active=1, drones_in_comm=("explorer-1",)),
     RelayStats(t_s=11.0, links=(LinkCount("explorer-1", 1, 2, 3, 4, True),)),
+    Traffic(t_s=12.0, drone_id="photographer-1",
+            others=(TrafficEntry("photographer-2", (1.0, 2.0, 3.0), (0.5, 0.0, 0.0), 11.5),)),
 ]
 
 

@@ -78,9 +78,9 @@ def test_home_slots_are_apart_inside_the_return_sphere_and_clear(name):
     assert sorted(slots) == sorted(team)
     pts = np.array(list(slots.values()))
     antenna = np.asarray(s.antenna_W)
-    assert np.all(np.linalg.norm(pts - antenna, axis=1) <= 0.7 * s.comm.d_comm_m)
+    assert np.all(np.linalg.norm(pts - antenna, axis=1) <= 0.8 * s.comm.d_comm_m)
     gaps = [np.linalg.norm(a - b) for i, a in enumerate(pts) for b in pts[i + 1:]]
-    assert min(gaps) >= 5.9
+    assert min(gaps) >= 7.9
     boxes = s.boxes() + [b.box() for b in s.planner_obstacles]
     assert min(float(b.signed_distance(p)) for b in boxes for p in pts) > 3.0
     # Away from the structure: farther from its centre than the antenna is.
@@ -91,4 +91,4 @@ def test_home_slots_are_apart_inside_the_return_sphere_and_clear(name):
 def test_home_slots_by_hand():
     s = load_scenario(BUNDLED / "small.json")  # antenna (0, -22, 3), block centred at the origin
     slots = home_slots(s, ["photographer-1"])
-    assert slots["photographer-1"] == pytest.approx((0.0, -22.0 - 6.0, 6.0))  # 0.6 * 10 m, straight away
+    assert slots["photographer-1"] == pytest.approx((0.0, -22.0 - 7.0, 6.0))  # 0.7 * 10 m, straight away

@@ -1,0 +1,53 @@
+"""Keeping photographers apart with what the GCS tells them (pure).
+
+Drones never talk to each other; while in comm each hears the GCS's traffic report: where the
+others were last heard and how fast they moved. Before a leg a drone checks whether another drone
+stands in its way (near the straight leg now, or along its velocity for a few seconds) and waits if
+it owes that drone the way: drones yield to hovering drones (busy photographing, or waiting at
+home) and to drones with a smaller id; a moving drone with a larger id yields to us instead.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from protocol.messages import TrafficEntry
+
+
+@dataclass(frozen=True, slots=True)
+class DeconflictConfig:
+    radius_m: float = 3.0  # [m] keep at least this far from another drone's position
+    horizon_s: float = 4.0  # [s] how far another drone's motion is projected
+    hover_speed_m_s: float = 0.3  # [m/s] slower than this counts as hovering
+    max_age_s: float = 3.0  # [s] traffic older than this is ignored
+    patience_s: float = 20.0  # [s] wait at most this long before planning round the blocker
+
+
+def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    d = b - a
+    L2 = float(np.dot(d, d))
+    t = 0.0 if L2 < 1e-12 else min(max(float(np.dot(p - a, d)) / L2, 0.0), 1.0)
+    return float(np.linalg.norm(p - (a + t * d)))
+
+
+def owes_way(me: str, other: TrafficEntry, cfg: DeconflictConfig) -> bool:
+    """Whether `me` must give way to `other`."""
+    hovering = float(np.linalg.norm(other.v_W)) < cfg.hover_speed_m_s
+    return hovering or other.drone_id < me
+
+
+def blockers(me: str, a_W: np.ndarray, b_W: np.ndarray, others: list[TrafficEntry], now_s: float,
+             cfg: DeconflictConfig = DeconflictConfig()) -> list[TrafficEntry]:
+    """The drones that a leg a -> b would pass too close to and that `me` owes the way."""
+    out = []
+    for o in others:
+        if o.drone_id == me or now_s - o.t_s > cfg.max_age_s or not owes_way(me, o, cfg):
+            continue
+        p0, v = np.asarray(o.p_W, float), np.asarray(o.v_W, float)
+        age = max(now_s - o.t_s, 0.0)
+        ts = np.linspace(age, age + cfg.horizon_s, 9)
+        if min(point_segment_distance(p0 + v * t, np.asarray(a_W, float), np.asarray(b_W, float))
+               for t in ts) < cfg.radius_m:
+            out.append(o)
+    return out

@@ -1,0 +1,127 @@
+"""Flying waypoint paths stop-and-go while giving way to other drones (from the GCS's traffic).
+
+Before each leg, and every `check_period_s` during it, the drone checks whether a drone it owes
+the way (agents.planners.deconflict) stands near the rest of the leg. During a leg it then stops
+where it is; before a leg it hovers; either way it waits up to the patience, then plans a path
+round the drones still in the way (each as a box) or, if there is none, goes on. Out of comm it
+hears no traffic and flies the plan as it is: the GCS keeps photographers' clusters apart.
+"""
+from __future__ import annotations
+
+import logging
+from typing import Callable
+
+import numpy as np
+
+from agents.node import AgentContext
+from agents.pilot import Pilot, legs_along
+from agents.planners.astar import PathPlanner
+from agents.planners.deconflict import DeconflictConfig, blockers
+from agents.trajectory import Run
+from protocol.geometry import OrientedBox
+from protocol.messages import TrafficEntry
+
+log = logging.getLogger(__name__)
+
+BRAKE_M_S2 = 4.0  # [m/s^2] deceleration assumed when stopping short for another drone
+
+
+class _InTheWay(Exception):
+    def __init__(self, entries: list[TrafficEntry]) -> None:
+        super().__init__(", ".join(e.drone_id for e in entries))
+        self.entries = entries
+
+
+class TrafficAwareFlight:
+    def __init__(self, ctx: AgentContext, pilot: Pilot, planner: PathPlanner, cruise_m_s: float,
+                 accel_m_s2: float, cfg: DeconflictConfig = DeconflictConfig(), check_period_s: float = 0.25) -> None:
+        self.ctx = ctx
+        self.pilot = pilot
+        self.planner = planner
+        self.cruise_m_s = cruise_m_s
+        self.accel_m_s2 = accel_m_s2
+        self.cfg = cfg
+        self.check_period_s = check_period_s
+        self.waits = 0
+        self.detours = 0
+
+    def in_way(self, a: np.ndarray, b: np.ndarray) -> list[TrafficEntry]:
+        now = self.ctx.clock.now_s()
+        return blockers(self.ctx.drone_id, a, b, self.ctx.link.traffic(now, self.cfg.max_age_s), now, self.cfg)
+
+    def fly_path(self, path: list[np.ndarray], yaw_start: float, yaw_end: float,
+                 on_tick: Callable[[], None] | None = None, detour: bool = True) -> None:
+        """Fly `path` (a list of waypoints), turning from yaw_start to yaw_end over the way."""
+        legs = legs_along(path, yaw_start, yaw_end, self.cruise_m_s, self.accel_m_s2)
+        i = 0
+        while i < len(legs):
+            leg = legs[i]
+            start = leg.sample(0.0)
+            blocked = self._wait(start.p_W, leg.end_W, start.yaw_rad, on_tick)
+            if blocked and detour:
+                around = self._path_around(start.p_W, path[-1], blocked)
+                if around is not None:
+                    self.detours += 1
+                    log.info("flying round %s", ", ".join(e.drone_id for e in blocked))
+                    self.fly_path(around, start.yaw_rad, yaw_end, on_tick, detour=False)
+                    return
+            if blocked:
+                log.warning("%s still in the way after %.0f s; going on", blocked[0].drone_id, self.cfg.patience_s)
+            try:
+                self._fly_watching(leg, on_tick, watch=not blocked)
+                i += 1
+            except _InTheWay:
+                # Stopped short: once at rest, the rest of this leg becomes a new leg from there.
+                here = self.pilot.last.p_W if self.pilot.last is not None else start.p_W
+                yaw_here = self.pilot.last.yaw_rad if self.pilot.last is not None else start.yaw_rad
+                self.pilot.hold_until(here, yaw_here, lambda: self.pilot.settled_at(here, 0.5, 0.2), 5.0, on_tick)
+                legs[i] = Run(np.array([here, leg.end_W]), np.array([yaw_here, leg.sample(leg.duration_s).yaw_rad]),
+                              self.cruise_m_s, self.accel_m_s2)
+
+    def _fly_watching(self, leg: Run, on_tick: Callable[[], None] | None, watch: bool) -> None:
+        next_check = [self.ctx.clock.now_s() + self.check_period_s]
+
+        def tick() -> None:
+            if on_tick is not None:
+                on_tick()
+            now = self.ctx.clock.now_s()
+            if watch and now >= next_check[0]:
+                next_check[0] = now + self.check_period_s
+                last = self.pilot.last
+                here = last.p_W if last is not None else leg.points[0]
+                entries = self.in_way(here, leg.end_W)
+                if entries:
+                    log.info("stopping for %s", ", ".join(e.drone_id for e in entries))
+                    # Brake to a stop just ahead (v^2 / 2a at BRAKE_M_S2) rather than jump back.
+                    v = last.v_W if last is not None else np.zeros(3)
+                    stop = here + v * float(np.linalg.norm(v)) / (2.0 * BRAKE_M_S2)
+                    self.pilot.hover(stop, last.yaw_rad if last is not None else 0.0)
+                    raise _InTheWay(entries)
+
+        self.pilot.fly(leg, tick)
+
+    def _wait(self, a: np.ndarray, b: np.ndarray, yaw_rad: float, on_tick: Callable[[], None] | None
+              ) -> list[TrafficEntry]:
+        """Hover at a while someone we owe the way is near a -> b; the drones still there after the
+        patience (empty if the way cleared)."""
+        t0 = self.ctx.clock.now_s()
+        entries = self.in_way(a, b)
+        if not entries:
+            return []
+        self.waits += 1
+        log.info("giving way to %s", ", ".join(e.drone_id for e in entries))
+        while entries and self.ctx.clock.now_s() - t0 < self.cfg.patience_s:
+            self.pilot.hold_until(a, yaw_rad, lambda: False, 0.5, on_tick)
+            entries = self.in_way(a, b)
+        if not entries:
+            log.info("way clear after %.1f s", self.ctx.clock.now_s() - t0)
+        return entries
+
+    def _path_around(self, a: np.ndarray, b: np.ndarray, entries: list[TrafficEntry]) -> list[np.ndarray] | None:
+        size = 2.0 * self.cfg.radius_m
+        extra = [OrientedBox.from_size(e.p_W, (size, size, size), 0.0, e.drone_id) for e in entries]
+        if any(box.contains(np.asarray(a)) or box.contains(np.asarray(b)) for box in extra):
+            return None  # they sit on our start or goal: only waiting helps
+        planner = PathPlanner(self.planner.boxes + extra, self.planner.grid_lo, self.planner.grid_hi,
+                              margin_m=self.planner.margin_m, resolution_m=self.planner.grid.resolution_m)
+        return planner.plan(a, b)

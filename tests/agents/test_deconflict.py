@@ -1,0 +1,36 @@
+"""Who gives way to whom, and which drones stand in a leg's way."""
+import numpy as np
+
+from agents.planners.deconflict import DeconflictConfig, blockers, owes_way, point_segment_distance
+from protocol.messages import TrafficEntry
+
+A, B = np.array([0.0, 0.0, 5.0]), np.array([20.0, 0.0, 5.0])
+
+
+def entry(drone, p, v=(0.0, 0.0, 0.0), t=10.0):
+    return TrafficEntry(drone, p, v, t)
+
+
+def test_point_segment_distance_by_hand():
+    assert point_segment_distance(np.array([10.0, 3.0, 5.0]), A, B) == 3.0
+    assert point_segment_distance(np.array([-4.0, 3.0, 5.0]), A, B) == 5.0  # beyond the end: to A
+
+
+def test_a_hovering_drone_on_the_leg_blocks_everybody():
+    hover = entry("photographer-3", (10.0, 2.0, 5.0))
+    assert blockers("photographer-1", A, B, [hover], 10.5) == [hover]
+    assert blockers("photographer-1", A, B, [entry("photographer-3", (10.0, 6.0, 5.0))], 10.5) == []
+
+
+def test_moving_drones_give_way_by_id():
+    crossing = entry("photographer-3", (10.0, -8.0, 5.0), v=(0.0, 3.0, 0.0))  # reaches the leg in ~2.7 s
+    assert blockers("photographer-1", A, B, [crossing], 10.0) == []  # a larger id yields to us
+    assert blockers("photographer-5", A, B, [crossing], 10.0) == [crossing]  # we yield to a smaller one
+    away = entry("photographer-3", (10.0, -8.0, 5.0), v=(0.0, -3.0, 0.0))
+    assert blockers("photographer-5", A, B, [away], 10.0) == []
+
+
+def test_stale_reports_are_ignored():
+    hover = entry("photographer-3", (10.0, 0.0, 5.0), t=1.0)
+    assert blockers("photographer-1", A, B, [hover], 10.0) == []
+    assert owes_way("photographer-2", entry("photographer-1", (0, 0, 0), v=(5.0, 0, 0)), DeconflictConfig())
