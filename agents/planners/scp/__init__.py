@@ -1,0 +1,10 @@
+"""Successive-convexification (SCP) minimum-time trajectories for the photographer (see docs/scp.md).
+
+Public API: `ScpPlanner`, `plan_cluster`, `PoiRequest`, `ScpPlan`, `ScpStatus`, `ScpConfig`.
+"""
+from agents.planners.scp.config import ScpConfig
+from agents.planners.scp.loop import ScpStatus
+from agents.planners.scp.plan import CaptureInstant, PhaseReport, PoiRequest, ScpPlan, ScpPlanner, plan_cluster
+
+__all__ = ["ScpConfig", "ScpStatus", "ScpPlanner", "plan_cluster", "PoiRequest", "ScpPlan", "CaptureInstant",
+           "PhaseReport"]

@@ -1,0 +1,96 @@
+"""Configuration of the SCP planner: the vehicle, its limits, the perception task, the solver."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+from agents.planners.scp.model import VehicleParams
+from protocol.camera import CameraModel
+from protocol.errors import ConfigError
+
+_CAM = CameraModel()
+
+
+@dataclass(frozen=True)
+class ScpConfig:
+    # ---- vehicle and its limits (paper / FACTS.md: x500 class) ----
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    thrust_min_n: float = 2.0  # [N] along body z; a little above zero keeps the rotors spinning
+    thrust_max_n: float = 51.0  # [N]
+    torque_max_n_m: tuple[float, float, float] = (2.0, 2.0, 0.5)  # [N m] body x, y, z
+    v_max_m_s: float = 10.0  # [m/s] on every world axis (the paper's box limit)
+    omega_max_rad_s: tuple[float, float, float] = (6.0, 6.0, 3.0)  # [rad/s] body rates
+    lateral_force: bool = False  # [-] False: f_B = [0, 0, T] (a quadrotor); True: free 3-D body force
+    z_min_m: float = 1.0  # [m] never lower than this at a node
+    # ---- perception task ----
+    eps_pos_m: float = 0.5  # [m] capture within this of the viewpoint
+    eps_vel_m_s: float = 0.1  # [m/s] and this slow
+    half_fov_x_rad: float = math.atan(_CAM.tan_half_x)  # [rad] 40 deg
+    half_fov_y_rad: float = math.atan(_CAM.tan_half_y)  # [rad] atan(360 / 762.7) = 25.3 deg
+    fov_margin_rad: float = math.radians(1.0)  # [rad] the linearised FOV is this much tighter
+    # ---- obstacles ----
+    margin_m: float = 1.5  # [m] planned clearance from every box
+    clearance_m: float = 1.0  # [m] verified clearance: sphere of this radius never touches a box
+    boxes_per_segment: int = 2  # [-] nearest boxes constrained on each sub-segment
+    segments_per_interval: int = 2  # [-] sub-segments per node interval carrying obstacle rows
+    verify_step_m: float = 0.05  # [m] dense sampling of the continuous trajectory for the fcl check
+    max_refinements: int = 2  # [-] re-solves with more nodes after a collision
+    # ---- discretisation ----
+    nodes_transfer: int = 16  # [-] nodes of phases 1 and 3
+    nodes_per_visit: int = 9  # [-] node intervals per POI-to-POI leg of phase 2
+    rk4_steps: int = 6  # [-] RK4 steps per node interval (even)
+    max_phase_time_s: float = 120.0  # [s] upper bound on a phase's duration
+    min_phase_time_s: float = 0.2  # [s]
+    # ---- SCP ----
+    max_iter: int = 30  # [-]
+    w_time: float = 100.0  # [-] weight of the final time (scaled) against the unit trust region
+    w_virtual: float = 1.0e3  # [-] L1 weight of virtual control
+    w_slack: float = 1.0e3  # [-] L1 weight of obstacle / FOV slack
+    tr_growth: float = 1.25  # [-] the trust-region weight grows by this each iteration
+    tr_max_growth: float = 200.0  # [-] up to this factor
+    tol_step: float = 2.0e-3  # [-] converged when the scaled step (inf-norm) is below this
+    tol_defect_m: float = 2.0e-3  # [m] and the position defect below this
+    tol_defect: float = 5.0e-3  # [-] and the scaled full-state defect below this
+    tol_slack: float = 1.0e-4  # [-] and all slack below this
+    tol_time_rel: float = 1.0e-3  # [-] or, instead of the small step, the final time changed less than this
+    solver_eps: float = 1.0e-6  # [-] PIQP absolute / relative tolerance
+    # ---- budget and output ----
+    time_budget_s: float = 3.0  # [s] compute for one assignment (all phases)
+    sample_rate_hz: float = 50.0  # [Hz] output samples
+
+    def __post_init__(self) -> None:
+        positive = ["thrust_max_n", "v_max_m_s", "eps_pos_m", "eps_vel_m_s", "half_fov_x_rad", "half_fov_y_rad",
+                    "margin_m", "clearance_m", "verify_step_m", "max_phase_time_s", "min_phase_time_s",
+                    "w_time", "w_virtual", "w_slack", "tol_step", "tol_defect_m", "tol_defect", "tol_slack", "tol_time_rel",
+                    "solver_eps", "time_budget_s", "sample_rate_hz"]
+        for name in positive:
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"scp.{name}: must be a finite number > 0, got {v!r}")
+        if not 0.0 <= self.thrust_min_n < self.vehicle.hover_thrust_n < self.thrust_max_n:
+            raise ConfigError("scp.thrust_min_n/thrust_max_n: need 0 <= min < hover thrust < max")
+        for name in ("torque_max_n_m", "omega_max_rad_s"):
+            v = getattr(self, name)
+            if len(v) != 3 or not all(x > 0 for x in v):
+                raise ConfigError(f"scp.{name}: must be three numbers > 0, got {v!r}")
+        if not (self.half_fov_x_rad < math.pi / 2 and self.half_fov_y_rad < math.pi / 2):
+            raise ConfigError("scp.half_fov_*_rad: must be below pi/2")
+        if self.fov_margin_rad < 0 or self.fov_margin_rad >= min(self.half_fov_x_rad, self.half_fov_y_rad):
+            raise ConfigError("scp.fov_margin_rad: must be in [0, the smaller half-angle)")
+        if self.clearance_m > self.margin_m:
+            raise ConfigError("scp.clearance_m: must not exceed margin_m (the planned clearance)")
+        for name, lo in (("boxes_per_segment", 1), ("segments_per_interval", 1), ("nodes_transfer", 4),
+                         ("nodes_per_visit", 3), ("rk4_steps", 2), ("max_iter", 1), ("max_refinements", 0)):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < lo:
+                raise ConfigError(f"scp.{name}: must be an integer >= {lo}, got {v!r}")
+        if self.rk4_steps % self.segments_per_interval:
+            raise ConfigError("scp.rk4_steps: must be a multiple of segments_per_interval")
+        if self.min_phase_time_s >= self.max_phase_time_s:
+            raise ConfigError("scp.min_phase_time_s: must be below max_phase_time_s")
+        if self.tr_growth < 1.0 or self.tr_max_growth < 1.0:
+            raise ConfigError("scp.tr_growth/tr_max_growth: must be >= 1")
+
+    @staticmethod
+    def field_names() -> list[str]:
+        return [f.name for f in fields(ScpConfig)]

@@ -1,0 +1,266 @@
+"""The SCP iterations of one phase: linearise, set Parameters, solve the QP, test convergence.
+
+A penalised trust-region method: every iteration re-linearises the nonlinear dynamics (FOH,
+multiple shooting), the obstacle halfspaces and the FOV rows about the last solution and solves
+one QP. The trust-region weight grows geometrically (folded into the time weight), so the steps
+shrink and the iterates settle. Converged means: the last step is small, the multiple-shooting
+defect of the nonlinear model is small, every slack has vanished and the true (nonlinear) FOV
+holds at the capture nodes. Never raises on a hard problem: the outcome is a status and a reason.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Callable
+
+import numpy as np
+
+from agents.planners.scp.config import ScpConfig
+from agents.planners.scp.discretize import NZ, Linearization, linearize
+from agents.planners.scp.model import IP, IQ, IS, NX
+from agents.planners.scp.problem import BoxSet, PhaseProblem, fov_rows, fov_violation_rad
+from agents.planners.scp.subproblem import X_SCALE, Dims, QpStatus, ScpSubproblem
+
+
+class ScpStatus(Enum):
+    CONVERGED = "converged"
+    MAX_ITER = "max_iter"  # iterations ran out before the convergence test held
+    INFEASIBLE = "infeasible"  # the constraints cannot be met (virtual control / slack stay)
+    TIMEOUT = "timeout"  # the compute budget ran out
+    COLLISION = "collision"  # the continuous trajectory still touches a box after refinement
+    SOLVER_ERROR = "solver_error"  # PIQP failed on a subproblem
+    INVALID = "invalid"  # the request itself is unusable (no viewpoint, start in a box, ...)
+
+
+@dataclass
+class IterLog:
+    it: int
+    t_f_s: float
+    step: float
+    defect_m: float
+    vc_l1: float
+    slack_l1: float
+    qp_s: float
+    lin_s: float
+
+
+@dataclass
+class PhaseSolution:
+    status: ScpStatus
+    reason: str
+    X: np.ndarray  # (N, 14) physical, the last iterate
+    U: np.ndarray  # (N, 7)
+    iterations: int
+    compute_s: float
+    build_s: float = 0.0  # [s] part of compute_s spent building (compiling) a new subproblem
+    log: list[IterLog] = field(default_factory=list)
+
+    @property
+    def t_f_s(self) -> float:
+        return float(self.X[-1, 13])
+
+
+class SubproblemCache:
+    """Compiled subproblems by structure: built once, reused for every phase of that shape."""
+
+    def __init__(self, cfg: ScpConfig) -> None:
+        self.cfg = cfg
+        self._by_dims: dict[Dims, ScpSubproblem] = {}
+
+    def get(self, dims: Dims) -> tuple[ScpSubproblem, float]:
+        sub = self._by_dims.get(dims)
+        if sub is not None:
+            return sub, 0.0
+        sub = ScpSubproblem(dims, self.cfg)
+        self._by_dims[dims] = sub
+        return sub, sub.build_s
+
+    def __len__(self) -> int:
+        return len(self._by_dims)
+
+
+def dims_for(prob: PhaseProblem, cfg: ScpConfig) -> Dims:
+    free = (0, 1, 2, 3, 4, 5, 6) if cfg.lateral_force else (2, 3, 4, 5, 6)
+    kb = min(cfg.boxes_per_segment, len(prob.boxes))
+    return Dims(prob.n_nodes, cfg.segments_per_interval * kb * 2, 2 * len(_PATH_COMPONENTS),
+                tuple(c.node for c in prob.captures), free)
+
+
+_PATH_COMPONENTS = np.array([3, 4, 5, 10, 11, 12])  # v and w: box-limited states
+
+
+def _path_rows(L: Linearization, X: np.ndarray, U: np.ndarray, cfg: ScpConfig, dims: Dims,
+               zeta_scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Limits on v and w between the nodes: for every interval and component, the largest and the
+    smallest value along the propagated reference (interior RK4 points) stay within the bound,
+    linearised through the sensitivities there. The nodes themselves carry Variable bounds."""
+    comps = _PATH_COMPONENTS
+    lim = np.concatenate([np.full(3, cfg.v_max_m_s), np.asarray(cfg.omega_max_rad_s)])
+    K = L.x_sub.shape[0]
+    vals = L.x_sub[:, 1:-1, comps]  # (K, n_sub-1, 6)
+    j_hi = np.argmax(vals, axis=1) + 1  # (K, 6)
+    j_lo = np.argmin(vals, axis=1) + 1
+    kk = np.arange(K)[:, None]
+    cc = comps[None, :]
+    zeta = np.concatenate([X[:-1], U[:-1], U[1:]], 1)
+    rows, rhs = [], []
+    for j_idx, sign in ((j_hi, 1.0), (j_lo, -1.0)):
+        S = L.S_sub[kk, j_idx, cc, :] * sign  # (K, 6, NZ)
+        x = L.x_sub[kk, j_idx, cc] * sign  # (K, 6)
+        rhs.append(lim[None, :] - x + np.einsum("kcz,kz->kc", S, zeta))
+        rows.append(S[..., dims.zeta_cols] * zeta_scale)
+    G = np.stack(rows, 1).reshape(K * dims.path_per_interval, -1)
+    b = np.stack(rhs, 1).reshape(-1)
+    return G, b
+
+
+def _obstacle_rows(L: Linearization, X: np.ndarray, U: np.ndarray, boxes: BoxSet, kb: int, cfg: ScpConfig,
+                   dims: Dims, zeta_scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Halfspace rows for every sub-segment of every interval and its `kb` nearest boxes.
+
+    For each sub-segment of the propagated reference, each box's halfspace is the supporting plane
+    at the box point nearest the sub-segment's closest sample; both sub-segment ends must lie
+    `margin_m` beyond it, so the chord between them does too. Ends are linearised through the
+    state sensitivities at that point of the interval."""
+    m = cfg.segments_per_interval
+    n_sub = L.x_sub.shape[1] - 1
+    d = n_sub // m
+    K = L.x_sub.shape[0]
+    P = L.x_sub[:, :, IP]  # (K, n_sub+1, 3)
+    dist, cpt, nrm = boxes.nearest(P)  # (K, n_sub+1, B), (..., B, 3)
+    B = dist.shape[-1]
+    # per sub-segment: the closest sample to each box
+    seg_idx = np.arange(m)[:, None] * d + np.arange(d + 1)[None, :]  # (m, d+1)
+    dseg = dist[:, seg_idx]  # (K, m, d+1, B)
+    arg = np.argmin(dseg, axis=2)  # (K, m, B)
+    samp = seg_idx[np.arange(m)[None, :, None], arg]  # (K, m, B) sample index per sub-segment and box
+    kk = np.arange(K)[:, None, None]
+    bb = np.arange(B)[None, None, :]
+    dmin = dist[kk, samp, bb]  # (K, m, B)
+    c_sel = cpt[kk, samp, bb]  # (K, m, B, 3)
+    n_sel = nrm[kk, samp, bb]
+    order = np.argsort(dmin, axis=2)[:, :, :kb]  # (K, m, kb)
+    c_sel = np.take_along_axis(c_sel, order[..., None], 2)
+    n_sel = np.take_along_axis(n_sel, order[..., None], 2)
+    ends = np.stack([np.arange(m) * d, np.arange(m) * d + d], -1)  # (m, 2)
+    S_pos = L.S_sub[:, :, 0:3, :]  # (K, n_sub+1, 3, NZ)
+    S_e = S_pos[:, ends]  # (K, m, 2, 3, NZ)
+    P_e = P[:, ends]  # (K, m, 2, 3)
+    zeta = np.concatenate([X[:-1], U[:-1], U[1:]], 1)  # (K, NZ)
+    # rows (K, m, kb, 2, NZ): n^T S
+    G = np.einsum("kmbi,kmeiz->kmbez", n_sel, S_e)
+    lin0 = np.einsum("kmbez,kz->kmbe", G, zeta)
+    nP = np.einsum("kmbi,kmei->kmbe", n_sel, P_e)
+    nc = np.einsum("kmbi,kmbi->kmb", n_sel, c_sel)[..., None]
+    b = nc + cfg.margin_m - nP + lin0
+    G = G[..., dims.zeta_cols] * zeta_scale
+    return G.reshape(K * dims.obs_per_interval, -1), b.reshape(-1)
+
+
+def _fov_rows(prob: PhaseProblem, X: np.ndarray, cfg: ScpConfig) -> tuple[np.ndarray, np.ndarray]:
+    tx = math.tan(cfg.half_fov_x_rad - cfg.fov_margin_rad)
+    ty = math.tan(cfg.half_fov_y_rad - cfg.fov_margin_rad)
+    G = np.zeros((4 * len(prob.captures), NX))
+    b = np.zeros(4 * len(prob.captures))
+    for i, cap in enumerate(prob.captures):
+        x = X[cap.node]
+        g, gp, gq = fov_rows(x[IP], x[IQ], cap.poi_W, tx, ty)
+        rows = np.zeros((4, NX))
+        rows[:, 0:3], rows[:, 6:10] = gp, gq
+        G[4 * i:4 * i + 4] = rows * X_SCALE
+        b[4 * i:4 * i + 4] = rows @ x - g
+    return G, b
+
+
+def fov_violation(prob: PhaseProblem, X: np.ndarray, cfg: ScpConfig) -> float:
+    """Largest true FOV violation [rad] over the capture nodes (0: every POI in view)."""
+    return max((fov_violation_rad(X[c.node, IP], X[c.node, IQ], c.poi_W, cfg.half_fov_x_rad, cfg.half_fov_y_rad)
+                for c in prob.captures), default=0.0)
+
+
+def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConfig, cache: SubproblemCache,
+                deadline_s: float, clock: Callable[[], float] = time.perf_counter) -> PhaseSolution:
+    """Run SCP on one phase from the guess (X0, U0) until converged, out of iterations or time."""
+    t_start = clock()
+    dims = dims_for(prob, cfg)
+    sub, build_s = cache.get(dims)
+    boxes = BoxSet.of(prob.boxes)
+    kb = min(cfg.boxes_per_segment, len(prob.boxes))
+    free = sub.free
+    X, U = np.array(X0, float), np.array(U0, float)
+    X[0] = prob.x0
+    # static parameters of this phase
+    sub.p_x0.value = prob.x0 / X_SCALE
+    sub.p_Rend.value = prob.end.R
+    rc = prob.end.R @ prob.end.center_W
+    sub.p_end_lo.value = prob.end.lo + rc
+    sub.p_end_hi.value = prob.end.hi + rc
+    if prob.captures:
+        h = cfg.eps_pos_m / math.sqrt(3.0)
+        views = np.stack([c.view_W for c in prob.captures])
+        sub.p_cap_lo.value = (views - h) / X_SCALE[0:3]
+        sub.p_cap_hi.value = (views + h) / X_SCALE[0:3]
+    sub.p_wvc.value = cfg.w_virtual
+    sub.p_wsl.value = cfg.w_slack
+    sx_row = X_SCALE
+    log: list[IterLog] = []
+    step = math.inf
+    dt_rel = math.inf
+    last_vc = last_sl = math.inf
+
+    def done(status: ScpStatus, reason: str, it: int) -> PhaseSolution:
+        return PhaseSolution(status, reason, X, U, it, clock() - t_start, build_s, log)
+
+    for it in range(cfg.max_iter + 1):
+        t0 = clock()
+        L = linearize(X, U, cfg.vehicle, cfg.rk4_steps)
+        lin_s = clock() - t0
+        defect_m = float(np.max(np.abs(L.defect[:, 0:3])))
+        defect_s = float(np.max(np.abs(L.defect / X_SCALE)))
+        if it > 0:
+            fov_bad = fov_violation(prob, X, cfg)
+            if ((step < cfg.tol_step or dt_rel < cfg.tol_time_rel) and defect_m < cfg.tol_defect_m and defect_s < cfg.tol_defect
+                    and last_sl < cfg.tol_slack and fov_bad < 1e-3):
+                return done(ScpStatus.CONVERGED, "", it)
+        if it == cfg.max_iter:
+            break
+        if clock() > deadline_s:
+            return done(ScpStatus.TIMEOUT, f"compute budget ran out after {it} iterations", it)
+        # dynamics rows in scaled variables: row (k, i) of [A Sx, Bm Su, Bp Su] / Sx_i
+        Ah = L.A * sx_row[None, None, :]
+        Bmh = L.Bm[:, :, free] * sub.u_scale
+        Bph = L.Bp[:, :, free] * sub.u_scale
+        G = np.concatenate([Ah, Bmh, Bph], 2) / sx_row[None, :, None]
+        sub.p_dyn.value = G.reshape(-1, dims.nzq)
+        sub.p_c.value = L.c / sx_row
+        if dims.n_obs:
+            Go, bo = _obstacle_rows(L, X, U, boxes, kb, cfg, dims, sub.zeta_scale)
+            sub.p_gobs.value = Go
+            sub.p_bobs.value = bo
+        Gp, bp = _path_rows(L, X, U, cfg, dims, sub.zeta_scale)
+        sub.p_gpath.value = Gp
+        sub.p_bpath.value = bp
+        if prob.captures:
+            Gf, bf = _fov_rows(prob, X, cfg)
+            sub.p_gfov.value = Gf
+            sub.p_bfov.value = bf
+        sub.p_Xr.value = X / sx_row
+        sub.p_Ur.value = U[:, free] / sub.u_scale
+        growth = min(cfg.tr_growth ** it, cfg.tr_max_growth)
+        sub.p_wt.value = cfg.w_time / growth
+        sol = sub.solve()
+        if sol.status in (QpStatus.ERROR, QpStatus.INFEASIBLE) or sol.X is None or sol.U is None:
+            status = ScpStatus.INFEASIBLE if sol.status == QpStatus.INFEASIBLE else ScpStatus.SOLVER_ERROR
+            return done(status, f"subproblem {sol.status.value} at iteration {it}", it)
+        step = float(max(np.max(np.abs((sol.X - X) / sx_row)),
+                         np.max(np.abs((sol.U[:, free] - U[:, free]) / sub.u_scale))))
+        dt_rel = abs(float(sol.X[-1, 13] - X[-1, 13])) / max(float(X[-1, 13]), 1e-6)
+        X, U = sol.X, sol.U
+        last_vc, last_sl = sol.vc_l1, sol.slack_l1
+        log.append(IterLog(it, float(X[-1, 13]), step, defect_m, sol.vc_l1, sol.slack_l1, sol.solve_s, lin_s))
+    if last_sl > 10 * cfg.tol_slack or defect_s > 10 * cfg.tol_defect:
+        return done(ScpStatus.INFEASIBLE, f"after {cfg.max_iter} iterations slack {last_sl:.3g} and defect "
+                    f"{defect_s:.3g} remain: the constraints cannot be met", cfg.max_iter)
+    return done(ScpStatus.MAX_ITER, f"not converged in {cfg.max_iter} iterations (step {step:.3g})", cfg.max_iter)

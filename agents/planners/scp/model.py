@@ -1,0 +1,219 @@
+"""The photographer's 6-DoF rigid-body model with time dilation, and its analytic Jacobians (numpy).
+
+State x = [p(3), v(3), q(4), w(3), t] in R^14, input u = [f_B(3), M_B(3), s] in R^7, world ENU,
+quaternion scalar-first body -> world. In physical time
+
+    p' = v,  v' = C(q) f_B / m + g,  q' = 1/2 Omega(w) q,  w' = J^-1 (M_B - w x J w),
+
+and in the normalised time tau in [0, 1] of a phase everything is scaled by the dilation s = dt/dtau,
+with the clock t itself a state (t' = s). Every function here is batched over a leading axis so one
+call evaluates all nodes or all integration points of a phase at once. C(q) is the same polynomial
+as `protocol.geometry.quat_to_rot`, so it (and its Jacobian) stays defined off the unit sphere.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+NX = 14  # [-] state size
+NU = 7  # [-] input size
+IP, IV, IQ, IW, IT = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), 13
+IF, IM, IS = slice(0, 3), slice(3, 6), 6
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    mass_kg: float = 2.08
+    inertia_kg_m2: tuple[float, float, float] = (0.02, 0.02, 0.04)  # diagonal of J
+    gravity_m_s2: float = 9.81
+
+    @property
+    def J(self) -> np.ndarray:
+        return np.asarray(self.inertia_kg_m2, float)
+
+    @property
+    def g_W(self) -> np.ndarray:
+        return np.array([0.0, 0.0, -self.gravity_m_s2])
+
+    @property
+    def hover_thrust_n(self) -> float:
+        return self.mass_kg * self.gravity_m_s2
+
+
+def rot(q: np.ndarray) -> np.ndarray:
+    """C(q) for quaternions (..., 4) [w, x, y, z] -> (..., 3, 3), body -> world."""
+    w, x, y, z = np.moveaxis(np.asarray(q, float), -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def d_rot_times(q: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """d(C(q) f)/dq for q (..., 4) and f (..., 3) -> (..., 3, 4) (columns w, x, y, z)."""
+    w, x, y, z = np.moveaxis(np.asarray(q, float), -1, 0)
+    f0, f1, f2 = np.moveaxis(np.asarray(f, float), -1, 0)
+    dw = np.stack([-2 * z * f1 + 2 * y * f2, 2 * z * f0 - 2 * x * f2, -2 * y * f0 + 2 * x * f1], -1)
+    dx = np.stack([2 * y * f1 + 2 * z * f2, 2 * y * f0 - 4 * x * f1 - 2 * w * f2,
+                   2 * z * f0 + 2 * w * f1 - 4 * x * f2], -1)
+    dy = np.stack([-4 * y * f0 + 2 * x * f1 + 2 * w * f2, 2 * x * f0 + 2 * z * f2,
+                   -2 * w * f0 + 2 * z * f1 - 4 * y * f2], -1)
+    dz = np.stack([-4 * z * f0 - 2 * w * f1 + 2 * x * f2, 2 * w * f0 - 4 * z * f1 + 2 * y * f2,
+                   2 * x * f0 + 2 * y * f1], -1)
+    return np.stack([dw, dx, dy, dz], -1)
+
+
+def rot_t_times(q: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """C(q)^T d and its Jacobian d(C(q)^T d)/dq (..., 3, 4): C(q)^T is C of the conjugate."""
+    qc = np.asarray(q, float) * np.array([1.0, -1.0, -1.0, -1.0])
+    val = np.einsum("...ji,...j->...i", rot(q), d)
+    return val, d_rot_times(qc, d) * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def omega_matrix(w: np.ndarray) -> np.ndarray:
+    """Omega(w) (..., 4, 4) with q' = 1/2 Omega(w) q for body rates w (..., 3)."""
+    wx, wy, wz = np.moveaxis(np.asarray(w, float), -1, 0)
+    o = np.zeros_like(wx)
+    return np.stack([
+        np.stack([o, -wx, -wy, -wz], -1),
+        np.stack([wx, o, wz, -wy], -1),
+        np.stack([wy, -wz, o, wx], -1),
+        np.stack([wz, wy, -wx, o], -1),
+    ], -2)
+
+
+def xi_matrix(q: np.ndarray) -> np.ndarray:
+    """Xi(q) (..., 4, 3) with Omega(w) q = Xi(q) w."""
+    w, x, y, z = np.moveaxis(np.asarray(q, float), -1, 0)
+    return np.stack([
+        np.stack([-x, -y, -z], -1),
+        np.stack([w, -z, y], -1),
+        np.stack([z, w, -x], -1),
+        np.stack([-y, x, w], -1),
+    ], -2)
+
+
+def skew(a: np.ndarray) -> np.ndarray:
+    ax, ay, az = np.moveaxis(np.asarray(a, float), -1, 0)
+    o = np.zeros_like(ax)
+    return np.stack([np.stack([o, -az, ay], -1), np.stack([az, o, -ax], -1),
+                     np.stack([-ay, ax, o], -1)], -2)
+
+
+def physical_rates(x: np.ndarray, u: np.ndarray, vp: VehicleParams) -> np.ndarray:
+    """d/dt of [p, v, q, w] (n, 13) in physical time (the dilation s is not applied)."""
+    return _rates_T(np.asarray(x, float).T, np.asarray(u, float).T, vp).T
+
+
+def _rates_T(xT: np.ndarray, uT: np.ndarray, vp: VehicleParams) -> np.ndarray:
+    """Row-wise (transposed, (13, n)) rates: a few dozen numpy operations on contiguous rows."""
+    w, qx, qy, qz = xT[6], xT[7], xT[8], xT[9]
+    wx, wy, wz = xT[10], xT[11], xT[12]
+    f0, f1, f2 = uT[0], uT[1], uT[2]
+    xx, yy, zz, xy, xz, yz = qx * qx, qy * qy, qz * qz, qx * qy, qx * qz, qy * qz
+    wxq, wyq, wzq = w * qx, w * qy, w * qz
+    im = 1.0 / vp.mass_kg
+    J0, J1, J2 = vp.inertia_kg_m2
+    out = np.empty((13,) + xT.shape[1:])
+    out[0:3] = xT[3:6]
+    out[3] = ((1 - 2 * (yy + zz)) * f0 + 2 * (xy - wzq) * f1 + 2 * (xz + wyq) * f2) * im
+    out[4] = (2 * (xy + wzq) * f0 + (1 - 2 * (xx + zz)) * f1 + 2 * (yz - wxq) * f2) * im
+    out[5] = (2 * (xz - wyq) * f0 + 2 * (yz + wxq) * f1 + (1 - 2 * (xx + yy)) * f2) * im - vp.gravity_m_s2
+    out[6] = 0.5 * (-wx * qx - wy * qy - wz * qz)
+    out[7] = 0.5 * (wx * w + wz * qy - wy * qz)
+    out[8] = 0.5 * (wy * w - wz * qx + wx * qz)
+    out[9] = 0.5 * (wz * w + wy * qx - wx * qy)
+    out[10] = (uT[3] - (J2 - J1) * wy * wz) / J0
+    out[11] = (uT[4] - (J0 - J2) * wz * wx) / J1
+    out[12] = (uT[5] - (J1 - J0) * wx * wy) / J2
+    return out
+
+
+def dynamics(x: np.ndarray, u: np.ndarray, vp: VehicleParams) -> np.ndarray:
+    """dx/dtau (n, 14) of the time-dilated model for states (n, 14) and inputs (n, 7)."""
+    xT, uT = np.asarray(x, float).T, np.asarray(u, float).T
+    out = np.empty((NX,) + xT.shape[1:])
+    out[:13] = _rates_T(xT, uT, vp) * uT[IS]
+    out[IT] = uT[IS]
+    return out.T
+
+
+def jacobians(x: np.ndarray, u: np.ndarray, vp: VehicleParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(dx/dtau (n, 14), A = d(dx/dtau)/dx (n, 14, 14), B = d(dx/dtau)/du (n, 14, 7)).
+
+    Written entry by entry on transposed rows (the sparsity is fixed), which is several times
+    faster than assembling the blocks from batched matrices for the small batches SCP uses.
+    """
+    xT, uT = np.asarray(x, float).T, np.asarray(u, float).T
+    n = xT.shape[1]
+    w, qx, qy, qz = xT[6], xT[7], xT[8], xT[9]
+    wx, wy, wz = xT[10], xT[11], xT[12]
+    f0, f1, f2 = uT[0], uT[1], uT[2]
+    s = uT[IS]
+    J0, J1, J2 = vp.inertia_kg_m2
+    sm = s / vp.mass_kg
+    hs = 0.5 * s
+    rates = _rates_T(xT, uT, vp)
+    A = np.zeros((NX, NX, n))
+    B = np.zeros((NX, NU, n))
+    A[0, 3] = A[1, 4] = A[2, 5] = s
+    # d(C(q) f)/dq, scaled by s/m (columns w, x, y, z)
+    a2, b2, c2 = 2 * sm * f0, 2 * sm * f1, 2 * sm * f2
+    A[3, 6] = -qz * b2 + qy * c2
+    A[3, 7] = qy * b2 + qz * c2
+    A[3, 8] = -2 * qy * a2 + qx * b2 + w * c2
+    A[3, 9] = -2 * qz * a2 - w * b2 + qx * c2
+    A[4, 6] = qz * a2 - qx * c2
+    A[4, 7] = qy * a2 - 2 * qx * b2 - w * c2
+    A[4, 8] = qx * a2 + qz * c2
+    A[4, 9] = w * a2 - 2 * qz * b2 + qy * c2
+    A[5, 6] = -qy * a2 + qx * b2
+    A[5, 7] = qz * a2 + w * b2 - 2 * qx * c2
+    A[5, 8] = -w * a2 + qz * b2 - 2 * qy * c2
+    A[5, 9] = qx * a2 + qy * b2
+    # 1/2 Omega(w) and 1/2 Xi(q), scaled by s
+    hwx, hwy, hwz = hs * wx, hs * wy, hs * wz
+    A[6, 7], A[6, 8], A[6, 9] = -hwx, -hwy, -hwz
+    A[7, 6], A[7, 8], A[7, 9] = hwx, hwz, -hwy
+    A[8, 6], A[8, 7], A[8, 9] = hwy, -hwz, hwx
+    A[9, 6], A[9, 7], A[9, 8] = hwz, hwy, -hwx
+    hw, hx, hy, hz = hs * w, hs * qx, hs * qy, hs * qz
+    A[6, 10], A[6, 11], A[6, 12] = -hx, -hy, -hz
+    A[7, 10], A[7, 11], A[7, 12] = hw, -hz, hy
+    A[8, 10], A[8, 11], A[8, 12] = hz, hw, -hx
+    A[9, 10], A[9, 11], A[9, 12] = -hy, hx, hw
+    # gyroscopic term -J^-1 (w x J w) for diagonal J
+    k0, k1, k2 = -(J2 - J1) / J0 * s, -(J0 - J2) / J1 * s, -(J1 - J0) / J2 * s
+    A[10, 11], A[10, 12] = k0 * wz, k0 * wy
+    A[11, 10], A[11, 12] = k1 * wz, k1 * wx
+    A[12, 10], A[12, 11] = k2 * wy, k2 * wx
+    # inputs: C(q)/m, J^-1, and the dilation column (the physical rates)
+    xx, yy, zz, xy, xz, yz = qx * qx, qy * qy, qz * qz, qx * qy, qx * qz, qy * qz
+    wxq, wyq, wzq = w * qx, w * qy, w * qz
+    B[3, 0] = (1 - 2 * (yy + zz)) * sm
+    B[3, 1] = 2 * (xy - wzq) * sm
+    B[3, 2] = 2 * (xz + wyq) * sm
+    B[4, 0] = 2 * (xy + wzq) * sm
+    B[4, 1] = (1 - 2 * (xx + zz)) * sm
+    B[4, 2] = 2 * (yz - wxq) * sm
+    B[5, 0] = 2 * (xz - wyq) * sm
+    B[5, 1] = 2 * (yz + wxq) * sm
+    B[5, 2] = (1 - 2 * (xx + yy)) * sm
+    B[10, 3], B[11, 4], B[12, 5] = s / J0, s / J1, s / J2
+    B[:13, IS] = rates
+    B[IT, IS] = 1.0
+    xdot = np.empty((NX, n))
+    xdot[:13] = rates * s
+    xdot[IT] = s
+    return xdot.T, A.transpose(2, 0, 1), B.transpose(2, 0, 1)
+
+
+def yaw_rate(q: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """World yaw rate [rad/s] (ZYX Euler) from attitude (..., 4) and body rates (..., 3)."""
+    qw, qx, qy, qz = np.moveaxis(np.asarray(q, float), -1, 0)
+    roll = np.arctan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
+    pitch = np.arcsin(np.clip(2 * (qw * qy - qz * qx), -1.0, 1.0))
+    cp = np.maximum(np.cos(pitch), 1e-6)
+    return (np.sin(roll) * w[..., 1] + np.cos(roll) * w[..., 2]) / cp

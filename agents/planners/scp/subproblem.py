@@ -1,0 +1,225 @@
+"""The convex subproblem of one SCP iteration: a QP for PIQP through cvxpy, built once, re-solved.
+
+Built once per structure (node count, obstacle rows, capture nodes) with every iteration-dependent
+number a Parameter, and checked to be DPP, so cvxpy canonicalises it once and later solves only
+map new Parameter values into PIQP's matrices. Variables are scaled (x = Sx * X, u = Su * U).
+What keeps it fast (FACTS.md): a few large stacked Parameters, products with Parameters written as
+elementwise products with fixed selections of the variables (so the Parameters enter linearly),
+box limits as Variable bounds, L1 terms through split non-negative variables, the trust region as
+||Z||^2 - 2 <Z_ref, Z> (constant quadratic part, the reference in a Parameter), and the growing
+trust-region weight folded into the linear weights (the same minimiser, and PIQP's P never changes).
+
+    min  w_t t_N + ||X - Xr||^2 + ||U - Ur||^2 + w_vc 1'(nu+ + nu-) + w_sl 1'(sigma)
+    s.t. x_k+1 = A_k x_k + Bm_k u_k + Bp_k u_k+1 + c_k + nu+_k - nu-_k        (dynamics, FOH)
+         g_obs . zeta_k + sigma_obs >= b_obs                                  (halfspaces)
+         g_fov . x_cap <= b_fov + sigma_fov                                   (camera FOV)
+         g_path . zeta_k <= b_path + sigma_path               (|v|, |w| limits between nodes)
+         lo_cap <= p_cap <= hi_cap, |v_cap| <= eps_v                          (captures)
+         x_0 = x0, u_0 = hover; v_N = w_N = 0, q_x = q_y = 0, u_N = hover     (rest to rest)
+         lo_end <= R_end p_N <= hi_end                                        (terminal region)
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from enum import Enum
+
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+
+from agents.planners.scp.config import ScpConfig
+from agents.planners.scp.discretize import NZ
+from agents.planners.scp.model import IS, NU, NX
+
+# State and input scales [unit per scaled unit]: p, v, q, w, t | f, M, s.
+X_SCALE = np.array([10.0] * 3 + [10.0] * 3 + [1.0] * 4 + [5.0] * 3 + [10.0])
+U_SCALE_FULL = np.array([20.0] * 3 + [1.0] * 3 + [10.0])
+
+
+@dataclass(frozen=True)
+class Dims:
+    n_nodes: int
+    obs_per_interval: int  # [-] obstacle rows on each node interval
+    path_per_interval: int  # [-] state-limit rows between the nodes of each interval
+    cap_nodes: tuple[int, ...]
+    free_inputs: tuple[int, ...]  # indices into u of the inputs the QP decides
+
+    @property
+    def n_obs(self) -> int:
+        return (self.n_nodes - 1) * self.obs_per_interval
+
+    @property
+    def n_path(self) -> int:
+        return (self.n_nodes - 1) * self.path_per_interval
+
+    @property
+    def nuq(self) -> int:
+        return len(self.free_inputs)
+
+    @property
+    def nzq(self) -> int:
+        return NX + 2 * self.nuq
+
+    @property
+    def zeta_cols(self) -> np.ndarray:
+        """Columns of zeta = [x, u_k, u_k+1] (full, NZ) the QP keeps."""
+        f = np.asarray(self.free_inputs)
+        return np.concatenate([np.arange(NX), NX + f, NX + NU + f])
+
+
+class QpStatus(Enum):
+    OPTIMAL = "optimal"
+    INACCURATE = "optimal_inaccurate"
+    INFEASIBLE = "infeasible"
+    ERROR = "error"
+
+
+@dataclass
+class QpSolution:
+    status: QpStatus
+    X: np.ndarray | None  # (N, 14) physical
+    U: np.ndarray | None  # (N, 7) physical
+    vc_l1: float  # [-] scaled L1 norm of the virtual control
+    slack_l1: float  # [-] scaled L1 of obstacle + FOV slack
+    solve_s: float  # [s] wall time of problem.solve
+    piqp_s: float  # [s] PIQP's own time
+
+
+class ScpSubproblem:
+    """Built once per `Dims`; `set_*` only writes Parameter values; `solve` runs PIQP."""
+
+    def __init__(self, dims: Dims, cfg: ScpConfig) -> None:
+        self.dims = dims
+        self.cfg = cfg
+        N, K, nuq, nzq = dims.n_nodes, dims.n_nodes - 1, dims.nuq, dims.nzq
+        vp = cfg.vehicle
+        self.free = np.asarray(dims.free_inputs)
+        self.u_scale = U_SCALE_FULL[self.free]
+        self.zeta_scale = np.concatenate([X_SCALE, self.u_scale, self.u_scale])
+        # ---- variable bounds (scaled) ----
+        xl = np.full((N, NX), -np.inf)
+        xu = np.full((N, NX), np.inf)
+        xl[:, 3:6], xu[:, 3:6] = -cfg.v_max_m_s, cfg.v_max_m_s
+        xl[:, 6:10], xu[:, 6:10] = -1.05, 1.05
+        xl[:, 10:13], xu[:, 10:13] = -np.asarray(cfg.omega_max_rad_s), np.asarray(cfg.omega_max_rad_s)
+        xl[:, 2] = cfg.z_min_m
+        xl[:, 13], xu[:, 13] = 0.0, cfg.max_phase_time_s
+        ul_full = np.array([-cfg.thrust_max_n, -cfg.thrust_max_n, cfg.thrust_min_n]
+                           + [-t for t in cfg.torque_max_n_m] + [cfg.min_phase_time_s])
+        uu_full = np.array([cfg.thrust_max_n, cfg.thrust_max_n, cfg.thrust_max_n]
+                           + list(cfg.torque_max_n_m) + [cfg.max_phase_time_s])
+        ul = np.tile(ul_full[self.free] / self.u_scale, (N, 1))
+        uu = np.tile(uu_full[self.free] / self.u_scale, (N, 1))
+        t0 = time.perf_counter()
+        self.X = cp.Variable((N, NX), bounds=[xl / X_SCALE, xu / X_SCALE], name="X")
+        self.U = cp.Variable((N, nuq), bounds=[ul, uu], name="U")
+        self.vp_ = cp.Variable((K, NX), bounds=[np.zeros((K, NX)), np.full((K, NX), np.inf)], name="nu_pos")
+        self.vn_ = cp.Variable((K, NX), bounds=[np.zeros((K, NX)), np.full((K, NX), np.inf)], name="nu_neg")
+        n_cap = len(dims.cap_nodes)
+        # one slack per interval for its obstacle rows, one for its path rows, one per FOV row
+        n_sl = (K if dims.n_obs else 0) + 4 * n_cap + (K if dims.n_path else 0)
+        self._sl_obs = 0
+        self._sl_fov = K if dims.n_obs else 0
+        self._sl_path = self._sl_fov + 4 * n_cap
+        self.sl = cp.Variable(max(n_sl, 1), bounds=[np.zeros(max(n_sl, 1)), np.full(max(n_sl, 1), np.inf)],
+                              name="slack")
+        # ---- parameters ----
+        self.p_dyn = cp.Parameter((K * NX, nzq), name="G_dyn")
+        self.p_c = cp.Parameter((K, NX), name="c_dyn")
+        self.p_x0 = cp.Parameter(NX, name="x0")
+        self.p_Xr = cp.Parameter((N, NX), name="X_ref")
+        self.p_Ur = cp.Parameter((N, nuq), name="U_ref")
+        self.p_wt = cp.Parameter(nonneg=True, name="w_time")
+        self.p_wvc = cp.Parameter(nonneg=True, name="w_vc")
+        self.p_wsl = cp.Parameter(nonneg=True, name="w_slack")
+        self.p_Rend = cp.Parameter((3, 3), name="R_end")
+        self.p_end_lo = cp.Parameter(3, name="end_lo")
+        self.p_end_hi = cp.Parameter(3, name="end_hi")
+
+        Z = cp.hstack([self.X[:-1], self.U[:-1], self.U[1:]])  # (K, nzq)
+        rep = sp.kron(sp.eye(K), np.ones((NX, 1)), format="csr")  # row (k, i) -> interval k
+        lin = cp.sum(cp.multiply(self.p_dyn, rep @ Z), axis=1)
+        nxt = cp.reshape(self.X[1:], (K * NX,), order="C")
+        nu = cp.reshape(self.vp_ - self.vn_, (K * NX,), order="C")
+        cons = [nxt == lin + cp.reshape(self.p_c, (K * NX,), order="C") + nu]
+        # boundary: start from x0 at hover input; end at rest, level, hover input
+        hover = np.zeros(NU)
+        hover[2] = vp.hover_thrust_n
+        hover_free = (hover[self.free] / self.u_scale)
+        fixed_u = [i for i, f in enumerate(self.free) if f != IS]
+        cons += [self.X[0] == self.p_x0,
+                 self.U[0, fixed_u] == hover_free[fixed_u],
+                 self.U[N - 1, fixed_u] == hover_free[fixed_u],
+                 self.X[N - 1, 3:6] == 0, self.X[N - 1, 10:13] == 0, self.X[N - 1, 7:9] == 0]
+        p_end = cp.multiply(X_SCALE[0:3], self.X[N - 1, 0:3])
+        cons += [self.p_Rend @ p_end >= self.p_end_lo, self.p_Rend @ p_end <= self.p_end_hi]
+        if dims.n_obs:
+            self.p_gobs = cp.Parameter((dims.n_obs, nzq), name="G_obs")
+            self.p_bobs = cp.Parameter(dims.n_obs, name="b_obs")
+            rep_o = sp.kron(sp.eye(K), np.ones((dims.obs_per_interval, 1)), format="csr")
+            g = cp.sum(cp.multiply(self.p_gobs, rep_o @ Z), axis=1)
+            cons += [g + rep_o @ self.sl[0:K] >= self.p_bobs]
+        if n_cap:
+            caps = list(dims.cap_nodes)
+            self.p_cap_lo = cp.Parameter((n_cap, 3), name="cap_lo")
+            self.p_cap_hi = cp.Parameter((n_cap, 3), name="cap_hi")
+            self.p_gfov = cp.Parameter((4 * n_cap, NX), name="G_fov")
+            self.p_bfov = cp.Parameter(4 * n_cap, name="b_fov")
+            Xc = self.X[caps]
+            ev = cfg.eps_vel_m_s / math.sqrt(3.0) / X_SCALE[3]
+            cons += [Xc[:, 0:3] >= self.p_cap_lo, Xc[:, 0:3] <= self.p_cap_hi,
+                     Xc[:, 3:6] <= ev, Xc[:, 3:6] >= -ev]
+            rep_c = sp.kron(sp.eye(n_cap), np.ones((4, 1)), format="csr")
+            g = cp.sum(cp.multiply(self.p_gfov, rep_c @ Xc), axis=1)
+            sl_fov = self.sl[self._sl_fov:self._sl_fov + 4 * n_cap]
+            cons += [g <= self.p_bfov + sl_fov]
+        if dims.n_path:
+            self.p_gpath = cp.Parameter((dims.n_path, nzq), name="G_path")
+            self.p_bpath = cp.Parameter(dims.n_path, name="b_path")
+            rep_p = sp.kron(sp.eye(K), np.ones((dims.path_per_interval, 1)), format="csr")
+            g = cp.sum(cp.multiply(self.p_gpath, rep_p @ Z), axis=1)
+            o = self._sl_path
+            cons += [g <= self.p_bpath + rep_p @ self.sl[o:o + K]]
+        obj = (self.p_wt * self.X[N - 1, 13]
+               + cp.sum_squares(self.X) + cp.sum_squares(self.U)
+               - 2 * cp.sum(cp.multiply(self.p_Xr, self.X)) - 2 * cp.sum(cp.multiply(self.p_Ur, self.U))
+               + self.p_wvc * cp.sum(self.vp_ + self.vn_)
+               + self.p_wsl * cp.sum(self.sl))
+        self.problem: cp.Problem = cp.Problem(cp.Minimize(obj), cons)
+        assert self.problem.is_dpp(), "the SCP subproblem must be DPP"
+        # give every parameter a value and compile (canonicalisation happens once, here)
+        for p in self.problem.parameters():
+            p.value = np.zeros(p.shape) if p.shape else 0.0
+        self.p_Rend.value = np.eye(3)
+        self.p_end_lo.value = -np.ones(3)
+        self.p_end_hi.value = np.ones(3)
+        self.problem.get_problem_data(cp.PIQP, canon_backend="COO")
+        self.build_s = time.perf_counter() - t0
+
+    def solve(self) -> QpSolution:
+        t0 = time.perf_counter()
+        eps = self.cfg.solver_eps
+        try:
+            self.problem.solve(solver=cp.PIQP, warm_start=True, canon_backend="COO",
+                               eps_abs=eps, eps_rel=eps, max_iter=200)
+        except cp.error.SolverError:
+            return QpSolution(QpStatus.ERROR, None, None, math.inf, math.inf, time.perf_counter() - t0, 0.0)
+        dt = time.perf_counter() - t0
+        status = self.problem.status
+        piqp_s = 0.0
+        stats = self.problem.solver_stats
+        if stats is not None and stats.solve_time is not None:
+            piqp_s = float(stats.solve_time)
+        if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE, cp.UNBOUNDED, cp.UNBOUNDED_INACCURATE):
+            return QpSolution(QpStatus.INFEASIBLE, None, None, math.inf, math.inf, dt, piqp_s)
+        if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or self.X.value is None:
+            return QpSolution(QpStatus.ERROR, None, None, math.inf, math.inf, dt, piqp_s)
+        X = self.X.value * X_SCALE
+        U = np.zeros((self.dims.n_nodes, NU))
+        U[:, self.free] = self.U.value * self.u_scale
+        vc = float(np.sum(self.vp_.value + self.vn_.value))
+        sl = float(np.sum(self.sl.value)) if self.sl.value is not None else 0.0
+        st = QpStatus.OPTIMAL if status == cp.OPTIMAL else QpStatus.INACCURATE
+        return QpSolution(st, X, U, vc, sl, dt, piqp_s)
