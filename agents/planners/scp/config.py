@@ -36,23 +36,23 @@ class ScpConfig:
     verify_step_m: float = 0.05  # [m] dense sampling of the continuous trajectory for the fcl check
     max_refinements: int = 2  # [-] re-solves with more nodes after a collision
     # ---- discretisation ----
-    nodes_transfer: int = 16  # [-] nodes of phases 1 and 3
-    nodes_per_visit: int = 9  # [-] node intervals per POI-to-POI leg of phase 2
+    nodes_transfer: int = 12  # [-] nodes of phases 1 and 3
+    nodes_per_visit: int = 7  # [-] node intervals per POI-to-POI leg of phase 2
     rk4_steps: int = 6  # [-] RK4 steps per node interval (even)
     max_phase_time_s: float = 120.0  # [s] upper bound on a phase's duration
     min_phase_time_s: float = 0.2  # [s]
     # ---- SCP ----
     max_iter: int = 30  # [-]
-    w_time: float = 100.0  # [-] weight of the final time (scaled) against the unit trust region
+    w_time: float = 30.0  # [-] weight of the final time (scaled) against the unit trust region
     w_virtual: float = 1.0e3  # [-] L1 weight of virtual control
     w_slack: float = 1.0e3  # [-] L1 weight of obstacle / FOV slack
-    tr_growth: float = 1.25  # [-] the trust-region weight grows by this each iteration
+    tr_growth: float = 1.4  # [-] the trust-region weight grows by this each iteration
     tr_max_growth: float = 200.0  # [-] up to this factor
     tol_step: float = 2.0e-3  # [-] converged when the scaled step (inf-norm) is below this
     tol_defect_m: float = 2.0e-3  # [m] and the position defect below this
     tol_defect: float = 5.0e-3  # [-] and the scaled full-state defect below this
     tol_slack: float = 1.0e-4  # [-] and all slack below this
-    tol_time_rel: float = 1.0e-3  # [-] or, instead of the small step, the final time changed less than this
+    tol_time_rel: float = 5.0e-3  # [-] or, instead of the small step, the final time changed less than this
     solver_eps: float = 1.0e-6  # [-] PIQP absolute / relative tolerance
     # ---- budget and output ----
     time_budget_s: float = 3.0  # [s] compute for one assignment (all phases)

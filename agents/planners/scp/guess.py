@@ -1,9 +1,10 @@
-"""Initial guesses for a phase: a rest-to-rest trapezoid along a collision-free polyline (pure).
+"""Initial guesses for a phase: a rest-to-rest minimum-jerk move along a collision-free polyline (pure).
 
-Each leg (a polyline, e.g. an A* path, between two rests) gets a trapezoidal speed profile; the
-attitude follows from differential flatness (body z along a - g, heading interpolated), the body
-rates and moments from finite differences of the attitude. The guess is close to dynamically
-consistent and clear of the boxes, which is what lets SCP converge in few iterations.
+Each leg (a polyline, e.g. an A* path, between two rests) is corner-cut (Chaikin) and flown with a
+minimum-jerk progress profile whose duration respects the speed and thrust limits; the attitude
+follows from differential flatness (body z along a - g, tilt capped, heading interpolated), the
+body rates from finite differences of the attitude. The guess is near dynamically consistent and
+near the boxes' clear space, which is what lets SCP converge in few iterations.
 """
 from __future__ import annotations
 
@@ -14,7 +15,6 @@ import numpy as np
 from agents.planners.scp.config import ScpConfig
 from agents.planners.scp.model import IQ, NU, NX
 from protocol.geometry import wrap_angle
-from agents.trajectory import trapezoid
 
 
 def quat_from_rot(R: np.ndarray) -> np.ndarray:
@@ -42,44 +42,30 @@ def quat_from_rot(R: np.ndarray) -> np.ndarray:
     return out
 
 
-def _profile(t: np.ndarray, T: float, t_acc: float, v_pk: float, a: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    t = np.clip(t, 0.0, T)
-    s_acc = 0.5 * a * t_acc ** 2
-    s = np.where(t < t_acc, 0.5 * a * t ** 2,
-                 np.where(t <= T - t_acc, s_acc + v_pk * (t - t_acc), 2 * s_acc + v_pk * (T - 2 * t_acc)
-                          - 0.5 * a * (T - t) ** 2))
-    v = np.where(t < t_acc, a * t, np.where(t <= T - t_acc, v_pk, a * (T - t)))
-    acc = np.where(t < t_acc, a, np.where(t <= T - t_acc, 0.0, -a))
-    return s, v, acc
+def _min_jerk(sig: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Minimum-jerk progress 10 s^3 - 15 s^4 + 6 s^5 and its first two derivatives in s."""
+    return (10 * sig ** 3 - 15 * sig ** 4 + 6 * sig ** 5, 30 * sig ** 2 - 60 * sig ** 3 + 30 * sig ** 4,
+            60 * sig - 180 * sig ** 2 + 120 * sig ** 3)
 
 
-def leg_samples(points_W: np.ndarray, n_int: int, v_max: float, a_max: float
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Positions, velocities, accelerations at n_int + 1 evenly timed samples of a rest-to-rest
-    trapezoid along a polyline, and its duration."""
+def smooth_polyline(points_W: np.ndarray, passes: int = 2) -> np.ndarray:
+    """Chaikin corner cutting (ends kept): a path without kinks, near the original polyline."""
     pts = np.asarray(points_W, float).reshape(-1, 3)
-    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    L = float(cum[-1])
-    T, t_acc, v_pk = trapezoid(L, v_max, a_max)
-    if L < 1e-6:
-        T, t_acc, v_pk = 1.0, 0.5, 0.0
-    t = np.linspace(0.0, T, n_int + 1)
-    s, v, acc = _profile(t, T, t_acc, v_pk, a_max if L >= 1e-6 else 0.0)
-    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, max(len(pts) - 2, 0))
-    if len(pts) < 2:
-        return np.repeat(pts, n_int + 1, 0), np.zeros((n_int + 1, 3)), np.zeros((n_int + 1, 3)), T
-    d = np.diff(pts, axis=0)
-    u = d / np.maximum(seg, 1e-12)[:, None]
-    frac = (s - cum[k]) / np.maximum(seg[k], 1e-12)
-    p = pts[k] + frac[:, None] * d[k]
-    return p, u[k] * v[:, None], u[k] * acc[:, None], T
+    for _ in range(passes):
+        if len(pts) < 3:
+            return pts
+        a, b = pts[:-1], pts[1:]
+        q = 0.75 * a + 0.25 * b
+        r = 0.25 * a + 0.75 * b
+        mid = np.stack([q, r], 1).reshape(-1, 3)[1:-1]
+        pts = np.concatenate([pts[:1], mid, pts[-1:]], 0)
+    return pts
 
 
 def leg_limits(points_W: np.ndarray, cfg: ScpConfig, speed_frac: float, acc_frac: float) -> tuple[float, float]:
-    """Speed and acceleration for a trapezoid along a polyline that the limits allow on every
-    segment: the per-axis speed limit along the segment's direction, and the acceleration that
-    the thrust limit leaves after gravity, both derated by the given fractions."""
+    """Speed and acceleration a polyline allows on every segment: the per-axis speed limit along
+    the segment's direction, and the acceleration that the thrust limit leaves after gravity
+    (accelerating and braking), both derated by the given fractions."""
     pts = np.asarray(points_W, float).reshape(-1, 3)
     d = np.diff(pts, axis=0)
     n = np.linalg.norm(d, axis=1)
@@ -90,47 +76,82 @@ def leg_limits(points_W: np.ndarray, cfg: ScpConfig, speed_frac: float, acc_frac
     g = cfg.vehicle.gravity_m_s2
     amax = cfg.thrust_max_n / cfg.vehicle.mass_kg
     ug = -g * d[:, 2]  # u . g_W
-    a = ug + np.sqrt(np.maximum(ug ** 2 - g ** 2 + amax ** 2, 0.0))
-    a = np.minimum(a, -ug + np.sqrt(np.maximum(ug ** 2 - g ** 2 + amax ** 2, 0.0)))  # braking too
+    root = np.sqrt(np.maximum(ug ** 2 - g ** 2 + amax ** 2, 0.0))
+    a = np.minimum(ug + root, -ug + root)
     return float(np.min(v)) * speed_frac, float(np.min(a)) * acc_frac
 
 
+def leg_duration(length_m: float, v_max: float, a_max: float) -> float:
+    """Duration of a minimum-jerk rest-to-rest move (peak speed 1.875 L/T, peak acc 5.77 L/T^2)."""
+    return max(1.875 * length_m / v_max, math.sqrt(5.774 * length_m / a_max), 0.5)
+
+
+def leg_at(points_W: np.ndarray, sig: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and velocities along a polyline at progress `sig` in [0, 1] of a minimum-jerk move
+    of duration T (velocity along the local segment)."""
+    pts = np.asarray(points_W, float).reshape(-1, 3)
+    if len(pts) < 2:
+        return np.repeat(pts[:1], len(sig), 0), np.zeros((len(sig), 3))
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    L = float(cum[-1])
+    prog, dprog, _ = _min_jerk(np.clip(sig, 0.0, 1.0))
+    s = prog * L
+    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(pts) - 2)
+    d = np.diff(pts, axis=0)
+    u = d / np.maximum(seg, 1e-12)[:, None]
+    frac = (s - cum[k]) / np.maximum(seg[k], 1e-12)
+    return pts[k] + frac[:, None] * d[k], u[k] * (dprog * L / T)[:, None]
+
+
 def build_guess(legs: list[np.ndarray], yaws: list[float], yaw0: float, n_nodes: int, cfg: ScpConfig,
-                speed_frac: float = 0.9, acc_frac: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+                speed_frac: float = 0.85, acc_frac: float = 0.45, max_tilt_rad: float = 0.6
+                ) -> tuple[np.ndarray, np.ndarray]:
     """Guess (X (N, 14), U (N, 7)) for legs (each a polyline from rest to rest) with the heading
     turning from `yaw0` to `yaws[i]` over leg i; the legs share the node budget evenly."""
     vp = cfg.vehicle
-    n_legs = len(legs)
-    per = (n_nodes - 1) // n_legs
-    counts = [per] * n_legs
-    counts[-1] += (n_nodes - 1) - per * n_legs
-    P, V, A, S, YAW = [], [], [], [], []
-    yaw_prev = yaw0
-    for leg, n_int, yaw_end in zip(legs, counts, yaws):
-        v_leg, a_leg = leg_limits(leg, cfg, speed_frac, acc_frac)
-        p, v, a, T = leg_samples(leg, n_int, v_leg, a_leg)
-        turn = wrap_angle(yaw_end - yaw_prev)
-        if len(P):
-            p, v, a = p[1:], v[1:], a[1:]
-            lam = np.linspace(0, 1, n_int + 1)[1:]
-        else:
-            lam = np.linspace(0, 1, n_int + 1)
-        P.append(p)
-        V.append(v)
-        A.append(a)
-        YAW.append(yaw_prev + turn * (lam - np.sin(2 * math.pi * lam) / (2 * math.pi)))
-        # s = dt/dtau for this leg's intervals: T spread over n_int intervals of 1/(N-1)
-        S.append(np.full(len(lam), T * (n_nodes - 1) / n_int))
-        yaw_prev = yaw_prev + turn
-    p, v, a = np.concatenate(P), np.concatenate(V), np.concatenate(A)
-    yaw = np.concatenate(YAW)
-    s = np.concatenate(S)
-    # node between two legs: average dilation
-    idx = np.cumsum(counts)[:-1]
-    for i in idx:
-        s[i] = 0.5 * (s[i] + s[min(i + 1, len(s) - 1)])
     N = n_nodes
-    thrust = vp.mass_kg * (a - vp.g_W)
+    n_legs = len(legs)
+    per = (N - 1) // n_legs
+    counts = [per] * n_legs
+    counts[-1] += (N - 1) - per * n_legs
+    legs = [smooth_polyline(l) for l in legs]
+    durations = []
+    for leg in legs:
+        v_leg, a_leg = leg_limits(leg, cfg, speed_frac, acc_frac)
+        length = float(np.sum(np.linalg.norm(np.diff(leg, axis=0), axis=1))) if len(leg) > 1 else 0.0
+        durations.append(leg_duration(length, v_leg, a_leg))
+    # dilation per node (constant on each leg, averaged at the joints) and the node times it gives
+    s = np.empty(N)
+    k0 = 0
+    bounds = []
+    for n_int, T in zip(counts, durations):
+        s[k0:k0 + n_int + 1] = T * (N - 1) / n_int
+        bounds.append((k0, k0 + n_int))
+        k0 += n_int
+    for (a, b), (c, d) in zip(bounds[:-1], bounds[1:]):
+        s[b] = 0.5 * (s[b - 1] + s[b + 1])
+    dtau = 1.0 / (N - 1)
+    t = np.concatenate([[0.0], np.cumsum(dtau * 0.5 * (s[:-1] + s[1:]))])
+    p = np.zeros((N, 3))
+    v = np.zeros((N, 3))
+    yaw = np.zeros(N)
+    yaw_prev = yaw0
+    for (a, b), leg, yaw_end in zip(bounds, legs, yaws):
+        T = t[b] - t[a]
+        sig = (t[a:b + 1] - t[a]) / T
+        p[a:b + 1], v[a:b + 1] = leg_at(leg, sig, T)
+        turn = wrap_angle(yaw_end - yaw_prev)
+        yaw[a:b + 1] = yaw_prev + turn * _min_jerk(sig)[0]
+        yaw_prev += turn
+    # attitude from differential flatness (body z along a - g), tilt capped
+    acc = np.gradient(v, t, axis=0)
+    acc[0] = acc[-1] = 0.0
+    thrust = vp.mass_kg * (acc - vp.g_W)
+    horiz = np.linalg.norm(thrust[:, :2], axis=1)
+    cap = np.maximum(thrust[:, 2], 1e-3) * math.tan(max_tilt_rad)
+    scale = np.where(horiz > cap, cap / np.maximum(horiz, 1e-9), 1.0)
+    thrust[:, :2] *= scale[:, None]
     fz = np.linalg.norm(thrust, axis=1)
     zb = thrust / fz[:, None]
     xc = np.stack([np.cos(yaw), np.sin(yaw), np.zeros(N)], 1)
@@ -141,24 +162,16 @@ def build_guess(legs: list[np.ndarray], yaws: list[float], yaw0: float, n_nodes:
     for k in range(1, N):
         if np.dot(q[k], q[k - 1]) < 0:
             q[k] = -q[k]
-    dtau = 1.0 / (N - 1)
-    t = np.concatenate([[0.0], np.cumsum(dtau * 0.5 * (s[:-1] + s[1:]))])
-    # body rates from finite differences of q: w = 2 q* (x) dq/dt
+    # body rates from finite differences of q: w = 2 q* (x) dq/dt; moments left at zero
     dq = np.gradient(q, t, axis=0)
     w = 2 * _quat_mul(_quat_conj(q), dq)[:, 1:]
     w[0] = w[-1] = 0.0
     w = np.clip(w, -np.asarray(cfg.omega_max_rad_s), np.asarray(cfg.omega_max_rad_s))
-    wdot = np.gradient(w, t, axis=0)
-    J = vp.J
-    M = wdot * J + np.cross(w, w * J)
-    M = np.clip(M, -np.asarray(cfg.torque_max_n_m), np.asarray(cfg.torque_max_n_m))
-    M[0] = M[-1] = 0.0
     X = np.zeros((N, NX))
     X[:, 0:3], X[:, 3:6], X[:, IQ], X[:, 10:13], X[:, 13] = p, v, q, w, t
     U = np.zeros((N, NU))
     U[:, 2] = np.clip(fz, cfg.thrust_min_n, cfg.thrust_max_n)
     U[[0, -1], 2] = vp.hover_thrust_n
-    U[:, 3:6] = M
     U[:, 6] = s
     return X, U
 

@@ -88,6 +88,7 @@ def dims_for(prob: PhaseProblem, cfg: ScpConfig) -> Dims:
                 tuple(c.node for c in prob.captures), free)
 
 
+_REJECT_DEFECT = 50.0  # [-] a scaled defect this large means the last step left the model's validity
 _PATH_COMPONENTS = np.array([3, 4, 5, 10, 11, 12])  # v and w: box-limited states
 
 
@@ -202,8 +203,6 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
         views = np.stack([c.view_W for c in prob.captures])
         sub.p_cap_lo.value = (views - h) / X_SCALE[0:3]
         sub.p_cap_hi.value = (views + h) / X_SCALE[0:3]
-    sub.p_wvc.value = cfg.w_virtual
-    sub.p_wsl.value = cfg.w_slack
     sx_row = X_SCALE
     log: list[IterLog] = []
     step = math.inf
@@ -213,12 +212,23 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
     def done(status: ScpStatus, reason: str, it: int) -> PhaseSolution:
         return PhaseSolution(status, reason, X, U, it, clock() - t_start, build_s, log)
 
+    prev: tuple[np.ndarray, np.ndarray, Linearization] | None = None
+    stiffen = 1.0  # extra trust-region weight after a rejected step
     for it in range(cfg.max_iter + 1):
         t0 = clock()
-        L = linearize(X, U, cfg.vehicle, cfg.rk4_steps)
+        with np.errstate(all="ignore"):
+            L = linearize(X, U, cfg.vehicle, cfg.rk4_steps)
         lin_s = clock() - t0
-        defect_m = float(np.max(np.abs(L.defect[:, 0:3])))
         defect_s = float(np.max(np.abs(L.defect / X_SCALE)))
+        if not math.isfinite(defect_s) or defect_s > _REJECT_DEFECT:
+            if prev is None:
+                return done(ScpStatus.INVALID, "the initial guess cannot be integrated", it)
+            # the step went where the linearisation is meaningless: go back, stiffen the trust region
+            X, U, L = prev
+            stiffen *= 8.0
+            defect_s = float(np.max(np.abs(L.defect / X_SCALE)))
+            step = dt_rel = math.inf
+        defect_m = float(np.max(np.abs(L.defect[:, 0:3])))
         if it > 0:
             fov_bad = fov_violation(prob, X, cfg)
             if ((step < cfg.tol_step or dt_rel < cfg.tol_time_rel) and defect_m < cfg.tol_defect_m and defect_s < cfg.tol_defect
@@ -248,8 +258,14 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
             sub.p_bfov.value = bf
         sub.p_Xr.value = X / sx_row
         sub.p_Ur.value = U[:, free] / sub.u_scale
+        # the trust region's weight grows geometrically (only the time is down-weighted, so the
+        # penalties stay exact); after a rejected step every linear weight is scaled down, which is
+        # the same minimiser as a stiffer trust region
         growth = min(cfg.tr_growth ** it, cfg.tr_max_growth)
-        sub.p_wt.value = cfg.w_time / growth
+        sub.p_wt.value = cfg.w_time / growth / stiffen
+        sub.p_wvc.value = cfg.w_virtual / stiffen
+        sub.p_wsl.value = cfg.w_slack / stiffen
+        prev = (X, U, L)
         sol = sub.solve()
         if sol.status in (QpStatus.ERROR, QpStatus.INFEASIBLE) or sol.X is None or sol.U is None:
             status = ScpStatus.INFEASIBLE if sol.status == QpStatus.INFEASIBLE else ScpStatus.SOLVER_ERROR
@@ -258,6 +274,7 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
                          np.max(np.abs((sol.U[:, free] - U[:, free]) / sub.u_scale))))
         dt_rel = abs(float(sol.X[-1, 13] - X[-1, 13])) / max(float(X[-1, 13]), 1e-6)
         X, U = sol.X, sol.U
+        stiffen = max(1.0, stiffen / 2.0)  # relax again after accepted steps
         last_vc, last_sl = sol.vc_l1, sol.slack_l1
         log.append(IterLog(it, float(X[-1, 13]), step, defect_m, sol.vc_l1, sol.slack_l1, sol.solve_s, lin_s))
     if last_sl > 10 * cfg.tol_slack or defect_s > 10 * cfg.tol_defect:

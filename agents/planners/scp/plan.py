@@ -164,6 +164,27 @@ class ScpPlanner:
                                 margin_m=cfg.margin_m + 0.5, resolution_m=2.0)
         self.paths = paths
 
+    def warm_up(self, max_pois: int = 3) -> float:
+        """Compile the subproblems of clusters of up to `max_pois` POIs ahead of time (cvxpy's
+        one-off canonicalisation, about a second each); returns the seconds it took."""
+        from agents.planners.scp.loop import dims_for
+
+        cfg = self.cfg
+        t0 = self.clock()
+        x0 = rest_state(np.zeros(3), 0.0)
+        region = cube_region(np.zeros(3), cfg.eps_pos_m)
+        cap = Capture(0, "", np.zeros(3), np.zeros(3), 0.0)
+        n = cfg.nodes_transfer
+        shapes = [PhaseProblem("to_cluster", n, x0, region, (replace(cap, node=n - 1),), self.plan_boxes),
+                  PhaseProblem("return", n, x0, region, (), self.plan_boxes)]
+        for k in range(1, max_pois):
+            m = 1 + k * cfg.nodes_per_visit
+            caps = tuple(replace(cap, node=(i + 1) * cfg.nodes_per_visit) for i in range(k))
+            shapes.append(PhaseProblem("in_cluster", m, x0, region, caps, self.plan_boxes))
+        for prob in shapes:
+            self.cache.get(dims_for(prob, cfg))
+        return self.clock() - t0
+
     # ---- one phase ----------------------------------------------------------------------------
     def _guide(self, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
         path = self.paths.plan(a, b)
@@ -215,13 +236,16 @@ class ScpPlanner:
 
     # ---- the assignment -------------------------------------------------------------------------
     def plan_cluster(self, start_W: np.ndarray, start_yaw_rad: float, pois: Sequence[PoiRequest],
-                     home_W: np.ndarray, antenna_W: np.ndarray | None = None, d_comm_m: float | None = None
+                     home_W: np.ndarray | None, antenna_W: np.ndarray | None = None, d_comm_m: float | None = None
                      ) -> ScpPlan:
-        """Plan the three phases of one assignment. Never raises: failures come back as a status."""
+        """Plan the three phases of one assignment. Never raises: failures come back as a status.
+
+        Phase 3 ends at rest inside the d_COMM ball around `antenna_W` when both are given, else at
+        `home_W`; with neither (home_W None) the plan stops after phase 2."""
         t0 = self.clock()
         try:
             plan = self._plan_cluster(np.asarray(start_W, float), float(start_yaw_rad), list(pois),
-                                      np.asarray(home_W, float), antenna_W, d_comm_m, t0)
+                                      None if home_W is None else np.asarray(home_W, float), antenna_W, d_comm_m, t0)
         except Exception as exc:  # a bug or a numerical failure must not take the photographer down
             plan = ScpPlan(ScpStatus.SOLVER_ERROR, f"{type(exc).__name__}: {exc}")
         plan.compute_s = self.clock() - t0
@@ -233,7 +257,7 @@ class ScpPlanner:
             return f"{what} at {np.round(p, 2).tolist()} is {d:.2f} m from a box, needs {need_m} m"
         return ""
 
-    def _plan_cluster(self, start: np.ndarray, yaw0: float, pois: list[PoiRequest], home: np.ndarray,
+    def _plan_cluster(self, start: np.ndarray, yaw0: float, pois: list[PoiRequest], home: np.ndarray | None,
                       antenna_W: np.ndarray | None, d_comm_m: float | None, t0: float) -> ScpPlan:
         cfg = self.cfg
         deadline = t0 + cfg.time_budget_s
@@ -291,11 +315,16 @@ class ScpPlanner:
             if not solved[-1].report.collision_free:
                 return self._assemble(solved, pois)
         # phase 3: back to rest within d_COMM of the antenna (or at home)
+        if home is None and (antenna_W is None or d_comm_m is None):
+            return self._assemble(solved, pois)
         x_end = self._rest_from(solved[-1])
         if antenna_W is not None and d_comm_m is not None:
             region = ball_region(np.asarray(antenna_W, float), d_comm_m, x_end[IP], cfg.z_min_m)
-            target = region.target_W if min_signed_distance(region.target_W, self.boxes) >= cfg.margin_m + 0.5 else home
+            target = region.target_W
+            if home is not None and min_signed_distance(target, self.boxes) < cfg.margin_m + 0.5:
+                target = home
         else:
+            assert home is not None
             region = cube_region(home, cfg.eps_pos_m)
             target = home
 

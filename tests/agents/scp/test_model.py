@@ -1,0 +1,85 @@
+"""The 6-DoF model and its analytic Jacobians against finite differences and the shared geometry."""
+import numpy as np
+import pytest
+
+from agents.planners.scp.model import (NU, NX, VehicleParams, d_rot_times, dynamics, jacobians, physical_rates,
+                                       rot, rot_t_times, yaw_rate)
+from protocol.geometry import quat_from_yaw, quat_to_rot, rot_z
+
+VP = VehicleParams()
+
+
+def _random_states(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    x = rng.normal(size=(n, NX))
+    q = rng.normal(size=(n, 4))
+    x[:, 6:10] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    u = rng.normal(size=(n, NU)) * np.array([3, 3, 20, 0.5, 0.5, 0.2, 1.0])
+    u[:, 6] = np.abs(u[:, 6]) + 2.0
+    return x, u
+
+
+def test_jacobians_match_central_differences():
+    rng = np.random.default_rng(7)
+    x, u = _random_states(rng, 6)
+    xdot, A, B = jacobians(x, u, VP)
+    e = 1e-6
+    A_fd = np.stack([(dynamics(x + e * np.eye(NX)[i], u, VP) - dynamics(x - e * np.eye(NX)[i], u, VP)) / (2 * e)
+                     for i in range(NX)], -1)
+    B_fd = np.stack([(dynamics(x, u + e * np.eye(NU)[i], VP) - dynamics(x, u - e * np.eye(NU)[i], VP)) / (2 * e)
+                     for i in range(NU)], -1)
+    np.testing.assert_allclose(xdot, dynamics(x, u, VP), atol=1e-12)
+    np.testing.assert_allclose(A, A_fd, atol=1e-6)
+    np.testing.assert_allclose(B, B_fd, atol=1e-6)
+    assert np.abs(A).max() > 1.0 and np.abs(B).max() > 1.0  # not trivially zero
+
+
+def test_dynamics_are_the_paper_equations():
+    rng = np.random.default_rng(3)
+    x, u = _random_states(rng, 4)
+    rates = physical_rates(x, u, VP)
+    J = np.diag(VP.inertia_kg_m2)
+    for k in range(4):
+        q, w = x[k, 6:10], x[k, 10:13]
+        C = quat_to_rot(q)
+        np.testing.assert_allclose(rates[k, 0:3], x[k, 3:6])
+        np.testing.assert_allclose(rates[k, 3:6], C @ u[k, 0:3] / VP.mass_kg + np.array([0, 0, -9.81]), atol=1e-12)
+        qw, qv = q[0], q[1:]
+        qdot = 0.5 * np.concatenate([[-qv @ w], qw * w + np.cross(qv, w)])  # q (x) [0, w]
+        np.testing.assert_allclose(rates[k, 6:10], qdot, atol=1e-12)
+        np.testing.assert_allclose(rates[k, 10:13], np.linalg.solve(J, u[k, 3:6] - np.cross(w, J @ w)), atol=1e-10)
+    s = u[:, 6:7]
+    np.testing.assert_allclose(dynamics(x, u, VP)[:, :13], s * rates)
+    np.testing.assert_allclose(dynamics(x, u, VP)[:, 13], u[:, 6])
+
+
+def test_hover_is_an_equilibrium():
+    x = np.zeros((1, NX))
+    x[0, 6:10] = quat_from_yaw(0.7)
+    u = np.zeros((1, NU))
+    u[0, 2] = VP.hover_thrust_n
+    u[0, 6] = 5.0
+    np.testing.assert_allclose(dynamics(x, u, VP)[0, :13], 0.0, atol=1e-12)
+
+
+def test_rotation_helpers():
+    rng = np.random.default_rng(11)
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    f = rng.normal(size=3)
+    np.testing.assert_allclose(rot(q), quat_to_rot(q), atol=1e-15)
+    np.testing.assert_allclose(rot(quat_from_yaw(0.3)), rot_z(0.3), atol=1e-15)
+    e = 1e-6
+    D = d_rot_times(q, f)
+    D_fd = np.stack([(rot(q + e * np.eye(4)[i]) @ f - rot(q - e * np.eye(4)[i]) @ f) / (2 * e) for i in range(4)], -1)
+    np.testing.assert_allclose(D, D_fd, atol=1e-8)
+    val, Dt = rot_t_times(q, f)
+    np.testing.assert_allclose(val, quat_to_rot(q).T @ f, atol=1e-12)
+    Dt_fd = np.stack([(rot(q + e * np.eye(4)[i]).T @ f - rot(q - e * np.eye(4)[i]).T @ f) / (2 * e)
+                      for i in range(4)], -1)
+    np.testing.assert_allclose(Dt, Dt_fd, atol=1e-8)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 1.0, -2.5])
+def test_yaw_rate_of_a_level_vehicle_is_body_z_rate(yaw):
+    q = np.array(quat_from_yaw(yaw))
+    assert yaw_rate(q[None], np.array([[0.0, 0.0, 0.8]]))[0] == pytest.approx(0.8)
