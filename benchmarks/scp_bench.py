@@ -10,7 +10,8 @@ compute (all three phases; wall and CPU time, with the subproblems compiled befo
 `warm_up`, whose cost is printed), iterations, flight time, the re-integrated dynamics defect,
 the capture-node violations and the fcl continuous-time collision check; next to it the A*
 stop-and-go flight time (A* path legs flown with rest-to-rest trapezoids at 4 m/s, 2 m/s^2, as
-the photographer flies them). Then the five Phase-1 reference cases against OpenSCvx's numbers.
+the photographer flies them). Then the five Phase-1 reference cases against OpenSCvx's numbers,
+with the default configuration and with `ScpConfig.precise()`.
 Imports `sim` (ground-truth POI normals) and `gcs` (clustering): a benchmark, not the planner.
 """
 from __future__ import annotations
@@ -129,7 +130,7 @@ def run_clusters(cfg: ScpConfig, max_clusters: int | None) -> list[dict]:
     return rows
 
 
-def run_phase1(cfg: ScpConfig, repeats: int = 3) -> list[dict]:
+def run_phase1(cfg: ScpConfig, repeats: int = 3, profile: str = "default") -> list[dict]:
     cases = json.loads(CASES.read_text())
     out = []
     for case in cases:
@@ -145,7 +146,7 @@ def run_phase1(cfg: ScpConfig, repeats: int = 3) -> list[dict]:
         planner.warm_up(1)
         runs = [planner.plan_cluster(p0, 0.0, [req], None) for _ in range(repeats)]
         plan = runs[-1]
-        out.append(dict(name=case["name"], status=plan.status.value, ok=plan.ok,
+        out.append(dict(name=case["name"], profile=profile, status=plan.status.value, ok=plan.ok,
                         compute_s=float(np.median([r.compute_s for r in runs])), iterations=plan.iterations,
                         t_f_s=plan.flight_time_s, defect_m=plan.max_defect_m,
                         viol_fov_deg=math.degrees(plan.capture_violation_fov_rad), collision_free=plan.collision_free))
@@ -184,12 +185,15 @@ def summarize(rows: list[dict], p1: list[dict]) -> str:
     lines.append("== Phase-1 reference cases (OpenSCvx 0.5.2, FACTS.md: compute 0.59-0.67 s median, "
                  "20-22 iterations, t_f 4.0-8.7 s) ==")
     for r in p1:
-        lines.append(f"{r['name']:14s} {r['status']:10s} compute {r['compute_s']:.3f} s  it {r['iterations']:2d}  "
+        lines.append(f"{r['name']:14s} {r['profile']:8s} {r['status']:10s} compute {r['compute_s']:.3f} s  it {r['iterations']:2d}  "
                      f"t_f {r['t_f_s']:.2f} s  defect {r['defect_m']:.1e} m  fov viol {r['viol_fov_deg']:.1e} deg  "
                      f"fcl {'ok' if r['collision_free'] else 'HIT'}")
-    if p1:
-        lines.append(f"ours: compute {min(r['compute_s'] for r in p1):.3f}-{max(r['compute_s'] for r in p1):.3f} s, "
-                     f"t_f {min(r['t_f_s'] for r in p1):.2f}-{max(r['t_f_s'] for r in p1):.2f} s")
+    for prof in sorted({r["profile"] for r in p1}):
+        rs = [r for r in p1 if r["profile"] == prof]
+        lines.append(f"ours ({prof}): compute {min(r['compute_s'] for r in rs):.3f}-{max(r['compute_s'] for r in rs):.3f} s "
+                     f"(median {np.median([r['compute_s'] for r in rs]):.3f}), iterations "
+                     f"{min(r['iterations'] for r in rs)}-{max(r['iterations'] for r in rs)}, "
+                     f"t_f {min(r['t_f_s'] for r in rs):.2f}-{max(r['t_f_s'] for r in rs):.2f} s")
     return "\n".join(lines)
 
 
@@ -201,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     cfg = ScpConfig()
     rows = run_clusters(cfg, args.max_clusters)
-    p1 = [] if args.skip_phase1 else run_phase1(cfg)
+    p1 = [] if args.skip_phase1 else run_phase1(cfg) + run_phase1(cfg.precise(), profile="precise")
     print(summarize(rows, p1))
     if args.json:
         Path(args.json).write_text(json.dumps({"clusters": rows, "phase1": p1}, indent=1, default=str))

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 from agents.planners.scp.model import VehicleParams
 from protocol.camera import CameraModel
@@ -37,30 +37,35 @@ class ScpConfig:
     max_refinements: int = 2  # [-] re-solves with more nodes after a collision
     # ---- discretisation ----
     nodes_transfer: int = 12  # [-] nodes of phases 1 and 3
+    nodes_transfer_long: int = 20  # [-] the same when the guiding path is longer than long_transfer_m
+    long_transfer_m: float = 60.0  # [m] or turns more than long_transfer_turn_rad in all
+    long_transfer_turn_rad: float = 2.0  # [rad]
     nodes_per_visit: int = 7  # [-] node intervals per POI-to-POI leg of phase 2
+    nodes_per_long_visit: int = 11  # [-] the same when a leg is longer than long_visit_m
+    long_visit_m: float = 20.0  # [m] (path length of the longest leg of the phase)
     rk4_steps: int = 6  # [-] RK4 steps per node interval (even)
     max_phase_time_s: float = 120.0  # [s] upper bound on a phase's duration
     min_phase_time_s: float = 0.2  # [s]
     # ---- SCP ----
     max_iter: int = 30  # [-]
-    w_time: float = 30.0  # [-] weight of the final time (scaled) against the unit trust region
+    w_time: float = 60.0  # [-] weight of the final time (scaled) against the unit trust region
     w_virtual: float = 1.0e3  # [-] L1 weight of virtual control
     w_slack: float = 1.0e3  # [-] L1 weight of obstacle / FOV slack
-    tr_growth: float = 1.4  # [-] the trust-region weight grows by this each iteration
+    tr_growth: float = 1.25  # [-] the trust-region weight grows by this each iteration
     tr_max_growth: float = 200.0  # [-] up to this factor
     tol_step: float = 2.0e-3  # [-] converged when the scaled step (inf-norm) is below this
     tol_defect_m: float = 2.0e-3  # [m] and the position defect below this
     tol_defect: float = 5.0e-3  # [-] and the scaled full-state defect below this
     tol_slack: float = 1.0e-4  # [-] and all slack below this
-    tol_time_rel: float = 5.0e-3  # [-] or, instead of the small step, the final time changed less than this
-    solver_eps: float = 1.0e-6  # [-] PIQP absolute / relative tolerance
+    tol_time_rel: float = 3.0e-3  # [-] or, instead of the small step, the final time changed less than this
+    solver_eps: float = 1.0e-5  # [-] PIQP tolerances (residuals and duality gap, absolute and relative)
     # ---- budget and output ----
     time_budget_s: float = 3.0  # [s] compute for one assignment (all phases)
     sample_rate_hz: float = 50.0  # [Hz] output samples
 
     def __post_init__(self) -> None:
         positive = ["thrust_max_n", "v_max_m_s", "eps_pos_m", "eps_vel_m_s", "half_fov_x_rad", "half_fov_y_rad",
-                    "margin_m", "clearance_m", "verify_step_m", "max_phase_time_s", "min_phase_time_s",
+                    "margin_m", "clearance_m", "long_visit_m", "long_transfer_m", "long_transfer_turn_rad", "verify_step_m", "max_phase_time_s", "min_phase_time_s",
                     "w_time", "w_virtual", "w_slack", "tol_step", "tol_defect_m", "tol_defect", "tol_slack", "tol_time_rel",
                     "solver_eps", "time_budget_s", "sample_rate_hz"]
         for name in positive:
@@ -79,8 +84,8 @@ class ScpConfig:
             raise ConfigError("scp.fov_margin_rad: must be in [0, the smaller half-angle)")
         if self.clearance_m > self.margin_m:
             raise ConfigError("scp.clearance_m: must not exceed margin_m (the planned clearance)")
-        for name, lo in (("boxes_per_segment", 1), ("segments_per_interval", 1), ("nodes_transfer", 4),
-                         ("nodes_per_visit", 3), ("rk4_steps", 2), ("max_iter", 1), ("max_refinements", 0)):
+        for name, lo in (("boxes_per_segment", 1), ("segments_per_interval", 1), ("nodes_transfer", 4), ("nodes_transfer_long", 4),
+                         ("nodes_per_visit", 3), ("nodes_per_long_visit", 3), ("rk4_steps", 2), ("max_iter", 1), ("max_refinements", 0)):
             v = getattr(self, name)
             if not isinstance(v, int) or v < lo:
                 raise ConfigError(f"scp.{name}: must be an integer >= {lo}, got {v!r}")
@@ -90,6 +95,11 @@ class ScpConfig:
             raise ConfigError("scp.min_phase_time_s: must be below max_phase_time_s")
         if self.tr_growth < 1.0 or self.tr_max_growth < 1.0:
             raise ConfigError("scp.tr_growth/tr_max_growth: must be >= 1")
+
+    def precise(self) -> "ScpConfig":
+        """The same configuration iterated closer to the minimum time: a slower-growing trust-region
+        weight and a tighter stopping rule (about twice the iterations; 1-2 % closer to t*)."""
+        return replace(self, tr_growth=1.1, tol_time_rel=1.0e-3, max_iter=max(self.max_iter, 40))
 
     @staticmethod
     def field_names() -> list[str]:

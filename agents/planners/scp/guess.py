@@ -1,7 +1,7 @@
-"""Initial guesses for a phase: a rest-to-rest minimum-jerk move along a collision-free polyline (pure).
+"""Initial guesses for a phase: a rest-to-rest smooth-trapezoid move along a collision-free polyline (pure).
 
 Each leg (a polyline, e.g. an A* path, between two rests) is corner-cut (Chaikin) and flown with a
-minimum-jerk progress profile whose duration respects the speed and thrust limits; the attitude
+smooth trapezoid (sin^2 acceleration ramps up to a cruise) within the speed and thrust limits; the attitude
 follows from differential flatness (body z along a - g, tilt capped, heading interpolated), the
 body rates from finite differences of the attitude. The guess is near dynamically consistent and
 near the boxes' clear space, which is what lets SCP converge in few iterations.
@@ -81,31 +81,57 @@ def leg_limits(points_W: np.ndarray, cfg: ScpConfig, speed_frac: float, acc_frac
     return float(np.min(v)) * speed_frac, float(np.min(a)) * acc_frac
 
 
-def leg_duration(length_m: float, v_max: float, a_max: float) -> float:
-    """Duration of a minimum-jerk rest-to-rest move (peak speed 1.875 L/T, peak acc 5.77 L/T^2)."""
-    return max(1.875 * length_m / v_max, math.sqrt(5.774 * length_m / a_max), 0.5)
+def smooth_trapezoid(length_m: float, v_max: float, a_max: float) -> tuple[float, float, float]:
+    """(duration, ramp time, peak speed) of a rest-to-rest move whose acceleration ramps as
+    a_max sin^2 (so it is continuous, and so is the attitude that flies it) up to a cruise."""
+    if length_m <= 1e-9:
+        return 0.5, 0.25, 0.0
+    v = v_max
+    t_r = 2.0 * v / a_max  # mean acceleration over a ramp is a_max / 2
+    if v * t_r > length_m:  # no room to cruise
+        v = math.sqrt(length_m * a_max / 2.0)
+        t_r = 2.0 * v / a_max
+    return 2.0 * t_r + (length_m - v * t_r) / v, t_r, v
 
 
-def leg_at(points_W: np.ndarray, sig: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
-    """Positions and velocities along a polyline at progress `sig` in [0, 1] of a minimum-jerk move
-    of duration T (velocity along the local segment)."""
+def _progress(t: np.ndarray, T: float, t_r: float, v: float) -> tuple[np.ndarray, np.ndarray]:
+    """Arc length and speed at times t of a smooth trapezoid."""
+    t = np.clip(t, 0.0, T)
+
+    def ramp(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # from rest, sin^2 acceleration
+        w = math.pi / t_r
+        spd = v * (tau / t_r - np.sin(2 * w * tau) / (2 * math.pi))
+        dist = v * (tau ** 2 / (2 * t_r) + (np.cos(2 * w * tau) - 1) / (4 * math.pi * w))
+        return dist, spd
+
+    d_r = v * t_r / 2.0
+    L = 2 * d_r + v * (T - 2 * t_r)
+    d1, s1 = ramp(np.minimum(t, t_r))
+    d3, s3 = ramp(np.minimum(T - t, t_r))
+    dist = np.where(t <= t_r, d1, np.where(t >= T - t_r, L - d3, d_r + v * (t - t_r)))
+    spd = np.where(t <= t_r, s1, np.where(t >= T - t_r, s3, v))
+    return dist, spd
+
+
+def leg_at(points_W: np.ndarray, t: np.ndarray, T: float, t_r: float, v_pk: float) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and velocities along a polyline at times t of a smooth trapezoid (T, t_r, v_pk)
+    stretched to last T (velocity along the local segment)."""
     pts = np.asarray(points_W, float).reshape(-1, 3)
-    if len(pts) < 2:
-        return np.repeat(pts[:1], len(sig), 0), np.zeros((len(sig), 3))
+    if len(pts) < 2 or v_pk <= 0.0:
+        return np.repeat(pts[:1], len(t), 0), np.zeros((len(t), 3))
     seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     cum = np.concatenate([[0.0], np.cumsum(seg)])
-    L = float(cum[-1])
-    prog, dprog, _ = _min_jerk(np.clip(sig, 0.0, 1.0))
-    s = prog * L
+    s, spd = _progress(t, T, t_r, v_pk)
+    s = np.clip(s, 0.0, cum[-1])
     k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(pts) - 2)
     d = np.diff(pts, axis=0)
     u = d / np.maximum(seg, 1e-12)[:, None]
     frac = (s - cum[k]) / np.maximum(seg[k], 1e-12)
-    return pts[k] + frac[:, None] * d[k], u[k] * (dprog * L / T)[:, None]
+    return pts[k] + frac[:, None] * d[k], u[k] * spd[:, None]
 
 
 def build_guess(legs: list[np.ndarray], yaws: list[float], yaw0: float, n_nodes: int, cfg: ScpConfig,
-                speed_frac: float = 0.85, acc_frac: float = 0.45, max_tilt_rad: float = 0.6
+                speed_frac: float = 0.9, acc_frac: float = 0.6, max_tilt_rad: float = 0.8
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Guess (X (N, 14), U (N, 7)) for legs (each a polyline from rest to rest) with the heading
     turning from `yaw0` to `yaws[i]` over leg i; the legs share the node budget evenly."""
@@ -116,11 +142,12 @@ def build_guess(legs: list[np.ndarray], yaws: list[float], yaw0: float, n_nodes:
     counts = [per] * n_legs
     counts[-1] += (N - 1) - per * n_legs
     legs = [smooth_polyline(l) for l in legs]
-    durations = []
+    profiles = []
     for leg in legs:
         v_leg, a_leg = leg_limits(leg, cfg, speed_frac, acc_frac)
         length = float(np.sum(np.linalg.norm(np.diff(leg, axis=0), axis=1))) if len(leg) > 1 else 0.0
-        durations.append(leg_duration(length, v_leg, a_leg))
+        profiles.append(smooth_trapezoid(length, v_leg, a_leg))
+    durations = [p[0] for p in profiles]
     # dilation per node (constant on each leg, averaged at the joints) and the node times it gives
     s = np.empty(N)
     k0 = 0
@@ -137,10 +164,11 @@ def build_guess(legs: list[np.ndarray], yaws: list[float], yaw0: float, n_nodes:
     v = np.zeros((N, 3))
     yaw = np.zeros(N)
     yaw_prev = yaw0
-    for (a, b), leg, yaw_end in zip(bounds, legs, yaws):
-        T = t[b] - t[a]
+    for (a, b), leg, yaw_end, (T0, t_r, v_pk) in zip(bounds, legs, yaws, profiles):
+        T = t[b] - t[a]  # the FOH node times stretch the leg slightly: follow them
         sig = (t[a:b + 1] - t[a]) / T
-        p[a:b + 1], v[a:b + 1] = leg_at(leg, sig, T)
+        p[a:b + 1], v[a:b + 1] = leg_at(leg, sig * T0, T0, t_r, v_pk)
+        v[a:b + 1] *= T0 / T
         turn = wrap_angle(yaw_end - yaw_prev)
         yaw[a:b + 1] = yaw_prev + turn * _min_jerk(sig)[0]
         yaw_prev += turn

@@ -88,6 +88,8 @@ def dims_for(prob: PhaseProblem, cfg: ScpConfig) -> Dims:
                 tuple(c.node for c in prob.captures), free)
 
 
+_DIVERGE_AFTER = 8  # [-] iterations before a growing defect counts as divergence
+_DIVERGE_DEFECT = 0.5  # [-] scaled defect (5 m) that, grown past twice the first one, is divergence
 _REJECT_DEFECT = 50.0  # [-] a scaled defect this large means the last step left the model's validity
 _PATH_COMPONENTS = np.array([3, 4, 5, 10, 11, 12])  # v and w: box-limited states
 
@@ -193,16 +195,16 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
     X, U = np.array(X0, float), np.array(U0, float)
     X[0] = prob.x0
     # static parameters of this phase
-    sub.p_x0.value = prob.x0 / X_SCALE
-    sub.p_Rend.value = prob.end.R
+    sub.set(sub.p_x0, prob.x0 / X_SCALE)
+    sub.set(sub.p_Rend, prob.end.R)
     rc = prob.end.R @ prob.end.center_W
-    sub.p_end_lo.value = prob.end.lo + rc
-    sub.p_end_hi.value = prob.end.hi + rc
+    sub.set(sub.p_end_lo, prob.end.lo + rc)
+    sub.set(sub.p_end_hi, prob.end.hi + rc)
     if prob.captures:
         h = cfg.eps_pos_m / math.sqrt(3.0)
         views = np.stack([c.view_W for c in prob.captures])
-        sub.p_cap_lo.value = (views - h) / X_SCALE[0:3]
-        sub.p_cap_hi.value = (views + h) / X_SCALE[0:3]
+        sub.set(sub.p_cap_lo, (views - h) / X_SCALE[0:3])
+        sub.set(sub.p_cap_hi, (views + h) / X_SCALE[0:3])
     sx_row = X_SCALE
     log: list[IterLog] = []
     step = math.inf
@@ -213,6 +215,7 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
         return PhaseSolution(status, reason, X, U, it, clock() - t_start, build_s, log)
 
     prev: tuple[np.ndarray, np.ndarray, Linearization] | None = None
+    first_defect = math.inf
     stiffen = 1.0  # extra trust-region weight after a rejected step
     for it in range(cfg.max_iter + 1):
         t0 = clock()
@@ -229,6 +232,9 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
             defect_s = float(np.max(np.abs(L.defect / X_SCALE)))
             step = dt_rel = math.inf
         defect_m = float(np.max(np.abs(L.defect[:, 0:3])))
+        first_defect = defect_s if it == 0 else first_defect
+        if it >= _DIVERGE_AFTER and defect_s > max(2.0 * first_defect, _DIVERGE_DEFECT):
+            return done(ScpStatus.INFEASIBLE, f"diverged: the defect grew to {defect_m:.3g} m by iteration {it}", it)
         if it > 0:
             fov_bad = fov_violation(prob, X, cfg)
             if ((step < cfg.tol_step or dt_rel < cfg.tol_time_rel) and defect_m < cfg.tol_defect_m and defect_s < cfg.tol_defect
@@ -243,28 +249,28 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
         Bmh = L.Bm[:, :, free] * sub.u_scale
         Bph = L.Bp[:, :, free] * sub.u_scale
         G = np.concatenate([Ah, Bmh, Bph], 2) / sx_row[None, :, None]
-        sub.p_dyn.value = G.reshape(-1, dims.nzq)
-        sub.p_c.value = L.c / sx_row
+        sub.set(sub.p_dyn, G.reshape(-1, dims.nzq))
+        sub.set(sub.p_c, L.c / sx_row)
         if dims.n_obs:
             Go, bo = _obstacle_rows(L, X, U, boxes, kb, cfg, dims, sub.zeta_scale)
-            sub.p_gobs.value = Go
-            sub.p_bobs.value = bo
+            sub.set(sub.p_gobs, Go)
+            sub.set(sub.p_bobs, bo)
         Gp, bp = _path_rows(L, X, U, cfg, dims, sub.zeta_scale)
-        sub.p_gpath.value = Gp
-        sub.p_bpath.value = bp
+        sub.set(sub.p_gpath, Gp)
+        sub.set(sub.p_bpath, bp)
         if prob.captures:
             Gf, bf = _fov_rows(prob, X, cfg)
-            sub.p_gfov.value = Gf
-            sub.p_bfov.value = bf
-        sub.p_Xr.value = X / sx_row
-        sub.p_Ur.value = U[:, free] / sub.u_scale
+            sub.set(sub.p_gfov, Gf)
+            sub.set(sub.p_bfov, bf)
+        sub.set(sub.p_Xr, X / sx_row)
+        sub.set(sub.p_Ur, U[:, free] / sub.u_scale)
         # the trust region's weight grows geometrically (only the time is down-weighted, so the
         # penalties stay exact); after a rejected step every linear weight is scaled down, which is
         # the same minimiser as a stiffer trust region
         growth = min(cfg.tr_growth ** it, cfg.tr_max_growth)
-        sub.p_wt.value = cfg.w_time / growth / stiffen
-        sub.p_wvc.value = cfg.w_virtual / stiffen
-        sub.p_wsl.value = cfg.w_slack / stiffen
+        sub.set(sub.p_wt, cfg.w_time / growth / stiffen)
+        sub.set(sub.p_wvc, cfg.w_virtual / stiffen)
+        sub.set(sub.p_wsl, cfg.w_slack / stiffen)
         prev = (X, U, L)
         sol = sub.solve()
         if sol.status in (QpStatus.ERROR, QpStatus.INFEASIBLE) or sol.X is None or sol.U is None:

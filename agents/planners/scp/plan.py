@@ -174,18 +174,29 @@ class ScpPlanner:
         x0 = rest_state(np.zeros(3), 0.0)
         region = cube_region(np.zeros(3), cfg.eps_pos_m)
         cap = Capture(0, "", np.zeros(3), np.zeros(3), 0.0)
-        n = cfg.nodes_transfer
-        shapes = [PhaseProblem("to_cluster", n, x0, region, (replace(cap, node=n - 1),), self.plan_boxes),
-                  PhaseProblem("return", n, x0, region, (), self.plan_boxes)]
+        shapes = []
+        for n in sorted({cfg.nodes_transfer, cfg.nodes_transfer_long}):
+            shapes += [PhaseProblem("to_cluster", n, x0, region, (replace(cap, node=n - 1),), self.plan_boxes),
+                       PhaseProblem("return", n, x0, region, (), self.plan_boxes)]
         for k in range(1, max_pois):
-            m = 1 + k * cfg.nodes_per_visit
-            caps = tuple(replace(cap, node=(i + 1) * cfg.nodes_per_visit) for i in range(k))
-            shapes.append(PhaseProblem("in_cluster", m, x0, region, caps, self.plan_boxes))
+            for per in sorted({cfg.nodes_per_visit, cfg.nodes_per_long_visit}):
+                caps = tuple(replace(cap, node=(i + 1) * per) for i in range(k))
+                shapes.append(PhaseProblem("in_cluster", 1 + k * per, x0, region, caps, self.plan_boxes))
         for prob in shapes:
             self.cache.get(dims_for(prob, cfg))
         return self.clock() - t0
 
     # ---- one phase ----------------------------------------------------------------------------
+    def _transfer_nodes(self, leg: np.ndarray) -> int:
+        """Nodes for a transfer phase: more for a long or winding guiding path."""
+        cfg = self.cfg
+        d = np.diff(leg, axis=0)
+        length = float(np.sum(np.linalg.norm(d, axis=1)))
+        u = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+        turn = float(np.sum(np.arccos(np.clip(np.einsum("ij,ij->i", u[:-1], u[1:]), -1.0, 1.0)))) if len(u) > 1 else 0.0
+        long = length > cfg.long_transfer_m or turn > cfg.long_transfer_turn_rad
+        return cfg.nodes_transfer_long if long else cfg.nodes_transfer
+
     def _guide(self, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
         path = self.paths.plan(a, b)
         return None if path is None else np.asarray(path, float)
@@ -203,6 +214,14 @@ class ScpPlanner:
             sol = solve_phase(prob, X0, U0, cfg, self.cache, deadline_s, self.clock)
             build += sol.build_s
             iters += sol.iterations
+            if sol.status in (ScpStatus.INFEASIBLE, ScpStatus.MAX_ITER) and self.clock() < deadline_s:
+                # once more, cautiously: a stiffer trust region from the same guess (the same QP)
+                careful = replace(cfg, w_time=cfg.w_time / 4.0, tr_growth=max(cfg.tr_growth, 1.4))
+                X1, U1 = build_guess(legs, yaws, yaw0, prob.n_nodes, cfg) if refinements == 0 else (X0, U0)
+                retry = solve_phase(prob, X1, U1, careful, self.cache, deadline_s, self.clock)
+                iters += retry.iterations
+                if retry.status == ScpStatus.CONVERGED:
+                    sol = retry
             dense = None
             hit = -1
             clear = math.nan
@@ -282,7 +301,7 @@ class ScpPlanner:
         leg = self._guide(start, v1)
         if leg is None:
             return ScpPlan(ScpStatus.INFEASIBLE, f"to_cluster: no path from the start to the viewpoint of {first.poi_id}")
-        solved.append(self.solve_phase(phase1(cfg.nodes_transfer), [leg], [first.view.yaw_rad], yaw0, deadline,
+        solved.append(self.solve_phase(phase1(self._transfer_nodes(leg)), [leg], [first.view.yaw_rad], yaw0, deadline,
                                        phase1))
         if not solved[-1].report.collision_free:
             return self._assemble(solved, pois)
@@ -310,7 +329,9 @@ class ScpPlanner:
             def phase2_nodes(n_total: int) -> PhaseProblem:
                 return phase2(max(cfg.nodes_per_visit + 1, (n_total - 1) // len(rest)))
 
-            solved.append(self.solve_phase(phase2(cfg.nodes_per_visit), legs, [p.view.yaw_rad for p in rest],
+            longest = max(float(np.sum(np.linalg.norm(np.diff(l, axis=0), axis=1))) for l in legs)
+            n_per = cfg.nodes_per_long_visit if longest > cfg.long_visit_m else cfg.nodes_per_visit
+            solved.append(self.solve_phase(phase2(n_per), legs, [p.view.yaw_rad for p in rest],
                                            yaw_of_quat(x_end[IQ]), deadline, phase2_nodes))
             if not solved[-1].report.collision_free:
                 return self._assemble(solved, pois)
@@ -335,7 +356,8 @@ class ScpPlanner:
         if leg is None:
             return self._assemble(solved, pois, ScpStatus.INFEASIBLE, "return: no path back to the GCS")
         yaw_here = yaw_of_quat(x_end[IQ])
-        solved.append(self.solve_phase(phase3(cfg.nodes_transfer), [leg], [yaw_here], yaw_here, deadline, phase3))
+        solved.append(self.solve_phase(phase3(self._transfer_nodes(leg)), [leg], [yaw_here], yaw_here, deadline,
+                                       phase3))
         return self._assemble(solved, pois)
 
     @staticmethod

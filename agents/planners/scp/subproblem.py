@@ -15,7 +15,7 @@ trust-region weight folded into the linear weights (the same minimiser, and PIQP
          g_fov . x_cap <= b_fov + sigma_fov                                   (camera FOV)
          g_path . zeta_k <= b_path + sigma_path               (|v|, |w| limits between nodes)
          lo_cap <= p_cap <= hi_cap, |v_cap| <= eps_v                          (captures)
-         x_0 = x0, u_0 = hover; v_N = w_N = 0, q_x = q_y = 0, u_N = hover     (rest to rest)
+         x_0 = x0; v_N = w_N = 0, q_x = q_y = 0, u_N = hover                  (rest to rest)
          lo_end <= R_end p_N <= hi_end                                        (terminal region)
 """
 from __future__ import annotations
@@ -35,7 +35,7 @@ from agents.planners.scp.model import IS, NU, NX
 
 # State and input scales [unit per scaled unit]: p, v, q, w, t | f, M, s.
 X_SCALE = np.array([10.0] * 3 + [10.0] * 3 + [1.0] * 4 + [5.0] * 3 + [10.0])
-U_SCALE_FULL = np.array([20.0] * 3 + [1.0] * 3 + [10.0])
+U_SCALE_FULL = np.array([40.0] * 3 + [1.0] * 3 + [10.0])
 
 
 @dataclass(frozen=True)
@@ -144,13 +144,13 @@ class ScpSubproblem:
         nxt = cp.reshape(self.X[1:], (K * NX,), order="C")
         nu = cp.reshape(self.vp_ - self.vn_, (K * NX,), order="C")
         cons = [nxt == lin + cp.reshape(self.p_c, (K * NX,), order="C") + nu]
-        # boundary: start from x0 at hover input; end at rest, level, hover input
+        # boundary: start from x0; end at rest: v = w = 0, level, hover thrust, zero moment
         hover = np.zeros(NU)
         hover[2] = vp.hover_thrust_n
         hover_free = (hover[self.free] / self.u_scale)
         fixed_u = [i for i, f in enumerate(self.free) if f != IS]
+        # the start is a state at rest; its input is free (thrust and moments may step)
         cons += [self.X[0] == self.p_x0,
-                 self.U[0, fixed_u] == hover_free[fixed_u],
                  self.U[N - 1, fixed_u] == hover_free[fixed_u],
                  self.X[N - 1, 3:6] == 0, self.X[N - 1, 10:13] == 0, self.X[N - 1, 7:9] == 0]
         p_end = cp.multiply(X_SCALE[0:3], self.X[N - 1, 0:3])
@@ -198,12 +198,26 @@ class ScpSubproblem:
         self.problem.get_problem_data(cp.PIQP, canon_backend="COO")
         self.build_s = time.perf_counter() - t0
 
+    @staticmethod
+    def set(param: cp.Parameter, value: np.ndarray | float) -> None:
+        """Write a Parameter value without cvxpy's per-assignment validation (which costs more than
+        the rest of an iteration's bookkeeping); shape and finiteness are still checked."""
+        v = np.asarray(value, dtype=float)
+        if v.shape != param.shape:
+            raise ValueError(f"{param.name()}: shape {v.shape}, expected {param.shape}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{param.name()}: not finite")
+        if param.is_nonneg() and np.any(v < 0):
+            raise ValueError(f"{param.name()}: must be >= 0")
+        param.save_value(v)
+
     def solve(self) -> QpSolution:
         t0 = time.perf_counter()
         eps = self.cfg.solver_eps
         try:
             self.problem.solve(solver=cp.PIQP, warm_start=True, canon_backend="COO",
-                               eps_abs=eps, eps_rel=eps, max_iter=200)
+                               eps_abs=eps, eps_rel=eps, eps_duality_gap_abs=eps, eps_duality_gap_rel=eps,
+                               max_iter=200)
         except cp.error.SolverError:
             return QpSolution(QpStatus.ERROR, None, None, math.inf, math.inf, time.perf_counter() - t0, 0.0)
         dt = time.perf_counter() - t0
