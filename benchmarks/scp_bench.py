@@ -28,7 +28,7 @@ import numpy as np
 from agents.node import known_boxes
 from agents.pilot import legs_along
 from agents.planners.astar import PathPlanner
-from agents.planners.scp import PoiRequest, ScpConfig, ScpPlanner, ScpStatus
+from agents.planners.scp import PoiRequest, ScpConfig, ScpPlanner
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
 from gcs.clustering import greedy_clusters, open_tsp_order
 from protocol.geometry import OrientedBox

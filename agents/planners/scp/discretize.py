@@ -31,15 +31,7 @@ class Linearization:
     x_end: np.ndarray  # (K, 14) nonlinear propagation of each interval from its node
     x_sub: np.ndarray  # (K, n_sub + 1, 14) the propagated states at every RK4 step
     S_sub: np.ndarray  # (K, n_sub + 1, 14, NZ) d x(tau) / d zeta_k at every RK4 step
-
-    @property
-    def defect(self) -> np.ndarray:
-        """(K, 14) nonlinear multiple-shooting defect x_end_k - x_k+1 of the reference."""
-        return self._defect
-
-    def with_defect(self, X: np.ndarray) -> "Linearization":
-        object.__setattr__(self, "_defect", self.x_end - X[1:])
-        return self
+    defect: np.ndarray  # (K, 14) nonlinear multiple-shooting defect x_end_k - x_k+1 of the reference
 
 
 def _rk4_states(X: np.ndarray, U: np.ndarray, vp: VehicleParams, n_sub: int
@@ -117,7 +109,7 @@ def linearize(X: np.ndarray, U: np.ndarray, vp: VehicleParams, n_sub: int) -> Li
     x_end = xs[:, -1]
     c = x_end - np.einsum("kij,kj->ki", A, X[:-1]) - np.einsum("kij,kj->ki", Bm, U[:-1]) \
         - np.einsum("kij,kj->ki", Bp, U[1:])
-    return Linearization(A, Bm, Bp, c, x_end, xs, Ss).with_defect(X)
+    return Linearization(A, Bm, Bp, c, x_end, xs, Ss, x_end - X[1:])
 
 
 def propagate(X: np.ndarray, U: np.ndarray, vp: VehicleParams, n_sub: int) -> np.ndarray:

@@ -18,8 +18,8 @@ from typing import Callable
 import numpy as np
 
 from agents.planners.scp.config import ScpConfig
-from agents.planners.scp.discretize import NZ, Linearization, linearize
-from agents.planners.scp.model import IP, IQ, IS, NX
+from agents.planners.scp.discretize import Linearization, linearize
+from agents.planners.scp.model import IP, IQ, NX
 from agents.planners.scp.problem import BoxSet, PhaseProblem, fov_rows, fov_violation_rad
 from agents.planners.scp.subproblem import X_SCALE, Dims, QpStatus, ScpSubproblem
 
@@ -209,7 +209,7 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
     log: list[IterLog] = []
     step = math.inf
     dt_rel = math.inf
-    last_vc = last_sl = math.inf
+    last_sl = math.inf
 
     def done(status: ScpStatus, reason: str, it: int) -> PhaseSolution:
         return PhaseSolution(status, reason, X, U, it, clock() - t_start, build_s, log)
@@ -281,7 +281,7 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
         dt_rel = abs(float(sol.X[-1, 13] - X[-1, 13])) / max(float(X[-1, 13]), 1e-6)
         X, U = sol.X, sol.U
         stiffen = max(1.0, stiffen / 2.0)  # relax again after accepted steps
-        last_vc, last_sl = sol.vc_l1, sol.slack_l1
+        last_sl = sol.slack_l1
         log.append(IterLog(it, float(X[-1, 13]), step, defect_m, sol.vc_l1, sol.slack_l1, sol.solve_s, lin_s))
     if last_sl > 10 * cfg.tol_slack or defect_s > 10 * cfg.tol_defect:
         return done(ScpStatus.INFEASIBLE, f"after {cfg.max_iter} iterations slack {last_sl:.3g} and defect "

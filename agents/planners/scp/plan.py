@@ -27,7 +27,7 @@ from agents.planners.scp.config import ScpConfig
 from agents.planners.scp.guess import build_guess
 from agents.planners.scp.loop import PhaseSolution, ScpStatus, SubproblemCache, fov_violation, solve_phase
 from agents.planners.scp.model import IP, IQ, IV, IW, yaw_rate
-from agents.planners.scp.problem import (Capture, PhaseProblem, Region, ball_region, cube_region, prune_boxes,
+from agents.planners.scp.problem import (Capture, PhaseProblem, ball_region, cube_region, prune_boxes,
                                          rest_state)
 from agents.planners.scp.verify import CollisionChecker, Dense, hermite_positions, min_clearance_m, reintegrate
 from agents.planners.viewpoints import Viewpoint

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agents.planners.scp.model import IP, IQ, NX, rot_t_times
+from agents.planners.scp.model import IP, IQ, NX, rot, rot_t_times
 from protocol.camera import R_BS
 from protocol.geometry import OrientedBox, quat_from_yaw
 
@@ -190,7 +190,7 @@ def fov_rows(p_W: np.ndarray, q: np.ndarray, poi_W: np.ndarray, tan_x: float, ta
 
 
 def quat_to_rot_T(q: np.ndarray) -> np.ndarray:
-    from agents.planners.scp.model import rot
+    """C(q)^T: world -> body."""
     return rot(np.asarray(q, float)).T
 
 

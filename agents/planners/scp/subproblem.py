@@ -30,7 +30,6 @@ import numpy as np
 import scipy.sparse as sp
 
 from agents.planners.scp.config import ScpConfig
-from agents.planners.scp.discretize import NZ
 from agents.planners.scp.model import IS, NU, NX
 
 # State and input scales [unit per scaled unit]: p, v, q, w, t | f, M, s.

@@ -15,7 +15,7 @@ import fcl
 import numpy as np
 
 from agents.planners.scp.discretize import propagate
-from agents.planners.scp.model import IP, IQ, IV, VehicleParams, dynamics
+from agents.planners.scp.model import IP, IV, VehicleParams, dynamics
 from protocol.geometry import OrientedBox
 
 
@@ -32,7 +32,6 @@ class Dense:
 
 def reintegrate(X: np.ndarray, U: np.ndarray, vp: VehicleParams, max_step_s: float = 0.02) -> Dense:
     """Integrate every interval from its node with FOH inputs at steps of at most `max_step_s`."""
-    K = len(X) - 1
     dt = np.diff(X[:, 13])
     n = max(2, int(math.ceil(float(np.max(dt)) / max_step_s)))
     xs = propagate(X, U, vp, n)  # (K, n+1, 14)

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from agents.planners.scp import PoiRequest, ScpConfig, ScpPlanner, ScpStatus
-from agents.planners.scp.loop import dims_for
 from agents.planners.scp.problem import fov_violation_rad
 from agents.planners.viewpoints import Viewpoint
 from protocol.geometry import OrientedBox, quat_from_yaw

@@ -93,7 +93,6 @@ def test_prune_drops_nested_and_duplicate_boxes():
 
 
 def test_terminal_regions_lie_inside_their_balls():
-    rng = np.random.default_rng(6)
     c = np.array([0.0, -25.0, 5.0])
     for region in (cube_region(c, 0.5), ball_region(c, 15.0, np.array([40.0, 10.0, 30.0]), 1.0)):
         radius = 0.5 if region.hi[0] < 1 else 15.0
