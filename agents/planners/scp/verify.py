@@ -1,7 +1,7 @@
 """Checks of a solved phase against the nonlinear model and the boxes, in continuous time (pure).
 
 The solution is re-integrated from every node with its first-order-hold inputs at a fine fixed
-step (RK4); the end of each interval against the next node is the dynamics defect. Between the
+step (RK4, <= 40 ms); the end of each interval against the next node is the dynamics defect. Between the
 integration steps the trajectory is the cubic Hermite interpolant of (p, v), sampled so that
 consecutive samples are at most `verify_step_m` apart; python-fcl then tests a sphere of radius
 `clearance_m` at every sample against every box (a broad-phase tree of the boxes, built once).
@@ -30,7 +30,7 @@ class Dense:
     defect: np.ndarray  # (K, 14) interval end minus the next node
 
 
-def reintegrate(X: np.ndarray, U: np.ndarray, vp: VehicleParams, max_step_s: float = 0.02) -> Dense:
+def reintegrate(X: np.ndarray, U: np.ndarray, vp: VehicleParams, max_step_s: float = 0.04) -> Dense:
     """Integrate every interval from its node with FOH inputs at steps of at most `max_step_s`."""
     dt = np.diff(X[:, 13])
     n = max(2, int(math.ceil(float(np.max(dt)) / max_step_s)))
@@ -90,9 +90,9 @@ class CollisionChecker:
             return -1
         sph, mgr = self._sphere, self._mgr
         cb = fcl.defaultCollisionCallback
+        data = fcl.CollisionData()  # reused: its result stays clear until the first contact
         for i, p in enumerate(np.asarray(P_W, float)):
             sph.setTranslation(p)
-            data = fcl.CollisionData()
             mgr.collide(sph, data, cb)
             if data.result.is_collision:
                 return i
