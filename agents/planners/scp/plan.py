@@ -119,7 +119,9 @@ class ScpPlan:
 
 
 @dataclass
-class _Solved:
+class PhaseOutcome:
+    """One solved (or failed) phase: the problem, the SCP solution, its re-integration, the report."""
+
     prob: PhaseProblem
     sol: PhaseSolution
     dense: Dense | None
@@ -202,7 +204,7 @@ class ScpPlanner:
         return None if path is None else np.asarray(path, float)
 
     def solve_phase(self, prob: PhaseProblem, legs: list[np.ndarray], yaws: list[float], yaw0: float,
-                    deadline_s: float, nodes_of: Callable[[int], PhaseProblem] | None = None) -> _Solved:
+                    deadline_s: float, nodes_of: Callable[[int], PhaseProblem] | None = None) -> PhaseOutcome:
         """SCP from a guess along `legs`, then the continuous-time check; refine on a collision."""
         cfg = self.cfg
         t0 = self.clock()
@@ -251,10 +253,11 @@ class ScpPlanner:
             report = PhaseReport(prob.name, status, reason, prob.n_nodes, iters, sol.t_f_s, self.clock() - t0,
                                  build, refinements, dmax, vmax, status == ScpStatus.CONVERGED and hit < 0,
                                  clear, n_checked)
-            return _Solved(prob, sol, dense, report)
+            return PhaseOutcome(prob, sol, dense, report)
 
     # ---- the assignment -------------------------------------------------------------------------
-    def plan_cluster(self, start_W: np.ndarray, start_yaw_rad: float, pois: Sequence[PoiRequest],
+    def plan_cluster(self, start_W: np.ndarray, start_yaw_rad: float,
+                     pois: Sequence[PoiRequest | tuple[str, np.ndarray, Viewpoint]],
                      home_W: np.ndarray | None, antenna_W: np.ndarray | None = None, d_comm_m: float | None = None
                      ) -> ScpPlan:
         """Plan the three phases of one assignment. Never raises: failures come back as a status.
@@ -263,6 +266,7 @@ class ScpPlanner:
         `home_W`; with neither (home_W None) the plan stops after phase 2."""
         t0 = self.clock()
         try:
+            pois = [p if isinstance(p, PoiRequest) else PoiRequest(*p) for p in pois]  # or (id, poi_W, view)
             plan = self._plan_cluster(np.asarray(start_W, float), float(start_yaw_rad), list(pois),
                                       None if home_W is None else np.asarray(home_W, float), antenna_W, d_comm_m, t0)
         except Exception as exc:  # a bug or a numerical failure must not take the photographer down
@@ -288,7 +292,7 @@ class ScpPlanner:
         problems = [p for p in problems if p]
         if problems:
             return ScpPlan(ScpStatus.INVALID, "; ".join(problems))
-        solved: list[_Solved] = []
+        solved: list[PhaseOutcome] = []
         # phase 1: hover at the start -> rest at the first viewpoint, photograph it
         first = pois[0]
         v1 = np.asarray(first.view.p_W, float)
@@ -361,7 +365,7 @@ class ScpPlanner:
         return self._assemble(solved, pois)
 
     @staticmethod
-    def _rest_from(s: _Solved) -> np.ndarray:
+    def _rest_from(s: PhaseOutcome) -> np.ndarray:
         """The state the next phase starts from: where this one ended, at rest, clock reset."""
         x = s.sol.X[-1].copy()
         x[IV] = 0.0
@@ -373,7 +377,7 @@ class ScpPlanner:
         return x
 
     # ---- concatenation ----------------------------------------------------------------------------
-    def _assemble(self, solved: list[_Solved], pois: list[PoiRequest], status: ScpStatus | None = None,
+    def _assemble(self, solved: list[PhaseOutcome], pois: list[PoiRequest], status: ScpStatus | None = None,
                   reason: str = "") -> ScpPlan:
         cfg = self.cfg
         reports = [s.report for s in solved]
@@ -436,11 +440,14 @@ class ScpPlanner:
         plan.yaw_rate_rad_s = yaw_rate(q, w)
 
 
-def plan_cluster(start_W: np.ndarray, start_yaw_rad: float, pois: Sequence[PoiRequest], home_W: np.ndarray,
+def plan_cluster(start_W: np.ndarray, start_yaw_rad: float,
+                 pois: Sequence[PoiRequest | tuple[str, np.ndarray, Viewpoint]], home_W: np.ndarray | None,
                  antenna_W: np.ndarray | None, d_comm_m: float | None, boxes: Sequence[OrientedBox],
                  cfg: ScpConfig = ScpConfig()) -> ScpPlan:
     """One-shot convenience: builds a planner (A* grid, QP cache) for these boxes and plans.
     Keep an `ScpPlanner` instead when planning repeatedly: it reuses the compiled subproblems."""
-    lo, hi = _bounds_of(boxes, [start_W, home_W] + [p.view.p_W for p in pois])
+    pois = [p if isinstance(p, PoiRequest) else PoiRequest(*p) for p in pois]
+    pts = [start_W] + ([] if home_W is None else [home_W]) + [p.view.p_W for p in pois]
+    lo, hi = _bounds_of(boxes, pts)
     planner = ScpPlanner(boxes, cfg, lo_W=lo, hi_W=hi)
     return planner.plan_cluster(start_W, start_yaw_rad, pois, home_W, antenna_W, d_comm_m)

@@ -177,3 +177,11 @@ def test_the_planner_package_does_not_import_sim():
             "bad = [m for m in sys.modules if m == 'sim' or m.startswith('sim.')]; print(bad); sys.exit(bool(bad))")
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_the_module_function_takes_tuples():
+    from agents.planners.scp import plan_cluster
+    boxes, p0, req = _case(4)
+    plan = plan_cluster(p0, 0.0, [(req.poi_id, req.poi_W, req.view)], None, None, None, boxes)
+    assert plan.ok, plan.reason
+    assert plan.captures[0].poi_id == req.poi_id
