@@ -1,8 +1,11 @@
 """Configuration of the SCP planner: the vehicle, its limits, the perception task, the solver."""
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field, fields, replace
+
+from pathlib import Path
 
 from agents.planners.scp.model import VehicleParams
 from protocol.camera import CameraModel
@@ -104,3 +107,40 @@ class ScpConfig:
     @staticmethod
     def field_names() -> list[str]:
         return [f.name for f in fields(ScpConfig)]
+
+    @staticmethod
+    def from_dict(raw: dict) -> "ScpConfig":
+        """From a mapping of field names (the vehicle as a nested mapping); unknown keys are refused."""
+        if not isinstance(raw, dict):
+            raise ConfigError("scp: expected a mapping of settings")
+        unknown = sorted(set(raw) - set(ScpConfig.field_names()))
+        if unknown:
+            raise ConfigError(f"scp.{unknown[0]}: unknown setting")
+        kw = dict(raw)
+        if "vehicle" in kw:
+            v = kw["vehicle"]
+            names = {f.name for f in fields(VehicleParams)}
+            if not isinstance(v, dict) or set(v) - names:
+                raise ConfigError(f"scp.vehicle: expected a mapping of {sorted(names)}")
+            if "inertia_kg_m2" in v:
+                v = {**v, "inertia_kg_m2": tuple(v["inertia_kg_m2"])}
+            kw["vehicle"] = VehicleParams(**v)
+        for name in ("torque_max_n_m", "omega_max_rad_s"):
+            if name in kw:
+                kw[name] = tuple(kw[name])
+        try:
+            return ScpConfig(**kw)
+        except TypeError as exc:
+            raise ConfigError(f"scp: {exc}") from None
+
+    @staticmethod
+    def from_file(path: str | Path) -> "ScpConfig":
+        """From a JSON file holding the mapping `from_dict` takes."""
+        p = Path(path)
+        try:
+            raw = json.loads(p.read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise ConfigError(f"scp: cannot read {p}: {exc.strerror or exc}") from None
+        except json.JSONDecodeError as exc:
+            raise ConfigError(f"scp {p.name}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+        return ScpConfig.from_dict(raw)
