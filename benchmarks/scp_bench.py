@@ -144,10 +144,15 @@ def run_phase1(cfg: ScpConfig, repeats: int = 3, profile: str = "default") -> li
         lo[2] = 0.0
         planner = ScpPlanner(boxes, c1, lo_W=lo, hi_W=hi)
         planner.warm_up(1)
-        runs = [planner.plan_cluster(p0, 0.0, [req], None) for _ in range(repeats)]
+        runs, cpus = [], []
+        for _ in range(repeats):
+            c0 = time.process_time()
+            runs.append(planner.plan_cluster(p0, 0.0, [req], None))
+            cpus.append(time.process_time() - c0)
         plan = runs[-1]
         out.append(dict(name=case["name"], profile=profile, status=plan.status.value, ok=plan.ok,
-                        compute_s=float(np.median([r.compute_s for r in runs])), iterations=plan.iterations,
+                        compute_s=float(np.median([r.compute_s for r in runs])), cpu_s=float(np.median(cpus)),
+                        n_nodes=plan.phases[0].n_nodes if plan.phases else 0, iterations=plan.iterations,
                         t_f_s=plan.flight_time_s, defect_m=plan.max_defect_m,
                         viol_fov_deg=math.degrees(plan.capture_violation_fov_rad), collision_free=plan.collision_free))
     return out
@@ -185,13 +190,15 @@ def summarize(rows: list[dict], p1: list[dict]) -> str:
     lines.append("== Phase-1 reference cases (OpenSCvx 0.5.2, FACTS.md: compute 0.59-0.67 s median, "
                  "20-22 iterations, t_f 4.0-8.7 s) ==")
     for r in p1:
-        lines.append(f"{r['name']:14s} {r['profile']:8s} {r['status']:10s} compute {r['compute_s']:.3f} s  it {r['iterations']:2d}  "
+        lines.append(f"{r['name']:14s} {r['profile']:8s} {r['status']:10s} compute {r['compute_s']:.3f} s "
+                     f"(cpu {r['cpu_s']:.3f})  N {r['n_nodes']:2d}  it {r['iterations']:2d}  "
                      f"t_f {r['t_f_s']:.2f} s  defect {r['defect_m']:.1e} m  fov viol {r['viol_fov_deg']:.1e} deg  "
                      f"fcl {'ok' if r['collision_free'] else 'HIT'}")
     for prof in sorted({r["profile"] for r in p1}):
         rs = [r for r in p1 if r["profile"] == prof]
         lines.append(f"ours ({prof}): compute {min(r['compute_s'] for r in rs):.3f}-{max(r['compute_s'] for r in rs):.3f} s "
-                     f"(median {np.median([r['compute_s'] for r in rs]):.3f}), iterations "
+                     f"(median {np.median([r['compute_s'] for r in rs]):.3f}; CPU median "
+                     f"{np.median([r['cpu_s'] for r in rs]):.3f}), iterations "
                      f"{min(r['iterations'] for r in rs)}-{max(r['iterations'] for r in rs)}, "
                      f"t_f {min(r['t_f_s'] for r in rs):.2f}-{max(r['t_f_s'] for r in rs):.2f} s")
     return "\n".join(lines)
