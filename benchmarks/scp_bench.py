@@ -115,7 +115,7 @@ def run_clusters(cfg: ScpConfig, max_clusters: int | None) -> list[dict]:
                     compute_s=plan.compute_s, cpu_s=cpu, build_s=sum(r.build_s for r in plan.phases),
                     iterations=plan.iterations, flight_s=plan.flight_time_s, out_s=scp_out,
                     phase_s={k: v.duration_s for k, v in ph.items()},
-                    refinements=sum(r.refinements for r in plan.phases),
+                    refinements=sum(r.refinements for r in plan.phases), retries=sum(r.retries for r in plan.phases),
                     defect_m=plan.max_defect_m, defect_v=plan.max_defect_v_m_s,
                     viol_m=plan.capture_violation_m, viol_v=plan.capture_violation_m_s,
                     viol_fov_deg=math.degrees(plan.capture_violation_fov_rad), collision_free=plan.collision_free,
@@ -182,7 +182,8 @@ def summarize(rows: list[dict], p1: list[dict]) -> str:
                      f"speed {max(r['viol_v'] for r in ok):.2e} m/s, FOV {max(r['viol_fov_deg'] for r in ok):.2e} deg")
         lines.append(f"min clearance to any box {min(r['clearance_m'] for r in ok):.2f} m "
                      f"(fcl sphere radius {ScpConfig().clearance_m} m, {sum(r['checked'] for r in ok)} samples, "
-                     f"<= {ScpConfig().verify_step_m} m apart); refinements {sum(r['refinements'] for r in rows)}")
+                     f"<= {ScpConfig().verify_step_m} m apart); refinements {sum(r['refinements'] for r in rows)}, "
+                     f"cautious retries {sum(r['retries'] for r in rows)}")
     bad = [r for r in rows if not r["ok"]]
     for r in bad:
         lines.append(f"  not ok: {r['name']} {r['status']}: {r['reason']}")

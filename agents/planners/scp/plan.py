@@ -62,6 +62,7 @@ class PhaseReport:
     compute_s: float  # [s] SCP + verification wall time, refinements included
     build_s: float  # [s] part of compute_s spent compiling new subproblems
     refinements: int  # [-] re-solves with more nodes after a collision
+    retries: int  # [-] cautious re-solves after an infeasible / unconverged attempt
     max_defect_m: float  # [m] position defect of the re-integrated nonlinear model
     max_defect_v_m_s: float  # [m/s] velocity defect
     collision_free: bool
@@ -212,6 +213,7 @@ class ScpPlanner:
         build = 0.0
         iters = 0
         refinements = 0
+        retries = 0
         while True:
             sol = solve_phase(prob, X0, U0, cfg, self.cache, deadline_s, self.clock)
             build += sol.build_s
@@ -219,11 +221,13 @@ class ScpPlanner:
             if sol.status in (ScpStatus.INFEASIBLE, ScpStatus.MAX_ITER) and self.clock() < deadline_s:
                 # once more, cautiously: a stiffer trust region from the same guess (the same QP)
                 careful = replace(cfg, w_time=cfg.w_time / 4.0, tr_growth=max(cfg.tr_growth, 1.4))
-                X1, U1 = build_guess(legs, yaws, yaw0, prob.n_nodes, cfg) if refinements == 0 else (X0, U0)
-                retry = solve_phase(prob, X1, U1, careful, self.cache, deadline_s, self.clock)
+                retry = solve_phase(prob, X0, U0, careful, self.cache, deadline_s, self.clock)
+                retries += 1
                 iters += retry.iterations
                 if retry.status == ScpStatus.CONVERGED:
                     sol = retry
+                else:
+                    sol.reason += f"; a cautious retry ended {retry.status.value} too"
             dense = None
             hit = -1
             clear = math.nan
@@ -251,7 +255,7 @@ class ScpPlanner:
             elif status != ScpStatus.CONVERGED:
                 reason = f"{prob.name}: {reason}"
             report = PhaseReport(prob.name, status, reason, prob.n_nodes, iters, sol.t_f_s, self.clock() - t0,
-                                 build, refinements, dmax, vmax, status == ScpStatus.CONVERGED and hit < 0,
+                                 build, refinements, retries, dmax, vmax, status == ScpStatus.CONVERGED and hit < 0,
                                  clear, n_checked)
             return PhaseOutcome(prob, sol, dense, report)
 

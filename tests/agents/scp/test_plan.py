@@ -113,7 +113,7 @@ def test_an_unreachable_flight_time_is_infeasible():
     planner = ScpPlanner(boxes, cfg, lo_W=np.array([-40.0, -60.0, 0.0]), hi_W=np.array([120.0, 60.0, 70.0]))
     plan = planner.plan_cluster(p0, 0.0, [req], None)
     assert plan.status == ScpStatus.INFEASIBLE and not plan.ok, plan.reason
-    assert plan.reason
+    assert plan.phases[0].retries == 1 and "retry" in plan.reason  # the cautious retry failed too
 
 
 def test_the_compute_budget_gives_a_timeout():
