@@ -28,7 +28,9 @@ from agents.link import GcsLink
 
 log = logging.getLogger(__name__)
 
-PLANNERS = ("astar",)  # photographer planners: A* paths flown stop-and-go
+# Photographer planners: minimum-time SCP trajectories (falling back to A* per cluster), or A*
+# paths flown stop-and-go (the paper's baseline).
+PLANNERS = ("scp", "astar")
 
 
 @dataclass(frozen=True)
@@ -39,7 +41,7 @@ class AgentConfig:
     mavlink_port: int
     scenario_path: str
     team: tuple[str, ...] = ()  # every drone id of the mission (explorers split coverage by it)
-    planner: str = "astar"  # photographers: how trajectories are planned
+    planner: str = "scp"  # photographers: how trajectories are planned
     connect_timeout_s: float = 60.0
 
     def __post_init__(self) -> None:
@@ -108,7 +110,7 @@ def build_parser(role: str, doc: str) -> argparse.ArgumentParser:
     parser.add_argument("--scenario", required=True, help="site description (structure boxes, GCS, comm)")
     parser.add_argument("--team", default=None, help="comma-separated drone ids of the mission (default: the scenario's)")
     if role == "photographer":
-        parser.add_argument("--planner", choices=PLANNERS, default="astar", help="trajectory planner")
+        parser.add_argument("--planner", choices=PLANNERS, default="scp", help="trajectory planner")
     return parser
 
 
@@ -122,7 +124,7 @@ def agent_main(role: str, doc: str, argv: Sequence[str] | None,
         team = tuple(d.drone_id for d in scenario.drones) if args.team is None else \
             tuple(t for t in args.team.split(",") if t)
         cfg = AgentConfig(run=args.run, router=args.router, drone_id=args.id, mavlink_port=args.mavlink_port,
-                          scenario_path=args.scenario, team=team, planner=getattr(args, "planner", "astar"))
+                          scenario_path=args.scenario, team=team, planner=getattr(args, "planner", "scp"))
         if role_of(cfg.drone_id) != role:
             raise ConfigError(f"--id: {cfg.drone_id} is not a {role}")
         if cfg.drone_id not in team:

@@ -2,31 +2,37 @@
 
     python -m agents.photographer --run RUN --router EP --id photographer-1 --mavlink-port P --scenario FILE
 
-For an assignment it plans a viewpoint per POI (a standoff along the POI's surface normal) and
-collision-free A* paths between them, flies them stop-and-go, and at each viewpoint waits until
-it is within eps_pos of it and slower than eps_vel before triggering the camera. Photos showing
-any POI are kept in the GCS link's outbox until the GCS acknowledges them, so photos taken out of
+For an assignment it plans a viewpoint per POI (a standoff along the POI's surface normal). With
+`--planner scp` (the default) it flies the whole cluster on one minimum-time SCP trajectory
+(agents/planners/scp) and shoots at its capture instants; if the plan fails, or another drone
+stands in the way, it goes on stop-and-go: A* paths between the viewpoints, waiting at each until
+within eps_pos and slower than eps_vel before shooting (`--planner astar` always does that).
+Photos showing any POI stay in the GCS link's outbox until acknowledged, so photos taken out of
 comm are delivered once back in range. Every phase change is reported (queued the same way).
 """
 from __future__ import annotations
 
 import logging
 import sys
+import threading
 import time
 from typing import Sequence
 
 import numpy as np
 
+from agents.camera import Camera
 from agents.node import AgentContext, agent_main, known_boxes
 from agents.pilot import Pilot
 from agents.planners.astar import PathPlanner, PlanningError
+from agents.planners.scp import ScpConfig, ScpPlanner
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
+from agents.trajectory import Sampled
 from agents.traffic_flight import TrafficAwareFlight
 from agents.vehicle import Setpoint
 from protocol import keys
 from protocol.runtime import Stopped
 from protocol.geometry import yaw_of_quat
-from protocol.messages import Assignment, CaptureRequest, Command, PhotoRecord
+from protocol.messages import Assignment, Command
 from protocol.scenario import home_slots
 
 log = logging.getLogger(__name__)
@@ -39,7 +45,11 @@ EPS_VEL_M_S = 0.1  # [m/s] and this slow (paper: eps_vel)
 SETTLE_TIMEOUT_S = 8.0  # [s] capture anyway after hovering this long
 CAPTURES_PER_POI = 3  # [-] shots per viewpoint, the best one counts
 CAPTURE_SPACING_S = 0.3  # [s]
-PHOTO_WAIT_S = 2.0  # [wall s] for the camera's answer
+SCP_SHOT_OFFSETS_S = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3)  # [s] a burst round each planned capture
+BRAKE_M_S2 = 4.0  # [m/s^2] when an SCP flight stops short for another drone
+# Plan with 1.37 g of thrust: level flight then tilts at most ~43 deg, inside the autopilot's 45 deg
+# limit (MPC_TILTMAX_AIR), which leaves the controller authority to track the plan closely.
+SCP_CONFIG = ScpConfig(thrust_max_n=28.0)
 
 
 class Photographer:
@@ -54,9 +64,22 @@ class Photographer:
         self.planner = PathPlanner(self.boxes, lo, hi, margin_m=2.0, resolution_m=2.0)
         self.pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
         self.flight = TrafficAwareFlight(ctx, self.pilot, self.planner, CRUISE_M_S, ACCEL_M_S2)
-        self._photos = ctx.bus.subscribe(keys.camera_photo(ctx.bus.ns, ctx.drone_id), PhotoRecord, capacity=64)
-        self._photo_seq = 0
+        self.camera = Camera(ctx)
+        self.scp: ScpPlanner | None = None
+        self._scp_ready = threading.Event()
+        if ctx.cfg.planner == "scp":
+            self.scp = ScpPlanner(self.boxes, SCP_CONFIG, lo_W=lo, hi_W=hi)
+            # Compiling the QPs takes seconds: do it while taking off and flying home.
+            threading.Thread(target=self._warm_up, name="scp-warm-up", daemon=True).start()
         self.yaw = 0.0
+
+    def _warm_up(self) -> None:
+        try:
+            self.scp.warm_up(3)
+        except Exception:  # a cold planner is slower, not wrong
+            log.exception("SCP warm-up failed")
+        finally:
+            self._scp_ready.set()
 
     # ---- life cycle ---------------------------------------------------------------------------
     def run(self) -> int:
@@ -77,9 +100,10 @@ class Photographer:
                 elif isinstance(order, Command) and order.command == "land":
                     self.land()
                     break
+                self.camera.poll()
                 ctx.stop.wait(0.05)
             while not ctx.stop.wait(0.1):
-                pass  # landed in comm: the link keeps delivering what is queued
+                self.camera.poll()  # landed in comm: the link keeps delivering what is queued
         except Stopped:
             pass
         return 0
@@ -110,45 +134,116 @@ class Photographer:
 
     def execute(self, a: Assignment) -> None:
         ctx = self.ctx
-        captured: list[str] = []
+        run = _AssignmentRun(ctx, a)
         ctx.assignment_id = a.assignment_id
-
-        def report(phase: str) -> None:
-            ctx.report(a.assignment_id, phase, tuple(captured), compute_s)
-
-        compute_s = 0.0
-        report("accepted")
+        run.report("accepted")
         t0 = time.perf_counter()
-        views: list[tuple[str, Viewpoint | None]] = [
-            (p.poi_id, viewpoint_for(np.asarray(p.p_W), np.asarray(p.n_W), self.boxes)) for p in a.pois]
-        compute_s = time.perf_counter() - t0
-        here = np.asarray(ctx.vehicle.position_W)
-        ctx.activity = "to_cluster"
-        report("to_cluster")
-        first = True
-        for poi_id, view in views:
+        views: list[tuple[str, np.ndarray, Viewpoint]] = []
+        for p in a.pois:
+            view = viewpoint_for(np.asarray(p.p_W), np.asarray(p.n_W), self.boxes)
             if view is None:
-                log.warning("%s: no viewpoint for %s; skipping it", a.assignment_id, poi_id)
-                continue
+                log.warning("%s: no viewpoint for %s; skipping it", a.assignment_id, p.poi_id)
+            else:
+                views.append((p.poi_id, np.asarray(p.p_W), view))
+        run.compute_s += time.perf_counter() - t0
+        ctx.activity = "to_cluster"
+        run.report("to_cluster")
+        remaining = views
+        if self.scp is not None and views:
+            remaining = self.fly_scp(run, views)
+        if remaining:
+            self.fly_stop_and_go(run, remaining)
+        else:
+            self.go_to(np.asarray(ctx.vehicle.position_W), self.home)
+        ctx.assignment_id = ""
+
+    def fly_scp(self, run: "_AssignmentRun", views: list[tuple[str, np.ndarray, Viewpoint]]
+                ) -> list[tuple[str, np.ndarray, Viewpoint]]:
+        """Fly the cluster on one SCP trajectory; returns the POIs left for stop-and-go (all of
+        them if planning failed, the rest if the flight had to stop for another drone)."""
+        ctx, a = self.ctx, run.assignment
+        self._scp_ready.wait(timeout=30.0)
+        here = np.asarray(ctx.vehicle.position_W)
+        plan = self.scp.plan_cluster(here, self.yaw, [(pid, poi, view) for pid, poi, view in views],
+                                     self.home, np.asarray(a.antenna_W), a.return_radius_m)
+        run.compute_s += plan.compute_s
+        if not plan.ok:
+            log.warning("%s: SCP plan %s (%s); flying stop-and-go instead", a.assignment_id, plan.status.name,
+                        plan.reason)
+            return views
+        log.info("%s: SCP plan %.1f s of flight in %.2f s of compute", a.assignment_id, plan.flight_time_s,
+                 plan.compute_s)
+        leg = Sampled(plan.t_s, plan.p_W, plan.v_W, plan.a_W, plan.yaw_rad, plan.yaw_rate_rad_s)
+        shots = sorted((c.t_s + dt, c.poi_id) for c in plan.captures for dt in SCP_SHOT_OFFSETS_S)
+        last_capture = max(c.t_s for c in plan.captures)
+        state = {"next": 0, "in_cluster": False, "returning": False, "checked": 0.0}
+        t0 = ctx.clock.now_s()
+
+        def tick() -> None:
+            t = ctx.clock.now_s() - t0
+            while state["next"] < len(shots) and shots[state["next"]][0] <= t:
+                if not state["in_cluster"]:
+                    state["in_cluster"] = True
+                    ctx.activity = "in_cluster"
+                    run.report("in_cluster")
+                self.camera.trigger()
+                state["next"] += 1
+            if not state["returning"] and t > last_capture + max(SCP_SHOT_OFFSETS_S):
+                state["returning"] = True
+                self.camera.settle()
+                run.captured = [pid for pid, _p, _v in views if self.camera.shows(pid)]
+                ctx.activity = "returning"
+                run.report("returning")
+            self.camera.poll()
+            if t >= state["checked"]:
+                state["checked"] = t + 0.5
+                ahead = leg.points_ahead(t, 8.0)
+                in_way = [e for p, q in zip(ahead[:-1], ahead[1:]) for e in self.flight.in_way(p, q)]
+                if in_way:
+                    raise _Interrupted(t, in_way)
+
+        try:
+            self.pilot.fly(leg, tick)
+        except _Interrupted as stop:
+            sp = leg.sample(stop.t)
+            brake = sp.p_W + sp.v_W * float(np.linalg.norm(sp.v_W)) / (2.0 * BRAKE_M_S2)
+            self.pilot.hover(brake, sp.yaw_rad)
+            self.yaw = sp.yaw_rad
+            log.info("%s: stopped the SCP flight for %s; going on stop-and-go", a.assignment_id,
+                     ", ".join(e.drone_id for e in stop.entries))
+            self.camera.settle()
+            run.captured = [pid for pid, _p, _v in views if self.camera.shows(pid)]
+            self.pilot.hold_until(brake, sp.yaw_rad, lambda: self.pilot.settled_at(brake, 0.5, 0.2), 5.0)
+            return [v for v in views if v[0] not in run.captured]
+        self.camera.settle()
+        run.captured = [pid for pid, _p, _v in views if self.camera.shows(pid)]
+        self.yaw = float(leg.sample(leg.duration_s).yaw_rad)
+        run.report("completed")  # back inside the return sphere, at rest: the paper's phase 3 end
+        self.go_to(np.asarray(ctx.vehicle.position_W), self.home)  # then on to the waiting slot
+        return []
+
+    def fly_stop_and_go(self, run: "_AssignmentRun", views: list[tuple[str, np.ndarray, Viewpoint]]) -> None:
+        """A* paths between the viewpoints, a stop at each to photograph, then home."""
+        ctx, a = self.ctx, run.assignment
+        here = np.asarray(ctx.vehicle.position_W)
+        for poi_id, _poi, view in views:
             t1 = time.perf_counter()
             path = self.planner.plan(here, view.p_W)
-            compute_s += time.perf_counter() - t1
+            run.compute_s += time.perf_counter() - t1
             if path is None:
                 log.warning("%s: no path to the viewpoint of %s; skipping it", a.assignment_id, poi_id)
                 continue
             self.fly_path(path, view.yaw_rad)
             here = view.p_W
-            if first:
+            if ctx.activity != "in_cluster":
                 ctx.activity = "in_cluster"
-                report("in_cluster")
-                first = False
+                run.report("in_cluster")
             if self.photograph(poi_id, view):
-                captured.append(poi_id)
+                run.captured.append(poi_id)
         ctx.activity = "returning"
-        report("returning")
+        run.report("returning")
         self.go_to(here, self.home)
-        report("completed")
-        ctx.assignment_id = ""
+        run.report("completed")
 
     def go_to(self, a: np.ndarray, b: np.ndarray) -> None:
         path = self.planner.plan(a, b)
@@ -165,30 +260,31 @@ class Photographer:
         """Settle at the viewpoint, take a few shots; True if one shows `poi_id`."""
         self.pilot.hold_until(view.p_W, view.yaw_rad,
                               lambda: self.pilot.settled_at(view.p_W, EPS_POS_M, EPS_VEL_M_S), SETTLE_TIMEOUT_S)
-        got = False
         for _ in range(CAPTURES_PER_POI):
-            photo = self.capture()
-            if photo is not None and any(p.poi_id == poi_id for p in photo.pois):
-                got = True
-            self.pilot.hold_until(view.p_W, view.yaw_rad, lambda: False, CAPTURE_SPACING_S)
-        return got
+            self.camera.trigger()
+            self.pilot.hold_until(view.p_W, view.yaw_rad, lambda: False, CAPTURE_SPACING_S, self.camera.poll)
+        self.camera.settle()
+        return self.camera.shows(poi_id)
 
-    def capture(self) -> PhotoRecord | None:
-        ctx = self.ctx
-        self._photo_seq += 1
-        pid = f"{ctx.drone_id}/p{self._photo_seq:04d}"
-        ctx.bus.publish(keys.camera_capture(ctx.bus.ns, ctx.drone_id),
-                        CaptureRequest(t_s=ctx.clock.now_s(), drone_id=ctx.drone_id, photo_id=pid))
-        deadline = time.monotonic() + PHOTO_WAIT_S
-        while time.monotonic() < deadline:
-            for _key, photo in self._photos.drain():
-                if photo.photo_id == pid:
-                    if photo.pois:
-                        ctx.link.queue("photo", pid, keys.PHOTO, photo)
-                    return photo
-            time.sleep(0.02)
-        log.warning("no photo came back for %s", pid)
-        return None
+
+class _Interrupted(Exception):
+    def __init__(self, t: float, entries: list) -> None:
+        super().__init__("in the way")
+        self.t = t
+        self.entries = entries
+
+
+class _AssignmentRun:
+    """What the photographer tracks while flying one assignment, and its phase reports."""
+
+    def __init__(self, ctx: AgentContext, assignment: Assignment) -> None:
+        self.ctx = ctx
+        self.assignment = assignment
+        self.captured: list[str] = []
+        self.compute_s = 0.0
+
+    def report(self, phase: str) -> None:
+        self.ctx.report(self.assignment.assignment_id, phase, tuple(self.captured), self.compute_s)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

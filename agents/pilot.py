@@ -31,7 +31,7 @@ class Leg(Protocol):
 
 
 class Pilot:
-    def __init__(self, vehicle, clock: SimClock, stop: threading.Event, rate_hz: float = 20.0) -> None:
+    def __init__(self, vehicle, clock: SimClock, stop: threading.Event, rate_hz: float = 50.0) -> None:
         self.vehicle = vehicle
         self.clock = clock
         self.stop = stop

@@ -110,3 +110,36 @@ class Hold:
 
     def sample(self, t: float) -> Setpoint:
         return Setpoint(self.p.copy(), np.zeros(3), np.zeros(3), self.yaw, 0.0)
+
+
+class Sampled:
+    """A planned trajectory given as time-stamped samples (e.g. the SCP planner's), interpolated."""
+
+    def __init__(self, t_s: np.ndarray, p_W: np.ndarray, v_W: np.ndarray, a_W: np.ndarray, yaw_rad: np.ndarray,
+                 yaw_rate_rad_s: np.ndarray) -> None:
+        self.t = np.asarray(t_s, float) - float(t_s[0])
+        self.p, self.v, self.a = (np.asarray(x, float) for x in (p_W, v_W, a_W))
+        self.yaw = np.unwrap(np.asarray(yaw_rad, float))
+        self.yaw_rate = np.asarray(yaw_rate_rad_s, float)
+        self.duration_s = float(self.t[-1])
+
+    @property
+    def end_W(self) -> np.ndarray:
+        return self.p[-1]
+
+    def sample(self, t: float) -> Setpoint:
+        if t >= self.duration_s:
+            return Setpoint(self.p[-1].copy(), np.zeros(3), np.zeros(3), wrap_angle(float(self.yaw[-1])), 0.0)
+        k = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 2))
+        f = (max(t, 0.0) - self.t[k]) / (self.t[k + 1] - self.t[k])
+
+        def lerp(x: np.ndarray):
+            return x[k] + f * (x[k + 1] - x[k])
+
+        return Setpoint(lerp(self.p), lerp(self.v), lerp(self.a), wrap_angle(float(lerp(self.yaw))),
+                        float(lerp(self.yaw_rate)))
+
+    def points_ahead(self, t: float, horizon_s: float, step_s: float = 1.0) -> np.ndarray:
+        """Positions from t to t + horizon (for checking the way ahead)."""
+        ts = np.arange(t, min(t + horizon_s, self.duration_s) + 1e-9, step_s)
+        return np.array([self.sample(x).p_W for x in ts]) if len(ts) else self.p[-1:].copy()

@@ -47,7 +47,8 @@ def _run(argv: Sequence[str]) -> int:
     p = OneLineArgumentParser(prog="flocksight run", description="Run a whole mission on this machine.")
     p.add_argument("--scenario", default="mbs", help="bundled name (mbs, powerline, small) or a scenario file")
     p.add_argument("--pois", default=None, help="POI set of the scenario, e.g. 10 or 50")
-    p.add_argument("--planner", choices=PLANNERS, default="astar", help="photographer trajectory planner")
+    p.add_argument("--planner", choices=PLANNERS, default="scp",
+                   help="photographer trajectory planner: scp (default) or astar (stop-and-go baseline)")
     p.add_argument("--speed", type=positive_float_arg, default=4.0, help="sim seconds per wall second (default 4)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random choice (relay loss)")
     p.add_argument("--out", default="results/latest", help="results folder (default results/latest)")

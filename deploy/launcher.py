@@ -54,7 +54,7 @@ class MissionConfig:
     log_level: str = "warning"
     relay_loss: float = 0.0
     progress: bool = True
-    planner: str = "astar"
+    planner: str = "scp"
 
     def __post_init__(self) -> None:
         if not 0.0 < self.speed <= 100.0:

@@ -148,7 +148,7 @@ class MotionLimits:
     vel_max_xy_m_s: float = 8.0  # [m/s] MPC_XY_VEL_MAX: position-error -> velocity clamp
     vel_max_up_m_s: float = 3.0  # [m/s] MPC_Z_VEL_MAX_UP
     vel_max_dn_m_s: float = 1.5  # [m/s] MPC_Z_VEL_MAX_DN
-    tilt_max_rad: float = math.radians(35.0)  # [rad] MPC_TILTMAX_AIR
+    tilt_max_rad: float = math.radians(45.0)  # [rad] MPC_TILTMAX_AIR (PX4's default)
 
 
 @dataclass(slots=True)

@@ -44,7 +44,7 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
               "Climb rate the position feedback may command"),
     ParamSpec("MPC_Z_VEL_MAX_DN", ParamType.REAL32, 1.5, 0.5, 4.0, "m/s",
               "Descent rate the position feedback may command"),
-    ParamSpec("MPC_TILTMAX_AIR", ParamType.REAL32, 35.0, 10.0, 60.0, "deg", "Maximum tilt in flight"),
+    ParamSpec("MPC_TILTMAX_AIR", ParamType.REAL32, 45.0, 10.0, 60.0, "deg", "Maximum tilt in flight"),
     ParamSpec("COM_DISARM_LAND", ParamType.REAL32, 2.0, -1.0, 20.0, "s",
               "Auto-disarm this long after landing; < 0 disables"),
     ParamSpec("COM_OF_LOSS_T", ParamType.REAL32, 1.0, 0.1, 10.0, "s",

@@ -114,7 +114,10 @@ class World:
                             v_W=state.v_W, q_BW=state.q_BW, pois=tuple(shown))
         self.photos += 1
         self.recorder.event(now_s, "photo", drone_id=req.drone_id, photo_id=req.photo_id,
-                            pois={p.poi_id: round(p.q, 3) for p in shown})
+                            pois={p.poi_id: round(p.q, 3) for p in shown},
+                            terms={p.poi_id: [round(p.q_blur, 3), round(p.q_res, 3), round(p.q_area, 3)]
+                                   for p in shown},
+                            speed_m_s=round(float(np.linalg.norm(state.v_W)), 3))
         self.bus.publish(keys.camera_photo(self.bus.ns, req.drone_id), photo)
 
     def report(self) -> dict:

@@ -55,3 +55,19 @@ def test_a_finished_run_is_at_rest_with_no_acceleration_feed_forward():
         end = run.sample(run.duration_s)
         assert np.allclose(end.p_W, [length, 0, 0]) and np.allclose(end.v_W, 0) and np.allclose(end.a_W, 0)
         assert np.allclose(run.sample(run.duration_s - 1e-3).a_W, [-2, 0, 0])
+
+
+def test_sampled_trajectory_interpolates_and_ends_at_rest():
+    from agents.trajectory import Sampled
+    t = np.array([0.0, 1.0, 2.0])
+    p = np.array([[0, 0, 5], [1, 0, 5], [2, 0, 5]], float)
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 0]], float)
+    yaw = np.array([3.0, -3.0, -3.0])  # across +-pi: the short way round
+    leg = Sampled(t, p, v, np.zeros((3, 3)), yaw, np.zeros(3))
+    assert leg.duration_s == 2.0
+    mid = leg.sample(0.5)
+    assert np.allclose(mid.p_W, [0.5, 0, 5]) and np.allclose(mid.v_W, [0.5, 0, 0])
+    assert abs(abs(mid.yaw_rad) - math.pi) < 0.2  # between 3.0 and -3.0 through pi, not through 0
+    end = leg.sample(5.0)
+    assert np.allclose(end.p_W, [2, 0, 5]) and np.allclose(end.v_W, 0)
+    assert leg.points_ahead(0.0, 10.0).shape == (3, 3)
