@@ -9,6 +9,7 @@ import argparse
 import logging
 import re
 import threading
+import time
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -20,7 +21,7 @@ from protocol.errors import ConfigError
 from protocol.geometry import OrientedBox, yaw_of_quat
 from protocol.keys import RunNamespace
 from protocol import keys
-from protocol.messages import DRONE_ID_PATTERN, AssignmentProgress, DroneStatus
+from protocol.messages import DRONE_ID_PATTERN, AgentReady, AssignmentProgress, DroneStatus
 from protocol.runtime import OneLineArgumentParser, add_common_args, run_main, setup_logging, stop_on_signals, \
     wait_for_clock
 from protocol.scenario import Scenario, load_scenario, role_of
@@ -64,6 +65,7 @@ class AgentContext:
     assignment_id: str = ""
     coverage_done: bool = False
     reports: int = 0
+    prepared: object = None  # what the agent's `prepare` hook built before the clock started
 
 
     @property
@@ -114,8 +116,10 @@ def build_parser(role: str, doc: str) -> argparse.ArgumentParser:
     return parser
 
 
-def agent_main(role: str, doc: str, argv: Sequence[str] | None,
-               body: Callable[[AgentContext], int]) -> int:
+def agent_main(role: str, doc: str, argv: Sequence[str] | None, body: Callable[[AgentContext], int],
+               prepare: Callable[[AgentConfig, Scenario], object] | None = None) -> int:
+    """Run an agent: `prepare` (slow set-up, e.g. compiling a planner) runs before the mission
+    clock starts and announces the agent ready; `body` then flies the mission."""
     args = build_parser(role, doc).parse_args(argv)
 
     def run() -> int:
@@ -132,11 +136,15 @@ def agent_main(role: str, doc: str, argv: Sequence[str] | None,
         stop = stop_on_signals()
         from agents.vehicle import Vehicle  # MAVSDK loads only once the arguments are known good
         with open_bus(BusConfig(router_endpoint=cfg.router), RunNamespace(cfg.run)) as bus:
-            clock = wait_for_clock(bus, stop)
+            t0 = time.perf_counter()
+            prepared = prepare(cfg, scenario) if prepare is not None else None
+            ready = AgentReady(t_s=0.0, drone_id=cfg.drone_id, prepare_s=time.perf_counter() - t0)
+            clock = wait_for_clock(bus, stop, while_waiting=lambda: bus.publish(keys.ready(bus.ns, cfg.drone_id), ready))
             vehicle = Vehicle.connect(cfg.mavlink_port, timeout_s=cfg.connect_timeout_s)
             ctx: AgentContext | None = None
             try:
-                ctx = AgentContext(cfg, scenario, bus, clock, vehicle, link=None, stop=stop)  # type: ignore[arg-type]
+                ctx = AgentContext(cfg, scenario, bus, clock, vehicle, link=None, stop=stop,  # type: ignore[arg-type]
+                                   prepared=prepared)
                 ctx.link = GcsLink(bus, cfg.drone_id, clock, ctx.status).start()
                 return body(ctx)
             finally:

@@ -14,26 +14,25 @@ from __future__ import annotations
 
 import logging
 import sys
-import threading
 import time
 from typing import Sequence
 
 import numpy as np
 
 from agents.camera import Camera
-from agents.node import AgentContext, agent_main, known_boxes
+from agents.node import AgentConfig, AgentContext, agent_main, known_boxes
 from agents.pilot import Pilot
 from agents.planners.astar import PathPlanner, PlanningError
 from agents.planners.scp import ScpConfig, ScpPlanner
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
-from agents.trajectory import Sampled
+from agents.trajectory import BrakeAlong, Sampled
 from agents.traffic_flight import TrafficAwareFlight
 from agents.vehicle import Setpoint
 from protocol import keys
 from protocol.runtime import Stopped
 from protocol.geometry import yaw_of_quat
 from protocol.messages import Assignment, Command
-from protocol.scenario import home_slots
+from protocol.scenario import Scenario, home_slots
 
 log = logging.getLogger(__name__)
 
@@ -45,8 +44,11 @@ EPS_VEL_M_S = 0.1  # [m/s] and this slow (paper: eps_vel)
 SETTLE_TIMEOUT_S = 8.0  # [s] capture anyway after hovering this long
 CAPTURES_PER_POI = 3  # [-] shots per viewpoint, the best one counts
 CAPTURE_SPACING_S = 0.3  # [s]
-SCP_SHOT_OFFSETS_S = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3)  # [s] a burst round each planned capture
+SCP_CAPTURE_HOLD_S = 1.2  # [s] pause at each planned capture
+SCP_ATTEMPTS = 3  # [-] SCP plans per assignment (a flight stopped for another drone is re-planned)
+SCP_SHOT_OFFSETS_S = (0.0, 0.4, 0.6, 0.8, 1.0, 1.2)  # [s] shots from the start of each pause
 BRAKE_M_S2 = 4.0  # [m/s^2] when an SCP flight stops short for another drone
+SCP_LOOKAHEAD_S = 5.0  # [s] of the plan checked for other drones in the way
 # Plan with 1.37 g of thrust: level flight then tilts at most ~43 deg, inside the autopilot's 45 deg
 # limit (MPC_TILTMAX_AIR), which leaves the controller authority to track the plan closely.
 SCP_CONFIG = ScpConfig(thrust_max_n=28.0)
@@ -58,28 +60,13 @@ class Photographer:
         s = ctx.scenario
         self.home = np.asarray(home_slots(s, ctx.cfg.team)[ctx.drone_id])  # the GCS's slots too
         self.boxes = known_boxes(s)
-        lo = np.asarray(s.workspace_min_W) - 25.0
-        hi = np.asarray(s.workspace_max_W) + 25.0
-        lo[2], hi[2] = 0.0, max(hi[2], 10.0)
-        self.planner = PathPlanner(self.boxes, lo, hi, margin_m=2.0, resolution_m=2.0)
+        lo, hi = planning_bounds(s)
+        self.planner = PathPlanner(self.boxes, lo, hi, margin_m=2.0, resolution_m=2.0)  # also the SCP guide
         self.pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
         self.flight = TrafficAwareFlight(ctx, self.pilot, self.planner, CRUISE_M_S, ACCEL_M_S2)
         self.camera = Camera(ctx)
-        self.scp: ScpPlanner | None = None
-        self._scp_ready = threading.Event()
-        if ctx.cfg.planner == "scp":
-            self.scp = ScpPlanner(self.boxes, SCP_CONFIG, lo_W=lo, hi_W=hi)
-            # Compiling the QPs takes seconds: do it while taking off and flying home.
-            threading.Thread(target=self._warm_up, name="scp-warm-up", daemon=True).start()
+        self.scp: ScpPlanner | None = ctx.prepared if isinstance(ctx.prepared, ScpPlanner) else None
         self.yaw = 0.0
-
-    def _warm_up(self) -> None:
-        try:
-            self.scp.warm_up(3)
-        except Exception:  # a cold planner is slower, not wrong
-            log.exception("SCP warm-up failed")
-        finally:
-            self._scp_ready.set()
 
     # ---- life cycle ---------------------------------------------------------------------------
     def run(self) -> int:
@@ -149,20 +136,28 @@ class Photographer:
         ctx.activity = "to_cluster"
         run.report("to_cluster")
         remaining = views
-        if self.scp is not None and views:
-            remaining = self.fly_scp(run, views)
+        for _attempt in range(SCP_ATTEMPTS if self.scp is not None else 0):
+            remaining, interrupted = self.fly_scp(run, remaining)
+            if not interrupted or not remaining:
+                break
+            # Stopped for another drone: wait for the way to the next viewpoint, then plan afresh.
+            here = np.asarray(ctx.vehicle.position_W)
+            self.flight.wait_for_way(here, remaining[0][2].p_W, self.yaw)
         if remaining:
             self.fly_stop_and_go(run, remaining)
-        else:
+        elif not run.completed:  # every POI shot, but the flight home was cut short
+            if ctx.activity != "returning":
+                ctx.activity = "returning"
+                run.report("returning")
             self.go_to(np.asarray(ctx.vehicle.position_W), self.home)
+            run.report("completed")
         ctx.assignment_id = ""
 
     def fly_scp(self, run: "_AssignmentRun", views: list[tuple[str, np.ndarray, Viewpoint]]
-                ) -> list[tuple[str, np.ndarray, Viewpoint]]:
-        """Fly the cluster on one SCP trajectory; returns the POIs left for stop-and-go (all of
-        them if planning failed, the rest if the flight had to stop for another drone)."""
+                ) -> tuple[list[tuple[str, np.ndarray, Viewpoint]], bool]:
+        """Fly the POIs on one SCP trajectory and home. Returns the POIs still to photograph and
+        whether the flight stopped short for another drone (all of them, False: planning failed)."""
         ctx, a = self.ctx, run.assignment
-        self._scp_ready.wait(timeout=30.0)
         here = np.asarray(ctx.vehicle.position_W)
         plan = self.scp.plan_cluster(here, self.yaw, [(pid, poi, view) for pid, poi, view in views],
                                      self.home, np.asarray(a.antenna_W), a.return_radius_m)
@@ -170,34 +165,36 @@ class Photographer:
         if not plan.ok:
             log.warning("%s: SCP plan %s (%s); flying stop-and-go instead", a.assignment_id, plan.status.name,
                         plan.reason)
-            return views
+            return views, False
         log.info("%s: SCP plan %.1f s of flight in %.2f s of compute", a.assignment_id, plan.flight_time_s,
                  plan.compute_s)
-        leg = Sampled(plan.t_s, plan.p_W, plan.v_W, plan.a_W, plan.yaw_rad, plan.yaw_rate_rad_s)
-        shots = sorted((c.t_s + dt, c.poi_id) for c in plan.captures for dt in SCP_SHOT_OFFSETS_S)
-        last_capture = max(c.t_s for c in plan.captures)
-        state = {"next": 0, "in_cluster": False, "returning": False, "checked": 0.0}
+        # The plan slows to eps_vel at each capture; a short pause there lets the real vehicle,
+        # a little behind its setpoints, come to rest before the shots (sharp photos).
+        leg = Sampled(plan.t_s, plan.p_W, plan.v_W, plan.a_W, plan.yaw_rad, plan.yaw_rate_rad_s,
+                      holds=[(c.t_s, SCP_CAPTURE_HOLD_S) for c in plan.captures])
+        shots = sorted((leg.shifted(c.t_s) + dt, c.poi_id) for c in plan.captures for dt in SCP_SHOT_OFFSETS_S)
+        last_capture = max(t for t, _pid in shots)
+        state = {"next": 0, "returning": False, "checked": 0.0}
         t0 = ctx.clock.now_s()
 
         def tick() -> None:
             t = ctx.clock.now_s() - t0
             while state["next"] < len(shots) and shots[state["next"]][0] <= t:
-                if not state["in_cluster"]:
-                    state["in_cluster"] = True
+                if ctx.activity != "in_cluster":
                     ctx.activity = "in_cluster"
                     run.report("in_cluster")
                 self.camera.trigger()
                 state["next"] += 1
-            if not state["returning"] and t > last_capture + max(SCP_SHOT_OFFSETS_S):
+            if not state["returning"] and t > last_capture:
                 state["returning"] = True
                 self.camera.settle()
-                run.captured = [pid for pid, _p, _v in views if self.camera.shows(pid)]
+                run.captured = sorted(set(run.captured) | {pid for pid, _p, _v in views if self.camera.shows(pid)})
                 ctx.activity = "returning"
                 run.report("returning")
             self.camera.poll()
             if t >= state["checked"]:
                 state["checked"] = t + 0.5
-                ahead = leg.points_ahead(t, 8.0)
+                ahead = leg.points_ahead(t, SCP_LOOKAHEAD_S)
                 in_way = [e for p, q in zip(ahead[:-1], ahead[1:]) for e in self.flight.in_way(p, q)]
                 if in_way:
                     raise _Interrupted(t, in_way)
@@ -205,22 +202,23 @@ class Photographer:
         try:
             self.pilot.fly(leg, tick)
         except _Interrupted as stop:
-            sp = leg.sample(stop.t)
-            brake = sp.p_W + sp.v_W * float(np.linalg.norm(sp.v_W)) / (2.0 * BRAKE_M_S2)
-            self.pilot.hover(brake, sp.yaw_rad)
+            # Brake on the planned path itself (it is clear of the structure; straight ahead may not be).
+            brake = BrakeAlong(leg, stop.t, BRAKE_M_S2)
+            self.pilot.fly(brake, self.camera.poll)
+            sp = brake.sample(brake.duration_s)
             self.yaw = sp.yaw_rad
-            log.info("%s: stopped the SCP flight for %s; going on stop-and-go", a.assignment_id,
-                     ", ".join(e.drone_id for e in stop.entries))
+            log.info("%s: stopped the SCP flight for %s", a.assignment_id, ", ".join(e.drone_id for e in stop.entries))
             self.camera.settle()
-            run.captured = [pid for pid, _p, _v in views if self.camera.shows(pid)]
-            self.pilot.hold_until(brake, sp.yaw_rad, lambda: self.pilot.settled_at(brake, 0.5, 0.2), 5.0)
-            return [v for v in views if v[0] not in run.captured]
+            run.captured = sorted(set(run.captured) | {pid for pid, _p, _v in views if self.camera.shows(pid)})
+            self.pilot.hold_until(sp.p_W, sp.yaw_rad, lambda: self.pilot.settled_at(sp.p_W, 0.5, 0.2), 5.0)
+            return [v for v in views if v[0] not in run.captured], True
         self.camera.settle()
-        run.captured = [pid for pid, _p, _v in views if self.camera.shows(pid)]
+        run.captured = sorted(set(run.captured) | {pid for pid, _p, _v in views if self.camera.shows(pid)})
         self.yaw = float(leg.sample(leg.duration_s).yaw_rad)
         run.report("completed")  # back inside the return sphere, at rest: the paper's phase 3 end
+        run.completed = True
         self.go_to(np.asarray(ctx.vehicle.position_W), self.home)  # then on to the waiting slot
-        return []
+        return [], False
 
     def fly_stop_and_go(self, run: "_AssignmentRun", views: list[tuple[str, np.ndarray, Viewpoint]]) -> None:
         """A* paths between the viewpoints, a stop at each to photograph, then home."""
@@ -244,6 +242,7 @@ class Photographer:
         run.report("returning")
         self.go_to(here, self.home)
         run.report("completed")
+        run.completed = True
 
     def go_to(self, a: np.ndarray, b: np.ndarray) -> None:
         path = self.planner.plan(a, b)
@@ -282,13 +281,36 @@ class _AssignmentRun:
         self.assignment = assignment
         self.captured: list[str] = []
         self.compute_s = 0.0
+        self.completed = False
 
     def report(self, phase: str) -> None:
         self.ctx.report(self.assignment.assignment_id, phase, tuple(self.captured), self.compute_s)
 
 
+def planning_bounds(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """The box the planners' grids cover: the workspace and 25 m round it, from the ground up."""
+    lo = np.asarray(scenario.workspace_min_W) - 25.0
+    hi = np.asarray(scenario.workspace_max_W) + 25.0
+    lo[2], hi[2] = 0.0, max(hi[2], 10.0)
+    return lo, hi
+
+
+def prepare(cfg: AgentConfig, scenario: Scenario) -> ScpPlanner | None:
+    """Before the mission clock runs: build the SCP planner and compile its QPs (seconds of CPU
+    that would otherwise be taken out of the first assignment)."""
+    if cfg.planner != "scp":
+        return None
+    lo, hi = planning_bounds(scenario)
+    planner = ScpPlanner(known_boxes(scenario), SCP_CONFIG, lo_W=lo, hi_W=hi)
+    try:
+        log.info("SCP warm-up: %.1f s", planner.warm_up(3))
+    except Exception:  # a cold planner is slower, not wrong
+        log.exception("SCP warm-up failed")
+    return planner
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    return agent_main("photographer", __doc__, argv, lambda ctx: Photographer(ctx).run())
+    return agent_main("photographer", __doc__, argv, lambda ctx: Photographer(ctx).run(), prepare)
 
 
 if __name__ == "__main__":

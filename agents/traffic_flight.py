@@ -57,7 +57,7 @@ class TrafficAwareFlight:
         while i < len(legs):
             leg = legs[i]
             start = leg.sample(0.0)
-            blocked = self._wait(start.p_W, leg.end_W, start.yaw_rad, on_tick)
+            blocked = self.wait_for_way(start.p_W, leg.end_W, start.yaw_rad, on_tick)
             if blocked and detour:
                 around = self._path_around(start.p_W, path[-1], blocked)
                 if around is not None:
@@ -100,8 +100,8 @@ class TrafficAwareFlight:
 
         self.pilot.fly(leg, tick)
 
-    def _wait(self, a: np.ndarray, b: np.ndarray, yaw_rad: float, on_tick: Callable[[], None] | None
-              ) -> list[TrafficEntry]:
+    def wait_for_way(self, a: np.ndarray, b: np.ndarray, yaw_rad: float,
+                     on_tick: Callable[[], None] | None = None) -> list[TrafficEntry]:
         """Hover at a while someone we owe the way is near a -> b; the drones still there after the
         patience (empty if the way cleared)."""
         t0 = self.ctx.clock.now_s()

@@ -116,12 +116,19 @@ class Sampled:
     """A planned trajectory given as time-stamped samples (e.g. the SCP planner's), interpolated."""
 
     def __init__(self, t_s: np.ndarray, p_W: np.ndarray, v_W: np.ndarray, a_W: np.ndarray, yaw_rad: np.ndarray,
-                 yaw_rate_rad_s: np.ndarray) -> None:
+                 yaw_rate_rad_s: np.ndarray, holds: list[tuple[float, float]] | None = None) -> None:
+        """`holds`: (t_s of the plan, seconds) pauses spliced in: the setpoint stays at that point,
+        at rest, for that long (to let the vehicle settle at a capture); later samples move on."""
         self.t = np.asarray(t_s, float) - float(t_s[0])
         self.p, self.v, self.a = (np.asarray(x, float) for x in (p_W, v_W, a_W))
         self.yaw = np.unwrap(np.asarray(yaw_rad, float))
         self.yaw_rate = np.asarray(yaw_rate_rad_s, float)
-        self.duration_s = float(self.t[-1])
+        self.holds = sorted(holds or [])
+        self.duration_s = float(self.t[-1]) + sum(h for _t, h in self.holds)
+
+    def shifted(self, t_plan_s: float) -> float:
+        """When a moment of the plan comes, once the holds before it are spliced in."""
+        return t_plan_s + sum(h for t, h in self.holds if t < t_plan_s)
 
     @property
     def end_W(self) -> np.ndarray:
@@ -130,6 +137,17 @@ class Sampled:
     def sample(self, t: float) -> Setpoint:
         if t >= self.duration_s:
             return Setpoint(self.p[-1].copy(), np.zeros(3), np.zeros(3), wrap_angle(float(self.yaw[-1])), 0.0)
+        offset = 0.0
+        for t_hold, hold_s in self.holds:
+            if t < t_hold + offset:
+                break
+            if t < t_hold + offset + hold_s:
+                at = self._interpolate(t_hold)
+                return Setpoint(at.p_W, np.zeros(3), np.zeros(3), at.yaw_rad, 0.0)
+            offset += hold_s
+        return self._interpolate(t - offset)
+
+    def _interpolate(self, t: float) -> Setpoint:
         k = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 2))
         f = (max(t, 0.0) - self.t[k]) / (self.t[k + 1] - self.t[k])
 
@@ -143,3 +161,32 @@ class Sampled:
         """Positions from t to t + horizon (for checking the way ahead)."""
         ts = np.arange(t, min(t + horizon_s, self.duration_s) + 1e-9, step_s)
         return np.array([self.sample(x).p_W for x in ts]) if len(ts) else self.p[-1:].copy()
+
+
+class BrakeAlong:
+    """Stop on a planned trajectory's own path: from `t_stop_s` on, the speed along the plan ramps
+    down to zero at `decel_m_s2`, so the vehicle stays on the (collision-free) planned path
+    instead of braking straight ahead."""
+
+    def __init__(self, plan: Sampled, t_stop_s: float, decel_m_s2: float) -> None:
+        self.plan = plan
+        self.t0 = t_stop_s
+        speed = float(np.linalg.norm(plan.sample(t_stop_s).v_W))
+        self.ramp_s = max(speed / decel_m_s2, 1e-3)
+        self.duration_s = self.ramp_s
+
+    def _tau(self, s: float) -> tuple[float, float]:
+        """Plan time reached after s seconds of braking, and the speed scale then."""
+        s = min(max(s, 0.0), self.ramp_s)
+        return self.t0 + s - s * s / (2.0 * self.ramp_s), 1.0 - s / self.ramp_s
+
+    @property
+    def end_W(self) -> np.ndarray:
+        return self.plan.sample(self._tau(self.ramp_s)[0]).p_W
+
+    def sample(self, t: float) -> Setpoint:
+        tau, k = self._tau(t)
+        sp = self.plan.sample(tau)
+        if t >= self.ramp_s:
+            return Setpoint(sp.p_W, np.zeros(3), np.zeros(3), sp.yaw_rad, 0.0)
+        return Setpoint(sp.p_W, k * sp.v_W, k * k * sp.a_W - sp.v_W / self.ramp_s, sp.yaw_rad, k * sp.yaw_rate_rad_s)

@@ -1,7 +1,8 @@
 """Starts a whole mission on this machine as separate processes, watches it, tears it down.
 
-Order: router+relay (on a free port it reports), world (the clock), GCS, then per drone its
-autopilot (own MAVLink port) and its agent. Every child runs in its own session, so a Ctrl-C at
+Order: router+relay (on a free port it reports), GCS, per drone its autopilot (own MAVLink port)
+and its agent; once every agent reports ready (planners compiled), the world, whose start starts
+the sim clock. Every child runs in its own session, so a Ctrl-C at
 the terminal reaches only the launcher, which then stops the children in reverse order (SIGTERM,
 then SIGKILL after a grace period), by the PIDs it started. If a child dies before the mission
 ends, the launcher names it, tears everything down and fails.
@@ -25,7 +26,7 @@ from protocol import keys
 from protocol.bus import BusConfig, open_bus
 from protocol.errors import ConfigError, FlockSightError
 from protocol.keys import RunNamespace
-from protocol.messages import MissionStatus
+from protocol.messages import AgentReady, MissionStatus
 from protocol.scenario import Scenario, poi_id, role_of
 from protocol.ports import free_udp_port
 from protocol.runtime import write_json_atomic
@@ -35,6 +36,7 @@ log = logging.getLogger(__name__)
 
 _TERM_GRACE_S = 8.0  # [wall s] between SIGTERM and SIGKILL
 _READY_TIMEOUT_S = 20.0  # [wall s] for the router to report its endpoint
+_READY_WAIT_S = 300.0  # [wall s] for every agent to prepare
 
 
 class LaunchError(FlockSightError):
@@ -106,8 +108,6 @@ class Launcher:
         self.router_endpoint = self._read_ready(router)
         common += ["--router", self.router_endpoint]
         pois = ["--pois", cfg.poi_set] if cfg.poi_set else []
-        self._spawn("world", "sim.world", common + ["--scenario", scenario_path, "--speed", str(cfg.speed),
-                                                    "--out", str(cfg.out_dir)] + pois)
         team = ",".join(cfg.team)
         self._spawn("gcs", "gcs", common + ["--scenario", scenario_path, "--team", team, "--out", str(cfg.out_dir),
                                             "--mission-timeout", str(cfg.mission_timeout_s)])
@@ -122,6 +122,26 @@ class Launcher:
             self._spawn(drone_id, f"agents.{role_of(drone_id)}",
                         common + ["--id", drone_id, "--mavlink-port", str(port), "--scenario", scenario_path,
                                   "--team", team] + planner)
+        # The clock starts with the world: only once every agent has prepared (e.g. compiled its
+        # planner), so no drone spends mission time getting ready.
+        self._wait_until_ready()
+        self._spawn("world", "sim.world", common + ["--scenario", scenario_path, "--speed", str(cfg.speed),
+                                                    "--out", str(cfg.out_dir)] + pois)
+
+    def _wait_until_ready(self) -> None:
+        waiting = set(self.cfg.team)
+        t0 = time.time()
+        with open_bus(BusConfig(router_endpoint=self.router_endpoint), RunNamespace(self.run_id)) as bus:
+            inbox = bus.subscribe(keys.ready(bus.ns, "*"), AgentReady, capacity=64)
+            while waiting:
+                for _key, msg in inbox.drain():
+                    waiting.discard(msg.drone_id)
+                self._check_children()
+                if time.time() - t0 > _READY_WAIT_S:
+                    raise LaunchError(f"{', '.join(sorted(waiting))} not ready after {_READY_WAIT_S:.0f} s")
+                time.sleep(0.1)
+        if self.cfg.progress:
+            print(f"  every agent ready after {time.time() - t0:.1f} s; starting the clock", flush=True)
 
     def _read_ready(self, router: Child) -> str:
         assert router.popen.stdout is not None
@@ -138,6 +158,13 @@ class Launcher:
             raise LaunchError(f"router did not start (see {self.cfg.out_dir / 'logs' / 'router.log'})")
         return result[0].split(" ", 1)[1]
 
+    def _check_children(self) -> None:
+        for child in self.children:
+            code = child.popen.poll()
+            if code is not None and not child.expected_exit:
+                raise LaunchError(f"{child.name} exited with code {code} before the mission ended "
+                                  f"(log: {self.cfg.out_dir / 'logs' / (child.name + '.log')})")
+
     def watch(self, stop: threading.Event) -> MissionStatus | None:
         """Follow the GCS's status until the mission ends; raise LaunchError if a child dies."""
         cfg = self.cfg
@@ -148,11 +175,7 @@ class Launcher:
             while not stop.is_set():
                 for _key, status in inbox.drain():
                     self.last_status = status
-                for child in self.children:
-                    code = child.popen.poll()
-                    if code is not None and not child.expected_exit:
-                        raise LaunchError(f"{child.name} exited with code {code} before the mission ended "
-                                          f"(log: {cfg.out_dir / 'logs' / (child.name + '.log')})")
+                self._check_children()
                 st = self.last_status
                 now = time.time()
                 if cfg.progress and st is not None and now >= next_print:
@@ -216,6 +239,7 @@ def summarize(cfg: MissionConfig, run_id: str, exit_codes: dict[str, int | None]
     quality = sum(p["best_q"] for p in pois)
     first_det, first_to, last_ret = (ledger.get("first_detection_s"), ledger.get("first_takeoff_s"),
                                      ledger.get("last_return_s"))
+    last_photo = ledger.get("last_photographer_return_s")
     assignments = ledger.get("assignments", [])
     series = world.get("separation_series", [])
     means = [row[2] for row in series if row[2] is not None]
@@ -237,7 +261,9 @@ def summarize(cfg: MissionConfig, run_id: str, exit_codes: dict[str, int | None]
         "seed": cfg.seed,
         "score": quality / len(truth) if truth else 0.0,
         "pois_credited": sum(1 for p in pois if p["best_q"] > 0),
-        "scoring_duration_s": (last_ret - first_det) if first_det is not None and last_ret is not None else None,
+        # Scoring: first detection -> the photographers' last return home (the score is final then).
+        # Mission: first take-off -> the last drone home, explorers included.
+        "scoring_duration_s": (last_photo - first_det) if first_det is not None and last_photo is not None else None,
         "mission_duration_s": (last_ret - first_to) if first_to is not None and last_ret is not None else None,
         "collisions": len(world.get("collisions", [])),
         "collision_events": world.get("collisions", []),

@@ -3,7 +3,7 @@
 `GcsCore` takes decoded messages and the sim time and returns what to send (`Outgoing`); the GCS
 node (gcs/node.py) does the bus, the outbox and the ledger file. Rules, per the paper:
 - POIs accumulate until at least `cluster_size` are pending (any number once every explorer has
-  finished its coverage), then they are clustered, each cluster ordered as an open-path TSP from
+  finished its coverage, or once the oldest has waited `max_wait_s`), then they are clustered, each cluster ordered as an open-path TSP from
   the photographer, and given to the nearest available photographer (in comm and idle).
 - No cluster goes out while any of its POIs lies within `exclusion_radius_m` of a POI another
   photographer is working on, so two photographers never share a viewpoint's airspace.
@@ -42,12 +42,13 @@ class GcsConfig:
     mission_timeout_s: float = 3600.0  # [s] sim time after which the mission is wound up
     land_grace_s: float = 180.0  # [s] after the land orders, end anyway after this
     exclusion_radius_m: float = 12.0  # [m] no two photographers work on POIs closer than this
+    max_wait_s: float = 45.0  # [s] a POI pending this long goes out even in a partial cluster
 
     def __post_init__(self) -> None:
         if not 1 <= self.cluster_size <= 64:
             raise ConfigError(f"gcs.cluster_size: must be in [1, 64], got {self.cluster_size}")
         for name in ("comm_timeout_s", "ack_timeout_s", "assignment_timeout_s", "photo_wait_s",
-                     "mission_timeout_s", "land_grace_s", "exclusion_radius_m"):
+                     "mission_timeout_s", "land_grace_s", "exclusion_radius_m", "max_wait_s"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"gcs.{name}: must be > 0, got {getattr(self, name)}")
         if self.max_attempts < 1:
@@ -231,7 +232,11 @@ class GcsCore:
         pending = [p for p in self.pois.values() if p.state == "pending"]
         if not pending:
             return []
-        threshold = 1 if self.exploration_done() else self.cfg.cluster_size
+        # A full cluster, or any number once exploration is done or the oldest pending POI has waited
+        # `max_wait_s` (no photographer should idle while POIs wait for company that may not come).
+        oldest = min(p.detected_s for p in pending)
+        patient = now_s - oldest < self.cfg.max_wait_s
+        threshold = self.cfg.cluster_size if patient and not self.exploration_done() else 1
         if len(pending) < threshold:
             return []
         free = {d: np.asarray(r.status.p_W) for d, r in self.drones.items() if self._available(r, now_s)}
@@ -366,8 +371,10 @@ class GcsCore:
         first_detection = min((p.detected_s for p in self.pois.values()), default=None)
         takeoffs = [r.takeoff_s if r.takeoff_s is not None else r.first_in_air_s for r in self.drones.values()
                     if r.takeoff_s is not None or r.first_in_air_s is not None]
-        returns = [a.phases["completed"] for a in self.assignments.values() if "completed" in a.phases]
-        returns += [r.returned_s for r in self.drones.values() if r.returned_s is not None]
+        # Photographers return home at the end of each assignment (the paper's phase 3); the score
+        # is final at their last return. Explorers return after their coverage.
+        photo_returns = [a.phases["completed"] for a in self.assignments.values() if "completed" in a.phases]
+        returns = photo_returns + [r.returned_s for r in self.drones.values() if r.returned_s is not None]
         return {
             "state": self.state,
             "end_reason": self.end_reason,
@@ -375,6 +382,7 @@ class GcsCore:
             "first_detection_s": first_detection,
             "first_takeoff_s": min(takeoffs, default=None),
             "last_return_s": max(returns, default=None),
+            "last_photographer_return_s": max(photo_returns, default=None),
             "quality_sum": self.quality_sum(),
             "pois": [{"poi_id": p.poi_id, "p_W": list(p.p_W), "n_W": list(p.n_W), "state": p.state,
                       "detected_s": p.detected_s, "reported_by": p.reported_by, "attempts": p.attempts,

@@ -77,6 +77,10 @@ def gcs_out(ns: RunNamespace, drone_id: str, topic: str) -> str:
     return f"{ns.root}/gcs/out/{drone_id}/{topic}"
 
 
+def ready(ns: RunNamespace, drone_id: str) -> str:
+    return f"{ns.root}/ready/{drone_id}"
+
+
 def gcs_status(ns: RunNamespace) -> str:
     return f"{ns.root}/gcs/status"
 

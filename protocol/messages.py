@@ -247,6 +247,18 @@ class MissionStatus:
 
 
 @dataclass(frozen=True, slots=True)
+class AgentReady:
+    """An agent has finished preparing (loading its planner, compiling its QPs) and waits for the
+    mission clock; on `ready/<id>`. The launcher starts the world (and the clock) once every agent
+    of the team is ready."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s] sim time, 0 while no clock runs yet
+    drone_id: str = _drone_id()  # [-]
+    prepare_s: float = field(default=0.0, metadata=_m(rng=(0.0, 1.0e4)))  # [s] wall time it took
+
+
+@dataclass(frozen=True, slots=True)
 class LinkCount:
     """Relay counters for one drone's link."""
 
@@ -269,5 +281,5 @@ class RelayStats:
 
 MESSAGE_TYPES: tuple[type, ...] = (
     ClockInfo, VehicleState, DroneStatus, PoiDetections, Assignment, AssignmentProgress,
-    CaptureRequest, PhotoRecord, Ack, Command, MissionStatus, RelayStats, Traffic,
+    CaptureRequest, PhotoRecord, Ack, Command, MissionStatus, RelayStats, Traffic, AgentReady,
 )

@@ -107,15 +107,21 @@ def stop_on_signals() -> threading.Event:
     return stop
 
 
-def wait_for_clock(bus: Bus, stop: threading.Event, timeout_s: float = 30.0) -> SimClock:
-    """The run's sim clock, from the world's ClockInfo announcements on the bus."""
+def wait_for_clock(bus: Bus, stop: threading.Event, timeout_s: float = 600.0,
+                   while_waiting: Callable[[], None] | None = None) -> SimClock:
+    """The run's sim clock, from the world's ClockInfo announcements on the bus (the launcher
+    starts the world once every agent is ready, so this can take a while)."""
     inbox = bus.subscribe(keys.clock(bus.ns), ClockInfo, capacity=4)
     deadline = time.monotonic() + timeout_s
+    next_call = 0.0
     try:
         while not stop.is_set() and time.monotonic() < deadline:
             for _key, info in inbox.drain():
                 CLOCK.clock = SimClock(info.epoch_wall_s, info.speed)
                 return CLOCK.clock
+            if while_waiting is not None and time.monotonic() >= next_call:
+                next_call = time.monotonic() + 0.5
+                while_waiting()
             time.sleep(0.02)
     finally:
         inbox.close()

@@ -71,3 +71,38 @@ def test_sampled_trajectory_interpolates_and_ends_at_rest():
     end = leg.sample(5.0)
     assert np.allclose(end.p_W, [2, 0, 5]) and np.allclose(end.v_W, 0)
     assert leg.points_ahead(0.0, 10.0).shape == (3, 3)
+
+
+def test_sampled_holds_splice_a_pause_in():
+    from agents.trajectory import Sampled
+    t = np.array([0.0, 1.0, 2.0])
+    p = np.array([[0, 0, 5], [1, 0, 5], [2, 0, 5]], float)
+    v = np.array([[0, 0, 0], [0.1, 0, 0], [0, 0, 0]], float)
+    leg = Sampled(t, p, v, np.zeros((3, 3)), np.zeros(3), np.zeros(3), holds=[(1.0, 0.5)])
+    assert leg.duration_s == 2.5 and leg.shifted(1.5) == 2.0 and leg.shifted(0.5) == 0.5
+    assert np.allclose(leg.sample(0.5).p_W, [0.5, 0, 5])
+    held = leg.sample(1.25)
+    assert np.allclose(held.p_W, [1, 0, 5]) and np.allclose(held.v_W, 0)
+    assert np.allclose(leg.sample(2.0).p_W, [1.5, 0, 5])  # the plan resumes where it paused
+    assert np.allclose(leg.sample(2.5).p_W, [2, 0, 5])
+
+
+def test_brake_along_stays_on_the_planned_path():
+    from agents.trajectory import BrakeAlong, Sampled
+    # A quarter circle at 4 m/s: braking must follow the curve, not leave it along the tangent.
+    ts = np.linspace(0.0, 10.0, 501)
+    ang = ts * (math.pi / 2) / 10.0
+    r = 12.0  # [m]: 18.8 m of arc in 10 s
+    p = np.column_stack([r * np.sin(ang), r * (1 - np.cos(ang)), np.full_like(ts, 5.0)])
+    v = np.gradient(p, ts, axis=0)
+    plan = Sampled(ts, p, v, np.zeros_like(p), np.zeros_like(ts), np.zeros_like(ts))
+    brake = BrakeAlong(plan, 3.0, 2.0)
+    speed0 = float(np.linalg.norm(plan.sample(3.0).v_W))
+    assert brake.duration_s == pytest.approx(speed0 / 2.0)
+    for t in np.linspace(0.0, brake.duration_s, 20):
+        q = brake.sample(t).p_W
+        assert abs(np.hypot(q[0], q[1] - r) - r) < 0.05  # on the circle
+    end = brake.sample(brake.duration_s + 1.0)
+    assert np.allclose(end.v_W, 0) and np.allclose(end.p_W, brake.end_W)
+    # It stops after half the distance a constant speed would cover in the ramp time.
+    assert np.linalg.norm(brake.end_W - plan.sample(3.0).p_W) == pytest.approx(speed0 * brake.duration_s / 2, rel=0.05)

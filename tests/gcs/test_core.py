@@ -182,3 +182,14 @@ def test_no_cluster_next_to_one_being_worked_on():
     core.on_detections(detections(3.0, *[(f"poi-02{i}", (-60.0 - i, 0, 5)) for i in range(3)]), 3.0)
     out = core.tick(3.0)
     assert len(out) == 1 and [p.poi_id for p in out[0].msg.pois][0].startswith("poi-02")
+
+
+def test_a_lone_poi_goes_out_after_waiting_long_enough():
+    core = make_core(max_wait_s=30.0)
+    core.on_detections(detections(1.0, ("poi-000", (20.0, 0, 5))), 1.0)
+    assert core.tick(20.0) == []  # exploring, 1 < N_C, waited 19 s
+    for d, x in (("photographer-1", -5.0), ("photographer-2", 5.0)):
+        core.on_status(status(d, 32.0, (x, 0.0, 5.0)), 32.0)
+    core.on_status(status("explorer-1", 32.0, activity="exploring"), 32.0)
+    out = core.tick(32.0)
+    assert len(out) == 1 and [p.poi_id for p in out[0].msg.pois] == ["poi-000"]

@@ -23,6 +23,10 @@ class ScpConfig:
     torque_max_n_m: tuple[float, float, float] = (2.0, 2.0, 0.5)  # [N m] body x, y, z
     v_max_m_s: float = 10.0  # [m/s] on every world axis (the paper's box limit)
     omega_max_rad_s: tuple[float, float, float] = (6.0, 6.0, 3.0)  # [rad/s] body rates
+    # [rad] tilt per body axis at the nodes, as |q_x|, |q_y| <= sin(tilt / 2) (q_x^2 + q_y^2 is
+    # sin^2 of half the tilt): the worst case, on a diagonal, is 2 asin(sqrt(2) sin(tilt / 2)),
+    # 43 deg for 30 deg, inside the autopilot's 45 deg limit so the plan stays trackable.
+    tilt_max_rad: float = math.radians(30.0)
     lateral_force: bool = False  # [-] False: f_B = [0, 0, T] (a quadrotor); True: free 3-D body force
     z_min_m: float = 1.0  # [m] never lower than this at a node
     # ---- perception task ----
@@ -67,7 +71,7 @@ class ScpConfig:
     sample_rate_hz: float = 50.0  # [Hz] output samples
 
     def __post_init__(self) -> None:
-        positive = ["thrust_max_n", "v_max_m_s", "eps_pos_m", "eps_vel_m_s", "half_fov_x_rad", "half_fov_y_rad",
+        positive = ["thrust_max_n", "v_max_m_s", "tilt_max_rad", "eps_pos_m", "eps_vel_m_s", "half_fov_x_rad", "half_fov_y_rad",
                     "margin_m", "clearance_m", "long_visit_m", "long_transfer_m", "long_transfer_turn_rad", "verify_step_m", "max_phase_time_s", "min_phase_time_s",
                     "w_time", "w_virtual", "w_slack", "tol_step", "tol_defect_m", "tol_defect", "tol_slack", "tol_time_rel",
                     "solver_eps", "time_budget_s", "sample_rate_hz"]

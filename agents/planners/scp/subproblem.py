@@ -102,6 +102,8 @@ class ScpSubproblem:
         xu = np.full((N, NX), np.inf)
         xl[:, 3:6], xu[:, 3:6] = -cfg.v_max_m_s, cfg.v_max_m_s
         xl[:, 6:10], xu[:, 6:10] = -1.05, 1.05
+        q_tilt = math.sin(min(cfg.tilt_max_rad, math.pi) / 2.0)
+        xl[:, 7:9], xu[:, 7:9] = -q_tilt, q_tilt
         xl[:, 10:13], xu[:, 10:13] = -np.asarray(cfg.omega_max_rad_s), np.asarray(cfg.omega_max_rad_s)
         xl[:, 2] = cfg.z_min_m
         xl[:, 13], xu[:, 13] = 0.0, cfg.max_phase_time_s
