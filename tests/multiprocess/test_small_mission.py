@@ -33,7 +33,7 @@ def test_small_mission_credits_every_poi_and_cleans_up(mission):
     proc, out = mission
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     summary = _load(out, "summary.json")
-    assert summary["pois_total"] == 4 and summary["planner"] == "astar"
+    assert summary["pois_total"] == 4 and summary["planner"] == "scp"
     assert all(p["best_q"] > 0 for p in summary["pois"]), summary["pois"]
     assert summary["score"] == pytest.approx(sum(p["best_q"] for p in summary["pois"]) / 4)
     assert summary["score"] > 0.9

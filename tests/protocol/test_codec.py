@@ -6,7 +6,7 @@ import pytest
 
 from protocol.codec import MAX_MESSAGE_BYTES, decode, encode
 from protocol.errors import DecodeError
-from protocol.messages import (MESSAGE_TYPES, Ack, AssignedPoi, Assignment, AssignmentProgress, CaptureRequest,
+from protocol.messages import (MESSAGE_TYPES, Ack, AgentReady, AssignedPoi, Assignment, AssignmentProgress, CaptureRequest,
                                ClockInfo, Command, DetectedPoi, DroneStatus, LinkCount, MissionStatus, PhotoPoi,
                                PhotoRecord, PoiDetections, RelayStats, Traffic, TrafficEntry,
                                VehicleState)
@@ -35,6 +35,7 @@ SAMPLES = [
     RelayStats(t_s=11.0, links=(LinkCount("explorer-1", 1, 2, 3, 4, True),)),
     Traffic(t_s=12.0, drone_id="photographer-1",
             others=(TrafficEntry("photographer-2", (1.0, 2.0, 3.0), (0.5, 0.0, 0.0), 11.5),)),
+    AgentReady(t_s=0.0, drone_id="photographer-3", prepare_s=6.5),
 ]
 
 

@@ -104,7 +104,8 @@ def test_offboard_position_setpoint_reaches_target(vehicle):
     v.set_position(target, yaw_rad=math.pi / 2)  # face north
     assert wait(lambda: np.linalg.norm(v.position_W - target) < 0.1
                 and np.linalg.norm(v.velocity_W) < 0.1, 15.0), v.position_W
-    assert v.yaw_rad == pytest.approx(math.pi / 2, abs=0.02)
+    # The turn can finish after the move (a quick 45-degree-tilt move beats a 90-degree turn).
+    assert wait(lambda: abs(v.yaw_rad - math.pi / 2) < 0.02, 5.0), v.yaw_rad
     assert v.flight_mode is FlightMode.OFFBOARD
 
 
