@@ -29,7 +29,7 @@ from protocol.scenario import home_slots, role_of
 
 log = logging.getLogger(__name__)
 
-CRUISE_M_S = 6.0  # [m/s] along the coverage ring
+CRUISE_M_S = 8.0  # [m/s] along the coverage ring
 TRANSIT_M_S = 5.0  # [m/s] to and from the ring
 ACCEL_M_S2 = 2.0  # [m/s^2]
 TAKEOFF_ALT_M = 3.0  # [m]

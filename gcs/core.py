@@ -3,7 +3,9 @@
 `GcsCore` takes decoded messages and the sim time and returns what to send (`Outgoing`); the GCS
 node (gcs/node.py) does the bus, the outbox and the ledger file. Rules, per the paper:
 - POIs accumulate until at least `cluster_size` are pending (any number once every explorer has
-  finished its coverage, or once the oldest has waited `max_wait_s`), then they are clustered, each cluster ordered as an open-path TSP from
+  finished its coverage, or once the oldest has waited `max_wait_s`); then all pending POIs are
+  clustered (clusters of at most `cluster_size`) and the clusters go out while photographers are
+  free, each cluster ordered as an open-path TSP from
   the photographer, and given to the nearest available photographer (in comm and idle).
 - No cluster goes out while any of its POIs lies within `exclusion_radius_m` of a POI another
   photographer is working on, so two photographers never share a viewpoint's airspace.
@@ -42,7 +44,7 @@ class GcsConfig:
     mission_timeout_s: float = 3600.0  # [s] sim time after which the mission is wound up
     land_grace_s: float = 180.0  # [s] after the land orders, end anyway after this
     exclusion_radius_m: float = 12.0  # [m] no two photographers work on POIs closer than this
-    max_wait_s: float = 45.0  # [s] a POI pending this long goes out even in a partial cluster
+    max_wait_s: float = 20.0  # [s] a POI pending this long goes out even in a partial cluster
 
     def __post_init__(self) -> None:
         if not 1 <= self.cluster_size <= 64:
@@ -248,9 +250,11 @@ class GcsCore:
         busy = [np.asarray(self.pois[pid].p_W) for a in self.assignments.values() if a.state in ("sent", "active")
                 for pid in a.poi_ids if pid in self.pois]
         out = []
+        # Once enough are pending, every cluster of the batch goes out (a partial one too) while
+        # photographers are free: an idle photographer is the costliest thing in the mission.
         for cluster in clusters:
-            if len(cluster) < threshold or not free:
-                continue
+            if not free:
+                break
             members = [self.pois[i] for i in cluster]
             if self._too_close(members, busy):
                 continue  # another photographer works there now: this cluster waits its turn

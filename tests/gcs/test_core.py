@@ -193,3 +193,13 @@ def test_a_lone_poi_goes_out_after_waiting_long_enough():
     core.on_status(status("explorer-1", 32.0, activity="exploring"), 32.0)
     out = core.tick(32.0)
     assert len(out) == 1 and [p.poi_id for p in out[0].msg.pois] == ["poi-000"]
+
+
+def test_a_batch_goes_out_whole_to_every_free_photographer():
+    core = make_core()
+    # Four POIs in two places: one cluster of three and one of one, for two free photographers.
+    core.on_detections(detections(1.0, *[(f"poi-00{i}", (20.0 + i, 0, 5)) for i in range(3)],
+                                  ("poi-009", (-40.0, 0, 5))), 1.0)
+    out = core.tick(1.0)
+    assert sorted(len(o.msg.pois) for o in out) == [1, 3]
+    assert {o.drone_id for o in out} == {"photographer-1", "photographer-2"}
