@@ -43,7 +43,7 @@ class GcsConfig:
     max_attempts: int = 3  # [-] assignments per POI before it is given up
     mission_timeout_s: float = 3600.0  # [s] sim time after which the mission is wound up
     land_grace_s: float = 180.0  # [s] after the land orders, end anyway after this
-    exclusion_radius_m: float = 12.0  # [m] no two photographers work on POIs closer than this
+    exclusion_radius_m: float = 7.0  # [m] no two photographers work on POIs closer than this
     max_wait_s: float = 20.0  # [s] a POI pending this long goes out even in a partial cluster
 
     def __post_init__(self) -> None:
