@@ -24,7 +24,7 @@ log = logging.getLogger(__name__)
 
 
 class GcsLink:
-    def __init__(self, bus: Bus, drone_id: str, clock: SimClock, status_fn: Callable[[], DroneStatus],
+    def __init__(self, bus: Bus, drone_id: str, clock: SimClock, status_fn: Callable[[], DroneStatus | None],
                  status_period_s: float = 0.5, resend_interval_s: float = 1.0) -> None:
         self.bus = bus
         self.drone_id = drone_id
@@ -76,7 +76,9 @@ class GcsLink:
                 self._poll(now)
                 if now >= next_status:
                     next_status = now + self._status_period_s
-                    self.bus.publish(keys.up(self.bus.ns, self.drone_id, keys.STATUS), self._status_fn())
+                    status = self._status_fn()
+                    if status is not None:  # no heartbeat before the vehicle knows where it is
+                        self.bus.publish(keys.up(self.bus.ns, self.drone_id, keys.STATUS), status)
             except Exception:  # the link must outlive any single bad step; say what happened
                 log.exception("link step failed")
 

@@ -89,9 +89,12 @@ class AgentContext:
         self.vehicle.take_off(altitude_m)
         self.report(f"{self.drone_id}-flight", "takeoff", t_s=t_s)
 
-    def status(self) -> DroneStatus:
+    def status(self) -> DroneStatus | None:
+        """The heartbeat for the GCS; None until the vehicle's telemetry has a position."""
         v = self.vehicle
         p, vel, q = np.asarray(v.position_W), np.asarray(v.velocity_W), np.asarray(v.q_BW)
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(vel)) and np.all(np.isfinite(q))):
+            return None
         return DroneStatus(t_s=self.clock.now_s(), drone_id=self.drone_id, role=role_of(self.drone_id),
                            p_W=tuple(float(x) for x in p), v_W=tuple(float(x) for x in vel),
                            yaw_rad=yaw_of_quat(q), activity=self.activity, assignment_id=self.assignment_id,

@@ -23,7 +23,7 @@ from agents.camera import Camera
 from agents.node import AgentConfig, AgentContext, agent_main, known_boxes
 from agents.pilot import Pilot
 from agents.planners.astar import PathPlanner, PlanningError
-from agents.planners.scp import ScpConfig, ScpPlanner
+from agents.planners.scp import TRACKABLE, ScpPlanner
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
 from agents.trajectory import BrakeAlong, Sampled
 from agents.traffic_flight import TrafficAwareFlight
@@ -49,9 +49,7 @@ SCP_ATTEMPTS = 3  # [-] SCP plans per assignment (a flight stopped for another d
 SCP_SHOT_OFFSETS_S = (0.0, 0.4, 0.6, 0.8, 1.0, 1.2)  # [s] shots from the start of each pause
 BRAKE_M_S2 = 4.0  # [m/s^2] when an SCP flight stops short for another drone
 SCP_LOOKAHEAD_S = 5.0  # [s] of the plan checked for other drones in the way
-# Plan with 1.37 g of thrust: level flight then tilts at most ~43 deg, inside the autopilot's 45 deg
-# limit (MPC_TILTMAX_AIR), which leaves the controller authority to track the plan closely.
-SCP_CONFIG = ScpConfig(thrust_max_n=28.0)
+SCP_CONFIG = TRACKABLE  # plans the autopilot can follow closely (see agents/planners/scp/config.py)
 
 
 class Photographer:

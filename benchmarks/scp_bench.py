@@ -28,16 +28,16 @@ import numpy as np
 from agents.node import known_boxes
 from agents.pilot import legs_along
 from agents.planners.astar import PathPlanner
-from agents.planners.scp import PoiRequest, ScpConfig, ScpPlanner
+from agents.planners.scp import TRACKABLE, PoiRequest, ScpConfig, ScpPlanner
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
 from gcs.clustering import greedy_clusters, open_tsp_order
 from protocol.geometry import OrientedBox
-from protocol.scenario import home_slot, load_scenario
+from protocol.scenario import home_slots, load_scenario
 from sim.world.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ROOT / "tests" / "agents" / "scp" / "data" / "phase1_cases.json"
-CRUISE_M_S, ACCEL_M_S2, HOME_ALT_M = 4.0, 2.0, 5.0  # the photographer's A* flight (agents/photographer.py)
+CRUISE_M_S, ACCEL_M_S2 = 4.0, 2.0  # the photographer's A* flight (agents/photographer.py)
 OPENSCVX = {"compute_s": (0.59, 0.67), "t_f_s": (4.0, 8.7), "iterations": (20, 22)}  # FACTS.md
 
 
@@ -54,10 +54,11 @@ def clusters_of(scenario_name: str, poi_set: str) -> tuple[object, list[dict]]:
     pts = np.stack([reqs[i].poi_W for i in ids])
     groups = greedy_clusters(ids, pts, list(range(len(ids))), 3)
     photographers = sc.drones_of("photographer")
+    slots = home_slots(sc, [d.drone_id for d in sc.drones])
     out = []
     for j, group in enumerate(groups):
         ph = photographers[j % len(photographers)]
-        home = np.asarray(home_slot(ph.start_W, sc.antenna_W, sc.comm.d_comm_m, HOME_ALT_M))
+        home = np.asarray(slots[ph.drone_id])
         order = open_tsp_order(home, np.stack([reqs[i].poi_W for i in group]))
         out.append({"name": f"{scenario_name}/{poi_set}/c{j:02d}", "home": home, "yaw": ph.yaw_rad,
                     "pois": [reqs[group[k]] for k in order]})
@@ -210,10 +211,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-clusters", type=int, default=None, help="per scenario and POI set")
     ap.add_argument("--json", default=None, help="also write every row to this file")
     ap.add_argument("--skip-phase1", action="store_true")
+    ap.add_argument("--limits", choices=("trackable", "paper"), default="trackable",
+                    help="cluster limits: what the photographers fly (default) or the paper's 51 N, untilted")
     args = ap.parse_args(argv)
-    cfg = ScpConfig()
+    cfg = TRACKABLE if args.limits == "trackable" else ScpConfig()
+    print(f"clusters with the {args.limits} limits: thrust <= {cfg.thrust_max_n:g} N, tilt <= "
+          f"{math.degrees(cfg.tilt_max_rad):.0f} deg per axis; Phase-1 cases with the paper's (OpenSCvx's) limits")
     rows = run_clusters(cfg, args.max_clusters)
-    p1 = [] if args.skip_phase1 else run_phase1(cfg) + run_phase1(cfg.precise(), profile="precise")
+    paper = ScpConfig()
+    p1 = [] if args.skip_phase1 else run_phase1(paper) + run_phase1(paper.precise(), profile="precise")
     print(summarize(rows, p1))
     if args.json:
         Path(args.json).write_text(json.dumps({"clusters": rows, "phase1": p1}, indent=1, default=str))

@@ -39,3 +39,8 @@ def test_every_module_imports(package):
             "for m in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + '.'):\n"
             "    if not m.name.endswith('__main__'): importlib.import_module(m.name)\n")
     subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, timeout=120)
+
+
+def test_benchmarks_import():
+    subprocess.run([sys.executable, "-c", "import benchmarks.scp_bench, benchmarks.compare_planners, "
+                    "benchmarks.autopilot_cpu"], cwd=ROOT, check=True, timeout=120)

@@ -25,8 +25,9 @@ class ScpConfig:
     omega_max_rad_s: tuple[float, float, float] = (6.0, 6.0, 3.0)  # [rad/s] body rates
     # [rad] tilt per body axis at the nodes, as |q_x|, |q_y| <= sin(tilt / 2) (q_x^2 + q_y^2 is
     # sin^2 of half the tilt): the worst case, on a diagonal, is 2 asin(sqrt(2) sin(tilt / 2)),
-    # 43 deg for 30 deg, inside the autopilot's 45 deg limit so the plan stays trackable.
-    tilt_max_rad: float = math.radians(30.0)
+    # 43 deg for 30 deg. Default pi: no bound (the paper's problem); the photographers fly with
+    # 30 deg so their plans stay inside the autopilot's 45 deg limit.
+    tilt_max_rad: float = math.pi
     lateral_force: bool = False  # [-] False: f_B = [0, 0, T] (a quadrotor); True: free 3-D body force
     z_min_m: float = 1.0  # [m] never lower than this at a node
     # ---- perception task ----
@@ -148,3 +149,9 @@ class ScpConfig:
         except json.JSONDecodeError as exc:
             raise ConfigError(f"scp {p.name}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
         return ScpConfig.from_dict(raw)
+
+
+# What the photographers fly: within what the autopilot can track, 1.37 g of thrust and at most
+# 30 deg of tilt per axis (43 deg on a diagonal) against its 45 deg limit (MPC_TILTMAX_AIR). The
+# paper's limits (51 N, no tilt bound) gave plans the vehicle followed 2 m off.
+TRACKABLE = ScpConfig(thrust_max_n=28.0, tilt_max_rad=math.radians(30.0))
