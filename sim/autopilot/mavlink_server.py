@@ -1,6 +1,6 @@
 """The autopilot's MAVLink behaviour: commands, parameters, setpoints in; telemetry out.
 
-Exactly what the real MAVSDK client needs from a PX4 (see /work/shared/FACTS.md):
+Exactly what the real MAVSDK client needs from a PX4 (see FACTS.md, shared with the team):
 
 - HEARTBEAT 1 Hz and at once on an arm or mode change (QUADROTOR, PX4, CUSTOM_MODE_ENABLED
   + SAFETY_ARMED when armed, custom_mode = (main << 16) | (sub << 24)).
