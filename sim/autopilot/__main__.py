@@ -95,8 +95,8 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if not args.standalone:
-        sys.stderr.write(f"{PROG}: error: argument --standalone: required (world mode is hosted "
-                         "by the world process through sim.autopilot.run)\n")
+        sys.stderr.write(f"{PROG}: error: argument --standalone: required (to attach a vehicle to a "
+                         "run, use python -m sim.autopilot.node or flocksight autopilot --run ...)\n")
         return 2
     logging.basicConfig(level=args.log_level, stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")

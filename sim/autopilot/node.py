@@ -4,7 +4,7 @@
 
 The vehicle's physics follow the run's sim clock (announced by the world); its ground-truth state
 goes out on `sim/truth/<id>` as a VehicleState at the autopilot's state rate. Without a world,
-use `python -m sim.autopilot --standalone`.
+use `--standalone` (sim/autopilot/__main__.py).
 """
 from __future__ import annotations
 
@@ -30,6 +30,10 @@ def to_vehicle_state(drone_id: str, s: AutopilotState) -> VehicleState:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--standalone" in argv:  # one vehicle for any MAVLink client, no run, no Zenoh
+        from sim.autopilot.__main__ import main as standalone_main
+        return standalone_main(argv)
     parser = OneLineArgumentParser(prog="flocksight autopilot", description=__doc__.split("\n")[0])
     add_common_args(parser)
     parser.add_argument("--drone-id", required=True, help="the drone this autopilot flies, e.g. explorer-1")
