@@ -193,7 +193,8 @@ class Photographer:
             if t >= state["checked"]:
                 state["checked"] = t + 0.5
                 ahead = leg.points_ahead(t, SCP_LOOKAHEAD_S)
-                in_way = [e for p, q in zip(ahead[:-1], ahead[1:]) for e in self.flight.in_way(p, q)]
+                # At SCP speeds nobody may be counted on to give way in time: stop for anyone.
+                in_way = [e for p, q in zip(ahead[:-1], ahead[1:]) for e in self.flight.in_way(p, q, yield_to_all=True)]
                 if in_way:
                     raise _Interrupted(t, in_way)
 

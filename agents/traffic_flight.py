@@ -45,9 +45,10 @@ class TrafficAwareFlight:
         self.waits = 0
         self.detours = 0
 
-    def in_way(self, a: np.ndarray, b: np.ndarray) -> list[TrafficEntry]:
+    def in_way(self, a: np.ndarray, b: np.ndarray, yield_to_all: bool = False) -> list[TrafficEntry]:
         now = self.ctx.clock.now_s()
-        return blockers(self.ctx.drone_id, a, b, self.ctx.link.traffic(now, self.cfg.max_age_s), now, self.cfg)
+        return blockers(self.ctx.drone_id, a, b, self.ctx.link.traffic(now, self.cfg.max_age_s), now, self.cfg,
+                        yield_to_all)
 
     def fly_path(self, path: list[np.ndarray], yaw_start: float, yaw_end: float,
                  on_tick: Callable[[], None] | None = None, detour: bool = True) -> None:

@@ -9,7 +9,8 @@ node (gcs/node.py) does the bus, the outbox and the ledger file. Rules, per the 
   the photographer, and given to the nearest available photographer (in comm and idle).
 - No cluster goes out while any of its POIs lies within `exclusion_radius_m` of a POI another
   photographer is working on, so two photographers never share a viewpoint's airspace.
-- A POI is credited with the best quality among the photos delivered to the GCS.
+- A POI is credited with the best quality among the photos delivered to the GCS; until one is at
+  least `good_q`, it stays due (another assignment, up to `max_attempts`).
 - An assignment that is never acknowledged, or makes no progress for `assignment_timeout_s`, is
   failed and its uncredited POIs go back to pending (up to `max_attempts` times each).
 - The mission ends when exploration is complete and every detected POI is credited or given up,
@@ -45,6 +46,7 @@ class GcsConfig:
     land_grace_s: float = 180.0  # [s] after the land orders, end anyway after this
     exclusion_radius_m: float = 7.0  # [m] no two photographers work on POIs closer than this
     max_wait_s: float = 20.0  # [s] a POI pending this long goes out even in a partial cluster
+    good_q: float = 0.7  # [-] a POI is done once a photo this good arrives; poorer ones count but it goes out again
 
     def __post_init__(self) -> None:
         if not 1 <= self.cluster_size <= 64:
@@ -84,7 +86,7 @@ class PoiRecord:
     n_W: Vec3
     detected_s: float
     reported_by: str
-    state: str = "pending"  # pending | assigned | credited | given_up
+    state: str = "pending"  # pending | assigned | credited | given_up | photographed (not yet reported)
     attempts: int = 0
     best_q: float = 0.0
     credited_s: float | None = None
@@ -182,9 +184,10 @@ class GcsCore:
             if shown.q <= 0.0:
                 continue
             rec = self.pois.get(shown.poi_id)
-            if rec is None:  # photographed before any explorer reported it: it still counts
+            if rec is None:  # photographed before any explorer reported it: it counts, though its
+                # side is unknown until a report comes, so it cannot be sent out before that
                 rec = self.pois[shown.poi_id] = PoiRecord(shown.poi_id, msg.p_W, (0.0, 0.0, 1.0), msg.t_s,
-                                                          msg.drone_id, state="credited")
+                                                          msg.drone_id, state="photographed")
             if msg.photo_id not in rec.photos:
                 rec.photos.append(msg.photo_id)
             if shown.q > rec.best_q:
@@ -194,7 +197,8 @@ class GcsCore:
                             drone_id=msg.drone_id)
             if rec.credited_s is None:
                 rec.credited_s = now_s
-            rec.state = "credited"
+            if rec.best_q >= self.cfg.good_q:
+                rec.state = "credited"  # a poor photo counts too, but the POI stays due another look
         return [self._ack(msg.drone_id, "photo", msg.photo_id, now_s)]
 
     def on_drone_ack(self, msg: Ack, now_s: float) -> None:
@@ -335,7 +339,8 @@ class GcsCore:
                                  for r in self.drones.values() if role_of(r.drone_id) == "photographer")
         if busy or not photographers_idle:
             return ""
-        return "every detected POI is credited" if all(p.state == "credited" for p in self.pois.values()) \
+        return "every detected POI is credited" if all(p.state in ("credited", "photographed")
+                                                       for p in self.pois.values()) \
             else "every detected POI is credited or given up"
 
     # ---- outputs ------------------------------------------------------------------------------
@@ -365,7 +370,7 @@ class GcsCore:
         in_comm = tuple(sorted(d for d, r in self.drones.items() if self.in_comm(r, now_s)))
         return MissionStatus(
             t_s=now_s, state=self.state, pois_detected=len(self.pois),
-            pois_credited=sum(1 for p in self.pois.values() if p.state == "credited"),
+            pois_credited=sum(1 for p in self.pois.values() if p.best_q > 0.0),
             quality_sum=self.quality_sum(),
             assignments_active=sum(1 for a in self.assignments.values() if a.state in ("sent", "active")),
             drones_in_comm=in_comm, detail=self.end_reason)
@@ -406,9 +411,16 @@ class GcsCore:
         }
 
     def _register(self, poi: DetectedPoi, drone_id: str) -> bool:
-        if poi.poi_id in self.pois:
+        rec = self.pois.get(poi.poi_id)
+        if rec is not None and rec.state != "photographed":
             return False
-        self.pois[poi.poi_id] = PoiRecord(poi.poi_id, poi.p_W, poi.n_W, poi.t_detected_s, drone_id)
+        new = PoiRecord(poi.poi_id, poi.p_W, poi.n_W, poi.t_detected_s, drone_id)
+        if rec is not None:  # seen in a photo first: keep its photos, learn its side
+            new.best_q, new.credited_s, new.photos, new.history = rec.best_q, rec.credited_s, rec.photos, rec.history
+            new.detected_s = min(rec.detected_s, poi.t_detected_s)
+            if new.best_q >= self.cfg.good_q:
+                new.state = "credited"
+        self.pois[poi.poi_id] = new
         return True
 
     def _event(self, now_s: float, what: str, **details: Any) -> None:

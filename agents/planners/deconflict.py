@@ -38,11 +38,14 @@ def owes_way(me: str, other: TrafficEntry, cfg: DeconflictConfig) -> bool:
 
 
 def blockers(me: str, a_W: np.ndarray, b_W: np.ndarray, others: list[TrafficEntry], now_s: float,
-             cfg: DeconflictConfig = DeconflictConfig()) -> list[TrafficEntry]:
-    """The drones that a leg a -> b would pass too close to and that `me` owes the way."""
+             cfg: DeconflictConfig = DeconflictConfig(), yield_to_all: bool = False) -> list[TrafficEntry]:
+    """The drones that a leg a -> b would pass too close to and that `me` owes the way (every one
+    of them with `yield_to_all`: a fast flight cannot count on the others to stop in time)."""
     out = []
     for o in others:
-        if o.drone_id == me or now_s - o.t_s > cfg.max_age_s or not owes_way(me, o, cfg):
+        if o.drone_id == me or now_s - o.t_s > cfg.max_age_s:
+            continue
+        if not yield_to_all and not owes_way(me, o, cfg):
             continue
         p0, v = np.asarray(o.p_W, float), np.asarray(o.v_W, float)
         age = max(now_s - o.t_s, 0.0)

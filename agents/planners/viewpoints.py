@@ -22,7 +22,7 @@ PHOTO_CAMERA = CameraModel()  # 1280 x 720, HFOV 80 deg: the photographers' came
 
 @dataclass(frozen=True, slots=True)
 class ViewpointConfig:
-    clearance_m: float = 2.5  # [m] from every known box
+    clearance_m: float = 3.0  # [m] from every known box (a fast approach overshoots a little)
     min_depth_m: float = 5.0  # [m] never closer to the POI than this
     max_depth_m: float = 14.0  # [m] give up on a direction that needs more
     min_altitude_m: float = 2.5  # [m]

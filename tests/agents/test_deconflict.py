@@ -34,3 +34,9 @@ def test_stale_reports_are_ignored():
     hover = entry("photographer-3", (10.0, 0.0, 5.0), t=1.0)
     assert blockers("photographer-1", A, B, [hover], 10.0) == []
     assert owes_way("photographer-2", entry("photographer-1", (0, 0, 0), v=(5.0, 0, 0)), DeconflictConfig())
+
+
+def test_a_fast_flight_stops_for_everyone():
+    crossing = entry("photographer-3", (10.0, -8.0, 5.0), v=(0.0, 3.0, 0.0))
+    assert blockers("photographer-1", A, B, [crossing], 10.0) == []
+    assert blockers("photographer-1", A, B, [crossing], 10.0, yield_to_all=True) == [crossing]

@@ -20,7 +20,7 @@ def test_straight_out_of_the_face_at_the_nearest_clear_depth():
 
 def test_deeper_poi_needs_a_longer_standoff():
     vp = viewpoint_for(np.array([0.0, -1.0, 5.0]), np.array([0.0, -1.0, 0.0]), [BLOCK])
-    assert vp.p_W[1] == pytest.approx(-8.5)  # face at y = -6, plus the 2.5 m clearance
+    assert vp.p_W[1] == pytest.approx(-9.0)  # face at y = -6, plus the 3.0 m clearance
 
 
 def test_an_overhang_tilts_the_view_down_and_the_poi_stays_in_frame():

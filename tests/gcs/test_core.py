@@ -91,7 +91,20 @@ def test_best_delivered_quality_is_credited_and_photos_are_acked():
     assert core.quality_sum() == pytest.approx(0.9)
     # A POI no explorer reported still counts when photographed.
     core.on_photo(photo("photographer-1", [("poi-009", 0.5)], 11.0, "photographer-1/p0004"), 11.0)
-    assert core.pois["poi-009"].best_q == 0.5
+    assert core.pois["poi-009"].best_q == 0.5 and core.pois["poi-009"].state == "photographed"
+    # Its report comes later: now it can be sent out (0.5 is below good_q), its photo is kept.
+    core.on_detections(detections(12.0, ("poi-009", (30.0, 0, 5))), 12.0)
+    assert core.pois["poi-009"].state == "pending" and core.pois["poi-009"].best_q == 0.5
+
+
+def test_a_poor_photo_counts_but_the_poi_goes_out_again():
+    core = make_core()
+    core.on_detections(detections(1.0, ("poi-000", (20.0, 0, 5))), 1.0)
+    core.on_photo(photo("photographer-1", [("poi-000", 0.37)], 5.0, "photographer-1/p0001"), 5.0)
+    rec = core.pois["poi-000"]
+    assert rec.best_q == 0.37 and rec.state == "pending" and core.quality_sum() == pytest.approx(0.37)
+    core.on_photo(photo("photographer-1", [("poi-000", 0.9)], 6.0, "photographer-1/p0002"), 6.0)
+    assert rec.state == "credited" and rec.best_q == 0.9
 
 
 def test_unacknowledged_assignment_fails_and_its_pois_return_to_pending():
