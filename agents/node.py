@@ -84,6 +84,7 @@ class AgentContext:
     def take_off(self, altitude_m: float) -> None:
         """Arm and take off; tells the GCS when (the mission duration starts at the first take-off)."""
         self.activity = "taking_off"
+        self.vehicle.wait_healthy(timeout_s=30.0)  # health, position and home known before arming
         self.vehicle.arm()
         t_s = self.clock.now_s()
         self.vehicle.take_off(altitude_m)

@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk
 from mavsdk.plugins.action.action import Action
 
@@ -72,11 +74,12 @@ class FlightControl:
         self._tel = telemetry
 
     def wait_healthy(self, timeout_s: float = 10.0) -> None:
-        """Block until every health flag is ok and position, attitude and battery have arrived;
-        FlightError(TIMEOUT)."""
+        """Block until every health flag is ok and position, attitude, battery and home have arrived
+        (the finite values, not just a first message); FlightError(TIMEOUT)."""
         def ready(t: VehicleTelemetry) -> bool:
             return (t.health.all_ok and t.position_age_s < 1.0 and not math.isnan(t.yaw_rad)
-                    and not math.isnan(t.battery.remaining))
+                    and not math.isnan(t.battery.remaining) and bool(np.all(np.isfinite(t.position_W)))
+                    and bool(np.all(np.isfinite(t.home_W))))
 
         ok = self._tel.wait_for(ready, timeout_s)
         if not ok:
