@@ -1,5 +1,9 @@
 """The explorer: flies its share of the coverage pattern and reports the POIs it sees.
 
+The pattern (agents.planners.coverage) is a wide ring round the structure from which the camera
+sees each side whole; flown at speed, it finds the POIs in one lap, and the explorer is back in
+comm (and its reports through) soon after.
+
     python -m agents.explorer --run RUN --router EP --id explorer-1 --mavlink-port P --scenario FILE
 
 Detections from its camera (`sim/sensors/<id>/detections`) are batched into reports that stay in
@@ -17,11 +21,12 @@ import numpy as np
 from agents.node import AgentContext, agent_main, known_boxes
 from agents.pilot import Pilot
 from agents.planners.astar import PathPlanner, PlanningError
-from agents.planners.coverage import coverage_layers
-from agents.trajectory import Run
+from agents.planners.coverage import CoverageConfig, coverage_layers
+from agents.planners.deconflict import DeconflictConfig
 from agents.traffic_flight import TrafficAwareFlight
 from agents.vehicle import Setpoint
 from protocol import keys
+from protocol.camera import EXPLORER_CAMERA
 from protocol.runtime import Stopped
 from protocol.geometry import yaw_of_quat
 from protocol.messages import DetectedPoi, PoiDetections
@@ -29,9 +34,11 @@ from protocol.scenario import home_slots, role_of
 
 log = logging.getLogger(__name__)
 
-CRUISE_M_S = 8.0  # [m/s] along the coverage ring
-TRANSIT_M_S = 5.0  # [m/s] to and from the ring
+CRUISE_M_S = 10.0  # [m/s] along the coverage ring (far out: the view changes slowly)
+TRANSIT_M_S = 8.0  # [m/s] to and from the ring
+CLIMB_M_S = 3.0  # [m/s] from one ring up to the next (structures too tall for one)
 ACCEL_M_S2 = 2.0  # [m/s^2]
+RING_PATIENCE_S = 4.0  # [s] waiting for a drone in the way on a ring before flying round it
 TAKEOFF_ALT_M = 3.0  # [m]
 REPORT_PERIOD_S = 1.0  # [s] sim time between detection reports
 
@@ -75,7 +82,9 @@ def fly_coverage(ctx: AgentContext) -> int:
     index = explorers.index(ctx.drone_id)
     boxes = known_boxes(scenario)
     starts = [np.asarray(scenario.drone(d).start_W) for d in explorers]
-    layers = coverage_layers(scenario.structure_boxes(), np.asarray(scenario.antenna_W), starts, index)
+    structure, antenna = scenario.structure_boxes(), np.asarray(scenario.antenna_W)
+    layers = coverage_layers(structure, antenna, starts, index, EXPLORER_CAMERA.tan_half_y, EXPLORER_CAMERA.far_m,
+                             scenario.comm.d_max_m, CoverageConfig(survey_m_s=CRUISE_M_S, transit_m_s=TRANSIT_M_S))
     home = np.asarray(home_slots(scenario, ctx.cfg.team)[ctx.drone_id])
     lo = np.minimum(np.asarray(scenario.workspace_min_W), np.min([L.points_W.min(axis=0) for L in layers], axis=0)) - 10
     hi = np.maximum(np.asarray(scenario.workspace_max_W), np.max([L.points_W.max(axis=0) for L in layers], axis=0)) + 10
@@ -83,6 +92,9 @@ def fly_coverage(ctx: AgentContext) -> int:
     reporter = DetectionReporter(ctx)
     pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
     flight = TrafficAwareFlight(ctx, pilot, planner, TRANSIT_M_S, ACCEL_M_S2)
+    # On the rings it gives way like any drone, but a photographer hovering on the ring (waiting at
+    # home, or done) will not move off it: fly round soon rather than wait long.
+    rings = TrafficAwareFlight(ctx, pilot, planner, TRANSIT_M_S, ACCEL_M_S2, DeconflictConfig(patience_s=RING_PATIENCE_S))
     try:
         ctx.take_off(TAKEOFF_ALT_M)
         here = np.asarray(ctx.vehicle.position_W)
@@ -94,12 +106,11 @@ def fly_coverage(ctx: AgentContext) -> int:
         ctx.report(coverage, "exploring")
         transit(flight, here, layers[0].points_W[0], yaw, float(layers[0].yaws_rad[0]), reporter.poll)
         for k, layer in enumerate(layers):
-            pilot.fly(Run(layer.points_W, layer.yaws_rad, CRUISE_M_S, ACCEL_M_S2), reporter.poll)
+            rings.fly_run(layer.points_W, layer.yaws_rad, CRUISE_M_S, reporter.poll)
             if k + 1 < len(layers):
                 nxt = layers[k + 1]
-                pilot.fly(Run(np.array([layer.points_W[-1], nxt.points_W[0]]),
-                              np.array([layer.yaws_rad[-1], nxt.yaws_rad[0]]), TRANSIT_M_S, ACCEL_M_S2),
-                          reporter.poll)
+                rings.fly_run(np.array([layer.points_W[-1], nxt.points_W[0]]),
+                              np.array([layer.yaws_rad[-1], nxt.yaws_rad[0]]), CLIMB_M_S, reporter.poll)
         ctx.coverage_done = True
         log.info("coverage flown: %d POIs seen; returning", reporter.seen)
         ctx.activity = "returning"

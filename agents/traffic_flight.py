@@ -1,4 +1,5 @@
-"""Flying waypoint paths stop-and-go while giving way to other drones (from the GCS's traffic).
+"""Flying waypoint paths stop-and-go, and coverage runs at speed, while giving way to other drones
+(from the GCS's traffic).
 
 Before each leg, and every `check_period_s` during it, the drone checks whether a drone it owes
 the way (agents.planners.deconflict) stands near the rest of the leg. During a leg it then stops
@@ -79,7 +80,73 @@ class TrafficAwareFlight:
                 legs[i] = Run(np.array([here, leg.end_W]), np.array([yaw_here, leg.sample(leg.duration_s).yaw_rad]),
                               self.cruise_m_s, self.accel_m_s2)
 
-    def _fly_watching(self, leg: Run, on_tick: Callable[[], None] | None, watch: bool) -> None:
+    def fly_run(self, points_W: np.ndarray, yaws_rad: np.ndarray, v_max_m_s: float,
+                on_tick: Callable[[], None] | None = None) -> None:
+        """Fly a polyline (a coverage ring) rest to rest at `v_max_m_s`, stopping short for a drone
+        we owe the way near the next stretch of it. Once the way is clear it goes on from where it
+        stopped; a drone still there after the patience is flown round (a planned path to the first
+        point of the run clear of it)."""
+        pts, yaws = np.asarray(points_W, float), np.asarray(yaws_rad, float)
+        lookahead_m = v_max_m_s * self.cfg.horizon_s + self.cfg.radius_m
+        while len(pts) >= 2:
+            run = Run(pts, yaws, v_max_m_s, self.accel_m_s2)
+            try:
+                self._fly_watching(run, on_tick, watch=True,
+                                   ahead=lambda here: self._stretch_ahead(pts, here, lookahead_m))
+                return
+            except _InTheWay:
+                here, yaw_here = self.pilot.last.p_W, self.pilot.last.yaw_rad
+                self.pilot.hold_until(here, yaw_here, lambda: self.pilot.settled_at(here, 0.5, 0.2), 5.0, on_tick)
+                k = self._next_index(pts, here)
+                t0 = self.ctx.clock.now_s()
+                entries = self._in_way_along(self._stretch_ahead(pts, here, lookahead_m))
+                while entries and self.ctx.clock.now_s() - t0 < self.cfg.patience_s:
+                    self.pilot.hold_until(here, yaw_here, lambda: False, 0.5, on_tick)
+                    entries = self._in_way_along(self._stretch_ahead(pts, here, lookahead_m))
+                if entries:
+                    # Rejoin the run at its first point past the last one near a blocker.
+                    near = [i for i in range(k, len(pts)) if any(
+                        np.linalg.norm(pts[i] - np.asarray(e.p_W)) <= 2.0 * self.cfg.radius_m for e in entries)]
+                    clear = [i for i in range((near[-1] + 1) if near else k, len(pts))]
+                    around = self._path_around(here, pts[clear[0]], entries) if clear else None
+                    if around is not None:
+                        self.detours += 1
+                        log.info("flying round %s", ", ".join(e.drone_id for e in entries))
+                        self.fly_path(around, yaw_here, float(yaws[clear[0]]), on_tick, detour=False)
+                        pts, yaws = pts[clear[0]:], yaws[clear[0]:]
+                        continue
+                    log.warning("%s still in the way after %.0f s; going on", entries[0].drone_id,
+                                self.cfg.patience_s)
+                pts, yaws = np.vstack([here, pts[k:]]), np.concatenate([[yaw_here], yaws[k:]])
+
+    @staticmethod
+    def _next_index(pts: np.ndarray, here: np.ndarray) -> int:
+        """Index of the first run point ahead of `here` (past the nearest one if that is behind)."""
+        i = int(np.argmin(np.linalg.norm(pts - here, axis=1)))
+        if i + 1 < len(pts) and float(np.dot(pts[i + 1] - pts[i], here - pts[i])) > 0.0:
+            i += 1
+        return i
+
+    def _stretch_ahead(self, pts: np.ndarray, here: np.ndarray, length_m: float) -> list[np.ndarray]:
+        out, left = [np.asarray(here, float)], length_m
+        for p in pts[self._next_index(pts, here):]:
+            left -= float(np.linalg.norm(p - out[-1]))
+            out.append(p)
+            if left <= 0.0:
+                break
+        return out
+
+    def _in_way_along(self, stretch: list[np.ndarray]) -> list[TrafficEntry]:
+        found: dict[str, TrafficEntry] = {}
+        for a, b in zip(stretch[:-1], stretch[1:]):
+            for e in self.in_way(a, b):
+                found[e.drone_id] = e
+        return list(found.values())
+
+    def _fly_watching(self, leg: Run, on_tick: Callable[[], None] | None, watch: bool,
+                      ahead: Callable[[np.ndarray], list[np.ndarray]] | None = None) -> None:
+        """Fly a leg, checking every `check_period_s` the way from here to its end (or along the
+        stretch `ahead(here)` gives); raises _InTheWay after ordering a stop short of a blocker."""
         next_check = [self.ctx.clock.now_s() + self.check_period_s]
 
         def tick() -> None:
@@ -90,7 +157,7 @@ class TrafficAwareFlight:
                 next_check[0] = now + self.check_period_s
                 last = self.pilot.last
                 here = last.p_W if last is not None else leg.points[0]
-                entries = self.in_way(here, leg.end_W)
+                entries = self._in_way_along(ahead(here)) if ahead is not None else self.in_way(here, leg.end_W)
                 if entries:
                     log.info("stopping for %s", ", ".join(e.drone_id for e in entries))
                     # Brake to a stop just ahead (v^2 / 2a at BRAKE_M_S2) rather than jump back.

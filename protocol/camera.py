@@ -47,6 +47,11 @@ class CameraModel:
         return (self.height_px / 2.0) / self.focal_px
 
 
+# The explorers' POI detection camera per the benchmark (FACTS.md): HFOV ~102 deg, 75 m range, 16:9.
+# The world's sensor model and the explorers' survey planning share it.
+EXPLORER_CAMERA = CameraModel(width_px=1280, height_px=720, hfov_deg=102.0, far_m=75.0)
+
+
 def to_camera(points_W: np.ndarray, p_W: np.ndarray, q_BW: np.ndarray) -> np.ndarray:
     """World points (..., 3) in the camera frame of a vehicle at p_W with attitude q_BW."""
     R_BW = quat_to_rot(q_BW)

@@ -1,12 +1,14 @@
-"""Explorer coverage: a boustrophedon over the structure's outside, split among the explorers (pure).
+"""Explorer coverage: a wide survey ring round the structure, split among the explorers (pure).
 
 The structure's footprint (the convex hull of every box corner, seen from above) is offset outward
-by `standoff_m`, giving a closed ring that no box can touch. The ring is cut into one arc per
-explorer, starting at the point nearest the GCS, so every explorer begins and ends near the GCS
-where its reports get through. Each explorer sweeps its arc back and forth at altitude layers from
-low to above the structure, the camera turned towards the structure (inward). With an even number
-of layers each explorer finishes at the GCS end of its arc. Neighbouring arcs leave a gap of
-`arc_gap_m` at each end, so two explorers that start or turn together stay apart.
+far enough that the explorer's level camera sees each side of the structure whole, ground to top,
+from the ring (used to `fov_use` of its vertical half-FOV, within `range_use` of its range): then
+one lap finds every POI on the outside and the explorers can report it early. A structure too tall
+for one ring within range gets several rings, at the middles of equal height bands, flown back and
+forth. The ring is cut into one arc per explorer at the point nearest the GCS and the point
+opposite; neighbouring arcs leave a gap of `arc_gap_m` at each end so two explorers turning
+together stay apart. Which explorer flies which arc, and which way, is chosen so that the last of
+them is back in comm (with everything it saw) as early as possible.
 """
 from __future__ import annotations
 
@@ -17,24 +19,31 @@ from dataclasses import dataclass
 import numpy as np
 
 from protocol.errors import ConfigError
-from protocol.geometry import OrientedBox
+from protocol.geometry import OrientedBox, segment_blocked
 
 
 @dataclass(frozen=True, slots=True)
 class CoverageConfig:
-    standoff_m: float = 12.0  # [m] ring distance outside the footprint
-    layer_spacing_m: float = 20.0  # [m] at most this much between altitude layers
-    lowest_layer_m: float = 8.0  # [m] above the photographers waiting near the GCS (6 m)
-    above_top_m: float = 3.0  # [m] the highest layer flies this much above the structure
+    min_altitude_m: float = 8.0  # [m] above the photographers waiting near the GCS (6 m)
+    min_standoff_m: float = 12.0  # [m] never nearer the footprint than this
+    fov_use: float = 0.9  # [-] of the camera's vertical half-FOV spanned to a band's top and bottom
+    range_use: float = 0.8  # [-] of the camera's range, to a band's top and bottom at the hull
+    min_rings: int = 1  # [-] at least this many height bands
+    band_heights: tuple[float, ...] = (0.4, 0.5)  # [-] ring heights tried, as fractions of a band
     ring_step_m: float = 2.0  # [m] spacing of ring points
     arc_step_deg: float = 15.0  # [deg] corner arcs are cut into steps of this size
     arc_gap_m: float = 6.0  # [m] left between neighbouring explorers' arcs, at each end
+    survey_m_s: float = 10.0  # [m/s] along the ring (for choosing arcs)
+    transit_m_s: float = 8.0  # [m/s] to the ring and back into comm (for choosing arcs)
+    report_range_use: float = 0.8  # [-] of the comm range: where "back in comm" is counted from
 
     def __post_init__(self) -> None:
-        if not self.standoff_m > 0:
-            raise ConfigError(f"coverage.standoff_m: must be > 0, got {self.standoff_m}")
-        if not self.layer_spacing_m > 0:
-            raise ConfigError(f"coverage.layer_spacing_m: must be > 0, got {self.layer_spacing_m}")
+        if not 0 < self.fov_use <= 1 or not 0 < self.range_use <= 1:
+            raise ConfigError(f"coverage.fov_use/range_use: must be in (0, 1], got {self.fov_use}/{self.range_use}")
+        if not (self.survey_m_s > 0 and self.transit_m_s > 0):
+            raise ConfigError("coverage.survey_m_s/transit_m_s: must be > 0")
+        if not self.min_standoff_m > 0:
+            raise ConfigError(f"coverage.min_standoff_m: must be > 0, got {self.min_standoff_m}")
 
 
 @dataclass(frozen=True)
@@ -91,31 +100,35 @@ def offset_ring(hull_ccw: np.ndarray, standoff_m: float, step_m: float, arc_step
     return np.array(pts), np.array(normals)
 
 
-def layer_altitudes(top_m: float, cfg: CoverageConfig) -> np.ndarray:
-    highest = top_m + cfg.above_top_m
-    span = max(highest - cfg.lowest_layer_m, 0.0)
-    n = max(2, int(math.ceil(span / cfg.layer_spacing_m)) + 1)
-    if n % 2:
-        n += 1  # an even count ends each sweep at the GCS end of the arc
-    return np.linspace(cfg.lowest_layer_m, highest, n)
+def survey_rings(top_m: float, tan_half_v: float, range_m: float, cfg: CoverageConfig) -> tuple[np.ndarray, float]:
+    """(altitudes, standoff) [m]: the fewest equal height bands, each seen whole from a ring within
+    it, whose top and bottom stay within `range_use` of the camera's range at that standoff. Each
+    ring flies as low in its band as that allows (`band_heights`, lowest first, never below
+    `min_altitude_m`): from below, the camera sees under overhangs (wires, decks)."""
+    n = cfg.min_rings
+    while True:
+        band = top_m / n
+        for frac in cfg.band_heights:
+            altitudes = np.maximum(cfg.min_altitude_m, (np.arange(n) + frac) * band)
+            reach = max(float(np.max(altitudes - np.arange(n) * band)),
+                        float(np.max((np.arange(n) + 1) * band - altitudes)))
+            standoff = max(cfg.min_standoff_m, reach / (tan_half_v * cfg.fov_use))
+            if math.hypot(standoff, reach) <= cfg.range_use * range_m or n >= 16:
+                return altitudes, standoff
+        n += 1
 
 
-def coverage_layers(boxes: list[OrientedBox], antenna_W: np.ndarray, starts_W: list[np.ndarray], index: int,
-                    cfg: CoverageConfig = CoverageConfig()) -> list[CoverageLayer]:
-    """The layers explorer `index` flies, in flight order, given every explorer's start position
-    (the same list, in the same order, for every explorer, so they agree without talking)."""
-    n_explorers = len(starts_W)
-    if not 0 <= index < n_explorers:
-        raise ConfigError(f"coverage: explorer index {index} outside 0..{n_explorers - 1}")
-    corners = np.vstack([b.corners_W() for b in boxes])
-    hull = convex_hull_2d(corners)
-    ring, normals = offset_ring(hull, cfg.standoff_m, cfg.ring_step_m, cfg.arc_step_deg)
-    # Start the ring at the point nearest the GCS so each arc begins (and ends) near it.
+def ring_arcs(boxes: list[OrientedBox], antenna_W: np.ndarray, n_explorers: int, standoff_m: float,
+              cfg: CoverageConfig) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray]:
+    """The ring `standoff_m` outside the footprint cut into one arc per explorer, each (points (k, 2),
+    outward normals (k, 2)) from its end nearer the GCS; and the footprint's hull."""
+    hull = convex_hull_2d(np.vstack([b.corners_W() for b in boxes]))
+    ring, normals = offset_ring(hull, standoff_m, cfg.ring_step_m, cfg.arc_step_deg)
+    # Start the ring at the point nearest the GCS so the arcs begin (and end) near it.
     start = int(np.argmin(np.linalg.norm(ring - np.asarray(antenna_W)[:2], axis=1)))
     ring, normals = np.roll(ring, -start, axis=0), np.roll(normals, -start, axis=0)
     ring, normals = np.vstack([ring, ring[:1]]), np.vstack([normals, normals[:1]])
     cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ring, axis=0), axis=1))])
-    # Neighbouring arcs meet where both explorers start (near the GCS) and turn: a gap keeps them apart.
     gap = min(cfg.arc_gap_m, cum[-1] / (4 * n_explorers)) if n_explorers > 1 else 0.0
     arcs = []
     for k in range(n_explorers):
@@ -123,18 +136,106 @@ def coverage_layers(boxes: list[OrientedBox], antenna_W: np.ndarray, starts_W: l
         sel = (cum >= lo - 1e-9) & (cum <= hi + 1e-9)
         arc, arc_n = ring[sel], normals[sel]
         if k % 2 == 1:
-            arc, arc_n = arc[::-1], arc_n[::-1]  # odd arcs are swept the other way from the GCS end
+            arc, arc_n = arc[::-1], arc_n[::-1]  # odd arcs run the other way from the GCS end
         arcs.append((arc, arc_n))
-    arc, arc_n = arcs[assign_arcs([np.asarray(p)[:2] for p in starts_W], [a[0] for a, _ in arcs])[index]]
-    yaws = np.arctan2(-arc_n[:, 1], -arc_n[:, 0])
-    top = float(np.max(corners[:, 2]))
-    layers = []
-    for k, z in enumerate(layer_altitudes(top, cfg)):
-        pts = np.column_stack([arc, np.full(len(arc), z)])
-        if k % 2 == 0:
-            layers.append(CoverageLayer(pts, yaws))
+    return arcs, hull
+
+
+def crosses_polygon(a: np.ndarray, b: np.ndarray, poly_ccw: np.ndarray) -> bool:
+    """Whether the 2-D segment a -> b passes through the inside of a convex ccw polygon."""
+    t0, t1 = 0.0, 1.0
+    d = b - a
+    for i in range(len(poly_ccw)):
+        p, q = poly_ccw[i], poly_ccw[(i + 1) % len(poly_ccw)]
+        n = np.array([q[1] - p[1], p[0] - q[0]])  # outward normal of edge p -> q
+        num, den = float(np.dot(n, p - a)), float(np.dot(n, d))
+        if abs(den) < 1e-12:
+            if num <= 1e-9:
+                return False  # parallel, and outside this edge or along it
+            continue
+        t = num / den
+        if den < 0:
+            t0 = max(t0, t)
         else:
-            layers.append(CoverageLayer(pts[::-1], yaws[::-1]))
+            t1 = min(t1, t)
+        if t0 >= t1 - 1e-9:
+            return False
+    return True
+
+
+def ground_distance(a: np.ndarray, b: np.ndarray, hull_ccw: np.ndarray) -> float:
+    """Flight distance estimate between two points outside the footprint: straight, or round the
+    hull (its perimeter the shorter way between the nearest corners) when the line crosses it."""
+    a, b = np.asarray(a, float)[:2], np.asarray(b, float)[:2]
+    if len(hull_ccw) < 3 or not crosses_polygon(a, b, hull_ccw):
+        return float(np.linalg.norm(b - a))
+    edges = np.linalg.norm(np.roll(hull_ccw, -1, axis=0) - hull_ccw, axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(edges)])
+    ia = int(np.argmin(np.linalg.norm(hull_ccw - a, axis=1)))
+    ib = int(np.argmin(np.linalg.norm(hull_ccw - b, axis=1)))
+    along = abs(cum[ib] - cum[ia])
+    return float(np.linalg.norm(hull_ccw[ia] - a) + min(along, cum[-1] - along) + np.linalg.norm(b - hull_ccw[ib]))
+
+
+def coverage_layers(boxes: list[OrientedBox], antenna_W: np.ndarray, starts_W: list[np.ndarray], index: int,
+                    tan_half_v: float, camera_range_m: float, comm_range_m: float,
+                    cfg: CoverageConfig = CoverageConfig()) -> list[CoverageLayer]:
+    """The rings explorer `index` flies, in flight order, given every explorer's start position
+    (the same list, in the same order, for every explorer, so they agree without talking).
+
+    Arcs and directions are chosen exactly over every assignment and way round (for up to 7
+    explorers) so that what they see reaches the GCS soonest: the last report plus the mean one,
+    each report made at the next ring point within `report_range_use` of the comm range with a
+    clear line to the antenna, or after the flight back into comm from the arc's end."""
+    n = len(starts_W)
+    if not 0 <= index < n:
+        raise ConfigError(f"coverage: explorer index {index} outside 0..{n - 1}")
+    top = float(max(np.max(b.corners_W()[:, 2]) for b in boxes))
+    altitudes, standoff = survey_rings(top, tan_half_v, camera_range_m, cfg)
+    arcs, hull = ring_arcs(boxes, antenna_W, n, standoff, cfg)
+    starts = [np.asarray(p, float)[:2] for p in starts_W]
+    antenna = np.asarray(antenna_W, float)
+    laps = len(altitudes)
+    step_s = cfg.ring_step_m / cfg.survey_m_s
+    # Which ring points (at the first ring's altitude) have the GCS link: within range, clear line.
+    in_comm = []
+    for arc, _ in arcs:
+        pts = np.column_stack([arc, np.full(len(arc), altitudes[0])])
+        in_comm.append(np.array([float(np.linalg.norm(q - antenna)) <= cfg.report_range_use * comm_range_m
+                                 and not segment_blocked(q, antenna, boxes) for q in pts]))
+
+    def report_times(i: int, k: int, reverse: int) -> np.ndarray:
+        """When what explorer i sees from each point of arc k (flown `reverse` or not) reaches the GCS:
+        at the next point in comm, or after the flight back into comm from the arc's end."""
+        arc, comm = (arcs[k][0][::-1], in_comm[k][::-1]) if reverse else (arcs[k][0], in_comm[k])
+        path = np.concatenate([arc] + [arc[::-1] if lap % 2 else arc for lap in range(1, laps)])
+        comm = np.concatenate([comm] + [comm[::-1] if lap % 2 else comm for lap in range(1, laps)])
+        t = ground_distance(starts[i], path[0], hull) / cfg.transit_m_s + step_s * np.arange(len(path))
+        back = max(0.0, ground_distance(path[-1], antenna, hull) - cfg.report_range_use * comm_range_m)
+        out, next_in = np.empty(len(path)), t[-1] + back / cfg.transit_m_s
+        for j in range(len(path) - 1, -1, -1):
+            if comm[j]:
+                next_in = t[j]
+            out[j] = next_in
+        return out
+
+    if n > 7:  # too many to try every way: nearest arc starts, from the GCS end
+        perm, dirs = assign_arcs(starts, [arc[0] for arc, _ in arcs]), (0,) * n
+    else:
+        def cost(choice: tuple[tuple[int, ...], tuple[int, ...]]) -> float:
+            # The last report plus the mean one: finds that reach the GCS early put photographers to work early.
+            times = np.concatenate([report_times(i, choice[0][i], choice[1][i]) for i in range(n)])
+            return float(np.max(times) + np.mean(times))
+        perm, dirs = min(itertools.product(itertools.permutations(range(n)), itertools.product((0, 1), repeat=n)),
+                         key=cost)
+    arc, arc_n = arcs[perm[index]]
+    if dirs[index] == 1:
+        arc, arc_n = arc[::-1], arc_n[::-1]
+    yaws = np.arctan2(-arc_n[:, 1], -arc_n[:, 0])  # the camera faces inward
+    layers = []
+    for k, z in enumerate(altitudes):
+        pts = np.column_stack([arc, np.full(len(arc), z)])
+        layers.append(CoverageLayer(pts, yaws) if k % 2 == 0 else CoverageLayer(pts[::-1], yaws[::-1]))
     return layers
 
 

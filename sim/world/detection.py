@@ -8,9 +8,6 @@ import numpy as np
 from protocol.camera import CameraModel, in_fov, to_camera
 from sim.world.scene import PoiTruth, Scene
 
-# Explorer detection camera per the benchmark (FACTS.md): HFOV ~102 deg, 75 m range, 16:9.
-EXPLORER_CAMERA = CameraModel(width_px=1280, height_px=720, hfov_deg=102.0, far_m=75.0)
-
 
 @dataclass(frozen=True, slots=True)
 class DetectionConfig:

@@ -19,14 +19,14 @@ import numpy as np
 
 from protocol import keys
 from protocol.bus import Bus, BusConfig, open_bus
-from protocol.camera import CameraModel
+from protocol.camera import EXPLORER_CAMERA, CameraModel
 from protocol.clock import SimClock
 from protocol.keys import RunNamespace
 from protocol.messages import CaptureRequest, ClockInfo, DetectedPoi, PhotoPoi, PhotoRecord, PoiDetections, VehicleState
 from protocol.runtime import (CLOCK, OneLineArgumentParser, add_common_args, positive_float_arg, run_main,
                               setup_logging, stop_on_signals, write_json_atomic)
 from protocol.scenario import Scenario, load_scenario, role_of
-from sim.world.detection import EXPLORER_CAMERA, DetectionConfig, detect_pois
+from sim.world.detection import DetectionConfig, detect_pois
 from sim.world.recorder import FlightTimes, Recorder
 from sim.world.safety import SafetyMonitor
 from sim.world.scene import Scene

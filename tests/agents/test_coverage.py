@@ -1,10 +1,14 @@
-"""Coverage geometry by hand: hull, offset ring, layers, arcs per explorer."""
+"""Coverage geometry by hand: hull, offset ring, survey rings, crossings, arcs per explorer."""
+import math
+
 import numpy as np
 import pytest
 
 from agents.planners.coverage import (CoverageConfig, assign_arcs, convex_hull_2d, coverage_layers,
-                                      layer_altitudes, offset_ring)
+                                      crosses_polygon, ground_distance, offset_ring, survey_rings)
 from protocol.geometry import OrientedBox
+
+SQUARE = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)  # ccw
 
 
 def test_convex_hull_of_a_square_with_an_inner_point():
@@ -13,38 +17,75 @@ def test_convex_hull_of_a_square_with_an_inner_point():
 
 
 def test_offset_ring_keeps_the_standoff():
-    square = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
-    ring, normals = offset_ring(square, 5.0, 1.0, 10.0)
+    ring, normals = offset_ring(SQUARE, 5.0, 1.0, 10.0)
     # Distance from each ring point to the square is exactly the standoff.
     d = [np.linalg.norm(np.maximum(np.abs(p - 5.0) - 5.0, 0.0)) for p in ring]
     assert np.allclose(d, 5.0)
     assert np.allclose(np.linalg.norm(normals, axis=1), 1.0)
 
 
-def test_layers_even_count_from_low_to_above_the_top():
-    alts = layer_altitudes(12.0, CoverageConfig(lowest_layer_m=4.0, above_top_m=3.0, layer_spacing_m=20.0))
-    assert alts.tolist() == [4.0, 15.0]
-    alts = layer_altitudes(62.0, CoverageConfig(layer_spacing_m=20.0))
-    assert len(alts) % 2 == 0 and alts[0] == 8.0 and alts[-1] == 65.0
-    assert np.max(np.diff(alts)) <= 20.0
+def test_one_survey_ring_spans_the_height_from_far_enough_out():
+    # tan(half vfov) * fov_use = 0.625. A 62 m structure: from 0.4 of its height (24.8 m) the top is
+    # 37.2 m up, spanned from 59.5 m out, hypot 70.2 m: beyond 0.8 * 75 = 60 m. From mid-height
+    # (31 m) it is spanned from 31 / 0.625 = 49.6 m, hypot(49.6, 31) = 58.5 m: one ring there.
+    cfg = CoverageConfig(fov_use=1.0, range_use=0.8)
+    altitudes, standoff = survey_rings(62.0, 0.625, 75.0, cfg)
+    assert altitudes.tolist() == [31.0] and standoff == pytest.approx(49.6)
+    # A 37 m structure fits from 0.4 of its height: 14.8 m, reach 22.2 m, 35.52 m out (41.4 m away).
+    altitudes, standoff = survey_rings(37.0, 0.625, 75.0, cfg)
+    assert altitudes.tolist() == [pytest.approx(14.8)] and standoff == pytest.approx(35.52)
 
 
-def test_arcs_go_to_the_nearest_explorer_and_stay_apart():
+def test_a_tall_structure_gets_one_ring_per_band():
+    # 100 m: one ring would stand 80 m out or more (94 m to the top, beyond 60 m); of two 50 m bands,
+    # rings at 0.4 of each (20 and 70 m) reach 30 m, 48 m out (56.6 m away): fits.
+    altitudes, standoff = survey_rings(100.0, 0.625, 75.0, CoverageConfig(fov_use=1.0, range_use=0.8))
+    assert altitudes.tolist() == [20.0, 70.0] and standoff == pytest.approx(48.0)
+
+
+def test_a_low_structure_is_surveyed_from_the_lowest_altitude():
+    # 10 m: the middle (5 m) is below 8 m, so the ring flies at 8 m and must span 8 m down: 12.8 m out.
+    altitudes, standoff = survey_rings(10.0, 0.625, 75.0, CoverageConfig(fov_use=1.0, min_altitude_m=8.0))
+    assert altitudes.tolist() == [8.0] and standoff == pytest.approx(12.8)
+
+
+def test_crossing_a_convex_polygon():
+    assert crosses_polygon(np.array([-5.0, 5.0]), np.array([15.0, 5.0]), SQUARE)
+    assert not crosses_polygon(np.array([-5.0, 12.0]), np.array([15.0, 12.0]), SQUARE)  # passes above
+    assert not crosses_polygon(np.array([-5.0, 5.0]), np.array([-1.0, 5.0]), SQUARE)  # stops short
+    assert not crosses_polygon(np.array([-5.0, 10.0]), np.array([15.0, 10.0]), SQUARE)  # along an edge
+
+
+def test_ground_distance_goes_round_the_footprint_when_the_line_crosses_it():
+    assert ground_distance(np.array([-5.0, 12.0]), np.array([15.0, 12.0]), SQUARE) == pytest.approx(20.0)
+    # (-5, 5) -> corner (0, 0) 7.07 m, along the bottom edge 10 m, corner (10, 0) -> (15, 5) 7.07 m.
+    d = ground_distance(np.array([-5.0, 5.0]), np.array([15.0, 5.0]), SQUARE)
+    assert d == pytest.approx(10.0 + 2 * 5 * math.sqrt(2))
+
+
+def test_arcs_let_the_far_explorer_bring_its_finds_home_and_face_inward():
     block = OrientedBox.from_size((0, 0, 6), (12, 12, 12))
     antenna = np.array([0.0, -25.0, 5.0])
-    # Two explorers, one west and one east of the GCS: each gets the arc on its own side.
-    starts = [np.array([30.0, -20.0, 0.0]), np.array([-30.0, -20.0, 0.0])]
-    first = [coverage_layers([block], antenna, starts, i)[0].points_W[0] for i in range(2)]
-    assert np.linalg.norm(first[0][:2] - starts[0][:2]) < np.linalg.norm(first[1][:2] - starts[0][:2])
-    assert np.linalg.norm(first[0] - first[1]) >= 2 * 6.0 - 1e-6  # the gap at each arc end
+    # One explorer by the GCS (south), one on the far (north) side. The ring is cut south and north;
+    # the far one starts at the north cut, on its own side, and flies its arc back to the GCS end.
+    starts = [np.array([0.0, -20.0, 0.0]), np.array([0.0, 30.0, 0.0])]
+    layers = [coverage_layers([block], antenna, starts, i, 0.625, 75.0, 50.0) for i in range(2)]
+    far = layers[1][0].points_W
+    assert far[0][1] > 0 and far[-1][1] < 0
+    assert len(layers[0]) == len(layers[1]) == 1
+    # The two arcs are different halves, with the gap between their ends.
+    assert np.sign(layers[0][0].points_W[len(layers[0][0].points_W) // 2][0]) != np.sign(far[len(far) // 2][0])
+    ends = [lay[0].points_W[j] for lay in layers for j in (0, -1)]
+    assert min(np.linalg.norm(a - b) for a in ends[:2] for b in ends[2:]) >= 2 * 6.0 - 1e-6
     # Inward yaw: the camera faces the block.
-    layer = coverage_layers([block], antenna, starts, 0)[0]
-    to_centre = -layer.points_W[:, :2] / np.linalg.norm(layer.points_W[:, :2], axis=1)[:, None]
-    heading = np.column_stack([np.cos(layer.yaws_rad), np.sin(layer.yaws_rad)])
-    assert np.all(np.sum(heading * to_centre, axis=1) > 0.7)
+    for lay in layers:
+        pts, yaws = lay[0].points_W, lay[0].yaws_rad
+        to_centre = -pts[:, :2] / np.linalg.norm(pts[:, :2], axis=1)[:, None]
+        heading = np.column_stack([np.cos(yaws), np.sin(yaws)])
+        assert np.all(np.sum(heading * to_centre, axis=1) > 0.7)
 
 
 def test_assign_arcs_minimises_total_distance():
     assert assign_arcs([np.array([0.0, 0]), np.array([10.0, 0])], [np.array([9.0, 0]), np.array([1.0, 0])]) == [1, 0]
     with pytest.raises(Exception):
-        coverage_layers([OrientedBox.from_size((0, 0, 1), (1, 1, 1))], np.zeros(3), [np.zeros(3)], 3)
+        coverage_layers([OrientedBox.from_size((0, 0, 1), (1, 1, 1))], np.zeros(3), [np.zeros(3)], 3, 0.6, 75.0, 50.0)

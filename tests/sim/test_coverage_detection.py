@@ -8,7 +8,8 @@ import pytest
 from agents.planners.coverage import coverage_layers
 from protocol.geometry import quat_from_yaw
 from protocol.scenario import load_scenario
-from sim.world.detection import EXPLORER_CAMERA, detect_pois
+from protocol.camera import EXPLORER_CAMERA
+from sim.world.detection import detect_pois
 from sim.world.scene import Scene
 
 SCENARIOS = Path(__file__).parents[2] / "deploy" / "scenarios"
@@ -23,7 +24,8 @@ def test_coverage_pattern_detects_every_poi(name, poi_set):
     starts = [np.asarray(d.start_W) for d in scenario.drones_of("explorer")]
     seen: set[str] = set()
     for index in range(len(starts)):
-        for layer in coverage_layers(scenario.structure_boxes(), np.asarray(scenario.antenna_W), starts, index):
+        for layer in coverage_layers(scenario.structure_boxes(), np.asarray(scenario.antenna_W), starts, index,
+                                     EXPLORER_CAMERA.tan_half_y, EXPLORER_CAMERA.far_m, scenario.comm.d_max_m):
             # Sample every 1 m along the layer, with the heading interpolated like the flight does.
             pts, yaws = layer.points_W, np.unwrap(layer.yaws_rad)
             seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)

@@ -1,0 +1,116 @@
+"""A coverage ring flown at speed gives way to a drone hovering on it (agents.traffic_flight.fly_run),
+with the pilot, clock and GCS traffic faked so the flight runs in sim time without a vehicle."""
+import threading
+
+import numpy as np
+
+from agents.planners.astar import PathPlanner
+from agents.planners.deconflict import DeconflictConfig
+from agents.trajectory import Setpoint
+from agents.traffic_flight import TrafficAwareFlight
+from protocol.messages import TrafficEntry
+
+DT_S = 0.05
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def now_s(self) -> float:
+        return self.t
+
+
+class FakePilot:
+    """Puts the vehicle exactly on each setpoint as sim time advances; records where it went."""
+
+    def __init__(self, clock: FakeClock) -> None:
+        self.clock = clock
+        self.last = Setpoint(np.array([0.0, 0.0, 10.0]), np.zeros(3), np.zeros(3), 0.0, 0.0)
+        self.track: list[tuple[float, np.ndarray]] = []
+        self._hold: np.ndarray | None = None
+
+    def _step(self, sp: Setpoint, on_tick) -> None:
+        self.clock.t += DT_S
+        self.last = sp
+        self.track.append((self.clock.t, sp.p_W.copy()))
+        if on_tick is not None:
+            on_tick()
+
+    def fly(self, leg, on_tick=None) -> None:
+        t0 = self.clock.t
+        while self.clock.t - t0 < leg.duration_s:
+            if self._hold is not None:  # a stop was ordered from on_tick
+                return
+            self._step(leg.sample(self.clock.t - t0 + DT_S), on_tick)
+
+    def hover(self, p_W, yaw_rad) -> None:
+        self._hold = np.asarray(p_W, float)
+        self.last = Setpoint(self._hold.copy(), np.zeros(3), np.zeros(3), yaw_rad, 0.0)
+
+    def hold_until(self, p_W, yaw_rad, done, timeout_s, on_tick=None) -> bool:
+        self.hover(p_W, yaw_rad)
+        t_end = self.clock.t + timeout_s
+        while self.clock.t < t_end:
+            if done():
+                break
+            self._step(self.last, on_tick)
+        self._hold = None
+        return done()
+
+    def settled_at(self, p_W, pos_tol_m, speed_tol_m_s) -> bool:
+        return True
+
+
+class FakeLink:
+    def __init__(self, clock: FakeClock, blocker_W: np.ndarray, gone_at_s: float) -> None:
+        self.clock, self.blocker_W, self.gone_at_s = clock, blocker_W, gone_at_s
+
+    def traffic(self, now_s: float, max_age_s: float) -> list[TrafficEntry]:
+        if now_s >= self.gone_at_s:
+            return []
+        return [TrafficEntry(drone_id="photographer-1", p_W=tuple(self.blocker_W), v_W=(0.0, 0.0, 0.0), t_s=now_s)]
+
+
+class FakeCtx:
+    def __init__(self, link: FakeLink, clock: FakeClock) -> None:
+        self.drone_id, self.link, self.clock, self.stop = "explorer-1", link, clock, threading.Event()
+
+
+RING = np.array([[x, 0.0, 10.0] for x in np.arange(0.0, 62.0, 2.0)])
+
+
+def fly_past(blocker_W: np.ndarray, gone_at_s: float) -> tuple[TrafficAwareFlight, FakePilot, FakeClock]:
+    clock = FakeClock()
+    pilot = FakePilot(clock)
+    planner = PathPlanner([], np.array([-10.0, -30.0, 0.0]), np.array([75.0, 30.0, 30.0]), margin_m=1.0,
+                          resolution_m=1.0)
+    flight = TrafficAwareFlight(FakeCtx(FakeLink(clock, blocker_W, gone_at_s), clock), pilot, planner, 5.0, 2.0,
+                                DeconflictConfig(patience_s=4.0))
+    flight.fly_run(RING, np.zeros(len(RING)), 8.0)
+    return flight, pilot, clock
+
+
+def closest_while_there(pilot: FakePilot, blocker_W: np.ndarray, gone_at_s: float) -> float:
+    return min(float(np.linalg.norm(p - blocker_W)) for t, p in pilot.track if t < gone_at_s)
+
+
+def test_the_ring_waits_for_a_drone_hovering_on_it_and_goes_on_once_it_leaves():
+    # 8 m along the ring: flown without a stop the drone would pass it at 2.8 s; it leaves at 3.9 s,
+    # within the 4 s patience.
+    blocker = np.array([8.0, 0.0, 10.0])
+    flight, pilot, clock = fly_past(blocker, gone_at_s=3.9)
+    assert flight.detours == 0
+    assert closest_while_there(pilot, blocker, 3.9) > 2 * 3.0  # stopped short of it
+    assert np.allclose(pilot.track[-1][1], RING[-1], atol=1e-6)  # then flew the rest of the ring
+    xs = [p[0] for _, p in pilot.track]
+    assert all(b >= a - 1e-9 for a, b in zip(xs, xs[1:]))  # never backwards
+
+
+def test_the_ring_flies_round_a_drone_that_stays_in_the_way():
+    blocker = np.array([30.0, 0.0, 10.0])
+    flight, pilot, clock = fly_past(blocker, gone_at_s=1e9)
+    assert flight.detours == 1
+    assert closest_while_there(pilot, blocker, 1e9) >= 3.0  # round it, at least its radius away
+    assert np.allclose(pilot.track[-1][1], RING[-1], atol=1e-6)
+    assert clock.t < 60.0  # waited the 4 s patience, not forever
