@@ -30,7 +30,7 @@ from agents.pilot import legs_along
 from agents.planners.astar import PathPlanner
 from agents.planners.scp import TRACKABLE, PoiRequest, ScpConfig, ScpPlanner
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
-from gcs.clustering import greedy_clusters, open_tsp_order
+from gcs.clustering import compact_clusters, open_tsp_order
 from protocol.geometry import OrientedBox
 from protocol.scenario import home_slots, load_scenario
 from sim.world.scene import Scene
@@ -52,7 +52,7 @@ def clusters_of(scenario_name: str, poi_set: str) -> tuple[object, list[dict]]:
             reqs[poi.poi_id] = PoiRequest(poi.poi_id, poi.p_W, vp)
     ids = list(reqs)
     pts = np.stack([reqs[i].poi_W for i in ids])
-    groups = greedy_clusters(ids, pts, list(range(len(ids))), 3)
+    groups = compact_clusters(ids, pts, list(range(len(ids))), 3)
     photographers = sc.drones_of("photographer")
     slots = home_slots(sc, [d.drone_id for d in sc.drones])
     out = []

@@ -1,7 +1,8 @@
 """Grouping pending POIs into clusters and ordering a cluster's visits (pure).
 
-Clusters are greedy: the oldest pending POI seeds a cluster and takes its nearest pending
-neighbours up to the size limit, so each cluster is compact and no POI waits forever. The visiting
+Clusters are the fewest within the size limit, kept compact by a capacitated k-means (a greedy
+"oldest POI and its nearest neighbours" leaves far-flung leftovers for the last cluster); the
+cluster holding the oldest POI goes first, so no POI waits forever. The visiting
 order is an open-path travelling-salesman tour from the photographer's position: exact by
 enumeration for small clusters, nearest neighbour plus 2-opt beyond that.
 """
@@ -16,23 +17,51 @@ import numpy as np
 _EXACT_TSP_MAX = 7
 
 
-def greedy_clusters(ids: Sequence[str], points: np.ndarray, ages: Sequence[float], max_size: int) -> list[list[str]]:
-    """Partition `ids` (positions `points`, (n, 3)) into clusters of at most `max_size`.
+def compact_clusters(ids: Sequence[str], points: np.ndarray, ages: Sequence[float], max_size: int,
+                     rounds: int = 10) -> list[list[str]]:
+    """Partition `ids` (positions `points`, (n, 3)) into the fewest clusters of at most `max_size`,
+    kept compact: capacitated k-means from farthest-point seeds (the oldest POI seeds first).
 
-    `ages` orders the seeds: the smallest value (the earliest detection) seeds first.
+    Each round every POI, nearest pairs first, joins the nearest centre with room left; centres
+    move to their members' mean. Clusters come oldest member first (so no POI waits forever),
+    members oldest first, then by distance to it.
     """
     if max_size < 1:
         raise ValueError("max_size must be >= 1")
-    remaining = list(range(len(ids)))
-    clusters: list[list[str]] = []
-    while remaining:
-        seed = min(remaining, key=lambda i: (ages[i], ids[i]))
-        others = sorted((i for i in remaining if i != seed),
-                        key=lambda i: (float(np.linalg.norm(points[i] - points[seed])), ids[i]))
-        members = [seed] + others[: max_size - 1]
-        clusters.append([ids[i] for i in members])
-        remaining = [i for i in remaining if i not in members]
-    return clusters
+    n = len(ids)
+    if n == 0:
+        return []
+    pts = np.asarray(points, float).reshape(n, 3)
+    k = -(-n // max_size)
+    oldest = min(range(n), key=lambda i: (ages[i], ids[i]))
+    seeds = [oldest]
+    while len(seeds) < k:
+        d = np.min(np.linalg.norm(pts[:, None, :] - pts[seeds][None, :, :], axis=2), axis=1)
+        seeds.append(int(max(range(n), key=lambda i: (d[i], -ages[i]))))
+    centres = pts[seeds].copy()
+    label = np.full(n, -1)
+    for _ in range(rounds):
+        dist = np.linalg.norm(pts[:, None, :] - centres[None, :, :], axis=2)
+        new = np.full(n, -1)
+        room = [max_size] * k
+        for flat in np.argsort(dist, axis=None, kind="stable"):
+            i, j = divmod(int(flat), k)
+            if new[i] < 0 and room[j] > 0:
+                new[i], room[j] = j, room[j] - 1
+        if np.array_equal(new, label):
+            break
+        label = new
+        centres = np.array([pts[label == j].mean(axis=0) if np.any(label == j) else centres[j] for j in range(k)])
+    clusters = []
+    for j in range(k):
+        members = [i for i in range(n) if label[i] == j]
+        if not members:
+            continue
+        first = min(members, key=lambda i: (ages[i], ids[i]))
+        members.sort(key=lambda i: (i != first, float(np.linalg.norm(pts[i] - pts[first])), ids[i]))
+        clusters.append(members)
+    clusters.sort(key=lambda c: (ages[c[0]], ids[c[0]]))
+    return [[ids[i] for i in c] for c in clusters]
 
 
 def path_length(start: np.ndarray, points: np.ndarray, order: Sequence[int]) -> float:

@@ -4,7 +4,8 @@
 node (gcs/node.py) does the bus, the outbox and the ledger file. Rules, per the paper:
 - POIs accumulate until at least `cluster_size` are pending (any number once every explorer has
   finished its coverage, or once the oldest has waited `max_wait_s`); then all pending POIs are
-  clustered (clusters of at most `cluster_size`) and the clusters go out while photographers are
+  clustered (clusters of at most `cluster_size`, or of an even share per photographer up to
+  `max_cluster_size` when the batch is bigger) and the clusters go out while photographers are
   free, each cluster ordered as an open-path TSP from
   the photographer, and given to the nearest available photographer (in comm and idle).
 - No cluster goes out while any of its POIs lies within `exclusion_radius_m` of a POI another
@@ -25,10 +26,10 @@ from typing import Any
 
 import numpy as np
 
-from gcs.clustering import centroid, greedy_clusters, nearest, open_tsp_order
+from gcs.clustering import centroid, compact_clusters, nearest, open_tsp_order
 from protocol import keys
 from protocol.errors import ConfigError
-from protocol.messages import (Ack, AssignedPoi, Assignment, AssignmentProgress, Command, DetectedPoi,
+from protocol.messages import (BATCH_CLUSTER_POIS, Ack, AssignedPoi, Assignment, AssignmentProgress, Command, DetectedPoi,
                                DroneStatus, MissionStatus, PhotoRecord, PoiDetections, Traffic, TrafficEntry,
                                Vec3)
 from protocol.scenario import role_of
@@ -37,6 +38,7 @@ from protocol.scenario import role_of
 @dataclass(frozen=True, slots=True)
 class GcsConfig:
     cluster_size: int = 3  # [-] N_C: POIs per cluster (and the pending count that triggers one)
+    max_cluster_size: int = BATCH_CLUSTER_POIS  # [-] a batch shared among the photographers may fill clusters up to this
     comm_timeout_s: float = 3.0  # [s] a drone unheard for this long is out of comm
     ack_timeout_s: float = 60.0  # [s] an assignment not acknowledged by then is failed
     assignment_timeout_s: float = 600.0  # [s] no progress report for this long fails it
@@ -47,10 +49,16 @@ class GcsConfig:
     exclusion_radius_m: float = 7.0  # [m] no two photographers work on POIs closer than this
     max_wait_s: float = 20.0  # [s] a POI pending this long goes out even in a partial cluster
     good_q: float = 0.7  # [-] a POI is done once a photo this good arrives; poorer ones count but it goes out again
+    batch_settle_s: float = 1.5  # [s] after a new POI, wait this long for the rest of a burst of reports...
+    batch_settle_max_s: float = 4.0  # [s] ...but never hold a POI back longer than this for it
 
     def __post_init__(self) -> None:
         if not 1 <= self.cluster_size <= 64:
             raise ConfigError(f"gcs.cluster_size: must be in [1, 64], got {self.cluster_size}")
+        if not self.cluster_size <= self.max_cluster_size <= 64:
+            raise ConfigError(f"gcs.max_cluster_size: must be in [cluster_size, 64], got {self.max_cluster_size}")
+        if not 0 <= self.batch_settle_s <= self.batch_settle_max_s:
+            raise ConfigError("gcs.batch_settle_s: must be in [0, batch_settle_max_s]")
         for name in ("comm_timeout_s", "ack_timeout_s", "assignment_timeout_s", "photo_wait_s",
                      "mission_timeout_s", "land_grace_s", "exclusion_radius_m", "max_wait_s"):
             if not getattr(self, name) > 0:
@@ -86,6 +94,7 @@ class PoiRecord:
     n_W: Vec3
     detected_s: float
     reported_by: str
+    registered_s: float = 0.0  # [s] when the GCS heard of it
     state: str = "pending"  # pending | assigned | credited | given_up | photographed (not yet reported)
     attempts: int = 0
     best_q: float = 0.0
@@ -146,7 +155,7 @@ class GcsCore:
 
     def on_detections(self, msg: PoiDetections, now_s: float) -> list[Outgoing]:
         for poi in msg.pois:
-            if self._register(poi, msg.drone_id):
+            if self._register(poi, msg.drone_id, now_s):
                 self._event(now_s, "poi_detected", poi_id=poi.poi_id, drone_id=msg.drone_id,
                             t_detected_s=poi.t_detected_s)
         if self.state == "waiting" and self.pois:
@@ -245,12 +254,18 @@ class GcsCore:
         threshold = self.cfg.cluster_size if patient and not self.exploration_done() else 1
         if len(pending) < threshold:
             return []
+        # Explorers report in bursts (one coming back into comm, then the other): wait for the rest
+        # of a burst so the batch is clustered whole, but not for long.
+        newest_s = max(p.registered_s for p in pending)
+        first_s = min(p.registered_s for p in pending)
+        if now_s - newest_s < self.cfg.batch_settle_s and now_s - first_s < self.cfg.batch_settle_max_s:
+            return []
         free = {d: np.asarray(r.status.p_W) for d, r in self.drones.items() if self._available(r, now_s)}
         if not free:
             return []
         points = np.array([p.p_W for p in pending])
-        clusters = greedy_clusters([p.poi_id for p in pending], points, [p.detected_s for p in pending],
-                                   self.cfg.cluster_size)
+        clusters = compact_clusters([p.poi_id for p in pending], points, [p.detected_s for p in pending],
+                                   self._batch_cluster_size(len(pending), now_s))
         busy = [np.asarray(self.pois[pid].p_W) for a in self.assignments.values() if a.state in ("sent", "active")
                 for pid in a.poi_ids if pid in self.pois]
         out = []
@@ -268,6 +283,14 @@ class GcsCore:
             out.append(self._make_assignment(drone_id, [members[i] for i in order], now_s))
             busy += [np.asarray(m.p_W) for m in members]
         return out
+
+    def _batch_cluster_size(self, n_pending: int, now_s: float) -> int:
+        """N_C, or more (up to `max_cluster_size`) when a batch has more POIs than N_C per
+        photographer in comm: one trip each beats a second round for some (the paper's N_C is a
+        minimum). Busy ones count: they are free again before long, and smaller clusters stay compact."""
+        n = sum(1 for r in self.drones.values() if role_of(r.drone_id) == "photographer" and self.in_comm(r, now_s))
+        share = -(-n_pending // max(n, 1))
+        return min(max(self.cfg.cluster_size, share), self.cfg.max_cluster_size)
 
     def _too_close(self, members: list[PoiRecord], busy: list[np.ndarray]) -> bool:
         """Whether any POI of a candidate cluster lies within the exclusion radius of a POI that
@@ -410,11 +433,11 @@ class GcsCore:
                        for d, r in sorted(self.drones.items())},
         }
 
-    def _register(self, poi: DetectedPoi, drone_id: str) -> bool:
+    def _register(self, poi: DetectedPoi, drone_id: str, now_s: float) -> bool:
         rec = self.pois.get(poi.poi_id)
         if rec is not None and rec.state != "photographed":
             return False
-        new = PoiRecord(poi.poi_id, poi.p_W, poi.n_W, poi.t_detected_s, drone_id)
+        new = PoiRecord(poi.poi_id, poi.p_W, poi.n_W, poi.t_detected_s, drone_id, registered_s=now_s)
         if rec is not None:  # seen in a photo first: keep its photos, learn its side
             new.best_q, new.credited_s, new.photos, new.history = rec.best_q, rec.credited_s, rec.photos, rec.history
             new.detected_s = min(rec.detected_s, poi.t_detected_s)

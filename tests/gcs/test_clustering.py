@@ -1,23 +1,34 @@
 """Clustering, TSP order and nearest choice on hand-made cases."""
 import numpy as np
 
-from gcs.clustering import greedy_clusters, nearest, open_tsp_order, path_length
+from gcs.clustering import compact_clusters, nearest, open_tsp_order, path_length
 
 
-def test_greedy_clusters_group_neighbours_oldest_first():
+def test_compact_clusters_group_neighbours_oldest_first():
     ids = ["a", "b", "c", "d", "e", "f"]
     # Two tight groups far apart; "d" (group 2) is the oldest, so group 2 comes first.
     pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [100, 0, 0], [101, 0, 0], [100, 1, 0]], float)
     ages = [5, 6, 7, 1, 8, 9]
-    assert greedy_clusters(ids, pts, ages, 3) == [["d", "e", "f"], ["a", "b", "c"]]
+    assert compact_clusters(ids, pts, ages, 3) == [["d", "e", "f"], ["a", "b", "c"]]
 
 
-def test_greedy_clusters_respect_the_size_bound():
+def test_compact_clusters_respect_the_size_bound():
     ids = [f"p{i}" for i in range(7)]
     pts = np.array([[i, 0, 0] for i in range(7)], float)
-    clusters = greedy_clusters(ids, pts, list(range(7)), 3)
-    assert [len(c) for c in clusters] == [3, 3, 1]
+    clusters = compact_clusters(ids, pts, list(range(7)), 3)
+    # Seven on a line, at most three each: three runs of neighbours, p0's first.
+    assert clusters == [["p0", "p1"], ["p2", "p3", "p4"], ["p5", "p6"]]
     assert sorted(sum(clusters, [])) == sorted(ids)
+
+
+def test_compact_clusters_leave_no_far_flung_leftover():
+    # Six on a line 10 m apart, at most three each; the oldest (x = 20) is at the end of the west
+    # three. Oldest-and-nearest would take x = 10 and 30 and leave [0, 40, 50] (50 m wide); the
+    # k-means rounds split the line in halves.
+    ids = ["a", "b", "c", "d", "e", "f"]
+    pts = np.array([[10.0 * i, 0, 0] for i in range(6)])
+    ages = [5, 6, 1, 7, 8, 9]
+    assert compact_clusters(ids, pts, ages, 3) == [["c", "b", "a"], ["d", "e", "f"]]
 
 
 def test_open_tsp_from_the_start():

@@ -32,6 +32,7 @@ def progress(drone, aid, phase, t, captured=()):
 
 
 def make_core(**cfg):
+    cfg.setdefault("batch_settle_s", 0.0)  # most tests assign at the instant of the report
     core = GcsCore(GcsConfig(cluster_size=3, **cfg), SITE)
     core.on_status(status("photographer-1", 0.0, (-5.0, 0.0, 5.0)), 0.0)
     core.on_status(status("photographer-2", 0.0, (5.0, 0.0, 5.0)), 0.0)
@@ -216,3 +217,51 @@ def test_a_batch_goes_out_whole_to_every_free_photographer():
     out = core.tick(1.0)
     assert sorted(len(o.msg.pois) for o in out) == [1, 3]
     assert {o.drone_id for o in out} == {"photographer-1", "photographer-2"}
+
+
+def test_a_big_batch_is_shared_one_trip_per_photographer():
+    # 7 POIs at once, 2 photographers: clusters of N_C = 3 would need three trips (3 + 3 + 1);
+    # an even share, ceil(7 / 2) = 4 (within max_cluster_size 4), needs two.
+    core = make_core(max_cluster_size=4)
+    pois = [(f"poi-{i:03d}", (20.0 + 2 * i if i < 4 else -20.0 - 2 * i, 0.0, 5.0)) for i in range(7)]
+    core.on_detections(detections(1.0, *pois), 1.0)
+    out = core.tick(1.0)
+    assert sorted(len(o.msg.pois) for o in out) == [3, 4]
+    by_drone = {o.drone_id: {p.poi_id for p in o.msg.pois} for o in out}
+    assert by_drone["photographer-2"] == {"poi-000", "poi-001", "poi-002", "poi-003"}  # the x > 0 group
+    # With the cap at N_C, the same batch cannot go out in one trip each.
+    core = make_core(max_cluster_size=3)
+    core.on_detections(detections(1.0, *pois), 1.0)
+    assert sum(len(o.msg.pois) for o in core.tick(1.0)) < 7
+
+
+def hear_photographers(core, t):
+    core.on_status(status("photographer-1", t, (-5.0, 0.0, 5.0)), t)
+    core.on_status(status("photographer-2", t, (5.0, 0.0, 5.0)), t)
+
+
+def test_a_burst_of_reports_is_clustered_whole():
+    # Five POIs reported at t = 1 (four at x = 20..23, one at x = -19) and two more near the lone one
+    # at t = 2. Clustered at once, the five would go out as 3 now and 2 later (x = 23 is too near the
+    # first three to fly at the same time); after the burst settles the seven go out as 4 + 3 (an
+    # even share per photographer), every POI in one trip.
+    core = make_core(batch_settle_s=1.5, batch_settle_max_s=4.0, max_cluster_size=4)
+    first = [(f"poi-00{i}", (20.0 + i, 0.0, 5.0)) for i in range(4)] + [("poi-004", (-19.0, 0.0, 5.0))]
+    core.on_detections(detections(1.0, *first), 1.0)
+    assert core.tick(1.0) == [] and core.tick(2.0) == []  # more may be coming
+    core.on_detections(detections(2.0, ("poi-005", (-20.0, 0.0, 5.0)), ("poi-006", (-21.0, 0.0, 5.0))), 2.0)
+    assert core.tick(3.0) == []  # 1 s after the newest
+    hear_photographers(core, 3.5)
+    out = core.tick(3.5)
+    assert sorted(len(o.msg.pois) for o in out) == [3, 4]
+
+
+def test_a_long_stream_of_reports_holds_no_poi_back_for_more_than_the_limit():
+    core = make_core(batch_settle_s=1.5, batch_settle_max_s=4.0)
+    for k in range(6):  # a new far-apart POI every second
+        core.on_detections(detections(1.0 + k, (f"poi-00{k}", (20.0 + 10 * k, 0.0, 5.0))), 1.0 + k)
+        hear_photographers(core, 1.0 + k)
+        out = core.tick(1.0 + k)
+        if out:
+            break
+    assert 1.0 + k <= 5.0 and out  # went out by 4 s after the first, though reports kept coming
