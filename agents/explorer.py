@@ -30,14 +30,14 @@ from protocol.camera import EXPLORER_CAMERA
 from protocol.runtime import Stopped
 from protocol.geometry import yaw_of_quat
 from protocol.messages import DetectedPoi, PoiDetections
-from protocol.scenario import home_slots, role_of
+from protocol.scenario import home_slots, parking_boxes, role_of
 
 log = logging.getLogger(__name__)
 
-CRUISE_M_S = 10.0  # [m/s] along the coverage ring (far out: the view changes slowly)
-TRANSIT_M_S = 8.0  # [m/s] to and from the ring
+CRUISE_M_S = 12.0  # [m/s] along the coverage ring (far out: the view changes slowly)
+TRANSIT_M_S = 10.0  # [m/s] to and from the ring
 CLIMB_M_S = 3.0  # [m/s] from one ring up to the next (structures too tall for one)
-ACCEL_M_S2 = 2.0  # [m/s^2]
+ACCEL_M_S2 = 4.0  # [m/s^2]
 RING_PATIENCE_S = 4.0  # [s] waiting for a drone in the way on a ring before flying round it
 TAKEOFF_ALT_M = 3.0  # [m]
 REPORT_PERIOD_S = 1.0  # [s] sim time between detection reports
@@ -88,7 +88,8 @@ def fly_coverage(ctx: AgentContext) -> int:
     home = np.asarray(home_slots(scenario, ctx.cfg.team)[ctx.drone_id])
     lo = np.minimum(np.asarray(scenario.workspace_min_W), np.min([L.points_W.min(axis=0) for L in layers], axis=0)) - 10
     hi = np.maximum(np.asarray(scenario.workspace_max_W), np.max([L.points_W.max(axis=0) for L in layers], axis=0)) + 10
-    planner = PathPlanner(boxes, lo, hi, margin_m=2.0, resolution_m=2.0)
+    planner = PathPlanner(boxes + parking_boxes(scenario, ctx.cfg.team, ctx.drone_id), lo, hi, margin_m=2.0,
+                          resolution_m=2.0)
     reporter = DetectionReporter(ctx)
     pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
     flight = TrafficAwareFlight(ctx, pilot, planner, TRANSIT_M_S, ACCEL_M_S2)

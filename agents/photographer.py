@@ -19,20 +19,20 @@ from typing import Sequence
 
 import numpy as np
 
-from agents.camera import Camera
+from agents.camera import GOOD_Q, Camera
 from agents.node import AgentConfig, AgentContext, agent_main, known_boxes
 from agents.pilot import Pilot
 from agents.planners.astar import PathPlanner, PlanningError
+from agents.planners.deconflict import conflicts_in_time
 from agents.planners.scp import TRACKABLE, ScpPlanner
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
 from agents.trajectory import BrakeAlong, Sampled
 from agents.traffic_flight import TrafficAwareFlight
 from agents.vehicle import Setpoint
-from protocol import keys
 from protocol.runtime import Stopped
 from protocol.geometry import yaw_of_quat
-from protocol.messages import Assignment, Command
-from protocol.scenario import Scenario, home_slots
+from protocol.messages import BATCH_CLUSTER_POIS, Assignment, Command
+from protocol.scenario import Scenario, home_slots, parking_boxes
 
 log = logging.getLogger(__name__)
 
@@ -45,10 +45,14 @@ SETTLE_TIMEOUT_S = 8.0  # [s] capture anyway after hovering this long
 CAPTURES_PER_POI = 3  # [-] shots per viewpoint, the best one counts
 CAPTURE_SPACING_S = 0.3  # [s]
 SCP_CAPTURE_HOLD_S = 1.2  # [s] pause at each planned capture
-SCP_ATTEMPTS = 3  # [-] SCP plans per assignment (a flight stopped for another drone is re-planned)
+SCP_ATTEMPTS = 5  # [-] SCP plans per assignment (a flight stopped for another drone is re-planned)
 SCP_SHOT_OFFSETS_S = (0.0, 0.4, 0.6, 0.8, 1.0, 1.2)  # [s] shots from the start of each pause
+SCP_STAY_STEP_S = 0.2  # [s] a pause without a good photo yet is stretched by this much, with a shot...
+SCP_STAY_MAX_S = 3.0  # [s] ...up to this much per capture
 BRAKE_M_S2 = 4.0  # [m/s^2] when an SCP flight stops short for another drone
 SCP_LOOKAHEAD_S = 5.0  # [s] of the plan checked for other drones in the way
+SCP_CHECK_STEP_S = 0.1  # [s] between the plan's positions compared with the others' predicted ones
+SCP_CONFLICT_RADIUS_M = 4.0  # [m] closer than this at the same moment (their speed may change) is a conflict
 SCP_CONFIG = TRACKABLE  # plans the autopilot can follow closely (see agents/planners/scp/config.py)
 
 
@@ -57,9 +61,11 @@ class Photographer:
         self.ctx = ctx
         s = ctx.scenario
         self.home = np.asarray(home_slots(s, ctx.cfg.team)[ctx.drone_id])  # the GCS's slots too
-        self.boxes = known_boxes(s)
+        self.boxes = known_boxes(s)  # the structure: viewpoints keep clear of it
         lo, hi = planning_bounds(s)
-        self.planner = PathPlanner(self.boxes, lo, hi, margin_m=2.0, resolution_m=2.0)  # also the SCP guide
+        # Paths also keep off the other drones' waiting slots.
+        self.planner = PathPlanner(self.boxes + parking_boxes(s, ctx.cfg.team, ctx.drone_id), lo, hi, margin_m=2.0,
+                                   resolution_m=2.0)
         self.pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
         self.flight = TrafficAwareFlight(ctx, self.pilot, self.planner, CRUISE_M_S, ACCEL_M_S2)
         self.camera = Camera(ctx)
@@ -157,8 +163,9 @@ class Photographer:
         whether the flight stopped short for another drone (all of them, False: planning failed)."""
         ctx, a = self.ctx, run.assignment
         here = np.asarray(ctx.vehicle.position_W)
-        plan = self.scp.plan_cluster(here, self.yaw, [(pid, poi, view) for pid, poi, view in views],
-                                     self.home, np.asarray(a.antenna_W), a.return_radius_m)
+        # Phase 3 ends at rest at our own waiting slot (inside the return sphere): a free end point
+        # in the sphere may be another photographer's way home, and both would wait for the other.
+        plan = self.scp.plan_cluster(here, self.yaw, [(pid, poi, view) for pid, poi, view in views], self.home)
         run.compute_s += plan.compute_s
         if not plan.ok:
             log.warning("%s: SCP plan %s (%s); flying stop-and-go instead", a.assignment_id, plan.status.name,
@@ -172,17 +179,28 @@ class Photographer:
                       holds=[(c.t_s, SCP_CAPTURE_HOLD_S) for c in plan.captures])
         shots = sorted((leg.shifted(c.t_s) + dt, c.poi_id) for c in plan.captures for dt in SCP_SHOT_OFFSETS_S)
         last_capture = max(t for t, _pid in shots)
-        state = {"next": 0, "returning": False, "checked": 0.0}
-        t0 = ctx.clock.now_s()
+        pause_ends = [(leg.shifted(c.t_s) + SCP_CAPTURE_HOLD_S, c.poi_id) for c in plan.captures]
+        stayed = {pid: 0.0 for _t, pid in pause_ends}
+        state = {"next": 0, "returning": False, "checked": 0.0, "t0": ctx.clock.now_s()}
 
         def tick() -> None:
-            t = ctx.clock.now_s() - t0
+            t = ctx.clock.now_s() - state["t0"]
             while state["next"] < len(shots) and shots[state["next"]][0] <= t:
                 if ctx.activity != "in_cluster":
                     ctx.activity = "in_cluster"
                     run.report("in_cluster")
                 self.camera.trigger()
                 state["next"] += 1
+            # At the end of a capture pause with no good photo yet (the vehicle, behind its
+            # setpoints, may still be settling or turning): stay a little longer, shooting.
+            for end, pid in pause_ends:
+                if (end <= t < end + SCP_STAY_STEP_S and stayed[pid] < SCP_STAY_MAX_S
+                        and self.camera.best_q.get(pid, 0.0) < GOOD_Q):
+                    self.pilot.pause_leg(SCP_STAY_STEP_S)
+                    state["t0"] += SCP_STAY_STEP_S
+                    stayed[pid] += SCP_STAY_STEP_S
+                    self.camera.trigger()
+                    break
             if not state["returning"] and t > last_capture:
                 state["returning"] = True
                 self.camera.settle()
@@ -192,9 +210,12 @@ class Photographer:
             self.camera.poll()
             if t >= state["checked"]:
                 state["checked"] = t + 0.5
-                ahead = leg.points_ahead(t, SCP_LOOKAHEAD_S)
-                # At SCP speeds nobody may be counted on to give way in time: stop for anyone.
-                in_way = [e for p, q in zip(ahead[:-1], ahead[1:]) for e in self.flight.in_way(p, q, yield_to_all=True)]
+                ahead = leg.points_ahead(t, SCP_LOOKAHEAD_S, SCP_CHECK_STEP_S)
+                # At SCP speeds nobody may be counted on to give way in time: stop for anyone who
+                # will be near us at the same moment (a drone ahead going our way is no conflict).
+                now = ctx.clock.now_s()
+                in_way = conflicts_in_time(ctx.drone_id, ahead, SCP_CHECK_STEP_S,
+                                           ctx.link.traffic(now, self.flight.cfg.max_age_s), now, SCP_CONFLICT_RADIUS_M)
                 if in_way:
                     raise _Interrupted(t, in_way)
 
@@ -300,9 +321,10 @@ def prepare(cfg: AgentConfig, scenario: Scenario) -> ScpPlanner | None:
     if cfg.planner != "scp":
         return None
     lo, hi = planning_bounds(scenario)
-    planner = ScpPlanner(known_boxes(scenario), SCP_CONFIG, lo_W=lo, hi_W=hi)
+    planner = ScpPlanner(known_boxes(scenario) + parking_boxes(scenario, cfg.team, cfg.drone_id), SCP_CONFIG,
+                         lo_W=lo, hi_W=hi)
     try:
-        log.info("SCP warm-up: %.1f s", planner.warm_up(3))
+        log.info("SCP warm-up: %.1f s", planner.warm_up(BATCH_CLUSTER_POIS))
     except Exception:  # a cold planner is slower, not wrong
         log.exception("SCP warm-up failed")
     return planner

@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from typing import Callable, Protocol
 
 import numpy as np
 
 from agents.trajectory import Hold, Run, Setpoint
+from agents.vehicle import FlightMode
 from protocol.clock import SimClock
 from protocol.geometry import wrap_angle
 from protocol.runtime import Stopped
@@ -22,6 +24,7 @@ from protocol.runtime import Stopped
 log = logging.getLogger(__name__)
 
 _TICK_S = 0.02  # [wall s] how often the flying thread checks progress
+_MODE_CHECK_S = 0.5  # [wall s] how often the stream checks the autopilot is still in offboard
 
 
 class Leg(Protocol):
@@ -41,6 +44,7 @@ class Pilot:
         self._leg_t0_s = 0.0
         self.last: Setpoint | None = None
         self.send_errors = 0
+        self.reengaged = 0  # [-] times offboard was re-entered after a fall-back to hold
         self._thread: threading.Thread | None = None
 
     # ---- the stream -----------------------------------------------------------------------
@@ -62,6 +66,7 @@ class Pilot:
             self._leg, self._leg_t0_s = leg, self.clock.now_s()
 
     def _stream(self) -> None:
+        next_mode_check = time.monotonic() + _MODE_CHECK_S
         while self._thread is not None and not self.stop.is_set():
             with self._lock:
                 leg, t0 = self._leg, self._leg_t0_s
@@ -78,15 +83,36 @@ class Pilot:
                 self.send_errors += 1
                 if self.send_errors == 1 or self.send_errors % 100 == 0:
                     log.warning("setpoint not sent (%d so far): %s", self.send_errors, exc)
+            if time.monotonic() >= next_mode_check:
+                next_mode_check = time.monotonic() + _MODE_CHECK_S
+                self._keep_offboard()
             self.stop.wait(self.period_s)
+
+    def _keep_offboard(self) -> None:
+        """Re-enter offboard if the autopilot fell back to hold while we stream (its setpoint-loss
+        failsafe, after a stall anywhere on the link): otherwise the vehicle would hover in place
+        while the agent believes it flies its plan."""
+        try:
+            if not (self.vehicle.in_air and self.vehicle.flight_mode is FlightMode.HOLD):
+                return
+            self.reengaged += 1
+            log.warning("autopilot left offboard (hold); re-entering it (%d so far)", self.reengaged)
+            self.vehicle.offboard_start()
+        except Exception as exc:  # next check tries again
+            log.warning("could not re-enter offboard: %s", exc)
 
     # ---- flying ---------------------------------------------------------------------------
     def fly(self, leg: Leg, on_tick: Callable[[], None] | None = None) -> None:
-        """Fly one leg to its end (raises Stopped on a stop request)."""
+        """Fly one leg to its end (raises Stopped on a stop request); `pause_leg` may stretch it."""
         self.set_leg(leg)
-        t_end = self.clock.now_s() + leg.duration_s
-        while self.clock.now_s() < t_end:
+        while self.clock.now_s() < self._leg_t0_s + leg.duration_s:
             self._tick(on_tick)
+
+    def pause_leg(self, dt_s: float) -> None:
+        """Hold the active leg's playback back by `dt_s` (call where its setpoint stands still, in
+        a planned pause: the vehicle then stays there that much longer)."""
+        with self._lock:
+            self._leg_t0_s += dt_s
 
     def hover(self, p_W: np.ndarray, yaw_rad: float) -> None:
         """Hold a point from now on (returns at once)."""

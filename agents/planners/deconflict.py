@@ -54,3 +54,22 @@ def blockers(me: str, a_W: np.ndarray, b_W: np.ndarray, others: list[TrafficEntr
                for t in ts) < cfg.radius_m:
             out.append(o)
     return out
+
+
+def conflicts_in_time(me: str, own_W: np.ndarray, dt_s: float, others: list[TrafficEntry], now_s: float,
+                      radius_m: float, cfg: DeconflictConfig = DeconflictConfig()) -> list[TrafficEntry]:
+    """The drones that come within `radius_m` of us at the same moment over our planned next
+    seconds, `own_W[k]` being where we will be k * dt_s from now, each other drone predicted at its
+    last reported velocity. For a flight whose timing is known (SCP): a drone ahead going our way
+    is no conflict, and a hovering drone is one exactly when our path passes it."""
+    own = np.asarray(own_W, float).reshape(-1, 3)
+    ts = np.arange(len(own)) * dt_s
+    out = []
+    for o in others:
+        if o.drone_id == me or now_s - o.t_s > cfg.max_age_s:
+            continue
+        age = max(now_s - o.t_s, 0.0)
+        predicted = np.asarray(o.p_W, float) + np.outer(age + ts, np.asarray(o.v_W, float))
+        if float(np.min(np.linalg.norm(predicted - own, axis=1))) < radius_m:
+            out.append(o)
+    return out

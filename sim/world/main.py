@@ -76,7 +76,10 @@ class World:
             log.warning("collision: %s with %s at %s", event.drone_id, event.other, event.p_W)
             self.recorder.event(event.t_s, "collision", drone_id=event.drone_id, other=event.other, p_W=event.p_W)
         for drone_id, state in fresh.items():
-            if role_of(drone_id) == "explorer" and now_s >= self._next_detection_s.get(drone_id, -1.0):
+            # The detection payload works in flight: a camera on the ground (before take-off) would
+            # start the scoring clock at a moment that depends only on process start-up.
+            if (role_of(drone_id) == "explorer" and state.in_air
+                    and now_s >= self._next_detection_s.get(drone_id, -1.0)):
                 self._next_detection_s[drone_id] = now_s + self.detection.period_s
                 self._detect(drone_id, state, now_s)
         for key, req in self._captures.drain():
