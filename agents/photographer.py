@@ -23,7 +23,6 @@ from agents.camera import GOOD_Q, Camera
 from agents.node import AgentConfig, AgentContext, agent_main, known_boxes
 from agents.pilot import Pilot
 from agents.planners.astar import PathPlanner, PlanningError
-from agents.planners.deconflict import conflicts_in_time
 from agents.planners.scp import TRACKABLE, ScpPlanner
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
 from agents.trajectory import BrakeAlong, Sampled
@@ -213,9 +212,7 @@ class Photographer:
                 ahead = leg.points_ahead(t, SCP_LOOKAHEAD_S, SCP_CHECK_STEP_S)
                 # At SCP speeds nobody may be counted on to give way in time: stop for anyone who
                 # will be near us at the same moment (a drone ahead going our way is no conflict).
-                now = ctx.clock.now_s()
-                in_way = conflicts_in_time(ctx.drone_id, ahead, SCP_CHECK_STEP_S,
-                                           ctx.link.traffic(now, self.flight.cfg.max_age_s), now, SCP_CONFLICT_RADIUS_M)
+                in_way = self.flight.conflicts_on_plan(ahead, SCP_CHECK_STEP_S, SCP_CONFLICT_RADIUS_M)
                 if in_way:
                     raise _Interrupted(t, in_way)
 

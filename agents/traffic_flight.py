@@ -17,7 +17,7 @@ import numpy as np
 from agents.node import AgentContext
 from agents.pilot import Pilot, legs_along
 from agents.planners.astar import PathPlanner
-from agents.planners.deconflict import DeconflictConfig, blockers
+from agents.planners.deconflict import DeconflictConfig, blockers, conflicts_in_time
 from agents.trajectory import Run
 from protocol.geometry import OrientedBox
 from protocol.messages import TrafficEntry
@@ -50,6 +50,13 @@ class TrafficAwareFlight:
         now = self.ctx.clock.now_s()
         return blockers(self.ctx.drone_id, a, b, self.ctx.link.traffic(now, self.cfg.max_age_s), now, self.cfg,
                         yield_to_all)
+
+    def conflicts_on_plan(self, plan_W: np.ndarray, dt_s: float, radius_m: float) -> list[TrafficEntry]:
+        """The drones within `radius_m` of us at the same moment along a timed plan (`plan_W[k]` is
+        where we will be k * dt_s from now): every one of them, whoever owes the way."""
+        now = self.ctx.clock.now_s()
+        return conflicts_in_time(self.ctx.drone_id, plan_W, dt_s, self.ctx.link.traffic(now, self.cfg.max_age_s), now,
+                                 radius_m, self.cfg)
 
     def fly_path(self, path: list[np.ndarray], yaw_start: float, yaw_end: float,
                  on_tick: Callable[[], None] | None = None, detour: bool = True) -> None:
@@ -98,22 +105,19 @@ class TrafficAwareFlight:
                 here, yaw_here = self.pilot.last.p_W, self.pilot.last.yaw_rad
                 self.pilot.hold_until(here, yaw_here, lambda: self.pilot.settled_at(here, 0.5, 0.2), 5.0, on_tick)
                 k = self._next_index(pts, here)
-                t0 = self.ctx.clock.now_s()
-                entries = self._in_way_along(self._stretch_ahead(pts, here, lookahead_m))
-                while entries and self.ctx.clock.now_s() - t0 < self.cfg.patience_s:
-                    self.pilot.hold_until(here, yaw_here, lambda: False, 0.5, on_tick)
-                    entries = self._in_way_along(self._stretch_ahead(pts, here, lookahead_m))
+                entries = self._wait_while(lambda: self._in_way_along(self._stretch_ahead(pts, here, lookahead_m)),
+                                           here, yaw_here, on_tick)
                 if entries:
                     # Rejoin the run at its first point past the last one near a blocker.
                     near = [i for i in range(k, len(pts)) if any(
                         np.linalg.norm(pts[i] - np.asarray(e.p_W)) <= 2.0 * self.cfg.radius_m for e in entries)]
-                    clear = [i for i in range((near[-1] + 1) if near else k, len(pts))]
-                    around = self._path_around(here, pts[clear[0]], entries) if clear else None
+                    rejoin = near[-1] + 1 if near else k
+                    around = self._path_around(here, pts[rejoin], entries) if rejoin < len(pts) else None
                     if around is not None:
                         self.detours += 1
                         log.info("flying round %s", ", ".join(e.drone_id for e in entries))
-                        self.fly_path(around, yaw_here, float(yaws[clear[0]]), on_tick, detour=False)
-                        pts, yaws = pts[clear[0]:], yaws[clear[0]:]
+                        self.fly_path(around, yaw_here, float(yaws[rejoin]), on_tick, detour=False)
+                        pts, yaws = pts[rejoin:], yaws[rejoin:]
                         continue
                     log.warning("%s still in the way after %.0f s; going on", entries[0].drone_id,
                                 self.cfg.patience_s)
@@ -172,15 +176,20 @@ class TrafficAwareFlight:
                      on_tick: Callable[[], None] | None = None) -> list[TrafficEntry]:
         """Hover at a while someone we owe the way is near a -> b; the drones still there after the
         patience (empty if the way cleared)."""
+        return self._wait_while(lambda: self.in_way(a, b), a, yaw_rad, on_tick)
+
+    def _wait_while(self, blocking: Callable[[], list[TrafficEntry]], at: np.ndarray, yaw_rad: float,
+                    on_tick: Callable[[], None] | None) -> list[TrafficEntry]:
+        """Hover at `at` while `blocking()` names drones, up to the patience; those still named."""
         t0 = self.ctx.clock.now_s()
-        entries = self.in_way(a, b)
+        entries = blocking()
         if not entries:
             return []
         self.waits += 1
         log.info("giving way to %s", ", ".join(e.drone_id for e in entries))
         while entries and self.ctx.clock.now_s() - t0 < self.cfg.patience_s:
-            self.pilot.hold_until(a, yaw_rad, lambda: False, 0.5, on_tick)
-            entries = self.in_way(a, b)
+            self.pilot.hold_until(at, yaw_rad, lambda: False, 0.5, on_tick)
+            entries = blocking()
         if not entries:
             log.info("way clear after %.1f s", self.ctx.clock.now_s() - t0)
         return entries

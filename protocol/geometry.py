@@ -119,6 +119,29 @@ class OrientedBox:
         return True
 
 
+def segment_crosses_polygon_2d(a: np.ndarray, b: np.ndarray, poly_ccw: np.ndarray) -> bool:
+    """Whether the 2-D segment a -> b passes through the inside of a convex ccw polygon (touching
+    or running along its boundary does not count); Cyrus-Beck clipping."""
+    t0, t1 = 0.0, 1.0
+    d = b - a
+    for i in range(len(poly_ccw)):
+        p, q = poly_ccw[i], poly_ccw[(i + 1) % len(poly_ccw)]
+        n = np.array([q[1] - p[1], p[0] - q[0]])  # outward normal of edge p -> q
+        num, den = float(np.dot(n, p - a)), float(np.dot(n, d))
+        if abs(den) < 1e-12:
+            if num <= 1e-9:
+                return False  # parallel, and outside this edge or along it
+            continue
+        t = num / den
+        if den < 0:
+            t0 = max(t0, t)
+        else:
+            t1 = min(t1, t)
+        if t0 >= t1 - 1e-9:
+            return False
+    return True
+
+
 def segment_blocked(a_W: np.ndarray, b_W: np.ndarray, boxes: Iterable[OrientedBox],
                     margin_m: float = 0.0) -> bool:
     """Whether the segment a->b touches any of `boxes` (each grown by `margin_m`)."""

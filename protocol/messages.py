@@ -121,10 +121,10 @@ class AssignedPoi:
     n_W: Vec3 = field(metadata=_m(rng=(-1.0, 1.0), unit_norm=True))  # [-] [frame ENU] surface normal
 
 
-
 # The GCS's clusters hold N_C = 3 POIs, or up to this many when a batch is shared among the
 # photographers; the photographers compile their SCP subproblems for clusters this big up front.
 BATCH_CLUSTER_POIS = 4
+
 
 @dataclass(frozen=True, slots=True)
 class Assignment:

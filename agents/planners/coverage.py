@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from protocol.errors import ConfigError
-from protocol.geometry import OrientedBox, segment_blocked
+from protocol.geometry import OrientedBox, segment_blocked, segment_crosses_polygon_2d
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,33 +141,11 @@ def ring_arcs(boxes: list[OrientedBox], antenna_W: np.ndarray, n_explorers: int,
     return arcs, hull
 
 
-def crosses_polygon(a: np.ndarray, b: np.ndarray, poly_ccw: np.ndarray) -> bool:
-    """Whether the 2-D segment a -> b passes through the inside of a convex ccw polygon."""
-    t0, t1 = 0.0, 1.0
-    d = b - a
-    for i in range(len(poly_ccw)):
-        p, q = poly_ccw[i], poly_ccw[(i + 1) % len(poly_ccw)]
-        n = np.array([q[1] - p[1], p[0] - q[0]])  # outward normal of edge p -> q
-        num, den = float(np.dot(n, p - a)), float(np.dot(n, d))
-        if abs(den) < 1e-12:
-            if num <= 1e-9:
-                return False  # parallel, and outside this edge or along it
-            continue
-        t = num / den
-        if den < 0:
-            t0 = max(t0, t)
-        else:
-            t1 = min(t1, t)
-        if t0 >= t1 - 1e-9:
-            return False
-    return True
-
-
 def ground_distance(a: np.ndarray, b: np.ndarray, hull_ccw: np.ndarray) -> float:
     """Flight distance estimate between two points outside the footprint: straight, or round the
     hull (its perimeter the shorter way between the nearest corners) when the line crosses it."""
     a, b = np.asarray(a, float)[:2], np.asarray(b, float)[:2]
-    if len(hull_ccw) < 3 or not crosses_polygon(a, b, hull_ccw):
+    if len(hull_ccw) < 3 or not segment_crosses_polygon_2d(a, b, hull_ccw):
         return float(np.linalg.norm(b - a))
     edges = np.linalg.norm(np.roll(hull_ccw, -1, axis=0) - hull_ccw, axis=1)
     cum = np.concatenate([[0.0], np.cumsum(edges)])
@@ -222,9 +200,11 @@ def coverage_layers(boxes: list[OrientedBox], antenna_W: np.ndarray, starts_W: l
     if n > 7:  # too many to try every way: nearest arc starts, from the GCS end
         perm, dirs = assign_arcs(starts, [arc[0] for arc, _ in arcs]), (0,) * n
     else:
+        reports = {(i, k, r): report_times(i, k, r) for i in range(n) for k in range(n) for r in (0, 1)}
+
         def cost(choice: tuple[tuple[int, ...], tuple[int, ...]]) -> float:
             # The last report plus the mean one: finds that reach the GCS early put photographers to work early.
-            times = np.concatenate([report_times(i, choice[0][i], choice[1][i]) for i in range(n)])
+            times = np.concatenate([reports[i, choice[0][i], choice[1][i]] for i in range(n)])
             return float(np.max(times) + np.mean(times))
         perm, dirs = min(itertools.product(itertools.permutations(range(n)), itertools.product((0, 1), repeat=n)),
                          key=cost)

@@ -122,7 +122,7 @@ def run(cfg: AutopilotConfig, clock: SimClock, on_state: OnState | None = None,
 def _drain_events(core: AutopilotCore, drone_id: str) -> None:
     events = core.modes.events
     if events:
-        for t_s, text in events:
+        for t_s, text, failsafe in events:
             # A failsafe is worth seeing in a default (warning-level) log; routine transitions are not.
-            log.log(logging.WARNING if "lost" in text else logging.INFO, "[%s t=%.2f] %s", drone_id, t_s, text)
+            log.log(logging.WARNING if failsafe else logging.INFO, "[%s t=%.2f] %s", drone_id, t_s, text)
         events.clear()

@@ -127,7 +127,7 @@ class FlightModeMachine:
         self._rest_since = t0_s if self.landed else None
         self._landed_since = t0_s if self.landed else None
         self._has_flown = False
-        self.events: list[tuple[float, str]] = []  # (t_s, transition), drained by the caller
+        self.events: list[tuple[float, str, bool]] = []  # (t_s, transition, failsafe?), drained by the caller
         self._hold = (float(x0[0]), float(x0[1]), max(float(x0[2]), GROUND_Z_M))
         self._hold_yaw = yaw_of(x0[6:10])
         self._takeoff = None  # (t_start, x, y, z_start, z_target, yaw)
@@ -270,7 +270,7 @@ class FlightModeMachine:
         if (self.mode is NavMode.OFFBOARD
                 and self.setpoint_age_s(t_s) > self.params.get("COM_OF_LOSS_T")):
             self._begin_hold(x)
-            self._set_mode(t_s, NavMode.AUTO_LOITER, "offboard setpoints lost: hold")
+            self._set_mode(t_s, NavMode.AUTO_LOITER, "offboard setpoints lost: hold", failsafe=True)
         if not self.armed:
             return Demand(DemandKind.OFF)
         mode = self.mode
@@ -288,13 +288,13 @@ class FlightModeMachine:
                                                  yaw_rad=self._hold_yaw))
 
     # ---- internals -----------------------------------------------------------------------
-    def _event(self, t_s: float, text: str) -> None:
-        self.events.append((t_s, text))
+    def _event(self, t_s: float, text: str, failsafe: bool = False) -> None:
+        self.events.append((t_s, text, failsafe))
 
-    def _set_mode(self, t_s: float, mode: NavMode, why: str = "") -> None:
+    def _set_mode(self, t_s: float, mode: NavMode, why: str = "", failsafe: bool = False) -> None:
         if mode is not self.mode:
             self.mode = mode
-            self._event(t_s, f"mode {mode.name}" + (f" ({why})" if why else ""))
+            self._event(t_s, f"mode {mode.name}" + (f" ({why})" if why else ""), failsafe)
 
     def _do_disarm(self, t_s: float, why: str) -> None:
         self.armed = False

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from agents.planners.coverage import (CoverageConfig, assign_arcs, convex_hull_2d, coverage_layers,
-                                      crosses_polygon, ground_distance, offset_ring, survey_rings)
+                                      ground_distance, offset_ring, survey_rings)
 from protocol.geometry import OrientedBox
 
 SQUARE = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)  # ccw
@@ -47,13 +47,6 @@ def test_a_low_structure_is_surveyed_from_the_lowest_altitude():
     # 10 m: the middle (5 m) is below 8 m, so the ring flies at 8 m and must span 8 m down: 12.8 m out.
     altitudes, standoff = survey_rings(10.0, 0.625, 75.0, CoverageConfig(fov_use=1.0, min_altitude_m=8.0))
     assert altitudes.tolist() == [8.0] and standoff == pytest.approx(12.8)
-
-
-def test_crossing_a_convex_polygon():
-    assert crosses_polygon(np.array([-5.0, 5.0]), np.array([15.0, 5.0]), SQUARE)
-    assert not crosses_polygon(np.array([-5.0, 12.0]), np.array([15.0, 12.0]), SQUARE)  # passes above
-    assert not crosses_polygon(np.array([-5.0, 5.0]), np.array([-1.0, 5.0]), SQUARE)  # stops short
-    assert not crosses_polygon(np.array([-5.0, 10.0]), np.array([15.0, 10.0]), SQUARE)  # along an edge
 
 
 def test_ground_distance_goes_round_the_footprint_when_the_line_crosses_it():

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from protocol.geometry import (OrientedBox, enclosing_faces, preferred_view_face, quat_from_yaw, quat_to_rot,
-                               segment_blocked, visible_from, wrap_angle, yaw_of_quat)
+                               segment_blocked, segment_crosses_polygon_2d, visible_from, wrap_angle, yaw_of_quat)
 
 UNIT = OrientedBox.from_size((0, 0, 0), (2, 2, 2))  # the cube [-1, 1]^3
 
@@ -97,3 +97,13 @@ def test_visible_from_its_own_side_only():
     assert not visible_from(poi, n, (0.0, -5.0, 5.0), [block], 75.0)         # viewer inside the hull
     assert visible_from((0.0, -20.0, 5.0), None, (0.0, -30.0, 5.0), [block], 75.0)  # free-standing
     assert not visible_from((0.0, -20.0, 5.0), None, (0.0, 20.0, 5.0), [block], 75.0)
+
+
+SQUARE_2D = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)  # ccw
+
+
+def test_crossing_a_convex_polygon():
+    assert segment_crosses_polygon_2d(np.array([-5.0, 5.0]), np.array([15.0, 5.0]), SQUARE_2D)
+    assert not segment_crosses_polygon_2d(np.array([-5.0, 12.0]), np.array([15.0, 12.0]), SQUARE_2D)  # passes above
+    assert not segment_crosses_polygon_2d(np.array([-5.0, 5.0]), np.array([-1.0, 5.0]), SQUARE_2D)  # stops short
+    assert not segment_crosses_polygon_2d(np.array([-5.0, 10.0]), np.array([15.0, 10.0]), SQUARE_2D)  # along an edge
