@@ -436,6 +436,9 @@ class GcsCore:
     def _register(self, poi: DetectedPoi, drone_id: str, now_s: float) -> bool:
         rec = self.pois.get(poi.poi_id)
         if rec is not None and rec.state != "photographed":
+            # Heard of already, but this drone may have seen it first and come into comm later:
+            # the scoring clock starts at the earliest sighting, not at the first report to arrive.
+            rec.detected_s = min(rec.detected_s, poi.t_detected_s)
             return False
         new = PoiRecord(poi.poi_id, poi.p_W, poi.n_W, poi.t_detected_s, drone_id, registered_s=now_s)
         if rec is not None:  # seen in a photo first: keep its photos, learn its side

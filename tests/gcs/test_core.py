@@ -16,9 +16,10 @@ def status(drone, t, p=(0.0, 0.0, 5.0), activity="idle", coverage_done=False, pe
                        coverage_done=coverage_done, outbox_pending=pending, in_air=activity != "landed")
 
 
-def detections(t, *pois):
-    return PoiDetections(t_s=t, drone_id="explorer-1", report_id=f"explorer-1/d{int(t)}",
-                         pois=tuple(DetectedPoi(pid, p, (1.0, 0.0, 0.0), t) for pid, p in pois))
+def detections(t, *pois, drone="explorer-1", seen_s=None):
+    return PoiDetections(t_s=t, drone_id=drone, report_id=f"{drone}/d{int(t)}",
+                         pois=tuple(DetectedPoi(pid, p, (1.0, 0.0, 0.0), t if seen_s is None else seen_s)
+                                    for pid, p in pois))
 
 
 def photo(drone, pid_q, t, photo_id):
@@ -149,6 +150,17 @@ def test_mission_ends_after_everything_is_credited_and_everyone_landed():
     assert core.state == "ended"
     ledger = core.ledger()
     assert ledger["first_detection_s"] == 1.0 and ledger["last_return_s"] == 6.0
+
+
+def test_an_earlier_sighting_reported_later_starts_the_scoring_clock():
+    core = make_core()
+    core.on_detections(detections(50.0, ("poi-000", (20.0, 0, 5))), 50.0)
+    # A second explorer saw it at t = 12 s but only now comes into comm: one POI, seen at 12 s.
+    core.on_detections(detections(52.0, ("poi-000", (20.0, 0, 5)), drone="explorer-2", seen_s=12.0), 52.0)
+    core.on_detections(detections(53.0, ("poi-000", (20.0, 0, 5)), drone="explorer-1", seen_s=30.0), 53.0)
+    assert len(core.pois) == 1 and core.pois["poi-000"].reported_by == "explorer-1"
+    assert core.ledger()["first_detection_s"] == 12.0
+    assert sum(e["event"] == "poi_detected" for e in core.events) == 1
 
 
 def test_mission_timeout_winds_up():
