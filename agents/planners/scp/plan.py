@@ -267,12 +267,28 @@ class ScpPlanner:
         """Plan the three phases of one assignment. Never raises: failures come back as a status.
 
         Phase 3 ends at rest inside the d_COMM ball around `antenna_W` when both are given, else at
-        `home_W`; with neither (home_W None) the plan stops after phase 2."""
+        `home_W`; with neither (home_W None) the plan stops after phase 2. With one POI and no
+        home, only phase 1 is planned: a photographer can fly it while `plan_onward` plans the rest."""
+        return self._guarded(lambda t0: self._plan_cluster(np.asarray(start_W, float), float(start_yaw_rad),
+                                                           self._requests(pois), home_W, antenna_W, d_comm_m, t0))
+
+    def plan_onward(self, start_W: np.ndarray, start_yaw_rad: float,
+                    pois: Sequence[PoiRequest | tuple[str, np.ndarray, Viewpoint]],
+                    home_W: np.ndarray | None, antenna_W: np.ndarray | None = None, d_comm_m: float | None = None
+                    ) -> ScpPlan:
+        """Phases 2 and 3 from rest at `start_W` (where phase 1 ended, its POI photographed): the
+        `pois` in order (none: phase 3 only), then home as in `plan_cluster`. Never raises."""
+        return self._guarded(lambda t0: self._plan_onward(np.asarray(start_W, float), float(start_yaw_rad),
+                                                          self._requests(pois), home_W, antenna_W, d_comm_m, t0))
+
+    @staticmethod
+    def _requests(pois: Sequence[PoiRequest | tuple[str, np.ndarray, Viewpoint]]) -> list[PoiRequest]:
+        return [p if isinstance(p, PoiRequest) else PoiRequest(*p) for p in pois]  # or (id, poi_W, view)
+
+    def _guarded(self, plan_from: Callable[[float], ScpPlan]) -> ScpPlan:
         t0 = self.clock()
         try:
-            pois = [p if isinstance(p, PoiRequest) else PoiRequest(*p) for p in pois]  # or (id, poi_W, view)
-            plan = self._plan_cluster(np.asarray(start_W, float), float(start_yaw_rad), list(pois),
-                                      None if home_W is None else np.asarray(home_W, float), antenna_W, d_comm_m, t0)
+            plan = plan_from(t0)
         except Exception as exc:  # a bug or a numerical failure must not take the photographer down
             plan = ScpPlan(ScpStatus.SOLVER_ERROR, f"{type(exc).__name__}: {exc}")
         plan.compute_s = self.clock() - t0
@@ -284,19 +300,22 @@ class ScpPlanner:
             return f"{what} at {np.round(p, 2).tolist()} is {d:.2f} m from a box, needs {need_m} m"
         return ""
 
-    def _plan_cluster(self, start: np.ndarray, yaw0: float, pois: list[PoiRequest], home: np.ndarray | None,
+    def _check_points(self, start: np.ndarray, pois: list[PoiRequest]) -> str:
+        cfg = self.cfg
+        problems = [self._check_point(start, "the start", cfg.clearance_m)]
+        problems += [self._check_point(np.asarray(p.view.p_W, float), f"the viewpoint of {p.poi_id}", cfg.margin_m)
+                     for p in pois]
+        return "; ".join(p for p in problems if p)
+
+    def _plan_cluster(self, start: np.ndarray, yaw0: float, pois: list[PoiRequest], home_W: np.ndarray | None,
                       antenna_W: np.ndarray | None, d_comm_m: float | None, t0: float) -> ScpPlan:
         cfg = self.cfg
         deadline = t0 + cfg.time_budget_s
         if not pois:
             return ScpPlan(ScpStatus.INVALID, "no POIs to visit")
-        problems = [self._check_point(start, "the start", cfg.clearance_m)]
-        problems += [self._check_point(np.asarray(p.view.p_W, float), f"the viewpoint of {p.poi_id}", cfg.margin_m)
-                     for p in pois]
-        problems = [p for p in problems if p]
+        problems = self._check_points(start, pois)
         if problems:
-            return ScpPlan(ScpStatus.INVALID, "; ".join(problems))
-        solved: list[PhaseOutcome] = []
+            return ScpPlan(ScpStatus.INVALID, problems)
         # phase 1: hover at the start -> rest at the first viewpoint, photograph it
         first = pois[0]
         v1 = np.asarray(first.view.p_W, float)
@@ -309,29 +328,46 @@ class ScpPlanner:
         leg = self._guide(start, v1)
         if leg is None:
             return ScpPlan(ScpStatus.INFEASIBLE, f"to_cluster: no path from the start to the viewpoint of {first.poi_id}")
-        solved.append(self.solve_phase(phase1(self._transfer_nodes(leg)), [leg], [first.view.yaw_rad], yaw0, deadline,
-                                       phase1))
+        solved = [self.solve_phase(phase1(self._transfer_nodes(leg)), [leg], [first.view.yaw_rad], yaw0, deadline,
+                                   phase1)]
         if not solved[-1].report.collision_free:
-            return self._assemble(solved, pois)
+            return self._assemble(solved)
+        return self._onward(solved, self._rest_from(solved[-1]), pois[1:], home_W, antenna_W, d_comm_m, deadline)
+
+    def _plan_onward(self, start: np.ndarray, yaw0: float, pois: list[PoiRequest], home_W: np.ndarray | None,
+                     antenna_W: np.ndarray | None, d_comm_m: float | None, t0: float) -> ScpPlan:
+        problems = self._check_points(start, pois)
+        if problems:
+            return ScpPlan(ScpStatus.INVALID, problems)
+        if not pois and home_W is None and (antenna_W is None or d_comm_m is None):
+            return ScpPlan(ScpStatus.INVALID, "nothing to plan: no POIs and no way home")
+        return self._onward([], rest_state(start, yaw0), pois, home_W, antenna_W, d_comm_m,
+                            t0 + self.cfg.time_budget_s)
+
+    def _onward(self, solved: list[PhaseOutcome], x_end: np.ndarray, rest: list[PoiRequest],
+                home_W: np.ndarray | None, antenna_W: np.ndarray | None, d_comm_m: float | None,
+                deadline: float) -> ScpPlan:
+        """Phases 2 and 3 from rest at `x_end`, appended to `solved`."""
+        cfg = self.cfg
+        home = None if home_W is None else np.asarray(home_W, float)
         # phase 2: the remaining POIs in order, a capture node at each
-        if len(pois) > 1:
-            x_end = self._rest_from(solved[-1])
-            rest = pois[1:]
+        if rest:
             legs, here = [], x_end[IP]
             for p in rest:
                 leg = self._guide(here, np.asarray(p.view.p_W, float))
                 if leg is None:
-                    return self._assemble(solved, pois, ScpStatus.INFEASIBLE,
+                    return self._assemble(solved, ScpStatus.INFEASIBLE,
                                           f"in_cluster: no path to the viewpoint of {p.poi_id}")
                 legs.append(leg)
                 here = np.asarray(p.view.p_W, float)
+            x2 = x_end
 
             def phase2(n_per: int) -> PhaseProblem:
                 n = 1 + len(rest) * n_per
                 caps = tuple(Capture((i + 1) * n_per, p.poi_id, np.asarray(p.poi_W, float),
                                      np.asarray(p.view.p_W, float), p.view.yaw_rad) for i, p in enumerate(rest))
                 last = np.asarray(rest[-1].view.p_W, float)
-                return PhaseProblem("in_cluster", n, x_end, cube_region(last, cfg.eps_pos_m), caps, self.plan_boxes,
+                return PhaseProblem("in_cluster", n, x2, cube_region(last, cfg.eps_pos_m), caps, self.plan_boxes,
                                     rest[-1].view.yaw_rad)
 
             def phase2_nodes(n_total: int) -> PhaseProblem:
@@ -342,11 +378,11 @@ class ScpPlanner:
             solved.append(self.solve_phase(phase2(n_per), legs, [p.view.yaw_rad for p in rest],
                                            yaw_of_quat(x_end[IQ]), deadline, phase2_nodes))
             if not solved[-1].report.collision_free:
-                return self._assemble(solved, pois)
+                return self._assemble(solved)
+            x_end = self._rest_from(solved[-1])
         # phase 3: back to rest within d_COMM of the antenna (or at home)
         if home is None and (antenna_W is None or d_comm_m is None):
-            return self._assemble(solved, pois)
-        x_end = self._rest_from(solved[-1])
+            return self._assemble(solved)
         if antenna_W is not None and d_comm_m is not None:
             region = ball_region(np.asarray(antenna_W, float), d_comm_m, x_end[IP], cfg.z_min_m)
             target = region.target_W
@@ -356,17 +392,18 @@ class ScpPlanner:
             assert home is not None
             region = cube_region(home, cfg.eps_pos_m)
             target = home
+        x3 = x_end
 
         def phase3(n: int) -> PhaseProblem:
-            return PhaseProblem("return", n, x_end, region, (), self.plan_boxes, None)
+            return PhaseProblem("return", n, x3, region, (), self.plan_boxes, None)
 
         leg = self._guide(x_end[IP], target)
         if leg is None:
-            return self._assemble(solved, pois, ScpStatus.INFEASIBLE, "return: no path back to the GCS")
+            return self._assemble(solved, ScpStatus.INFEASIBLE, "return: no path back to the GCS")
         yaw_here = yaw_of_quat(x_end[IQ])
         solved.append(self.solve_phase(phase3(self._transfer_nodes(leg)), [leg], [yaw_here], yaw_here, deadline,
                                        phase3))
-        return self._assemble(solved, pois)
+        return self._assemble(solved)
 
     @staticmethod
     def _rest_from(s: PhaseOutcome) -> np.ndarray:
@@ -381,8 +418,7 @@ class ScpPlanner:
         return x
 
     # ---- concatenation ----------------------------------------------------------------------------
-    def _assemble(self, solved: list[PhaseOutcome], pois: list[PoiRequest], status: ScpStatus | None = None,
-                  reason: str = "") -> ScpPlan:
+    def _assemble(self, solved: list[PhaseOutcome], status: ScpStatus | None = None, reason: str = "") -> ScpPlan:
         cfg = self.cfg
         reports = [s.report for s in solved]
         bad = next((r for r in reports if r.status != ScpStatus.CONVERGED), None)

@@ -99,6 +99,31 @@ def test_two_pois_and_the_return_to_the_ball(mbs_planner):
     assert steps.max() < 0.4
 
 
+def test_phase_one_then_the_rest_planned_onward_from_its_end(mbs_planner):
+    """A photographer flies phase 1 while it plans phases 2 and 3 from where phase 1 will stop."""
+    boxes, p0, req0 = _case(1)
+    _, _, req1 = _case(0)
+    antenna = np.array([0.0, -25.0, 5.0])
+    home = np.array([-5.0, -25.0, 5.0])
+    head = mbs_planner.plan_cluster(home, 0.0, [req0], None)
+    assert head.ok, head.reason
+    assert [p.name for p in head.phases] == ["to_cluster"] and [c.poi_id for c in head.captures] == [req0.poi_id]
+    tail = mbs_planner.plan_onward(head.p_W[-1], head.yaw_rad[-1], [req1], home, antenna, 15.0)
+    assert tail.ok, tail.reason
+    assert [p.name for p in tail.phases] == ["in_cluster", "return"]
+    assert [c.poi_id for c in tail.captures] == [req1.poi_id]
+    assert np.linalg.norm(tail.p_W[0] - head.p_W[-1]) < 1e-6 and np.linalg.norm(tail.v_W[0]) < 1e-6
+    assert tail.yaw_rad[0] == pytest.approx(head.yaw_rad[-1], abs=1e-6)
+    assert np.linalg.norm(tail.p_W[-1] - antenna) <= 15.0
+    # the same problem as planning the whole assignment at once, so about the same flight
+    whole = mbs_planner.plan_cluster(home, 0.0, [req0, req1], home, antenna, 15.0)
+    assert head.flight_time_s + tail.flight_time_s == pytest.approx(whole.flight_time_s, rel=0.05)
+    # no POIs left: phase 3 alone; nothing to do at all is refused
+    back = mbs_planner.plan_onward(head.p_W[-1], head.yaw_rad[-1], [], home, antenna, 15.0)
+    assert back.ok and [p.name for p in back.phases] == ["return"] and not back.captures
+    assert mbs_planner.plan_onward(head.p_W[-1], 0.0, [], None).status == ScpStatus.INVALID
+
+
 def test_a_viewpoint_inside_a_box_is_refused_with_a_status(mbs_planner):
     boxes, p0, req = _case(0)
     inside = PoiRequest(req.poi_id, req.poi_W, Viewpoint(req.poi_W.copy(), 0.0, 0.0))
