@@ -108,6 +108,14 @@ def known_boxes(scenario: Scenario) -> list[OrientedBox]:
     return scenario.boxes() + [b.box() for b in scenario.planner_obstacles]
 
 
+def planning_bounds(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """The box the planners' grids cover: the workspace and 25 m round it, from the ground up."""
+    lo = np.asarray(scenario.workspace_min_W) - 25.0
+    hi = np.asarray(scenario.workspace_max_W) + 25.0
+    lo[2], hi[2] = 0.0, max(hi[2], 10.0)
+    return lo, hi
+
+
 def build_parser(role: str, doc: str) -> argparse.ArgumentParser:
     parser = OneLineArgumentParser(prog=f"flocksight {role}", description=doc.split("\n")[0])
     add_common_args(parser)
@@ -142,18 +150,24 @@ def agent_main(role: str, doc: str, argv: Sequence[str] | None, body: Callable[[
         with open_bus(BusConfig(router_endpoint=cfg.router), RunNamespace(cfg.run)) as bus:
             t0 = time.perf_counter()
             prepared = prepare(cfg, scenario) if prepare is not None else None
-            ready = AgentReady(t_s=0.0, drone_id=cfg.drone_id, prepare_s=time.perf_counter() - t0)
-            clock = wait_for_clock(bus, stop, while_waiting=lambda: bus.publish(keys.ready(bus.ns, cfg.drone_id), ready))
-            vehicle = Vehicle.connect(cfg.mavlink_port, timeout_s=cfg.connect_timeout_s)
-            ctx: AgentContext | None = None
             try:
-                ctx = AgentContext(cfg, scenario, bus, clock, vehicle, link=None, stop=stop,  # type: ignore[arg-type]
-                                   prepared=prepared)
-                ctx.link = GcsLink(bus, cfg.drone_id, clock, ctx.status).start()
-                return body(ctx)
+                ready = AgentReady(t_s=0.0, drone_id=cfg.drone_id, prepare_s=time.perf_counter() - t0)
+                clock = wait_for_clock(bus, stop,
+                                       while_waiting=lambda: bus.publish(keys.ready(bus.ns, cfg.drone_id), ready))
+                vehicle = Vehicle.connect(cfg.mavlink_port, timeout_s=cfg.connect_timeout_s)
+                ctx: AgentContext | None = None
+                try:
+                    ctx = AgentContext(cfg, scenario, bus, clock, vehicle, link=None, stop=stop,  # type: ignore[arg-type]
+                                       prepared=prepared)
+                    ctx.link = GcsLink(bus, cfg.drone_id, clock, ctx.status).start()
+                    return body(ctx)
+                finally:
+                    if ctx is not None and ctx.link is not None:
+                        ctx.link.close()
+                    vehicle.close()
             finally:
-                if ctx is not None and ctx.link is not None:
-                    ctx.link.close()
-                vehicle.close()
+                close = getattr(prepared, "close", None)
+                if close is not None:  # e.g. the photographer's planning process
+                    close()
 
     return run_main(run, role)

@@ -3,8 +3,9 @@
     python -m agents.photographer --run RUN --router EP --id photographer-1 --mavlink-port P --scenario FILE
 
 For an assignment it plans a viewpoint per POI (a standoff along the POI's surface normal). With
-`--planner scp` (the default) it flies the whole cluster on one minimum-time SCP trajectory
-(agents/planners/scp) and shoots at its capture instants; if the plan fails, or another drone
+`--planner scp` (the default) it flies the whole cluster on minimum-time SCP trajectories
+(agents/planners/scp, run in agents/planning_process): phase 1 as soon as it is planned, phases 2
+and 3 planned meanwhile, and shoots at their capture instants; if the plan fails, or another drone
 stands in the way, it goes on stop-and-go: A* paths between the viewpoints, waiting at each until
 within eps_pos and slower than eps_vel before shooting (`--planner astar` always does that).
 Photos showing any POI stay in the GCS link's outbox until acknowledged, so photos taken out of
@@ -20,10 +21,11 @@ from typing import Sequence
 import numpy as np
 
 from agents.camera import GOOD_Q, Camera
-from agents.node import AgentConfig, AgentContext, agent_main, known_boxes
+from agents.node import AgentConfig, AgentContext, agent_main, known_boxes, planning_bounds
 from agents.pilot import Pilot
 from agents.planners.astar import PathPlanner, PlanningError
-from agents.planners.scp import TRACKABLE, ScpPlanner
+from agents.planners.scp import TRACKABLE, ScpPlan
+from agents.planning_process import PlanningProcess, result_of
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
 from agents.trajectory import BrakeAlong, Sampled
 from agents.traffic_flight import TrafficAwareFlight
@@ -48,6 +50,7 @@ SCP_ATTEMPTS = 5  # [-] SCP plans per assignment (a flight stopped for another d
 SCP_SHOT_OFFSETS_S = (0.0, 0.4, 0.6, 0.8, 1.0, 1.2)  # [s] shots from the start of each pause
 SCP_STAY_STEP_S = 0.2  # [s] a pause without a good photo yet is stretched by this much, with a shot...
 SCP_STAY_MAX_S = 3.0  # [s] ...up to this much per capture
+SHARP_Q = 0.95  # [-] at the end of phase 1 (the next plan may not be ready anyway) stay for this good a photo
 BRAKE_M_S2 = 4.0  # [m/s^2] when an SCP flight stops short for another drone
 SCP_LOOKAHEAD_S = 5.0  # [s] of the plan checked for other drones in the way
 SCP_CHECK_STEP_S = 0.1  # [s] between the plan's positions compared with the others' predicted ones
@@ -68,7 +71,7 @@ class Photographer:
         self.pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
         self.flight = TrafficAwareFlight(ctx, self.pilot, self.planner, CRUISE_M_S, ACCEL_M_S2)
         self.camera = Camera(ctx)
-        self.scp: ScpPlanner | None = ctx.prepared if isinstance(ctx.prepared, ScpPlanner) else None
+        self.scp: PlanningProcess | None = ctx.prepared if isinstance(ctx.prepared, PlanningProcess) else None
         self.yaw = 0.0
 
     # ---- life cycle ---------------------------------------------------------------------------
@@ -140,12 +143,13 @@ class Photographer:
         run.report("to_cluster")
         remaining = views
         for _attempt in range(SCP_ATTEMPTS if self.scp is not None else 0):
-            remaining, interrupted = self.fly_scp(run, remaining)
-            if not interrupted or not remaining:
+            remaining, replan = self.fly_scp(run, remaining)
+            if not replan or run.completed:
                 break
-            # Stopped for another drone: wait for the way to the next viewpoint, then plan afresh.
+            # Stopped for another drone, or no plan onward: wait for the way to the next viewpoint
+            # or home (clear at once in the second case), then plan afresh from here.
             here = np.asarray(ctx.vehicle.position_W)
-            self.flight.wait_for_way(here, remaining[0][2].p_W, self.yaw)
+            self.flight.wait_for_way(here, remaining[0][2].p_W if remaining else self.home, self.yaw)
         if remaining:
             self.fly_stop_and_go(run, remaining)
         elif not run.completed:  # every POI shot, but the flight home was cut short
@@ -158,26 +162,80 @@ class Photographer:
 
     def fly_scp(self, run: "_AssignmentRun", views: list[tuple[str, np.ndarray, Viewpoint]]
                 ) -> tuple[list[tuple[str, np.ndarray, Viewpoint]], bool]:
-        """Fly the POIs on one SCP trajectory and home. Returns the POIs still to photograph and
-        whether the flight stopped short for another drone (all of them, False: planning failed)."""
+        """Fly the POIs on SCP trajectories and home. Returns the POIs still to photograph and
+        whether to plan again from here (the flight stopped short for another drone, or phases 2-3
+        failed: a new phase 1 to the next POI is an easier problem). With no plan at all, every
+        POI comes back, False: fly them stop-and-go.
+
+        Phase 1 flies as soon as it is planned; phases 2 and 3, which start at rest where phase 1
+        ends, are planned meanwhile, so their seconds of compute are not spent hovering."""
         ctx, a = self.ctx, run.assignment
         here = np.asarray(ctx.vehicle.position_W)
+        if not views:  # every POI shot, but the way home was cut short: phase 3 alone
+            return self._fly_scp_home(run, here)
+        head = self.scp.plan_cluster(here, self.yaw, views[:1], None)
+        run.compute_s += head.compute_s
+        if not head.ok:
+            log.warning("%s: SCP plan %s (%s); flying stop-and-go instead", a.assignment_id, head.status.name,
+                        head.reason)
+            return views, False
+        end_W, end_yaw = head.p_W[-1].copy(), float(head.yaw_rad[-1])
         # Phase 3 ends at rest at our own waiting slot (inside the return sphere): a free end point
         # in the sphere may be another photographer's way home, and both would wait for the other.
-        plan = self.scp.plan_cluster(here, self.yaw, [(pid, poi, view) for pid, poi, view in views], self.home)
-        run.compute_s += plan.compute_s
-        if not plan.ok:
-            log.warning("%s: SCP plan %s (%s); flying stop-and-go instead", a.assignment_id, plan.status.name,
-                        plan.reason)
-            return views, False
-        log.info("%s: SCP plan %.1f s of flight in %.2f s of compute", a.assignment_id, plan.flight_time_s,
-                 plan.compute_s)
+        onward = self.scp.submit_onward(end_W, end_yaw, views[1:], self.home)
+        try:
+            stopped = self._fly_plan(run, head, views, last=False)
+            if not stopped:  # at rest at the first viewpoint: the rest may still be in the planning
+                self.pilot.hold_until(end_W, end_yaw, onward.done, self.scp.cfg.time_budget_s + 5.0,
+                                      self.camera.poll)
+        finally:
+            tail = result_of(onward)  # the planner serves one plan at a time: never leave one running
+        run.compute_s += tail.compute_s
+        log.info("%s: SCP plan %.1f s of flight in %.2f + %.2f s of compute (the second while flying)",
+                 a.assignment_id, head.flight_time_s + tail.flight_time_s, head.compute_s, tail.compute_s)
+        if stopped:
+            return self._still_to_shoot(run, views), True
+        if not tail.ok:
+            log.warning("%s: SCP plan onward %s (%s); planning again from the first POI", a.assignment_id,
+                        tail.status.name, tail.reason)
+            return self._still_to_shoot(run, views), True
+        if self._fly_plan(run, tail, views, last=True):
+            return self._still_to_shoot(run, views), True
+        run.report("completed")  # back inside the return sphere, at rest: the paper's phase 3 end
+        run.completed = True
+        return [], False
+
+    def _fly_scp_home(self, run: "_AssignmentRun", here: np.ndarray) -> tuple[list, bool]:
+        """Phase 3 alone from here (a way home cut short for another drone): at SCP speed, not A*'s."""
+        home = self.scp.plan_onward(here, self.yaw, [], self.home)
+        run.compute_s += home.compute_s
+        if not home.ok:
+            log.warning("%s: SCP plan home %s (%s); flying it stop-and-go", run.assignment.assignment_id,
+                        home.status.name, home.reason)
+            return [], False
+        if self._fly_plan(run, home, [], last=True):
+            return [], True
+        run.report("completed")
+        run.completed = True
+        return [], False
+
+    def _still_to_shoot(self, run: "_AssignmentRun", views: list[tuple[str, np.ndarray, Viewpoint]]
+                        ) -> list[tuple[str, np.ndarray, Viewpoint]]:
+        self.camera.settle()
+        run.captured = sorted(set(run.captured) | {pid for pid, _p, _v in views if self.camera.shows(pid)})
+        return [v for v in views if v[0] not in run.captured]
+
+    def _fly_plan(self, run: "_AssignmentRun", plan: ScpPlan, views: list[tuple[str, np.ndarray, Viewpoint]],
+                  last: bool) -> bool:
+        """Fly one SCP plan, shooting at its captures; the `last` one reports the way home. Returns
+        whether it stopped short for another drone (at rest there, on the plan's path)."""
+        ctx, a = self.ctx, run.assignment
         # The plan slows to eps_vel at each capture; a short pause there lets the real vehicle,
         # a little behind its setpoints, come to rest before the shots (sharp photos).
         leg = Sampled(plan.t_s, plan.p_W, plan.v_W, plan.a_W, plan.yaw_rad, plan.yaw_rate_rad_s,
                       holds=[(c.t_s, SCP_CAPTURE_HOLD_S) for c in plan.captures])
         shots = sorted((leg.shifted(c.t_s) + dt, c.poi_id) for c in plan.captures for dt in SCP_SHOT_OFFSETS_S)
-        last_capture = max(t for t, _pid in shots)
+        last_capture = max((t for t, _pid in shots), default=-1.0)
         pause_ends = [(leg.shifted(c.t_s) + SCP_CAPTURE_HOLD_S, c.poi_id) for c in plan.captures]
         stayed = {pid: 0.0 for _t, pid in pause_ends}
         state = {"next": 0, "returning": False, "checked": 0.0, "t0": ctx.clock.now_s()}
@@ -200,12 +258,12 @@ class Photographer:
                     stayed[pid] += SCP_STAY_STEP_S
                     self.camera.trigger()
                     break
-            if not state["returning"] and t > last_capture:
+            if last and not state["returning"] and t > last_capture:
                 state["returning"] = True
-                self.camera.settle()
-                run.captured = sorted(set(run.captured) | {pid for pid, _p, _v in views if self.camera.shows(pid)})
-                ctx.activity = "returning"
-                run.report("returning")
+                self._still_to_shoot(run, views)
+                if ctx.activity != "returning":
+                    ctx.activity = "returning"
+                    run.report("returning")
             self.camera.poll()
             if t >= state["checked"]:
                 state["checked"] = t + 0.5
@@ -225,17 +283,22 @@ class Photographer:
             sp = brake.sample(brake.duration_s)
             self.yaw = sp.yaw_rad
             log.info("%s: stopped the SCP flight for %s", a.assignment_id, ", ".join(e.drone_id for e in stop.entries))
-            self.camera.settle()
-            run.captured = sorted(set(run.captured) | {pid for pid, _p, _v in views if self.camera.shows(pid)})
+            self._still_to_shoot(run, views)
             self.pilot.hold_until(sp.p_W, sp.yaw_rad, lambda: self.pilot.settled_at(sp.p_W, 0.5, 0.2), 5.0)
-            return [v for v in views if v[0] not in run.captured], True
-        self.camera.settle()
-        run.captured = sorted(set(run.captured) | {pid for pid, _p, _v in views if self.camera.shows(pid)})
-        self.yaw = float(leg.sample(leg.duration_s).yaw_rad)
-        run.report("completed")  # back inside the return sphere, at rest: the paper's phase 3 end
-        run.completed = True
-        self.go_to(np.asarray(ctx.vehicle.position_W), self.home)  # then on to the waiting slot
-        return [], False
+            return True
+        end = leg.sample(leg.duration_s)
+        self.yaw = float(end.yaw_rad)
+        ending_pause = next((pid for t, pid in pause_ends if t >= leg.duration_s - 1e-6), None)
+        if ending_pause is not None:
+            # Phase 1 ends in its capture pause, with no leg left to stretch: stay on while the
+            # photo is not sharp yet. (Phases 2-3 are being planned meanwhile, and the vehicle,
+            # which flew phase 1 while sharing the CPU with that, may arrive a little late.)
+            while stayed[ending_pause] < SCP_STAY_MAX_S and self.camera.best_q.get(ending_pause, 0.0) < SHARP_Q:
+                self.camera.trigger()
+                self.pilot.hold_until(end.p_W, end.yaw_rad, lambda: False, SCP_STAY_STEP_S, self.camera.poll)
+                stayed[ending_pause] += SCP_STAY_STEP_S
+        self._still_to_shoot(run, views)
+        return False
 
     def fly_stop_and_go(self, run: "_AssignmentRun", views: list[tuple[str, np.ndarray, Viewpoint]]) -> None:
         """A* paths between the viewpoints, a stop at each to photograph, then home."""
@@ -304,26 +367,13 @@ class _AssignmentRun:
         self.ctx.report(self.assignment.assignment_id, phase, tuple(self.captured), self.compute_s)
 
 
-def planning_bounds(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """The box the planners' grids cover: the workspace and 25 m round it, from the ground up."""
-    lo = np.asarray(scenario.workspace_min_W) - 25.0
-    hi = np.asarray(scenario.workspace_max_W) + 25.0
-    lo[2], hi[2] = 0.0, max(hi[2], 10.0)
-    return lo, hi
-
-
-def prepare(cfg: AgentConfig, scenario: Scenario) -> ScpPlanner | None:
-    """Before the mission clock runs: build the SCP planner and compile its QPs (seconds of CPU
-    that would otherwise be taken out of the first assignment)."""
+def prepare(cfg: AgentConfig, scenario: Scenario) -> PlanningProcess | None:
+    """Before the mission clock runs: start the SCP planning process and compile its QPs (seconds
+    of CPU that would otherwise be taken out of the first assignment)."""
     if cfg.planner != "scp":
         return None
-    lo, hi = planning_bounds(scenario)
-    planner = ScpPlanner(known_boxes(scenario) + parking_boxes(scenario, cfg.team, cfg.drone_id), SCP_CONFIG,
-                         lo_W=lo, hi_W=hi)
-    try:
-        log.info("SCP warm-up: %.1f s", planner.warm_up(BATCH_CLUSTER_POIS))
-    except Exception:  # a cold planner is slower, not wrong
-        log.exception("SCP warm-up failed")
+    planner = PlanningProcess(cfg.scenario_path, cfg.team, cfg.drone_id, SCP_CONFIG, BATCH_CLUSTER_POIS)
+    log.info("SCP warm-up: %.1f s", planner.warm_up_s)
     return planner
 
 

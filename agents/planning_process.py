@@ -1,0 +1,118 @@
+"""The photographer's SCP planner in a child process of its own, below the flight's priority.
+
+    planner = PlanningProcess(scenario_path, team, drone_id, cfg, warm_pois)  # compiles, then returns
+    plan = planner.plan_cluster(start_W, yaw, pois[:1], None)                 # waits for the plan
+    later = planner.submit_onward(end_W, end_yaw, pois[1:], home_W)           # a Future of an ScpPlan
+    ...
+    planner.close()
+
+A photographer plans phases 2 and 3 while it flies phase 1. Planned in its own process, a second
+of cvxpy and PIQP neither holds the photographer's interpreter lock (its setpoint stream and
+MAVSDK client run in that process) nor outranks the flight for the two cores: the child runs at
+a lower priority (`PLANNER_NICE`). Planned in a thread instead, it once left a photographer
+4 m behind its setpoints, into the structure. The child ends with the photographer: `close()`, or
+on its own within a second of its parent's death.
+"""
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import threading
+import time
+from concurrent.futures import Future, ProcessPoolExecutor
+from typing import Sequence
+
+from agents.node import known_boxes, planning_bounds
+from agents.planners.scp import ScpConfig, ScpPlan, ScpPlanner, ScpStatus
+from protocol.scenario import load_scenario, parking_boxes
+
+log = logging.getLogger(__name__)
+
+PLANNER_NICE = 10  # [-] the planning child's niceness above the photographer's (the flight comes first)
+START_TIMEOUT_S = 120.0  # [wall s] to start the child and compile its subproblems
+_PARENT_CHECK_S = 1.0  # [wall s]
+
+_planner: ScpPlanner | None = None  # the child's own planner (set by _start)
+
+
+class PlanningProcess:
+    """An `ScpPlanner` of the site's boxes and the other drones' waiting slots, in a child process."""
+
+    def __init__(self, scenario_path: str, team: Sequence[str], drone_id: str, cfg: ScpConfig,
+                 warm_pois: int) -> None:
+        self.cfg = cfg
+        self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=_start,
+                                         initargs=(scenario_path, tuple(team), drone_id, cfg, os.getpid()))
+        try:
+            self.warm_up_s = self._pool.submit(_warm_up, warm_pois).result(timeout=START_TIMEOUT_S)
+            self.child_pid: int = self._pool.submit(os.getpid).result(timeout=START_TIMEOUT_S)
+        except BaseException:
+            self.close()
+            raise
+
+    def plan_cluster(self, *args) -> ScpPlan:
+        """`ScpPlanner.plan_cluster` in the child; waits for it."""
+        return result_of(self._submit("plan_cluster", args))
+
+    def plan_onward(self, *args) -> ScpPlan:
+        """`ScpPlanner.plan_onward` in the child; waits for it."""
+        return result_of(self._submit("plan_onward", args))
+
+    def submit_onward(self, *args) -> Future:
+        """`ScpPlanner.plan_onward` in the child; returns at once (read it with `result_of`)."""
+        return self._submit("plan_onward", args)
+
+    def _submit(self, method: str, args: tuple) -> Future:
+        try:
+            return self._pool.submit(_plan, method, args)
+        except Exception as exc:  # the child is gone (a broken pool refuses work): a failed future
+            failed: Future = Future()
+            failed.set_exception(exc)
+            return failed
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+def result_of(future: Future) -> ScpPlan:
+    """The plan, or a failed one saying why (the child died, or raised): never an exception."""
+    try:
+        return future.result()
+    except Exception as exc:
+        log.error("the planning process failed: %s: %s", type(exc).__name__, exc)
+        return ScpPlan(ScpStatus.SOLVER_ERROR, f"the planning process failed: {type(exc).__name__}: {exc}")
+
+
+# ---- in the child ---------------------------------------------------------------------------------
+def _start(scenario_path: str, team: tuple[str, ...], drone_id: str, cfg: ScpConfig, parent_pid: int) -> None:
+    global _planner
+    try:
+        os.nice(PLANNER_NICE)
+    except OSError:  # not allowed here: plan at the same priority
+        pass
+    threading.Thread(target=_end_with_parent, args=(parent_pid,), name="parent-watch", daemon=True).start()
+    scenario = load_scenario(scenario_path)
+    lo, hi = planning_bounds(scenario)
+    _planner = ScpPlanner(known_boxes(scenario) + parking_boxes(scenario, team, drone_id), cfg, lo_W=lo, hi_W=hi)
+
+
+def _end_with_parent(parent_pid: int) -> None:
+    """A photographer killed outright cannot close us: go when it is gone (we are re-parented)."""
+    while os.getppid() == parent_pid:
+        time.sleep(_PARENT_CHECK_S)
+    os._exit(0)
+
+
+def _warm_up(max_pois: int) -> float:
+    assert _planner is not None
+    try:
+        return _planner.warm_up(max_pois)
+    except Exception:  # a cold planner is slower, not wrong
+        log.exception("SCP warm-up failed")
+        return 0.0
+
+
+def _plan(method: str, args: tuple) -> ScpPlan:
+    assert _planner is not None
+    return getattr(_planner, method)(*args)

@@ -1,0 +1,246 @@
+"""How a photographer flies an assignment on SCP plans (agents.photographer.Photographer.execute):
+phase 1 flown while phases 2-3 are planned, a failed plan onward planned afresh, a way home cut
+short for another drone flown home on a phase-3 plan, and the end of phase 1 held for a sharp
+photo. The planning process, pilot, camera and traffic are faked; sim time is the fake clock's."""
+import math
+import threading
+
+import numpy as np
+import pytest
+
+from agents import photographer as ph
+from agents.planners.scp import ScpPlan, ScpStatus
+from agents.planners.scp.plan import CaptureInstant, PhaseReport
+from agents.planners.viewpoints import viewpoint_for
+from agents.trajectory import Setpoint
+from protocol.messages import AssignedPoi, Assignment, TrafficEntry
+
+DT_S = 0.05
+SPEED_M_S = 5.0
+HOME = np.array([0.0, -20.0, 5.0])
+# three POIs on a wall at y = 0 facing -y (no boxes: the viewpoints stand 5 m out)
+POIS = [("poi-000", (0.0, 0.0, 8.0)), ("poi-001", (10.0, 0.0, 8.0)), ("poi-002", (20.0, 0.0, 8.0))]
+VIEWS = {pid: viewpoint_for(np.array(p), np.array([0.0, -1.0, 0.0]), []).p_W for pid, p in POIS}
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def now_s(self) -> float:
+        return self.t
+
+
+class Pilot:
+    """Puts the vehicle on each setpoint as sim time advances."""
+
+    def __init__(self, clock: Clock) -> None:
+        self.clock = clock
+        self.last = Setpoint(HOME.copy(), np.zeros(3), np.zeros(3), 0.0, 0.0)
+        self._t0 = 0.0
+
+    def _step(self, sp: Setpoint, on_tick) -> None:
+        self.clock.t += DT_S
+        self.last = sp
+        if on_tick is not None:
+            on_tick()
+
+    def fly(self, leg, on_tick=None) -> None:
+        self._t0 = self.clock.t
+        while self.clock.t < self._t0 + leg.duration_s - 1e-9:
+            self._step(leg.sample(self.clock.t + DT_S - self._t0), on_tick)
+
+    def pause_leg(self, dt_s: float) -> None:
+        self._t0 += dt_s
+
+    def hover(self, p_W, yaw_rad) -> None:
+        self.last = Setpoint(np.asarray(p_W, float).copy(), np.zeros(3), np.zeros(3), yaw_rad, 0.0)
+
+    def hold_until(self, p_W, yaw_rad, done, timeout_s, on_tick=None) -> bool:
+        self.hover(p_W, yaw_rad)
+        t_end = self.clock.t + timeout_s
+        while self.clock.t < t_end - 1e-9 and not done():
+            self._step(self.last, on_tick)
+        return done()
+
+    def settled_at(self, p_W, pos_tol_m, speed_tol_m_s) -> bool:
+        return True
+
+
+class Camera:
+    """Every shot is sharp, except `blurred` shots of a POI after its first one."""
+
+    def __init__(self, pilot: Pilot, blurred: dict[str, int] | None = None) -> None:
+        self.pilot, self.blurred = pilot, dict(blurred or {})
+        self.best_q: dict[str, float] = {}
+        self.shots: list[tuple[float, np.ndarray]] = []
+
+    def trigger(self) -> None:
+        p = self.pilot.last.p_W
+        self.shots.append((self.pilot.clock.t, p.copy()))
+        for pid, view in VIEWS.items():
+            if np.linalg.norm(p - view) < 0.5:
+                left = self.blurred.get(pid, 0)
+                q = 0.8 if left > 0 else 0.99
+                self.blurred[pid] = left - 1
+                self.best_q[pid] = max(self.best_q.get(pid, 0.0), q)
+
+    def poll(self) -> None:
+        pass
+
+    def settle(self) -> None:
+        pass
+
+    def shows(self, poi_id: str, min_q: float = 0.7) -> bool:
+        return self.best_q.get(poi_id, 0.0) >= min_q
+
+
+class Flight:
+    """Traffic: `blocker` (a drone id) is in the way once, as soon as `block_when(t, plan_points)`."""
+
+    def __init__(self, clock: Clock, block_when=None) -> None:
+        self.clock, self.block_when, self.blocked = clock, block_when, 0
+
+    def conflicts_on_plan(self, ahead, step_s, radius_m):
+        if self.block_when is not None and self.blocked == 0 and self.block_when(self.clock.t, ahead):
+            self.blocked += 1
+            return [TrafficEntry(drone_id="photographer-2", p_W=tuple(ahead[-1]), v_W=(0, 0, 0), t_s=self.clock.t)]
+        return []
+
+    def wait_for_way(self, a, b, yaw_rad, on_tick=None):
+        return []
+
+    def fly_path(self, *args, **kwargs):
+        raise AssertionError("flew stop-and-go: every plan here should be flown on SCP")
+
+
+def straight_plan(points: list[np.ndarray], captures: list[tuple[int, str]], status=ScpStatus.CONVERGED,
+                  reason="") -> ScpPlan:
+    """Rest to rest through `points` at SPEED_M_S, captures at the given points."""
+    if status != ScpStatus.CONVERGED:
+        return ScpPlan(status, reason)
+    ts, ps, t = [], [], 0.0
+    cap_t = {}
+    for i, (a, b) in enumerate(zip(points[:-1], points[1:])):
+        n = max(2, int(math.ceil(np.linalg.norm(b - a) / SPEED_M_S / 0.1)) + 1)
+        for k, s in enumerate(np.linspace(0.0, 1.0, n)):
+            if i > 0 and k == 0:
+                continue
+            ts.append(t + s * np.linalg.norm(b - a) / SPEED_M_S)
+            ps.append(a + s * (b - a))
+        t += np.linalg.norm(b - a) / SPEED_M_S
+        cap_t[i + 1] = t
+    p = np.array(ps)
+    plan = ScpPlan(status, reason, t_s=np.array(ts), p_W=p, v_W=np.zeros_like(p), a_W=np.zeros_like(p),
+                   yaw_rad=np.full(len(ts), math.pi / 2), yaw_rate_rad_s=np.zeros(len(ts)))
+    plan.captures = [CaptureInstant(cap_t[i], pid, points[i].copy(), math.pi / 2) for i, pid in captures]
+    plan.phases = [PhaseReport("x", ScpStatus.CONVERGED, "", 10, 5, t, 0.1, 0.0, 0, 0, 0.0, 0.0, True, 2.0, 10)]
+    plan.compute_s = 0.1
+    return plan
+
+
+class Planning:
+    """The planning process: straight plans; `fail_onward` plans onward fail first."""
+
+    def __init__(self, fail_onward: int = 0) -> None:
+        self.fail_onward = fail_onward
+        self.calls: list[tuple[str, list[str]]] = []
+        self.cfg = ph.SCP_CONFIG
+
+    def plan_cluster(self, start, yaw, views, home):
+        self.calls.append(("head", [v[0] for v in views]))
+        assert home is None and len(views) == 1
+        return straight_plan([np.asarray(start, float), views[0][2].p_W], [(1, views[0][0])])
+
+    def plan_onward(self, start, yaw, views, home):
+        self.calls.append(("onward", [v[0] for v in views]))
+        if self.fail_onward > 0:
+            self.fail_onward -= 1
+            return straight_plan([], [], ScpStatus.INFEASIBLE, "in_cluster: diverged")
+        pts = [np.asarray(start, float)] + [v[2].p_W for v in views] + [np.asarray(home, float)]
+        return straight_plan(pts, [(i + 1, v[0]) for i, v in enumerate(views)])
+
+    def submit_onward(self, *args):
+        from concurrent.futures import Future
+        f = Future()
+        f.set_result(self.plan_onward(*args))
+        return f
+
+
+class Vehicle:
+    def __init__(self, pilot: Pilot) -> None:
+        self.pilot = pilot
+
+    @property
+    def position_W(self):
+        return self.pilot.last.p_W
+
+
+class Ctx:
+    def __init__(self, clock: Clock, pilot: Pilot) -> None:
+        self.clock, self.vehicle, self.stop = clock, Vehicle(pilot), threading.Event()
+        self.activity, self.assignment_id = "idle", ""
+        self.reports: list[tuple[float, str]] = []
+
+    def report(self, assignment_id, phase, captured=(), compute_s=0.0, detail=""):
+        self.reports.append((self.clock.t, phase))
+
+
+def photographer(planning: Planning, block_when=None, blurred=None):
+    clock = Clock()
+    pilot = Pilot(clock)
+    p = object.__new__(ph.Photographer)
+    p.ctx = Ctx(clock, pilot)
+    p.home, p.boxes, p.yaw = HOME.copy(), [], 0.0
+    p.pilot, p.camera, p.flight, p.scp = pilot, Camera(pilot, blurred), Flight(clock, block_when), planning
+    p.planner = None  # A* is not to be used
+    return p
+
+
+def assignment() -> Assignment:
+    return Assignment(t_s=0.0, assignment_id="a0001-photographer-1", drone_id="photographer-1",
+                      pois=tuple(AssignedPoi(pid, p, (0.0, -1.0, 0.0)) for pid, p in POIS), home_W=tuple(HOME),
+                      return_radius_m=15.0, antenna_W=(0.0, -25.0, 2.0))
+
+
+def phases(p) -> list[str]:
+    return [phase for _t, phase in p.ctx.reports]
+
+
+def test_phase_one_then_the_rest_and_home_all_on_scp():
+    p = photographer(Planning())
+    p.execute(assignment())
+    assert p.scp.calls == [("head", ["poi-000"]), ("onward", ["poi-001", "poi-002"])]
+    assert phases(p) == ["accepted", "to_cluster", "in_cluster", "returning", "completed"]
+    assert all(p.camera.best_q[pid] > 0.95 for pid, _ in POIS)
+    assert np.linalg.norm(p.pilot.last.p_W - HOME) < 1e-6
+
+
+def test_a_failed_plan_onward_is_planned_afresh_from_the_first_poi():
+    p = photographer(Planning(fail_onward=1))
+    p.execute(assignment())
+    assert p.scp.calls == [("head", ["poi-000"]), ("onward", ["poi-001", "poi-002"]),
+                           ("head", ["poi-001"]), ("onward", ["poi-002"])]
+    assert phases(p)[-2:] == ["returning", "completed"] and all(p.camera.shows(pid) for pid, _ in POIS)
+
+
+def test_a_way_home_cut_short_is_flown_home_on_a_phase_three_plan():
+    # another drone in the way once the photographer is on its way home (away from the wall, past y = -8)
+    p = photographer(Planning(), block_when=lambda t, ahead: ahead[0][1] < -8.0 and ahead[-1][1] < ahead[0][1])
+    p.execute(assignment())
+    assert p.flight.blocked == 1
+    assert p.scp.calls == [("head", ["poi-000"]), ("onward", ["poi-001", "poi-002"]), ("onward", [])]
+    assert phases(p) == ["accepted", "to_cluster", "in_cluster", "returning", "completed"]
+    assert np.linalg.norm(p.pilot.last.p_W - HOME) < 1e-6
+
+
+def test_the_end_of_phase_one_is_held_until_the_photo_is_sharp():
+    shots_at_first = []
+    for blurred in (0, 10):  # all the pause's shots sharp, or the first ten blurred (q 0.8 < SHARP_Q)
+        p = photographer(Planning(), blurred={"poi-000": blurred})
+        p.execute(assignment())
+        shots_at_first.append(sum(np.linalg.norm(s - VIEWS["poi-000"]) < 0.5 for _t, s in p.camera.shots))
+        assert p.camera.best_q["poi-000"] > ph.SHARP_Q
+    # the pause's own shots, then one more every SCP_STAY_STEP_S until a sharp one
+    assert shots_at_first[0] == len(ph.SCP_SHOT_OFFSETS_S) - 1 or shots_at_first[0] == len(ph.SCP_SHOT_OFFSETS_S)
+    assert shots_at_first[1] == 11

@@ -1,0 +1,107 @@
+"""The photographer's planning process: plans like the in-process planner, plans ahead while the
+caller goes on, fails with a status (never an exception) when the child dies, and never outlives
+its parent."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.node import known_boxes
+from agents.planners.scp import TRACKABLE, ScpStatus
+from agents.planners.viewpoints import viewpoint_for
+from agents.planning_process import PlanningProcess, result_of
+from protocol.scenario import home_slots, load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+SMALL = ROOT / "deploy" / "scenarios" / "small.json"
+TEAM = ("explorer-1", "photographer-1", "photographer-2")
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie (exited, not yet reaped) counts as gone
+    stat = Path(f"/proc/{pid}/stat")
+    return not (stat.exists() and stat.read_text().split(")")[-1].split()[0] == "Z")
+
+
+@pytest.fixture(scope="module")
+def planner():
+    p = PlanningProcess(str(SMALL), TEAM, "photographer-1", TRACKABLE, 2)
+    yield p
+    p.close()
+
+
+def requests():
+    scenario = load_scenario(SMALL)
+    boxes = known_boxes(scenario)
+    out = []
+    for i, poi in enumerate(scenario.poi_sets["4"][:2]):
+        poi = np.asarray(poi, float)
+        out.append((f"poi-{i:03d}", poi, viewpoint_for(poi, poi - np.array([0.0, 0.0, poi[2]]), boxes)))
+    return out, np.asarray(home_slots(scenario, TEAM)["photographer-1"])
+
+
+@pytest.mark.timeout(180)
+def test_phase_one_now_and_the_rest_planned_ahead_in_the_child(planner):
+    pois, home = requests()
+    assert planner.child_pid != os.getpid() and alive(planner.child_pid)
+    head = planner.plan_cluster(home, 0.0, pois[:1], None)
+    assert head.ok, head.reason
+    ahead = planner.submit_onward(head.p_W[-1], head.yaw_rad[-1], pois[1:], home)
+    assert not ahead.done()  # planned while the caller goes on (flies phase 1)
+    tail = result_of(ahead)
+    assert tail.ok, tail.reason
+    assert [c.poi_id for c in head.captures + tail.captures] == [p[0] for p in pois]
+    assert np.linalg.norm(tail.p_W[-1] - home) <= TRACKABLE.eps_pos_m * 3 ** 0.5
+    back = planner.plan_onward(tail.p_W[len(tail.p_W) // 2], 0.0, [], home)  # a way home cut short
+    assert back.ok and [p.name for p in back.phases] == ["return"], back.reason
+
+
+@pytest.mark.timeout(180)
+def test_a_dead_child_gives_failed_plans_not_exceptions():
+    pois, home = requests()
+    p = PlanningProcess(str(SMALL), TEAM, "photographer-1", TRACKABLE, 1)
+    try:
+        os.kill(p.child_pid, signal.SIGKILL)
+        plan = p.plan_cluster(home, 0.0, pois[:1], None)
+        assert plan.status == ScpStatus.SOLVER_ERROR and "planning process" in plan.reason
+        assert result_of(p.submit_onward(home, 0.0, pois, home)).status == ScpStatus.SOLVER_ERROR
+    finally:
+        p.close()
+
+
+PARENT = """
+import sys, time
+from agents.planners.scp import TRACKABLE
+from agents.planning_process import PlanningProcess
+p = PlanningProcess(sys.argv[1], ("explorer-1", "photographer-1", "photographer-2"), "photographer-1", TRACKABLE, 1)
+print(p.child_pid, flush=True)
+time.sleep(600)
+"""
+
+
+@pytest.mark.timeout(180)
+def test_the_child_ends_soon_after_its_parent_is_killed():
+    parent = subprocess.Popen([sys.executable, "-c", PARENT, str(SMALL)], cwd=ROOT, stdout=subprocess.PIPE,
+                              text=True)
+    try:
+        child = int(parent.stdout.readline())
+        assert alive(child)
+        parent.send_signal(signal.SIGKILL)  # no chance to close its pool
+        parent.wait(10)
+        t_end = time.monotonic() + 5.0
+        while alive(child) and time.monotonic() < t_end:
+            time.sleep(0.1)
+        assert not alive(child)
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+            parent.wait(10)
