@@ -4,8 +4,8 @@
 
 For an assignment it plans a viewpoint per POI (a standoff along the POI's surface normal). With
 `--planner scp` (the default) it flies the whole cluster on minimum-time SCP trajectories
-(agents/planners/scp, run in agents/planning_process): phase 1 as soon as it is planned, phases 2
-and 3 planned meanwhile, and shoots at their capture instants; if the plan fails, or another drone
+(agents/planners/scp, run in agents/planning_process): phase 1, then phases 2 and 3 planned from
+where it ends, and shoots at their capture instants; if the plan fails, or another drone
 stands in the way, it goes on stop-and-go: A* paths between the viewpoints, waiting at each until
 within eps_pos and slower than eps_vel before shooting (`--planner astar` always does that).
 Photos showing any POI stay in the GCS link's outbox until acknowledged, so photos taken out of
@@ -25,7 +25,7 @@ from agents.node import AgentConfig, AgentContext, agent_main, known_boxes, plan
 from agents.pilot import Pilot
 from agents.planners.astar import PathPlanner, PlanningError
 from agents.planners.scp import TRACKABLE, ScpPlan
-from agents.planning_process import PlanningProcess, result_of
+from agents.planning_process import PlanningProcess
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
 from agents.trajectory import BrakeAlong, Sampled
 from agents.traffic_flight import TrafficAwareFlight
@@ -50,7 +50,7 @@ SCP_ATTEMPTS = 5  # [-] SCP plans per assignment (a flight stopped for another d
 SCP_SHOT_OFFSETS_S = (0.0, 0.4, 0.6, 0.8, 1.0, 1.2)  # [s] shots from the start of each pause
 SCP_STAY_STEP_S = 0.2  # [s] a pause without a good photo yet is stretched by this much, with a shot...
 SCP_STAY_MAX_S = 3.0  # [s] ...up to this much per capture
-SHARP_Q = 0.95  # [-] at the end of phase 1 (the next plan may not be ready anyway) stay for this good a photo
+SHARP_Q = 0.95  # [-] at the end of phase 1 (nothing to stretch there) stay for this good a photo
 BRAKE_M_S2 = 4.0  # [m/s^2] when an SCP flight stops short for another drone
 SCP_LOOKAHEAD_S = 5.0  # [s] of the plan checked for other drones in the way
 SCP_CHECK_STEP_S = 0.1  # [s] between the plan's positions compared with the others' predicted ones
@@ -167,8 +167,11 @@ class Photographer:
         failed: a new phase 1 to the next POI is an easier problem). With no plan at all, every
         POI comes back, False: fly them stop-and-go.
 
-        Phase 1 flies as soon as it is planned; phases 2 and 3, which start at rest where phase 1
-        ends, are planned meanwhile, so their seconds of compute are not spent hovering."""
+        Phase 1 and phases 2-3 (from rest where phase 1 ends) are two plans, so that a failure of
+        the second still lets the first fly. Both are planned before the flight, hovering: planned
+        while phase 1 flew (tried), the computation competed for the two cores with the flight's
+        setpoint stream and autopilot at the wrong moment, and the vehicle overshot the first
+        viewpoint by up to 4 m (1.1-1.4 m otherwise), once into the structure."""
         ctx, a = self.ctx, run.assignment
         here = np.asarray(ctx.vehicle.position_W)
         if not views:  # every POI shot, but the way home was cut short: phase 3 alone
@@ -179,21 +182,13 @@ class Photographer:
             log.warning("%s: SCP plan %s (%s); flying stop-and-go instead", a.assignment_id, head.status.name,
                         head.reason)
             return views, False
-        end_W, end_yaw = head.p_W[-1].copy(), float(head.yaw_rad[-1])
         # Phase 3 ends at rest at our own waiting slot (inside the return sphere): a free end point
         # in the sphere may be another photographer's way home, and both would wait for the other.
-        onward = self.scp.submit_onward(end_W, end_yaw, views[1:], self.home)
-        try:
-            stopped = self._fly_plan(run, head, views, last=False)
-            if not stopped:  # at rest at the first viewpoint: the rest may still be in the planning
-                self.pilot.hold_until(end_W, end_yaw, onward.done, self.scp.cfg.time_budget_s + 5.0,
-                                      self.camera.poll)
-        finally:
-            tail = result_of(onward)  # the planner serves one plan at a time: never leave one running
+        tail = self.scp.plan_onward(head.p_W[-1], float(head.yaw_rad[-1]), views[1:], self.home)
         run.compute_s += tail.compute_s
-        log.info("%s: SCP plan %.1f s of flight in %.2f + %.2f s of compute (the second while flying)",
-                 a.assignment_id, head.flight_time_s + tail.flight_time_s, head.compute_s, tail.compute_s)
-        if stopped:
+        log.info("%s: SCP plan %.1f s of flight in %.2f + %.2f s of compute", a.assignment_id,
+                 head.flight_time_s + tail.flight_time_s, head.compute_s, tail.compute_s)
+        if self._fly_plan(run, head, views, last=False):
             return self._still_to_shoot(run, views), True
         if not tail.ok:
             log.warning("%s: SCP plan onward %s (%s); planning again from the first POI", a.assignment_id,
@@ -291,8 +286,8 @@ class Photographer:
         ending_pause = next((pid for t, pid in pause_ends if t >= leg.duration_s - 1e-6), None)
         if ending_pause is not None:
             # Phase 1 ends in its capture pause, with no leg left to stretch: stay on while the
-            # photo is not sharp yet. (Phases 2-3 are being planned meanwhile, and the vehicle,
-            # which flew phase 1 while sharing the CPU with that, may arrive a little late.)
+            # photo is not sharp yet (the vehicle, a little behind its setpoints, may still be
+            # settling after its hardest braking of the assignment).
             while stayed[ending_pause] < SCP_STAY_MAX_S and self.camera.best_q.get(ending_pause, 0.0) < SHARP_Q:
                 self.camera.trigger()
                 self.pilot.hold_until(end.p_W, end.yaw_rad, lambda: False, SCP_STAY_STEP_S, self.camera.poll)

@@ -1,17 +1,16 @@
-"""The photographer's SCP planner in a child process of its own, below the flight's priority.
+"""The photographer's SCP planner in a child process of its own.
 
     planner = PlanningProcess(scenario_path, team, drone_id, cfg, warm_pois)  # compiles, then returns
-    plan = planner.plan_cluster(start_W, yaw, pois[:1], None)                 # waits for the plan
-    later = planner.submit_onward(end_W, end_yaw, pois[1:], home_W)           # a Future of an ScpPlan
+    head = planner.plan_cluster(start_W, yaw, pois[:1], None)                 # waits for the plan
+    rest = planner.plan_onward(head.p_W[-1], head.yaw_rad[-1], pois[1:], home_W)
     ...
     planner.close()
 
-A photographer plans phases 2 and 3 while it flies phase 1. Planned in its own process, a second
-of cvxpy and PIQP neither holds the photographer's interpreter lock (its setpoint stream and
-MAVSDK client run in that process) nor outranks the flight for the two cores: the child runs at
-a lower priority (`PLANNER_NICE`). Planned in a thread instead, it once left a photographer
-4 m behind its setpoints, into the structure. The child ends with the photographer: `close()`, or
-on its own within a second of its parent's death.
+Why a process: cvxpy and PIQP then neither hold the photographer's interpreter lock, under which
+its setpoint stream and MAVSDK client run, nor can a crash or a hang of the native solver take the
+photographer down: a dead child or a plan that takes far longer than its budget comes back as a
+failed plan (`ScpStatus.SOLVER_ERROR`), and the photographer flies stop-and-go. The child ends
+with the photographer: `close()`, or on its own within a second of its parent's death.
 """
 from __future__ import annotations
 
@@ -29,8 +28,8 @@ from protocol.scenario import load_scenario, parking_boxes
 
 log = logging.getLogger(__name__)
 
-PLANNER_NICE = 10  # [-] the planning child's niceness above the photographer's (the flight comes first)
 START_TIMEOUT_S = 120.0  # [wall s] to start the child and compile its subproblems
+PLAN_TIMEOUT_S = 30.0  # [wall s] a plan taking longer than this (budget: ScpConfig.time_budget_s) has hung
 _PARENT_CHECK_S = 1.0  # [wall s]
 
 _planner: ScpPlanner | None = None  # the child's own planner (set by _start)
@@ -59,10 +58,6 @@ class PlanningProcess:
         """`ScpPlanner.plan_onward` in the child; waits for it."""
         return result_of(self._submit("plan_onward", args))
 
-    def submit_onward(self, *args) -> Future:
-        """`ScpPlanner.plan_onward` in the child; returns at once (read it with `result_of`)."""
-        return self._submit("plan_onward", args)
-
     def _submit(self, method: str, args: tuple) -> Future:
         try:
             return self._pool.submit(_plan, method, args)
@@ -75,10 +70,10 @@ class PlanningProcess:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
-def result_of(future: Future) -> ScpPlan:
-    """The plan, or a failed one saying why (the child died, or raised): never an exception."""
+def result_of(future: Future, timeout_s: float = PLAN_TIMEOUT_S) -> ScpPlan:
+    """The plan, or a failed one saying why (the child died, raised or hung): never an exception."""
     try:
-        return future.result()
+        return future.result(timeout=timeout_s)
     except Exception as exc:
         log.error("the planning process failed: %s: %s", type(exc).__name__, exc)
         return ScpPlan(ScpStatus.SOLVER_ERROR, f"the planning process failed: {type(exc).__name__}: {exc}")
@@ -87,10 +82,6 @@ def result_of(future: Future) -> ScpPlan:
 # ---- in the child ---------------------------------------------------------------------------------
 def _start(scenario_path: str, team: tuple[str, ...], drone_id: str, cfg: ScpConfig, parent_pid: int) -> None:
     global _planner
-    try:
-        os.nice(PLANNER_NICE)
-    except OSError:  # not allowed here: plan at the same priority
-        pass
     threading.Thread(target=_end_with_parent, args=(parent_pid,), name="parent-watch", daemon=True).start()
     scenario = load_scenario(scenario_path)
     lo, hi = planning_bounds(scenario)

@@ -1,6 +1,5 @@
 """Grid A* and its path: every leg clear of the inflated boxes, even from points next to a face."""
 import numpy as np
-import pytest
 
 from agents.node import known_boxes
 from agents.planners.astar import PathPlanner, VoxelGrid, astar, shortcut

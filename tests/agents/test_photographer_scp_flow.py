@@ -1,12 +1,10 @@
 """How a photographer flies an assignment on SCP plans (agents.photographer.Photographer.execute):
-phase 1 flown while phases 2-3 are planned, a failed plan onward planned afresh, a way home cut
-short for another drone flown home on a phase-3 plan, and the end of phase 1 held for a sharp
-photo. The planning process, pilot, camera and traffic are faked; sim time is the fake clock's."""
+phase 1 and phases 2-3 planned apart, a failed plan onward planned afresh, a way home cut short
+for another drone flown home on a phase-3 plan, and the end of phase 1 held for a sharp photo. The planning process, pilot, camera and traffic are faked; sim time is the fake clock's."""
 import math
 import threading
 
 import numpy as np
-import pytest
 
 from agents import photographer as ph
 from agents.planners.scp import ScpPlan, ScpStatus
@@ -159,12 +157,6 @@ class Planning:
             return straight_plan([], [], ScpStatus.INFEASIBLE, "in_cluster: diverged")
         pts = [np.asarray(start, float)] + [v[2].p_W for v in views] + [np.asarray(home, float)]
         return straight_plan(pts, [(i + 1, v[0]) for i, v in enumerate(views)])
-
-    def submit_onward(self, *args):
-        from concurrent.futures import Future
-        f = Future()
-        f.set_result(self.plan_onward(*args))
-        return f
 
 
 class Vehicle:

@@ -1,11 +1,11 @@
-"""The photographer's planning process: plans like the in-process planner, plans ahead while the
-caller goes on, fails with a status (never an exception) when the child dies, and never outlives
-its parent."""
+"""The photographer's planning process: plans like the in-process planner, fails with a status
+(never an exception) when the child dies or hangs, and never outlives its parent."""
 import os
 import signal
 import subprocess
 import sys
 import time
+from concurrent.futures import Future
 from pathlib import Path
 
 import numpy as np
@@ -50,14 +50,12 @@ def requests():
 
 
 @pytest.mark.timeout(180)
-def test_phase_one_now_and_the_rest_planned_ahead_in_the_child(planner):
+def test_phase_one_and_the_rest_planned_in_the_child(planner):
     pois, home = requests()
     assert planner.child_pid != os.getpid() and alive(planner.child_pid)
     head = planner.plan_cluster(home, 0.0, pois[:1], None)
     assert head.ok, head.reason
-    ahead = planner.submit_onward(head.p_W[-1], head.yaw_rad[-1], pois[1:], home)
-    assert not ahead.done()  # planned while the caller goes on (flies phase 1)
-    tail = result_of(ahead)
+    tail = planner.plan_onward(head.p_W[-1], head.yaw_rad[-1], pois[1:], home)
     assert tail.ok, tail.reason
     assert [c.poi_id for c in head.captures + tail.captures] == [p[0] for p in pois]
     assert np.linalg.norm(tail.p_W[-1] - home) <= TRACKABLE.eps_pos_m * 3 ** 0.5
@@ -73,9 +71,17 @@ def test_a_dead_child_gives_failed_plans_not_exceptions():
         os.kill(p.child_pid, signal.SIGKILL)
         plan = p.plan_cluster(home, 0.0, pois[:1], None)
         assert plan.status == ScpStatus.SOLVER_ERROR and "planning process" in plan.reason
-        assert result_of(p.submit_onward(home, 0.0, pois, home)).status == ScpStatus.SOLVER_ERROR
+        assert p.plan_onward(home, 0.0, pois, home).status == ScpStatus.SOLVER_ERROR
     finally:
         p.close()
+
+
+def test_a_plan_that_hangs_comes_back_failed_after_the_timeout():
+    hung: Future = Future()  # never resolved, as a solver stuck in the child
+    t0 = time.monotonic()
+    plan = result_of(hung, timeout_s=0.5)
+    assert plan.status == ScpStatus.SOLVER_ERROR and "TimeoutError" in plan.reason
+    assert 0.4 < time.monotonic() - t0 < 5.0
 
 
 PARENT = """
