@@ -69,7 +69,7 @@ class Photographer:
         self.planner = PathPlanner(self.boxes + parking_boxes(s, ctx.cfg.team, ctx.drone_id), lo, hi, margin_m=2.0,
                                    resolution_m=2.0)
         self.pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
-        self.flight = TrafficAwareFlight(ctx, self.pilot, self.planner, CRUISE_M_S, ACCEL_M_S2)
+        self.flight = TrafficAwareFlight(ctx, self.pilot, self.planner, CRUISE_M_S, ACCEL_M_S2, team=ctx.cfg.team)
         self.camera = Camera(ctx)
         self.scp: PlanningProcess | None = ctx.prepared if isinstance(ctx.prepared, PlanningProcess) else None
         self.yaw = 0.0

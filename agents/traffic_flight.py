@@ -4,7 +4,8 @@
 Before each leg, and every `check_period_s` during it, the drone checks whether a drone it owes
 the way (agents.planners.deconflict) stands near the rest of the leg. During a leg it then stops
 where it is; before a leg it hovers; either way it waits up to the patience, then plans a path
-round the drones still in the way (each as a box) or, if there is none, goes on. Out of comm it
+round the drones still in the way (each as a box) or, if there is none, goes on (the patience
+grows along the team's order, so that two drones waiting for each other never go on together). Out of comm it
 hears no traffic and flies the plan as it is: the GCS keeps photographers' clusters apart.
 """
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 from agents.node import AgentContext
 from agents.pilot import Pilot, legs_along
 from agents.planners.astar import PathPlanner
-from agents.planners.deconflict import DeconflictConfig, blockers, conflicts_in_time
+from agents.planners.deconflict import DeconflictConfig, blockers, conflicts_in_time, patience_for
 from agents.trajectory import Run
 from protocol.geometry import OrientedBox
 from protocol.messages import TrafficEntry
@@ -35,8 +36,10 @@ class _InTheWay(Exception):
 
 class TrafficAwareFlight:
     def __init__(self, ctx: AgentContext, pilot: Pilot, planner: PathPlanner, cruise_m_s: float,
-                 accel_m_s2: float, cfg: DeconflictConfig = DeconflictConfig(), check_period_s: float = 0.25) -> None:
+                 accel_m_s2: float, cfg: DeconflictConfig = DeconflictConfig(), check_period_s: float = 0.25,
+                 team: tuple[str, ...] = ()) -> None:
         self.ctx = ctx
+        self.patience_s = patience_for(ctx.drone_id, team, cfg)
         self.pilot = pilot
         self.planner = planner
         self.cruise_m_s = cruise_m_s
@@ -75,7 +78,7 @@ class TrafficAwareFlight:
                     self.fly_path(around, start.yaw_rad, yaw_end, on_tick, detour=False)
                     return
             if blocked:
-                log.warning("%s still in the way after %.0f s; going on", blocked[0].drone_id, self.cfg.patience_s)
+                log.warning("%s still in the way after %.0f s; going on", blocked[0].drone_id, self.patience_s)
             try:
                 self._fly_watching(leg, on_tick, watch=not blocked)
                 i += 1
@@ -120,7 +123,7 @@ class TrafficAwareFlight:
                         pts, yaws = pts[rejoin:], yaws[rejoin:]
                         continue
                     log.warning("%s still in the way after %.0f s; going on", entries[0].drone_id,
-                                self.cfg.patience_s)
+                                self.patience_s)
                 pts, yaws = np.vstack([here, pts[k:]]), np.concatenate([[yaw_here], yaws[k:]])
 
     @staticmethod
@@ -187,7 +190,7 @@ class TrafficAwareFlight:
             return []
         self.waits += 1
         log.info("giving way to %s", ", ".join(e.drone_id for e in entries))
-        while entries and self.ctx.clock.now_s() - t0 < self.cfg.patience_s:
+        while entries and self.ctx.clock.now_s() - t0 < self.patience_s:
             self.pilot.hold_until(at, yaw_rad, lambda: False, 0.5, on_tick)
             entries = blocking()
         if not entries:

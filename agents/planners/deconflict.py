@@ -9,6 +9,7 @@ home) and to drones with a smaller id; a moving drone with a larger id yields to
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -21,7 +22,8 @@ class DeconflictConfig:
     horizon_s: float = 4.0  # [s] how far another drone's motion is projected
     hover_speed_m_s: float = 0.3  # [m/s] slower than this counts as hovering
     max_age_s: float = 3.0  # [s] traffic older than this is ignored
-    patience_s: float = 20.0  # [s] wait at most this long before planning round the blocker
+    patience_s: float = 20.0  # [s] wait at most this long before planning round the blocker...
+    patience_step_s: float = 3.0  # [s] ...plus this much per drone before us in the team's order
 
 
 def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
@@ -29,6 +31,16 @@ def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float
     L2 = float(np.dot(d, d))
     t = 0.0 if L2 < 1e-12 else min(max(float(np.dot(p - a, d)) / L2, 0.0), 1.0)
     return float(np.linalg.norm(p - (a + t * d)))
+
+
+def patience_for(me: str, team: Sequence[str], cfg: DeconflictConfig = DeconflictConfig()) -> float:
+    """How long `me` waits for the drones in its way before it flies round them or goes on. Two
+    drones can each wait for the other (each hovers, and everyone gives way to a hovering drone);
+    with equal patience both would go on at the same moment, towards each other. The drone earlier
+    in the team's order (the one with the smaller id, which moving drones give way to) runs out of
+    patience first and goes on alone; the other, seeing it move, then gives way to it."""
+    rank = sorted(team).index(me) if me in team else 0
+    return cfg.patience_s + cfg.patience_step_s * rank
 
 
 def owes_way(me: str, other: TrafficEntry, cfg: DeconflictConfig) -> bool:

@@ -2,7 +2,7 @@
 import numpy as np
 
 from agents.planners.deconflict import (DeconflictConfig, blockers, conflicts_in_time, owes_way,
-                                       point_segment_distance)
+                                       patience_for, point_segment_distance)
 from protocol.messages import TrafficEntry
 
 A, B = np.array([0.0, 0.0, 5.0]), np.array([20.0, 0.0, 5.0])
@@ -60,3 +60,12 @@ def test_conflicts_in_time_compare_positions_at_the_same_moment():
     # Our own entry and stale ones are ignored.
     assert conflicts_in_time("photographer-1", own, 0.1, [head_on], 10.0, 4.0) == []
     assert conflicts_in_time("photographer-3", own, 0.1, [head_on], 20.0, 4.0) == []
+
+
+def test_patience_grows_along_the_team_order():
+    team = ("photographer-2", "explorer-1", "photographer-1")
+    cfg = DeconflictConfig(patience_s=20.0, patience_step_s=3.0)
+    assert [patience_for(d, team, cfg) for d in ("explorer-1", "photographer-1", "photographer-2")] == [20.0, 23.0, 26.0]
+    assert patience_for("photographer-9", team, cfg) == 20.0  # not in the team: the base
+    # the one that runs out of patience first is the one the other gives way to once it moves
+    assert owes_way("photographer-2", entry("photographer-1", (0.0, 0.0, 5.0), v=(2.0, 0.0, 0.0)), cfg)

@@ -3,6 +3,7 @@ with the pilot, clock and GCS traffic faked so the flight runs in sim time witho
 import threading
 
 import numpy as np
+import pytest
 
 from agents.planners.astar import PathPlanner
 from agents.planners.deconflict import DeconflictConfig
@@ -63,13 +64,14 @@ class FakePilot:
 
 
 class FakeLink:
-    def __init__(self, clock: FakeClock, blocker_W: np.ndarray, gone_at_s: float) -> None:
-        self.clock, self.blocker_W, self.gone_at_s = clock, blocker_W, gone_at_s
+    def __init__(self, clock: FakeClock, blocker_W: np.ndarray, gone_at_s: float,
+                 blocker_id: str = "photographer-1") -> None:
+        self.clock, self.blocker_W, self.gone_at_s, self.blocker_id = clock, blocker_W, gone_at_s, blocker_id
 
     def traffic(self, now_s: float, max_age_s: float) -> list[TrafficEntry]:
         if now_s >= self.gone_at_s:
             return []
-        return [TrafficEntry(drone_id="photographer-1", p_W=tuple(self.blocker_W), v_W=(0.0, 0.0, 0.0), t_s=now_s)]
+        return [TrafficEntry(drone_id=self.blocker_id, p_W=tuple(self.blocker_W), v_W=(0.0, 0.0, 0.0), t_s=now_s)]
 
 
 class FakeCtx:
@@ -114,3 +116,20 @@ def test_the_ring_flies_round_a_drone_that_stays_in_the_way():
     assert closest_while_there(pilot, blocker, 1e9) >= 3.0  # round it, at least its radius away
     assert np.allclose(pilot.track[-1][1], RING[-1], atol=1e-6)
     assert clock.t < 60.0  # waited the 4 s patience, not forever
+
+
+def test_of_two_drones_in_each_others_way_the_first_in_the_team_stops_waiting_first():
+    # A drone hovering on our leg for good; we wait our patience (4 s + 2 s per drone before us).
+    gave_up = {}
+    for me in ("photographer-1", "photographer-2"):
+        clock = FakeClock()
+        ctx = FakeCtx(FakeLink(clock, np.array([10.0, 0.0, 10.0]), 1e9, blocker_id="photographer-3"), clock)
+        ctx.drone_id = me
+        flight = TrafficAwareFlight(ctx, FakePilot(clock), None, 5.0, 2.0,
+                                    DeconflictConfig(patience_s=4.0, patience_step_s=2.0),
+                                    team=("explorer-1", "photographer-1", "photographer-2"))
+        still = flight.wait_for_way(np.array([0.0, 0.0, 10.0]), np.array([20.0, 0.0, 10.0]), 0.0)
+        assert [e.drone_id for e in still] == ["photographer-3"]  # hovering there still
+        gave_up[me] = clock.t
+    assert gave_up["photographer-1"] == pytest.approx(4.0 + 2.0, abs=0.6)
+    assert gave_up["photographer-2"] == pytest.approx(4.0 + 4.0, abs=0.6)
