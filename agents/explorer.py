@@ -92,11 +92,11 @@ def fly_coverage(ctx: AgentContext) -> int:
                           resolution_m=2.0)
     reporter = DetectionReporter(ctx)
     pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
-    flight = TrafficAwareFlight(ctx, pilot, planner, TRANSIT_M_S, ACCEL_M_S2, team=ctx.cfg.team)
+    flight = TrafficAwareFlight(ctx, pilot, planner, TRANSIT_M_S, ACCEL_M_S2)
     # On the rings it gives way like any drone, but a photographer hovering on the ring (waiting at
     # home, or done) will not move off it: fly round soon rather than wait long.
     rings = TrafficAwareFlight(ctx, pilot, planner, TRANSIT_M_S, ACCEL_M_S2,
-                               DeconflictConfig(patience_s=RING_PATIENCE_S, patience_step_s=1.0), team=ctx.cfg.team)
+                               DeconflictConfig(patience_s=RING_PATIENCE_S, patience_step_s=1.0))
     try:
         ctx.take_off(TAKEOFF_ALT_M)
         here = np.asarray(ctx.vehicle.position_W)

@@ -69,7 +69,7 @@ class Photographer:
         self.planner = PathPlanner(self.boxes + parking_boxes(s, ctx.cfg.team, ctx.drone_id), lo, hi, margin_m=2.0,
                                    resolution_m=2.0)
         self.pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
-        self.flight = TrafficAwareFlight(ctx, self.pilot, self.planner, CRUISE_M_S, ACCEL_M_S2, team=ctx.cfg.team)
+        self.flight = TrafficAwareFlight(ctx, self.pilot, self.planner, CRUISE_M_S, ACCEL_M_S2)
         self.camera = Camera(ctx)
         self.scp: PlanningProcess | None = ctx.prepared if isinstance(ctx.prepared, PlanningProcess) else None
         self.yaw = 0.0
@@ -173,44 +173,32 @@ class Photographer:
         setpoint stream and autopilot at the wrong moment, and the vehicle overshot the first
         viewpoint by up to 4 m (1.1-1.4 m otherwise), once into the structure."""
         ctx, a = self.ctx, run.assignment
-        here = np.asarray(ctx.vehicle.position_W)
-        if not views:  # every POI shot, but the way home was cut short: phase 3 alone
-            return self._fly_scp_home(run, here)
-        head = self.scp.plan_cluster(here, self.yaw, views[:1], None)
-        run.compute_s += head.compute_s
-        if not head.ok:
-            log.warning("%s: SCP plan %s (%s); flying stop-and-go instead", a.assignment_id, head.status.name,
-                        head.reason)
-            return views, False
+        start, yaw = np.asarray(ctx.vehicle.position_W), self.yaw
+        head = None
+        if views:  # else every POI is shot, but the way home was cut short: phase 3 alone
+            head = self.scp.plan_cluster(start, yaw, views[:1], None)
+            run.compute_s += head.compute_s
+            if not head.ok:
+                log.warning("%s: SCP plan %s (%s); flying stop-and-go instead", a.assignment_id,
+                            head.status.name, head.reason)
+                return views, False
+            start, yaw = head.p_W[-1], float(head.yaw_rad[-1])
         # Phase 3 ends at rest at our own waiting slot (inside the return sphere): a free end point
         # in the sphere may be another photographer's way home, and both would wait for the other.
-        tail = self.scp.plan_onward(head.p_W[-1], float(head.yaw_rad[-1]), views[1:], self.home)
+        tail = self.scp.plan_onward(start, yaw, views[1:], self.home)
         run.compute_s += tail.compute_s
         log.info("%s: SCP plan %.1f s of flight in %.2f + %.2f s of compute", a.assignment_id,
-                 head.flight_time_s + tail.flight_time_s, head.compute_s, tail.compute_s)
-        if self._fly_plan(run, head, views, last=False):
+                 (head.flight_time_s if head else 0.0) + tail.flight_time_s, head.compute_s if head else 0.0,
+                 tail.compute_s)
+        if head is not None and self._fly_plan(run, head, views, last=False):
             return self._still_to_shoot(run, views), True
         if not tail.ok:
-            log.warning("%s: SCP plan onward %s (%s); planning again from the first POI", a.assignment_id,
-                        tail.status.name, tail.reason)
-            return self._still_to_shoot(run, views), True
+            log.warning("%s: SCP plan onward %s (%s); %s", a.assignment_id, tail.status.name, tail.reason,
+                        "planning again from the first POI" if head else "flying home stop-and-go")
+            return self._still_to_shoot(run, views), head is not None
         if self._fly_plan(run, tail, views, last=True):
             return self._still_to_shoot(run, views), True
         run.report("completed")  # back inside the return sphere, at rest: the paper's phase 3 end
-        run.completed = True
-        return [], False
-
-    def _fly_scp_home(self, run: "_AssignmentRun", here: np.ndarray) -> tuple[list, bool]:
-        """Phase 3 alone from here (a way home cut short for another drone): at SCP speed, not A*'s."""
-        home = self.scp.plan_onward(here, self.yaw, [], self.home)
-        run.compute_s += home.compute_s
-        if not home.ok:
-            log.warning("%s: SCP plan home %s (%s); flying it stop-and-go", run.assignment.assignment_id,
-                        home.status.name, home.reason)
-            return [], False
-        if self._fly_plan(run, home, [], last=True):
-            return [], True
-        run.report("completed")
         run.completed = True
         return [], False
 

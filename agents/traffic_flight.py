@@ -5,8 +5,9 @@ Before each leg, and every `check_period_s` during it, the drone checks whether 
 the way (agents.planners.deconflict) stands near the rest of the leg. During a leg it then stops
 where it is; before a leg it hovers; either way it waits up to the patience, then plans a path
 round the drones still in the way (each as a box) or, if there is none, goes on (the patience
-grows along the team's order, so that two drones waiting for each other never go on together). Out of comm it
-hears no traffic and flies the plan as it is: the GCS keeps photographers' clusters apart.
+grows along the team's order, so that two drones waiting for each other never go on together).
+Out of comm it hears no traffic and flies the plan as it is: the GCS keeps photographers'
+clusters apart.
 """
 from __future__ import annotations
 
@@ -36,10 +37,9 @@ class _InTheWay(Exception):
 
 class TrafficAwareFlight:
     def __init__(self, ctx: AgentContext, pilot: Pilot, planner: PathPlanner, cruise_m_s: float,
-                 accel_m_s2: float, cfg: DeconflictConfig = DeconflictConfig(), check_period_s: float = 0.25,
-                 team: tuple[str, ...] = ()) -> None:
+                 accel_m_s2: float, cfg: DeconflictConfig = DeconflictConfig(), check_period_s: float = 0.25) -> None:
         self.ctx = ctx
-        self.patience_s = patience_for(ctx.drone_id, team, cfg)
+        self.patience_s = patience_for(ctx.drone_id, ctx.cfg.team, cfg)
         self.pilot = pilot
         self.planner = planner
         self.cruise_m_s = cruise_m_s

@@ -12,6 +12,7 @@ from agents.planners.scp.plan import CaptureInstant, PhaseReport
 from agents.planners.viewpoints import viewpoint_for
 from agents.trajectory import Setpoint
 from protocol.messages import AssignedPoi, Assignment, TrafficEntry
+from tests.agents.fakes import FakeClock
 
 DT_S = 0.05
 SPEED_M_S = 5.0
@@ -21,18 +22,10 @@ POIS = [("poi-000", (0.0, 0.0, 8.0)), ("poi-001", (10.0, 0.0, 8.0)), ("poi-002",
 VIEWS = {pid: viewpoint_for(np.array(p), np.array([0.0, -1.0, 0.0]), []).p_W for pid, p in POIS}
 
 
-class Clock:
-    def __init__(self) -> None:
-        self.t = 0.0
-
-    def now_s(self) -> float:
-        return self.t
-
-
 class Pilot:
     """Puts the vehicle on each setpoint as sim time advances."""
 
-    def __init__(self, clock: Clock) -> None:
+    def __init__(self, clock: FakeClock) -> None:
         self.clock = clock
         self.last = Setpoint(HOME.copy(), np.zeros(3), np.zeros(3), 0.0, 0.0)
         self._t0 = 0.0
@@ -96,7 +89,7 @@ class Camera:
 class Flight:
     """Traffic: `blocker` (a drone id) is in the way once, as soon as `block_when(t, plan_points)`."""
 
-    def __init__(self, clock: Clock, block_when=None) -> None:
+    def __init__(self, clock: FakeClock, block_when=None) -> None:
         self.clock, self.block_when, self.blocked = clock, block_when, 0
 
     def conflicts_on_plan(self, ahead, step_s, radius_m):
@@ -169,7 +162,7 @@ class Vehicle:
 
 
 class Ctx:
-    def __init__(self, clock: Clock, pilot: Pilot) -> None:
+    def __init__(self, clock: FakeClock, pilot: Pilot) -> None:
         self.clock, self.vehicle, self.stop = clock, Vehicle(pilot), threading.Event()
         self.activity, self.assignment_id = "idle", ""
         self.reports: list[tuple[float, str]] = []
@@ -179,7 +172,7 @@ class Ctx:
 
 
 def photographer(planning: Planning, block_when=None, blurred=None):
-    clock = Clock()
+    clock = FakeClock()
     pilot = Pilot(clock)
     p = object.__new__(ph.Photographer)
     p.ctx = Ctx(clock, pilot)

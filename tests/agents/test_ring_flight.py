@@ -1,6 +1,7 @@
 """A coverage ring flown at speed gives way to a drone hovering on it (agents.traffic_flight.fly_run),
 with the pilot, clock and GCS traffic faked so the flight runs in sim time without a vehicle."""
 import threading
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -10,16 +11,9 @@ from agents.planners.deconflict import DeconflictConfig
 from agents.trajectory import Setpoint
 from agents.traffic_flight import TrafficAwareFlight
 from protocol.messages import TrafficEntry
+from tests.agents.fakes import FakeClock
 
 DT_S = 0.05
-
-
-class FakeClock:
-    def __init__(self) -> None:
-        self.t = 0.0
-
-    def now_s(self) -> float:
-        return self.t
 
 
 class FakePilot:
@@ -75,8 +69,9 @@ class FakeLink:
 
 
 class FakeCtx:
-    def __init__(self, link: FakeLink, clock: FakeClock) -> None:
-        self.drone_id, self.link, self.clock, self.stop = "explorer-1", link, clock, threading.Event()
+    def __init__(self, link: FakeLink, clock: FakeClock, drone_id: str = "explorer-1", team: tuple = ()) -> None:
+        self.drone_id, self.link, self.clock, self.stop = drone_id, link, clock, threading.Event()
+        self.cfg = SimpleNamespace(team=team)
 
 
 RING = np.array([[x, 0.0, 10.0] for x in np.arange(0.0, 62.0, 2.0)])
@@ -123,11 +118,10 @@ def test_of_two_drones_in_each_others_way_the_first_in_the_team_stops_waiting_fi
     gave_up = {}
     for me in ("photographer-1", "photographer-2"):
         clock = FakeClock()
-        ctx = FakeCtx(FakeLink(clock, np.array([10.0, 0.0, 10.0]), 1e9, blocker_id="photographer-3"), clock)
-        ctx.drone_id = me
+        ctx = FakeCtx(FakeLink(clock, np.array([10.0, 0.0, 10.0]), 1e9, blocker_id="photographer-3"), clock,
+                      drone_id=me, team=("explorer-1", "photographer-1", "photographer-2"))
         flight = TrafficAwareFlight(ctx, FakePilot(clock), None, 5.0, 2.0,
-                                    DeconflictConfig(patience_s=4.0, patience_step_s=2.0),
-                                    team=("explorer-1", "photographer-1", "photographer-2"))
+                                    DeconflictConfig(patience_s=4.0, patience_step_s=2.0))
         still = flight.wait_for_way(np.array([0.0, 0.0, 10.0]), np.array([20.0, 0.0, 10.0]), 0.0)
         assert [e.drone_id for e in still] == ["photographer-3"]  # hovering there still
         gave_up[me] = clock.t
