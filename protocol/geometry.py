@@ -234,3 +234,13 @@ def visible_from(p_W: Sequence[float], normal_W: Sequence[float] | None, viewer_
         if dist < _EPS_LEN_M or float(np.dot(d, normal_W)) < dist * math.cos(math.radians(max_angle_deg)):
             return False
     return not segment_blocked(p, v, [box for box in boxes if not box.contains(p)])
+
+
+def link_open(p_W: np.ndarray, antenna_W: np.ndarray, boxes: Iterable[OrientedBox], d_max_m: float) -> bool:
+    """Range and line of sight between a drone and the GCS antenna (the relay's rule; drones use
+    it to know where they will be out of comm)."""
+    p = np.asarray(p_W, float)
+    a = np.asarray(antenna_W, float)
+    if float(np.linalg.norm(p - a)) > d_max_m:
+        return False
+    return not segment_blocked(p, a, boxes)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from protocol.errors import ConfigError
-from protocol.geometry import OrientedBox, segment_blocked
+from protocol.geometry import OrientedBox, link_open
 
 
 @dataclass(frozen=True, slots=True)
@@ -30,15 +30,6 @@ class RelayConfig:
             raise ConfigError(f"relay.latency_s: must be in [0, 10], got {self.latency_s}")
         if not self.pose_timeout_s > 0:
             raise ConfigError(f"relay.pose_timeout_s: must be > 0, got {self.pose_timeout_s}")
-
-
-def link_open(p_W: np.ndarray, antenna_W: np.ndarray, boxes: list[OrientedBox], d_max_m: float) -> bool:
-    """Range and line of sight between a drone and the GCS antenna."""
-    p = np.asarray(p_W, float)
-    a = np.asarray(antenna_W, float)
-    if float(np.linalg.norm(p - a)) > d_max_m:
-        return False
-    return not segment_blocked(p, a, boxes)
 
 
 class LinkGate:

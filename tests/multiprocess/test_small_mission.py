@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from protocol.scenario import load_scenario
-from sim.relay import link_open
+from protocol.geometry import link_open
 from tests.multiprocess.conftest import ROOT, SCENARIOS, pids_mentioning
 
 
