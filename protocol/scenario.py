@@ -283,8 +283,11 @@ HOME_ALT_M = 6.0  # [m] height of the waiting slots near the GCS
 HOME_SPACING_M = 8.0  # [m] between neighbouring slots (a drone flying between two keeps 4 m)
 
 
-PARKING_WIDTH_M = 2.5  # [m] square footprint kept clear round a waiting slot
-PARKING_HEADROOM_M = 2.0  # [m] above the slot's altitude
+# A column kept clear round a waiting slot: with the planners' margins (SCP 1.5 m, A* 2 m) paths
+# keep >= 4 m from a drone parked there, the distance at which a photographer on an SCP flight
+# would stop for it (agents/photographer.py SCP_CONFLICT_RADIUS_M).
+PARKING_WIDTH_M = 5.0  # [m] square footprint
+PARKING_HEADROOM_M = 2.5  # [m] above the slot's altitude
 
 
 def parking_boxes(scenario: "Scenario", team: Sequence[str], me: str) -> list[OrientedBox]:
