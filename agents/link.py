@@ -56,11 +56,12 @@ class GcsLink:
             return self._outbox.pending(kind)
 
     def traffic(self, now_s: float, max_age_s: float) -> list[TrafficEntry]:
-        """The other drones as the GCS last reported them, if that report is recent enough."""
+        """The other drones as the GCS last reported them: those heard recently enough, and (even
+        from a report heard before we left comm) those on a plan, which predicts them for longer."""
         t = self._traffic
-        if t is None or now_s - t.t_s > max_age_s:
+        if t is None:
             return []
-        return [e for e in t.others if now_s - e.t_s <= max_age_s]
+        return [e for e in t.others if now_s - e.t_s <= max_age_s or e.plan.points_W]
 
     def next_order(self) -> Assignment | Command | None:
         try:

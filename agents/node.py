@@ -21,7 +21,7 @@ from protocol.errors import ConfigError
 from protocol.geometry import OrientedBox, yaw_of_quat
 from protocol.keys import RunNamespace
 from protocol import keys
-from protocol.messages import DRONE_ID_PATTERN, AgentReady, AssignmentProgress, DroneStatus
+from protocol.messages import DRONE_ID_PATTERN, NO_PLAN, AgentReady, AssignmentProgress, DroneStatus, PlannedPath
 from protocol.runtime import OneLineArgumentParser, add_common_args, run_main, setup_logging, stop_on_signals, \
     wait_for_clock
 from protocol.scenario import Scenario, load_scenario, role_of
@@ -66,7 +66,7 @@ class AgentContext:
     coverage_done: bool = False
     reports: int = 0
     prepared: object = None  # what the agent's `prepare` hook built before the clock started
-
+    plan: PlannedPath = NO_PLAN  # the flight it is on, told to the GCS (and through it the others)
 
     @property
     def drone_id(self) -> str:
@@ -100,7 +100,7 @@ class AgentContext:
                            p_W=tuple(float(x) for x in p), v_W=tuple(float(x) for x in vel),
                            yaw_rad=yaw_of_quat(q), activity=self.activity, assignment_id=self.assignment_id,
                            coverage_done=self.coverage_done, outbox_pending=self.link.pending(),
-                           in_air=bool(v.in_air))
+                           in_air=bool(v.in_air), plan=self.plan)
 
 
 def known_boxes(scenario: Scenario) -> list[OrientedBox]:

@@ -22,12 +22,12 @@ import numpy as np
 
 from agents.camera import GOOD_Q, Camera
 from agents.node import AgentConfig, AgentContext, agent_main, known_boxes, planning_bounds
-from agents.pilot import Pilot
+from agents.pilot import Pilot, legs_along
 from agents.planners.astar import PathPlanner, PlanningError
 from agents.planners.scp import TRACKABLE, ScpPlan
 from agents.planning_process import PlanningProcess
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
-from agents.trajectory import BrakeAlong, Sampled
+from agents.trajectory import BrakeAlong, Hold, Sampled, planned_path
 from agents.traffic_flight import TrafficAwareFlight
 from agents.vehicle import Setpoint
 from protocol.runtime import Stopped
@@ -190,7 +190,10 @@ class Photographer:
         log.info("%s: SCP plan %.1f s of flight in %.2f + %.2f s of compute", a.assignment_id,
                  (head.flight_time_s if head else 0.0) + tail.flight_time_s, head.compute_s if head else 0.0,
                  tail.compute_s)
-        if head is not None and self._fly_plan(run, head, views, last=False):
+        # Out of comm we hear nobody: set off only once that part of the flight meets no other plan.
+        legs = [self._leg(p) for p in (head, tail) if p is not None and p.ok]
+        self.flight.wait_for_plan(planned_path(legs, ctx.clock.now_s()), SCP_CONFLICT_RADIUS_M, self.camera.poll)
+        if head is not None and self._fly_plan(run, head, views, last=False, then=tail if tail.ok else None):
             return self._still_to_shoot(run, views), True
         if not tail.ok:
             log.warning("%s: SCP plan onward %s (%s); %s", a.assignment_id, tail.status.name, tail.reason,
@@ -208,15 +211,28 @@ class Photographer:
         run.captured = sorted(set(run.captured) | {pid for pid, _p, _v in views if self.camera.shows(pid)})
         return [v for v in views if v[0] not in run.captured]
 
-    def _fly_plan(self, run: "_AssignmentRun", plan: ScpPlan, views: list[tuple[str, np.ndarray, Viewpoint]],
-                  last: bool) -> bool:
-        """Fly one SCP plan, shooting at its captures; the `last` one reports the way home. Returns
-        whether it stopped short for another drone (at rest there, on the plan's path)."""
-        ctx, a = self.ctx, run.assignment
+    @staticmethod
+    def _leg(plan: ScpPlan) -> Sampled:
         # The plan slows to eps_vel at each capture; a short pause there lets the real vehicle,
         # a little behind its setpoints, come to rest before the shots (sharp photos).
-        leg = Sampled(plan.t_s, plan.p_W, plan.v_W, plan.a_W, plan.yaw_rad, plan.yaw_rate_rad_s,
-                      holds=[(c.t_s, SCP_CAPTURE_HOLD_S) for c in plan.captures])
+        return Sampled(plan.t_s, plan.p_W, plan.v_W, plan.a_W, plan.yaw_rad, plan.yaw_rate_rad_s,
+                       holds=[(c.t_s, SCP_CAPTURE_HOLD_S) for c in plan.captures])
+
+    def _fly_plan(self, run: "_AssignmentRun", plan: ScpPlan, views: list[tuple[str, np.ndarray, Viewpoint]],
+                  last: bool, then: ScpPlan | None = None) -> bool:
+        """Fly one SCP plan, shooting at its captures; the `last` one reports the way home. The
+        others are told of it and of the plan flown `then`. Returns whether it stopped short for
+        another drone (at rest there, on the plan's path)."""
+        leg = self._leg(plan)
+        self.flight.publish([leg] + ([self._leg(then)] if then is not None else []))
+        try:
+            return self._fly_leg(run, plan, leg, views, last)
+        finally:
+            self.flight.clear_plan()
+
+    def _fly_leg(self, run: "_AssignmentRun", plan: ScpPlan, leg: Sampled,
+                 views: list[tuple[str, np.ndarray, Viewpoint]], last: bool) -> bool:
+        ctx, a = self.ctx, run.assignment
         shots = sorted((leg.shifted(c.t_s) + dt, c.poi_id) for c in plan.captures for dt in SCP_SHOT_OFFSETS_S)
         last_capture = max((t for t, _pid in shots), default=-1.0)
         pause_ends = [(leg.shifted(c.t_s) + SCP_CAPTURE_HOLD_S, c.poi_id) for c in plan.captures]
@@ -265,7 +281,10 @@ class Photographer:
             self.pilot.fly(brake, self.camera.poll)
             sp = brake.sample(brake.duration_s)
             self.yaw = sp.yaw_rad
-            log.info("%s: stopped the SCP flight for %s", a.assignment_id, ", ".join(e.drone_id for e in stop.entries))
+            log.info("%s: stopped the SCP flight for %s", a.assignment_id,
+                     ", ".join(f"{e.drone_id} (heard {ctx.clock.now_s() - e.t_s:.1f} s ago at {np.round(e.p_W, 1)}, "
+                               f"{np.linalg.norm(e.v_W):.1f} m/s{', on a plan' if e.plan.points_W else ''})"
+                               for e in stop.entries))
             self._still_to_shoot(run, views)
             self.pilot.hold_until(sp.p_W, sp.yaw_rad, lambda: self.pilot.settled_at(sp.p_W, 0.5, 0.2), 5.0)
             return True
@@ -287,25 +306,52 @@ class Photographer:
         """A* paths between the viewpoints, a stop at each to photograph, then home."""
         ctx, a = self.ctx, run.assignment
         here = np.asarray(ctx.vehicle.position_W)
+        t1 = time.perf_counter()
+        # The whole route is planned first, to tell the others (out of comm they cannot hear us).
+        route: list[tuple[str, Viewpoint, list[np.ndarray]]] = []
         for poi_id, _poi, view in views:
-            t1 = time.perf_counter()
             path = self.planner.plan(here, view.p_W)
-            run.compute_s += time.perf_counter() - t1
             if path is None:
                 log.warning("%s: no path to the viewpoint of %s; skipping it", a.assignment_id, poi_id)
                 continue
-            self.fly_path(path, view.yaw_rad)
+            route.append((poi_id, view, path))
             here = view.p_W
-            if ctx.activity != "in_cluster":
-                ctx.activity = "in_cluster"
-                run.report("in_cluster")
-            if self.photograph(poi_id, view):
-                run.captured.append(poi_id)
-        ctx.activity = "returning"
-        run.report("returning")
-        self.go_to(here, self.home)
+        way_home = self.planner.plan(here, self.home) or []  # none: go_to below says so, once the photos are taken
+        run.compute_s += time.perf_counter() - t1
+        legs = self._route_legs(route, way_home)
+        self.flight.wait_for_plan(planned_path(legs, ctx.clock.now_s()), self.flight.cfg.radius_m, self.camera.poll)
+        self.flight.publish(legs)
+        try:
+            for poi_id, view, path in route:
+                self.fly_path(path, view.yaw_rad, publish=False)
+                if ctx.activity != "in_cluster":
+                    ctx.activity = "in_cluster"
+                    run.report("in_cluster")
+                if self.photograph(poi_id, view):
+                    run.captured.append(poi_id)
+            ctx.activity = "returning"
+            run.report("returning")
+            if way_home:
+                self.fly_path(way_home, self.yaw, publish=False)
+        finally:
+            self.flight.clear_plan()
+        if way_home:
+            self.pilot.hold_until(self.home, self.yaw, lambda: self.pilot.settled_at(self.home, EPS_POS_M, 0.3), 10.0)
+        else:
+            self.go_to(here, self.home)  # raises: no way home
         run.report("completed")
         run.completed = True
+
+    def _route_legs(self, route: list[tuple[str, Viewpoint, list[np.ndarray]]], way_home: list[np.ndarray]) -> list:
+        """The stop-and-go route as legs to tell the others: each path at cruise speed, a short
+        stop at each viewpoint (the photos; settling may take longer: the others allow for that)."""
+        legs: list = []
+        yaw = self.yaw
+        for _poi_id, view, path in route:
+            legs += legs_along(path, yaw, view.yaw_rad, CRUISE_M_S, ACCEL_M_S2)
+            legs.append(Hold(view.p_W, view.yaw_rad, CAPTURES_PER_POI * CAPTURE_SPACING_S))
+            yaw = view.yaw_rad
+        return legs + legs_along(way_home, yaw, yaw, CRUISE_M_S, ACCEL_M_S2)
 
     def go_to(self, a: np.ndarray, b: np.ndarray) -> None:
         path = self.planner.plan(a, b)
@@ -314,8 +360,8 @@ class Photographer:
         self.fly_path(path, self.yaw)
         self.pilot.hold_until(b, self.yaw, lambda: self.pilot.settled_at(b, EPS_POS_M, 0.3), 10.0)
 
-    def fly_path(self, path: list[np.ndarray], yaw_end: float) -> None:
-        self.flight.fly_path(path, self.yaw, yaw_end)
+    def fly_path(self, path: list[np.ndarray], yaw_end: float, publish: bool = True) -> None:
+        self.flight.fly_path(path, self.yaw, yaw_end, publish=publish)
         self.yaw = yaw_end
 
     def photograph(self, poi_id: str, view: Viewpoint) -> bool:

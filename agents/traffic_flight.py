@@ -6,8 +6,10 @@ the way (agents.planners.deconflict) stands near the rest of the leg. During a l
 where it is; before a leg it hovers; either way it waits up to the patience, then plans a path
 round the drones still in the way (each as a box) or, if there is none, goes on (the patience
 grows along the team's order, so that two drones waiting for each other never go on together).
-Out of comm it hears no traffic and flies the plan as it is: the GCS keeps photographers'
-clusters apart.
+Every flight it starts is published as its plan (in its status, relayed by the GCS to the others),
+so the others predict it from the plan, even once it is out of comm. Out of comm it hears no
+traffic and flies as planned: before setting off on a flight that leaves comm, it waits while
+that flight's stretches out of comm would meet another drone's plan (`wait_for_plan`).
 """
 from __future__ import annotations
 
@@ -20,13 +22,15 @@ from agents.node import AgentContext
 from agents.pilot import Pilot, legs_along
 from agents.planners.astar import PathPlanner
 from agents.planners.deconflict import DeconflictConfig, blockers, conflicts_in_time, patience_for
-from agents.trajectory import Run
-from protocol.geometry import OrientedBox
-from protocol.messages import TrafficEntry
+from agents.trajectory import Run, planned_path
+from protocol.geometry import OrientedBox, link_open
+from protocol.messages import NO_PLAN, PlannedPath, TrafficEntry
 
 log = logging.getLogger(__name__)
 
 BRAKE_M_S2 = 4.0  # [m/s^2] deceleration assumed when stopping short for another drone
+COMM_RANGE_USE = 0.9  # [-] of the comm range counted on when judging where a flight is in comm
+DEPARTURE_LATE_S = 4.0  # [s] others may fall this much further behind their plans while we are out of comm
 
 
 class _InTheWay(Exception):
@@ -54,17 +58,60 @@ class TrafficAwareFlight:
         return blockers(self.ctx.drone_id, a, b, self.ctx.link.traffic(now, self.cfg.max_age_s), now, self.cfg,
                         yield_to_all)
 
-    def conflicts_on_plan(self, plan_W: np.ndarray, dt_s: float, radius_m: float) -> list[TrafficEntry]:
+    def conflicts_on_plan(self, plan_W: np.ndarray, dt_s: float, radius_m: float,
+                          extra_late_s: float = 0.0, stale: bool = False) -> list[TrafficEntry]:
         """The drones within `radius_m` of us at the same moment along a timed plan (`plan_W[k]` is
         where we will be k * dt_s from now): every one of them, whoever owes the way."""
         now = self.ctx.clock.now_s()
         return conflicts_in_time(self.ctx.drone_id, plan_W, dt_s, self.ctx.link.traffic(now, self.cfg.max_age_s), now,
-                                 radius_m, self.cfg)
+                                 radius_m, self.cfg, extra_late_s, stale)
+
+    def publish(self, legs: list) -> PlannedPath:
+        """Tell the others (through our status) the flight we set off on now."""
+        self.ctx.plan = planned_path(legs, self.ctx.clock.now_s())
+        return self.ctx.plan
+
+    def clear_plan(self) -> None:
+        self.ctx.plan = NO_PLAN
+
+    def out_of_comm(self, points_W: np.ndarray) -> np.ndarray:
+        """Which of these points the GCS link will not reach (range and line of sight)."""
+        s = self.ctx.scenario
+        boxes, antenna, reach = s.boxes(), np.asarray(s.antenna_W), COMM_RANGE_USE * s.comm.d_max_m
+        return np.array([not link_open(p, antenna, boxes, reach) for p in np.asarray(points_W, float)], bool)
+
+    def wait_for_plan(self, plan: PlannedPath, radius_m: float, on_tick: Callable[[], None] | None = None
+                      ) -> list[TrafficEntry]:
+        """Before a flight that leaves comm (out there we hear no traffic): hover where it starts
+        while its stretches out of comm would come within `radius_m` of another drone's planned
+        flight at the same moment, the others allowed to run up to DEPARTURE_LATE_S later on their
+        plans than now known; at most the patience. Returns the drones still in the way."""
+        pts = np.asarray(plan.points_W, float)
+        if len(pts) == 0:
+            return []
+        outside = self.out_of_comm(pts)
+        if not outside.any():
+            return []
+        own = np.where(outside[:, None], pts, np.nan)
+        yaw = self.pilot.last.yaw_rad if self.pilot.last is not None else 0.0
+        return self._wait_while(lambda: self.conflicts_on_plan(own, plan.dt_s, radius_m, DEPARTURE_LATE_S, stale=True),
+                                pts[0], yaw, on_tick)
 
     def fly_path(self, path: list[np.ndarray], yaw_start: float, yaw_end: float,
-                 on_tick: Callable[[], None] | None = None, detour: bool = True) -> None:
-        """Fly `path` (a list of waypoints), turning from yaw_start to yaw_end over the way."""
+                 on_tick: Callable[[], None] | None = None, detour: bool = True, publish: bool = True) -> None:
+        """Fly `path` (a list of waypoints), turning from yaw_start to yaw_end over the way; with
+        `publish`, tell the others it is our plan (else the caller has told them a longer one)."""
         legs = legs_along(path, yaw_start, yaw_end, self.cruise_m_s, self.accel_m_s2)
+        if publish:
+            self.publish(legs)
+        try:
+            self._fly_legs(path, legs, yaw_end, on_tick, detour, publish)
+        finally:
+            if publish:
+                self.clear_plan()
+
+    def _fly_legs(self, path: list[np.ndarray], legs: list[Run], yaw_end: float,
+                  on_tick: Callable[[], None] | None, detour: bool, publish: bool) -> None:
         i = 0
         while i < len(legs):
             leg = legs[i]
@@ -75,7 +122,8 @@ class TrafficAwareFlight:
                 if around is not None:
                     self.detours += 1
                     log.info("flying round %s", ", ".join(e.drone_id for e in blocked))
-                    self.fly_path(around, start.yaw_rad, yaw_end, on_tick, detour=False)
+                    # (off a longer published plan, the others predict us from our velocity)
+                    self.fly_path(around, start.yaw_rad, yaw_end, on_tick, detour=False, publish=publish)
                     return
             if blocked:
                 log.warning("%s still in the way after %.0f s; going on", blocked[0].drone_id, self.patience_s)
@@ -96,10 +144,16 @@ class TrafficAwareFlight:
         we owe the way near the next stretch of it. Once the way is clear it goes on from where it
         stopped; a drone still there after the patience is flown round (a planned path to the first
         point of the run clear of it)."""
-        pts, yaws = np.asarray(points_W, float), np.asarray(yaws_rad, float)
+        try:
+            self._fly_run(np.asarray(points_W, float), np.asarray(yaws_rad, float), v_max_m_s, on_tick)
+        finally:
+            self.clear_plan()
+
+    def _fly_run(self, pts: np.ndarray, yaws: np.ndarray, v_max_m_s: float, on_tick: Callable[[], None] | None) -> None:
         lookahead_m = v_max_m_s * self.cfg.horizon_s + self.cfg.radius_m
         while len(pts) >= 2:
             run = Run(pts, yaws, v_max_m_s, self.accel_m_s2)
+            self.publish([run])
             try:
                 self._fly_watching(run, on_tick, watch=True,
                                    ahead=lambda here: self._stretch_ahead(pts, here, lookahead_m))

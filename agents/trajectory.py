@@ -12,6 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from protocol.geometry import wrap_angle
+from protocol.messages import PLAN_MAX_POINTS, PlannedPath
+
+PLAN_STEP_S = 0.25  # [s] between the points of a published plan (interpolation error ~ a dt^2 / 8: cm)
 
 
 @dataclass(frozen=True)
@@ -190,3 +193,21 @@ class BrakeAlong:
         if t >= self.ramp_s:
             return Setpoint(sp.p_W, np.zeros(3), np.zeros(3), sp.yaw_rad, 0.0)
         return Setpoint(sp.p_W, k * sp.v_W, k * k * sp.a_W - sp.v_W / self.ramp_s, sp.yaw_rad, k * sp.yaw_rate_rad_s)
+
+
+def planned_path(legs: list, t0_s: float, step_s: float = PLAN_STEP_S) -> PlannedPath:
+    """The plan others are told of (protocol.messages.PlannedPath): `legs` (anything with
+    `duration_s` and `sample(t)`, e.g. Run, Hold, Sampled) flown one after the other from sim
+    time `t0_s`, sampled every `step_s` (coarser if it would not fit in one message)."""
+    legs = [leg for leg in legs if leg.duration_s > 0.0] or legs[-1:]
+    if not legs:
+        return PlannedPath()
+    total = sum(leg.duration_s for leg in legs)
+    intervals = min(max(1, math.ceil(total / step_s - 1e-9)), PLAN_MAX_POINTS - 1)
+    ends = np.cumsum([leg.duration_s for leg in legs])
+    points = []
+    for t in np.linspace(0.0, total, intervals + 1):
+        i = min(int(np.searchsorted(ends, t, side="right")), len(legs) - 1)
+        local = min(t - (ends[i] - legs[i].duration_s), legs[i].duration_s)
+        points.append(tuple(float(x) for x in legs[i].sample(local).p_W))
+    return PlannedPath(t0_s=float(t0_s), dt_s=float(total / intervals), points_W=tuple(points))

@@ -376,13 +376,17 @@ class GcsCore:
                                                         command=command), ("command", cid))
 
     def traffic(self, now_s: float) -> list[Outgoing]:
-        """For every drone in comm, where the other drones it might meet were last heard."""
+        """For every drone in comm, where the other drones it might meet were last heard, and the
+        flights they had planned: also for drones out of comm now, whose plans still say where
+        they will be."""
         heard = {d: r for d, r in self.drones.items() if r.status is not None and r.status.in_air
                  and self.in_comm(r, now_s)}
+        known = {d: r for d, r in self.drones.items() if r.status is not None and r.status.in_air
+                 and (d in heard or r.status.plan.points_W)}
         out = []
         for d in heard:
-            others = tuple(TrafficEntry(o, r.status.p_W, r.status.v_W, r.status.t_s)
-                           for o, r in sorted(heard.items()) if o != d)
+            others = tuple(TrafficEntry(o, r.status.p_W, r.status.v_W, r.status.t_s, r.status.plan)
+                           for o, r in sorted(known.items()) if o != d)
             out.append(Outgoing(d, keys.TRAFFIC, Traffic(t_s=now_s, drone_id=d, others=others)))
         return out
 

@@ -36,6 +36,7 @@ _RATE_RAD_S = (-1.0e3, 1.0e3)
 _T_S = (-1.0e9, 1.0e10)  # sim time; unix time when run at speed 1 with epoch 0
 _UNIT = (0.0, 1.0)
 _COUNT = (0, 2**31 - 1)
+PLAN_MAX_POINTS = 1200  # a planned path's samples (10 minutes at 0.5 s)
 
 
 def _m(**kw) -> dict:
@@ -73,6 +74,21 @@ class VehicleState:
 
 
 @dataclass(frozen=True, slots=True)
+class PlannedPath:
+    """Where a drone plans to be: `points_W[k]` at sim time t0_s + k * dt_s, at rest at the last
+    point afterwards (a drone may run late on it, waiting or settling; never early). Empty: no
+    plan (hovering, or flying something not planned ahead). Sent in the drone's status and relayed
+    in the traffic, so drones can check their own plans against the others' out of comm too."""
+
+    t0_s: float = field(default=0.0, metadata=_m(rng=_T_S))  # [s] sim time of points_W[0]
+    dt_s: float = field(default=0.0, metadata=_m(rng=(0.0, 60.0)))  # [s] between points
+    points_W: tuple[Vec3, ...] = field(default=(), metadata=_m(max_len=PLAN_MAX_POINTS, rng=_POS_M))  # [m] [frame ENU]
+
+
+NO_PLAN = PlannedPath()
+
+
+@dataclass(frozen=True, slots=True)
 class DroneStatus:
     """A drone's heartbeat to the GCS on `up/<id>/status` (latest value, ~1 Hz)."""
 
@@ -88,6 +104,7 @@ class DroneStatus:
     coverage_done: bool = False  # [-] explorer: its coverage pattern is flown
     outbox_pending: int = field(default=0, metadata=_m(rng=_COUNT))  # [-] messages awaiting ack
     in_air: bool = False  # [-]
+    plan: PlannedPath = NO_PLAN  # [-] the flight it is on, if planned ahead
 
 
 @dataclass(frozen=True, slots=True)
@@ -223,6 +240,7 @@ class TrafficEntry:
     p_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU]
     v_W: Vec3 = field(metadata=_m(rng=_VEL_M_S))  # [m/s] [frame ENU]
     t_s: float = field(metadata=_m(rng=_T_S))  # [s] time of that status
+    plan: PlannedPath = NO_PLAN  # [-] its planned flight then, if any
 
 
 @dataclass(frozen=True, slots=True)

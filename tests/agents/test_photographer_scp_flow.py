@@ -10,7 +10,7 @@ from agents import photographer as ph
 from agents.planners.scp import ScpPlan, ScpStatus
 from agents.planners.scp.plan import CaptureInstant, PhaseReport
 from agents.planners.viewpoints import viewpoint_for
-from agents.trajectory import Setpoint
+from agents.trajectory import Setpoint, planned_path
 from protocol.messages import AssignedPoi, Assignment, TrafficEntry
 from tests.agents.fakes import FakeClock
 
@@ -91,8 +91,22 @@ class Flight:
 
     def __init__(self, clock: FakeClock, block_when=None) -> None:
         self.clock, self.block_when, self.blocked = clock, block_when, 0
+        self.published: list[tuple[float, object]] = []  # (when, PlannedPath or None for cleared)
+        self.departures: list[object] = []  # the plans checked before setting off
 
-    def conflicts_on_plan(self, ahead, step_s, radius_m):
+    def publish(self, legs):
+        plan = planned_path(legs, self.clock.t)
+        self.published.append((self.clock.t, plan))
+        return plan
+
+    def clear_plan(self):
+        self.published.append((self.clock.t, None))
+
+    def wait_for_plan(self, plan, radius_m, on_tick=None):
+        self.departures.append(plan)
+        return []
+
+    def conflicts_on_plan(self, ahead, step_s, radius_m, extra_late_s=0.0):
         if self.block_when is not None and self.blocked == 0 and self.block_when(self.clock.t, ahead):
             self.blocked += 1
             return [TrafficEntry(drone_id="photographer-2", p_W=tuple(ahead[-1]), v_W=(0, 0, 0), t_s=self.clock.t)]
@@ -199,6 +213,20 @@ def test_phase_one_then_the_rest_and_home_all_on_scp():
     assert phases(p) == ["accepted", "to_cluster", "in_cluster", "returning", "completed"]
     assert all(p.camera.best_q[pid] > 0.95 for pid, _ in POIS)
     assert np.linalg.norm(p.pilot.last.p_W - HOME) < 1e-6
+    # Before setting off, the whole flight (to the first POI, on through the rest, home) was
+    # checked against the others' plans, and told to them: from the start to home, as long as
+    # the two plans with their capture pauses (one per POI).
+    (checked,) = p.flight.departures
+    out_m, back_m = np.hypot(15.0, 3.0), np.linalg.norm([20.0, 15.0, 3.0])  # to (0, -5, 8), from (20, -5, 8)
+    flight_s = (out_m + 2 * 10.0 + back_m) / SPEED_M_S
+    told = p.flight.published[0][1]
+    for plan in (checked, told):
+        assert np.allclose(plan.points_W[0], HOME) and np.allclose(plan.points_W[-1], HOME)
+        assert abs(plan.dt_s * (len(plan.points_W) - 1) - (flight_s + 3 * ph.SCP_CAPTURE_HOLD_S)) < 0.05
+    # then the plan onward alone when phase 1 was flown, and nothing once home
+    assert [t for t, plan in p.flight.published if plan is None][-1] == p.flight.published[-1][0]
+    onward = [plan for _t, plan in p.flight.published if plan is not None][1]
+    assert np.linalg.norm(np.array(onward.points_W[0]) - VIEWS["poi-000"]) < 1e-6
 
 
 def test_a_failed_plan_onward_is_planned_afresh_from_the_first_poi():

@@ -1,9 +1,11 @@
 """GcsCore decisions: when to assign, to whom, crediting, failures, mission end."""
+import dataclasses
+
 import pytest
 
 from gcs.core import GcsConfig, GcsCore, Site
 from protocol.messages import (Ack, AssignmentProgress, DetectedPoi, DroneStatus, PhotoPoi, PhotoRecord,
-                               PoiDetections)
+                               PlannedPath, PoiDetections)
 
 TEAM = ("explorer-1", "photographer-1", "photographer-2")
 SITE = Site(antenna_W=(0.0, 0.0, 5.0), d_comm_m=15.0,
@@ -277,3 +279,26 @@ def test_a_long_stream_of_reports_holds_no_poi_back_for_more_than_the_limit():
         if out:
             break
     assert 1.0 + k <= 5.0 and out  # went out by 4 s after the first, though reports kept coming
+
+
+def test_traffic_relays_the_others_plans_even_from_out_of_comm():
+    core = make_core()
+    plan = PlannedPath(t0_s=1.0, dt_s=0.5, points_W=((5.0, 0.0, 5.0), (6.0, 0.0, 5.0)))
+    s = status("photographer-2", 1.0, (5.0, 0.0, 5.0), activity="to_cluster")
+    core.on_status(dataclasses.replace(s, plan=plan), 1.0)
+    core.on_status(status("photographer-1", 1.0, (-5.0, 0.0, 5.0)), 1.0)
+    core.on_status(status("explorer-1", 1.0, activity="exploring"), 1.0)
+
+    def heard_by(drone, now):
+        return {e.drone_id: e for o in core.traffic(now) if o.drone_id == drone for e in o.msg.others}
+
+    others = heard_by("photographer-1", 1.0)
+    assert set(others) == {"photographer-2", "explorer-1"} and others["photographer-2"].plan == plan
+    # Later photographer-2 and the explorer have gone quiet (out of comm); photographer-1 still
+    # hears of photographer-2's plan, as last heard, but nothing of the explorer (no plan).
+    later = 1.0 + core.cfg.comm_timeout_s + 1.0
+    core.on_status(status("photographer-1", later, (-5.0, 0.0, 5.0)), later)
+    others = heard_by("photographer-1", later)
+    assert set(others) == {"photographer-2"} and others["photographer-2"].plan == plan
+    assert others["photographer-2"].t_s == 1.0
+    assert "photographer-2" not in {o.drone_id for o in core.traffic(later)}  # nothing sent to a drone out of comm

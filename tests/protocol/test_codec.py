@@ -8,7 +8,7 @@ from protocol.codec import MAX_MESSAGE_BYTES, decode, encode
 from protocol.errors import DecodeError
 from protocol.messages import (MESSAGE_TYPES, Ack, AgentReady, AssignedPoi, Assignment, AssignmentProgress, CaptureRequest,
                                ClockInfo, Command, DetectedPoi, DroneStatus, LinkCount, MissionStatus, PhotoPoi,
-                               PhotoRecord, PoiDetections, RelayStats, Traffic, TrafficEntry,
+                               PhotoRecord, PlannedPath, PoiDetections, RelayStats, Traffic, TrafficEntry,
                                VehicleState)
 
 SAMPLES = [
@@ -34,7 +34,9 @@ SAMPLES = [
                   assignments_active=1, drones_in_comm=("explorer-1",)),
     RelayStats(t_s=11.0, links=(LinkCount("explorer-1", 1, 2, 3, 4, True),)),
     Traffic(t_s=12.0, drone_id="photographer-1",
-            others=(TrafficEntry("photographer-2", (1.0, 2.0, 3.0), (0.5, 0.0, 0.0), 11.5),)),
+            others=(TrafficEntry("photographer-2", (1.0, 2.0, 3.0), (0.5, 0.0, 0.0), 11.5),
+                    TrafficEntry("photographer-3", (1.0, 2.0, 3.0), (0.5, 0.0, 0.0), 11.5,
+                                 PlannedPath(11.0, 0.25, ((0.9, 2.0, 3.0), (1.0, 2.0, 3.0)))))),
     AgentReady(t_s=0.0, drone_id="photographer-3", prepare_s=6.5),
 ]
 
@@ -117,3 +119,11 @@ def test_too_many_items():
     raw = _raw(SAMPLES[3])
     raw["body"]["pois"] = raw["body"]["pois"] * 513
     assert _reason(msgpack.packb(raw)) == "bad_field"
+
+
+def test_a_plan_out_of_bounds_is_refused_with_its_field_named():
+    bad = Traffic(t_s=12.0, drone_id="photographer-1",
+                  others=(TrafficEntry("photographer-3", (1.0, 2.0, 3.0), (0.5, 0.0, 0.0), 11.5,
+                                       PlannedPath(11.0, 0.25, ((0.9, 2.0, 3.0), (1.0e6, 2.0, 3.0)))),))
+    with pytest.raises(DecodeError, match=r"others\[0\].plan.points_W\[1\]"):
+        decode(encode(bad))
