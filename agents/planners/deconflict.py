@@ -10,9 +10,12 @@ drone with a larger id yields to us instead.
 Prediction: a drone on its planned path (within `plan_match_m` of a point of it) is where the plan
 says, as late as it was when last heard, or later by up to the time since (it may have stopped
 for someone; it never runs early). A drone off its plan, or without one, keeps its last velocity.
-Checks made while flying use only drones heard within `max_age_s`; the check before setting off
-on a flight out of comm (`stale=True`) also uses plans heard before their drones left comm: out
-there nobody hears anybody, so that is the last moment to keep two plans apart.
+Checks made while flying use only drones heard within `max_age_s`, and take a hovering drone to
+stay where it is, plan or not: it may be waiting for us, and if each of two waiting drones
+expected the other to set off along its plan, each would wait for the other. The check before
+setting off on a flight out of comm (`stale=True`) also uses plans heard before their drones left
+comm, hovering or not: out there nobody hears anybody, so that is the last moment to keep two
+plans apart.
 """
 from __future__ import annotations
 
@@ -72,7 +75,8 @@ def blockers(me: str, a_W: np.ndarray, b_W: np.ndarray, others: list[TrafficEntr
             continue
         if not yield_to_all and not owes_way(me, o, cfg):
             continue
-        if min(point_segment_distance(q, a, b) for q in predicted(o, ts, now_s, cfg).reshape(-1, 3)) < cfg.radius_m:
+        if min(point_segment_distance(q, a, b) for q in predicted(o, ts, now_s, cfg, hovering_stays=True)
+               .reshape(-1, 3)) < cfg.radius_m:
             out.append(o)
     return out
 
@@ -93,7 +97,7 @@ def conflicts_in_time(me: str, own_W: np.ndarray, dt_s: float, others: list[Traf
     for o in others:
         if o.drone_id == me or not (now_s - o.t_s <= cfg.max_age_s or stale and current(o, now_s, cfg)):
             continue
-        d = np.linalg.norm(predicted(o, ts, now_s, cfg, extra_late_s) - own, axis=-1)
+        d = np.linalg.norm(predicted(o, ts, now_s, cfg, extra_late_s, hovering_stays=not stale) - own, axis=-1)
         d = d[np.isfinite(d)]  # own points left out (NaN), or beyond what `o` predicts
         if d.size and float(np.min(d)) < radius_m:
             out.append(o)
@@ -141,13 +145,16 @@ def current(o: TrafficEntry, now_s: float, cfg: DeconflictConfig = DeconflictCon
 
 
 def predicted(o: TrafficEntry, t_s: np.ndarray, now_s: float, cfg: DeconflictConfig = DeconflictConfig(),
-              extra_late_s: float = 0.0) -> np.ndarray:
+              extra_late_s: float = 0.0, hovering_stays: bool = False) -> np.ndarray:
     """Where `o`'s drone may be at sim times `t_s`: (hypotheses, len(t_s), 3). On its plan: one row
     per lateness from its lateness when last heard to that plus the time since (at most
-    `max_late_s`) plus `extra_late_s`, in `late_step_s` steps; otherwise one row, at its last
-    velocity, up to `horizon_s` from now (NaN beyond: a guess that old says nothing)."""
+    `max_late_s`) plus `extra_late_s`, in `late_step_s` steps; otherwise (or hovering, with
+    `hovering_stays`) one row, at its last velocity, up to `horizon_s` from now (NaN beyond: a
+    guess that old says nothing)."""
     t_s = np.asarray(t_s, float)
     lateness = plan_lateness(o, cfg)
+    if hovering_stays and float(np.linalg.norm(o.v_W)) < cfg.hover_speed_m_s:
+        lateness = None
     if lateness is None:
         out = np.asarray(o.p_W, float) + np.outer(t_s - o.t_s, np.asarray(o.v_W, float))
         out[t_s > now_s + cfg.horizon_s + 1e-9] = np.nan

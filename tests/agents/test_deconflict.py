@@ -138,3 +138,20 @@ def test_a_plan_heard_before_its_drone_left_comm_counts_only_before_setting_off(
     assert conflicts_in_time("photographer-3", own, 0.1, [e], 14.0, 2.0) == []
     assert conflicts_in_time("photographer-3", own, 0.1, [e], 14.0, 2.0, stale=True) == [e]
     assert current(e, 14.0) and not current(e, 15.0 + DeconflictConfig().max_late_s + 0.1)
+
+
+def test_a_hovering_drone_is_taken_to_stay_put_however_its_plan_goes_on():
+    # photographer-2 waits at (0, 10, 5), its plan flying on +x through (6, 10, 5) 3 s late by now;
+    # it may be waiting for us. We fly along y = 10 from x = 4 to 8: past where it would be, not
+    # past where it is.
+    waiting = TrafficEntry("photographer-2", (0.0, 10.0, 5.0), (0.0, 0.0, 0.0), 13.0, PLAN)
+    assert plan_lateness(waiting) == 3.0
+    a, b = np.array([4.0, 10.0, 5.0]), np.array([8.0, 10.0, 5.0])
+    assert blockers("photographer-3", a, b, [waiting], 13.0) == []
+    own = np.array([[4.0 + 0.1 * k, 10.0, 5.0] for k in range(41)])
+    assert conflicts_in_time("photographer-3", own, 0.1, [waiting], 13.0, 2.0) == []
+    # the same drone moving on its plan is in the way
+    moving = TrafficEntry("photographer-2", (0.0, 10.0, 5.0), (2.0, 0.0, 0.0), 13.0, PLAN)
+    assert blockers("photographer-3", a, b, [moving], 13.0) == [moving]
+    # and before setting off out of comm, its plan counts even while it hovers
+    assert conflicts_in_time("photographer-3", own, 0.1, [waiting], 13.0, 2.0, stale=True) == [waiting]
