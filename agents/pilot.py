@@ -25,6 +25,8 @@ log = logging.getLogger(__name__)
 
 _TICK_S = 0.02  # [wall s] how often the flying thread checks progress
 _MODE_CHECK_S = 0.5  # [wall s] how often the stream checks the autopilot is still in offboard
+_STALL_S = 0.15  # [wall s] a gap between two setpoints this long is logged (the autopilot carries
+#                  the last one forward meanwhile: in a hard manoeuvre the vehicle leaves its plan)
 
 
 class Leg(Protocol):
@@ -45,6 +47,8 @@ class Pilot:
         self.last: Setpoint | None = None
         self.send_errors = 0
         self.reengaged = 0  # [-] times offboard was re-entered after a fall-back to hold
+        self.stalls = 0  # [-] gaps in the stream longer than _STALL_S
+        self.max_gap_s = 0.0  # [wall s] the longest gap between two setpoints sent
         self._thread: threading.Thread | None = None
 
     # ---- the stream -----------------------------------------------------------------------
@@ -67,6 +71,7 @@ class Pilot:
 
     def _stream(self) -> None:
         next_mode_check = time.monotonic() + _MODE_CHECK_S
+        last_sent = None
         while self._thread is not None and not self.stop.is_set():
             with self._lock:
                 leg, t0 = self._leg, self._leg_t0_s
@@ -79,6 +84,15 @@ class Pilot:
                 else:
                     self.vehicle.set_pva(sp.p_W, sp.v_W, sp.a_W, sp.yaw_rad)
                 self.last = sp
+                now = time.monotonic()
+                if last_sent is not None:
+                    gap = now - last_sent
+                    self.max_gap_s = max(self.max_gap_s, gap)
+                    if gap > _STALL_S:
+                        self.stalls += 1
+                        log.warning("setpoint stream stalled %.0f ms of wall time (%.2f s of sim time) at %.1f m/s",
+                                    1e3 * gap, gap * self.clock.speed, float(np.linalg.norm(sp.v_W)))
+                last_sent = now
             except Exception as exc:  # a transient MAVSDK failure must not end the stream
                 self.send_errors += 1
                 if self.send_errors == 1 or self.send_errors % 100 == 0:

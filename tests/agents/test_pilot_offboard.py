@@ -1,4 +1,10 @@
-"""The pilot re-enters offboard when the autopilot falls back to hold while it streams."""
+"""The pilot re-enters offboard when the autopilot falls back to hold while it streams, and
+reports gaps in its setpoint stream."""
+import threading
+import time
+
+import numpy as np
+
 from agents.pilot import Pilot
 from agents.vehicle import FlightMode
 
@@ -28,3 +34,38 @@ def test_offboard_landing_and_the_ground_are_left_alone():
     assert check(FlightMode.OFFBOARD) == 0
     assert check(FlightMode.LAND) == 0
     assert check(FlightMode.HOLD, in_air=False) == 0
+
+
+class StallingVehicle:
+    """Sends return at once, except one that takes `stall_s` of wall time (the process starved)."""
+
+    flight_mode, in_air = FlightMode.OFFBOARD, True
+
+    def __init__(self, stall_on: int, stall_s: float) -> None:
+        self.sent, self.stall_on, self.stall_s = 0, stall_on, stall_s
+
+    def set_position(self, p_W, yaw_rad) -> None:
+        self.sent += 1
+        if self.sent == self.stall_on:
+            time.sleep(self.stall_s)
+
+
+class WallClock:
+    speed = 4.0
+
+    def now_s(self) -> float:
+        return 4.0 * time.monotonic()
+
+
+def test_a_stalled_setpoint_stream_is_counted_with_its_length():
+    stop = threading.Event()
+    vehicle = StallingVehicle(stall_on=5, stall_s=0.3)
+    pilot = Pilot(vehicle, WallClock(), stop, rate_hz=50.0)
+    pilot.start(np.array([0.0, 0.0, 5.0]), 0.0)
+    deadline = time.monotonic() + 5.0
+    while vehicle.sent < 20 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    stop.set()
+    pilot.halt()
+    assert pilot.stalls == 1  # the one 0.3 s gap; the 20 ms ones are no stall
+    assert 0.3 <= pilot.max_gap_s < 0.6
