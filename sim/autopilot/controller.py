@@ -91,6 +91,35 @@ def propagate(sp: Setpoint, t_s: float, horizon_s: float) -> Setpoint:
                     j_W=j if jerk_left > 0.0 else NAN3, j_horizon_s=max(jerk_left, 0.0))
 
 
+def carry_forward(sp: Setpoint, t_s: float, carry_s: float, horizon_s: float, brake_m_s2: float) -> Setpoint:
+    """The setpoint as tracked `t_s - sp.t_s` after it arrived with no newer one: `propagate`d for
+    up to `carry_s` (a late sample, or a sparse stream), then brought to rest along its velocity
+    at `brake_m_s2`: a stream that stalls in a manoeuvre (its sender starved of CPU) must not send
+    the vehicle on at speed, e.g. through a braking the stream had not begun yet.
+
+    After the carry, with u = |v| there and n = v / u, for e seconds more (up to u / b):
+    p = p_c + n (u e - b e^2 / 2), v = n (u - b e), a = -b n; at rest afterwards. Axes without a
+    velocity (NaN) are propagated as before."""
+    dt = t_s - sp.t_s
+    if dt <= carry_s:
+        return propagate(sp, t_s, horizon_s)
+    c = propagate(sp, sp.t_s + carry_s, horizon_s)
+    if any(_isnan(x) for x in c.v_W) or any(_isnan(x) for x in c.p_W):
+        return propagate(sp, t_s, horizon_s)
+    u = math.sqrt(sum(x * x for x in c.v_W))
+    e = min(dt - carry_s, u / brake_m_s2)
+    if u < 1e-9:
+        return Setpoint(t_s=t_s, p_W=c.p_W, v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0), yaw_rad=c.yaw_rad,
+                        yaw_rate_rad_s=c.yaw_rate_rad_s)
+    n = tuple(x / u for x in c.v_W)
+    moving = dt - carry_s < u / brake_m_s2
+    s = u * e - 0.5 * brake_m_s2 * e * e
+    return Setpoint(t_s=t_s, p_W=tuple(c.p_W[i] + n[i] * s for i in range(3)),
+                    v_W=tuple(n[i] * (u - brake_m_s2 * e) for i in range(3)),
+                    a_W=tuple(-brake_m_s2 * n[i] if moving else 0.0 for i in range(3)),
+                    yaw_rad=c.yaw_rad, yaw_rate_rad_s=c.yaw_rate_rad_s)
+
+
 def estimate_jerk(prev: Setpoint, new: Setpoint, window_s: float, limit_m_s3: float) -> tuple:
     """Backward-difference jerk between two acceleration samples, per axis where both give an
     acceleration and they are at most `window_s` apart; clipped to +-limit_m_s3. NaN elsewhere.

@@ -8,7 +8,8 @@ States and what they command (``tick`` returns a `Demand` for the controller eac
   then AUTO_LOITER there.
 - AUTO_LOITER (hold) / POSCTL: hold the stopping point reached when the mode began.
 - OFFBOARD: track the latest external setpoint, propagated with its own velocity and
-  acceleration. Entry is denied unless a setpoint arrived within `offboard_start_age_s` (0.5 s);
+  acceleration for up to `stale_carry_s` (0.4 s), then brought to rest along its velocity at
+  `stale_brake_m_s2` (8 m/s^2) if no newer one came. Entry is denied unless a setpoint arrived within `offboard_start_age_s` (0.5 s);
   after COM_OF_LOSS_T (1 s) without setpoints the vehicle falls back to AUTO_LOITER.
 - AUTO_LAND: hold x/y, descend (MPC_Z_V_AUTO_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below),
   detect touchdown, disarm COM_DISARM_LAND seconds later.
@@ -25,7 +26,7 @@ from dataclasses import dataclass
 from enum import Enum
 
 from protocol.errors import ConfigError
-from sim.autopilot.controller import NAN, Setpoint, estimate_jerk, propagate
+from sim.autopilot.controller import NAN, Setpoint, carry_forward, estimate_jerk
 from sim.autopilot.dynamics import GROUND_Z_M, at_rest_on_ground, yaw_of
 from sim.autopilot.params import ParamStore
 
@@ -97,13 +98,15 @@ class ModeTimings:
     takeoff_acc_m_s2: float = 1.5  # [m/s^2] acceleration and braking of the take-off climb
     rtl_arrive_m: float = 1.0  # [m] horizontal distance at which RTL starts descending
     propagation_horizon_s: float = 1.0  # [s] longest a setpoint is carried forward
+    stale_carry_s: float = 0.4  # [s] a setpoint is propagated this long (a sparse or late stream)...
+    stale_brake_m_s2: float = 8.0  # [m/s^2] ...then brought to rest along its velocity at this
     jerk_window_s: float = 0.5  # [s] estimate jerk only from samples at most this far apart
     jerk_max_m_s3: float = 30.0  # [m/s^3] clip of the estimated jerk
 
     def __post_init__(self) -> None:
         for name in ("offboard_start_age_s", "land_detect_s", "hold_brake_m_s2", "takeoff_done_m",
                      "takeoff_acc_m_s2", "rtl_arrive_m", "propagation_horizon_s",
-                     "jerk_window_s", "jerk_max_m_s3"):
+                     "stale_carry_s", "stale_brake_m_s2", "jerk_window_s", "jerk_max_m_s3"):
             value = getattr(self, name)
             if not (value > 0.0 and math.isfinite(value)):
                 raise ConfigError(f"modes.{name}: must be > 0, got {value}")
@@ -334,7 +337,8 @@ class FlightModeMachine:
         return yaw + rate * dt
 
     def _offboard_setpoint(self, t_s: float, x) -> Setpoint:
-        sp = propagate(self._motion, t_s, self.timings.propagation_horizon_s)
+        tm = self.timings
+        sp = carry_forward(self._motion, t_s, tm.stale_carry_s, tm.propagation_horizon_s, tm.stale_brake_m_s2)
         t0, yaw, rate = self._yaw_cmd
         if not math.isnan(rate):
             vehicle_yaw = yaw_of(x[6:10])

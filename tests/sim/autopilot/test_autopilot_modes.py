@@ -6,7 +6,7 @@ import pytest
 
 from sim.autopilot import dynamics as dyn
 from sim.autopilot.config import AutopilotConfig
-from sim.autopilot.controller import NAN, NAN3, Setpoint, estimate_jerk, propagate
+from sim.autopilot.controller import NAN, NAN3, Setpoint, carry_forward, estimate_jerk, propagate
 from sim.autopilot.core import AutopilotCore
 from sim.autopilot.dynamics import VehicleModel
 from sim.autopilot.modes import CommandResult, DemandKind, FlightModeMachine, LandedState, NavMode
@@ -87,11 +87,30 @@ def test_repeated_setpoint_does_not_restart_the_propagation():
     sp = Setpoint(0.0, p_W=(0.0, 0.0, 1.0), v_W=(1.0, 0.0, 0.0), yaw_rad=0.0)
     m.offboard_setpoint(0.0, sp, x)
     m.set_mode(0.0, x, 6, 0)
-    m.offboard_setpoint(0.5, sp, x)  # MAVSDK's 20 Hz repeat of the same sample
-    d = m.tick(0.6, x)
-    assert d.setpoint.p_W[0] == pytest.approx(0.6)
+    m.offboard_setpoint(0.3, sp, x)  # MAVSDK's 20 Hz repeat of the same sample
+    d = m.tick(0.35, x)
+    assert d.setpoint.p_W[0] == pytest.approx(0.35)
     m.offboard_setpoint(0.7, Setpoint(0.0, p_W=(0.5, 0.0, 1.0), v_W=(1.0, 0.0, 0.0), yaw_rad=0.0), x)
     assert m.tick(0.8, x).setpoint.p_W[0] == pytest.approx(0.6)  # a new sample restarts it
+
+
+def test_a_stalled_stream_is_carried_forward_briefly_then_brought_to_rest():
+    # 4 m/s along x from the origin at t = 0, nothing newer (MAVSDK repeats it): propagated for
+    # stale_carry_s = 0.4 s, then braked at 8 m/s^2 (stopping 1 m further, 0.5 s later).
+    sp = Setpoint(0.0, p_W=(0.0, 0.0, 5.0), v_W=(4.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0))
+    at = {t: carry_forward(sp, t, 0.4, 1.0, 8.0) for t in (0.3, 0.65, 2.0)}
+    assert at[0.3].p_W == pytest.approx((1.2, 0.0, 5.0)) and at[0.3].v_W == pytest.approx((4.0, 0.0, 0.0))
+    assert at[0.65].p_W == pytest.approx((1.6 + 0.75, 0.0, 5.0))  # 4 * 0.25 - 8 * 0.25^2 / 2
+    assert at[0.65].v_W == pytest.approx((2.0, 0.0, 0.0)) and at[0.65].a_W == pytest.approx((-8.0, 0.0, 0.0))
+    assert at[2.0].p_W == pytest.approx((2.6, 0.0, 5.0)) and at[2.0].v_W == pytest.approx((0.0, 0.0, 0.0))
+    assert at[2.0].a_W == (0.0, 0.0, 0.0)
+    # through the mode machine: the same, in offboard
+    x = hovering_state(5.0)
+    m = machine(x)
+    m.landed, m.armed = False, True
+    m.offboard_setpoint(0.0, sp, x)
+    m.set_mode(0.0, x, 6, 0)
+    assert m.tick(0.65, x).setpoint.p_W[0] == pytest.approx(2.35)
 
 
 def test_a_rest_setpoint_after_braking_holds_its_point():
