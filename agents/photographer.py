@@ -54,6 +54,7 @@ SHARP_Q = 0.95  # [-] at the end of phase 1 (nothing to stretch there) stay for 
 BRAKE_M_S2 = 4.0  # [m/s^2] when an SCP flight stops short for another drone
 SCP_LOOKAHEAD_S = 5.0  # [s] of the plan checked for other drones in the way
 SCP_CHECK_STEP_S = 0.1  # [s] between the plan's positions compared with the others' predicted ones
+TRAFFIC_SETTLE_S = 1.5  # [s] held after an SCP flight stops short, before the way is judged (status + traffic ~1 s)
 SCP_CONFLICT_RADIUS_M = 4.0  # [m] closer than this at the same moment (their speed may change) is a conflict
 SCP_CONFIG = TRACKABLE  # plans the autopilot can follow closely (see agents/planners/scp/config.py)
 
@@ -147,9 +148,16 @@ class Photographer:
             if not replan or run.completed:
                 break
             # Stopped for another drone, or no plan onward: wait for the way to the next viewpoint
-            # or home (clear at once in the second case), then plan afresh from here.
+            # or home (clear at once in the second case), then plan afresh from here; if it is still
+            # in the way after the patience (two drones holding each other up), go on stop-and-go,
+            # which flies round it (or steps aside first) instead of stopping for it again and again.
             here = np.asarray(ctx.vehicle.position_W)
-            self.flight.wait_for_way(here, remaining[0][2].p_W if remaining else self.home, self.yaw)
+            # The drone we stopped for may be stopping for us too: let the traffic show it at rest
+            # before judging the way, or we would set off on its plan while it no longer flies it.
+            self.pilot.hold_until(here, self.yaw, lambda: False, TRAFFIC_SETTLE_S)
+            if self.flight.wait_for_way(here, remaining[0][2].p_W if remaining else self.home, self.yaw):
+                log.warning("%s: still in the way after the patience; going on stop-and-go", a.assignment_id)
+                break
         if remaining:
             self.fly_stop_and_go(run, remaining)
         elif not run.completed:  # every POI shot, but the flight home was cut short

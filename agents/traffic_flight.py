@@ -23,12 +23,14 @@ from agents.pilot import Pilot, legs_along
 from agents.planners.astar import PathPlanner
 from agents.planners.deconflict import DeconflictConfig, blockers, conflicts_in_time, patience_for
 from agents.trajectory import Run, planned_path
-from protocol.geometry import OrientedBox, link_open
+from protocol.geometry import OrientedBox, link_open, segment_blocked
 from protocol.messages import NO_PLAN, PlannedPath, TrafficEntry
 
 log = logging.getLogger(__name__)
 
 BRAKE_M_S2 = 4.0  # [m/s^2] deceleration assumed when stopping short for another drone
+ASIDE_M_S = 1.5  # [m/s] climbing or descending away from a drone too near to plan round
+ASIDE_MIN_ALT_M = 2.0  # [m] never lower than this when stepping aside
 COMM_RANGE_USE = 0.9  # [-] of the comm range counted on when judging where a flight is in comm
 DEPARTURE_LATE_S = 4.0  # [s] others may fall this much further behind their plans while we are out of comm
 
@@ -119,6 +121,11 @@ class TrafficAwareFlight:
             blocked = self.wait_for_way(start.p_W, leg.end_W, start.yaw_rad, on_tick)
             if blocked and detour:
                 around = self._path_around(start.p_W, path[-1], blocked)
+                if around is None:
+                    # Too near them to plan round (we stand in the room kept round them): out of it
+                    # first, straight up or down, then round them from there.
+                    aside = self._step_aside(start.p_W, start.yaw_rad, blocked, on_tick)
+                    around = self._path_around(aside, path[-1], blocked) if aside is not None else None
                 if around is not None:
                     self.detours += 1
                     log.info("flying round %s", ", ".join(e.drone_id for e in blocked))
@@ -250,6 +257,25 @@ class TrafficAwareFlight:
         if not entries:
             log.info("way clear after %.1f s", self.ctx.clock.now_s() - t0)
         return entries
+
+    def _step_aside(self, at: np.ndarray, yaw_rad: float, entries: list[TrafficEntry],
+                    on_tick: Callable[[], None] | None) -> np.ndarray | None:
+        """Climb (below a drone: descend) twice the keep-away radius, slowly, where that move is
+        clear of the structure and ends clear of the drones in the way; where we end up, or None
+        (no such move: we stay)."""
+        r = self.cfg.radius_m
+        others = [np.asarray(e.p_W, float) for e in entries]
+        above_all = all(o[2] <= at[2] + 0.5 for o in others)
+        for dz in ((2 * r, -2 * r) if above_all else (-2 * r, 2 * r)):
+            to = np.asarray(at, float) + np.array([0.0, 0.0, dz])
+            if to[2] < ASIDE_MIN_ALT_M or any(np.linalg.norm(to - o) < 2 * r for o in others):
+                continue
+            if segment_blocked(at, to, self.planner.boxes, self.planner.margin_m):
+                continue
+            log.info("stepping aside from %s: %+.0f m", ", ".join(e.drone_id for e in entries), dz)
+            self.pilot.fly(Run(np.array([at, to]), np.array([yaw_rad, yaw_rad]), ASIDE_M_S, self.accel_m_s2), on_tick)
+            return to
+        return None
 
     def _path_around(self, a: np.ndarray, b: np.ndarray, entries: list[TrafficEntry]) -> list[np.ndarray] | None:
         size = 2.0 * self.cfg.radius_m

@@ -112,11 +112,18 @@ class Flight:
             return [TrafficEntry(drone_id="photographer-2", p_W=tuple(ahead[-1]), v_W=(0, 0, 0), t_s=self.clock.t)]
         return []
 
+    still_in_the_way = False  # after waiting the patience (set by a test)
+    stop_and_go: list | None = None  # paths flown stop-and-go, where a test allows it
+
     def wait_for_way(self, a, b, yaw_rad, on_tick=None):
+        if self.still_in_the_way and self.blocked:
+            return [TrafficEntry(drone_id="photographer-2", p_W=tuple(b), v_W=(0, 0, 0), t_s=self.clock.t)]
         return []
 
-    def fly_path(self, *args, **kwargs):
-        raise AssertionError("flew stop-and-go: every plan here should be flown on SCP")
+    def fly_path(self, path, yaw_start, yaw_end, on_tick=None, detour=True, publish=True):
+        if self.stop_and_go is None:
+            raise AssertionError("flew stop-and-go: every plan here should be flown on SCP")
+        self.stop_and_go.append([np.asarray(p, float) for p in path])
 
 
 def straight_plan(points: list[np.ndarray], captures: list[tuple[int, str]], status=ScpStatus.CONVERGED,
@@ -245,6 +252,18 @@ def test_a_way_home_cut_short_is_flown_home_on_a_phase_three_plan():
     assert p.scp.calls == [("head", ["poi-000"]), ("onward", ["poi-001", "poi-002"]), ("onward", [])]
     assert phases(p) == ["accepted", "to_cluster", "in_cluster", "returning", "completed"]
     assert np.linalg.norm(p.pilot.last.p_W - HOME) < 1e-6
+
+
+def test_a_drone_still_in_the_way_after_the_patience_is_left_to_stop_and_go():
+    # Stopped on the way home for a drone that does not move off: after one wait it goes home on
+    # an A* path (which flies round it), not on SCP plans stopped again and again.
+    p = photographer(Planning(), block_when=lambda t, ahead: ahead[0][1] < -8.0 and ahead[-1][1] < ahead[0][1])
+    p.flight.still_in_the_way, p.flight.stop_and_go = True, []
+    p.planner = type("Straight", (), {"plan": staticmethod(lambda a, b: [np.asarray(a), np.asarray(b)])})()
+    p.execute(assignment())
+    assert p.scp.calls == [("head", ["poi-000"]), ("onward", ["poi-001", "poi-002"])]  # no third SCP plan
+    assert len(p.flight.stop_and_go) == 1 and np.allclose(p.flight.stop_and_go[0][-1], HOME)
+    assert phases(p)[-1] == "completed"
 
 
 def test_the_end_of_phase_one_is_held_until_the_photo_is_sharp():

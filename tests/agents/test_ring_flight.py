@@ -82,3 +82,21 @@ def test_of_two_drones_in_each_others_way_the_first_in_the_team_stops_waiting_fi
         gave_up[me] = clock.t
     assert gave_up["photographer-1"] == pytest.approx(4.0 + 2.0, abs=0.6)
     assert gave_up["photographer-2"] == pytest.approx(4.0 + 4.0, abs=0.6)
+
+
+def test_a_drone_too_near_to_plan_round_is_left_straight_up_first():
+    # It hovers 1 m ahead of us on our way for good: inside the room kept round it, so no path
+    # round it can start here. We climb 6 m, then fly round it, never within 2 m of it.
+    clock = FakeClock()
+    blocker = np.array([1.0, 0.0, 10.0])
+    pilot = FakePilot(clock)
+    planner = PathPlanner([], np.array([-10.0, -30.0, 0.0]), np.array([40.0, 30.0, 30.0]), margin_m=1.0,
+                          resolution_m=1.0)
+    flight = TrafficAwareFlight(FakeCtx(FakeLink(clock, blocker, 1e9), clock), pilot, planner, 5.0, 2.0,
+                                DeconflictConfig(patience_s=4.0))
+    flight.fly_path([np.array([0.0, 0.0, 10.0]), np.array([20.0, 0.0, 10.0])], 0.0, 0.0, publish=False)
+    assert flight.detours == 1
+    assert np.allclose(pilot.track[-1][1], [20.0, 0.0, 10.0], atol=1e-6)
+    assert max(p[2] for _, p in pilot.track) == pytest.approx(16.0, abs=0.01)
+    assert min(float(np.linalg.norm(p - blocker)) for _, p in pilot.track) >= 1.0 - 1e-6  # never nearer than at the start
+    assert min(float(np.linalg.norm(p - blocker)) for _, p in pilot.track if p[2] > 12.0) >= 2.0
