@@ -31,6 +31,7 @@ log = logging.getLogger(__name__)
 BRAKE_M_S2 = 4.0  # [m/s^2] deceleration assumed when stopping short for another drone
 ASIDE_M_S = 1.5  # [m/s] climbing or descending away from a drone too near to plan round
 ASIDE_MIN_ALT_M = 2.0  # [m] never lower than this when stepping aside
+REWAIT_S = 5.0  # [s] after the patience ran out, the same drones at the same spot are not waited for again
 COMM_RANGE_USE = 0.9  # [-] of the comm range counted on when judging where a flight is in comm
 DEPARTURE_LATE_S = 4.0  # [s] others may fall this much further behind their plans while we are out of comm
 
@@ -54,6 +55,7 @@ class TrafficAwareFlight:
         self.check_period_s = check_period_s
         self.waits = 0
         self.detours = 0
+        self._gave_up: tuple[np.ndarray, float] | None = None  # where and when the patience last ran out
 
     def in_way(self, a: np.ndarray, b: np.ndarray, yield_to_all: bool = False) -> list[TrafficEntry]:
         now = self.ctx.clock.now_s()
@@ -249,6 +251,9 @@ class TrafficAwareFlight:
         entries = blocking()
         if not entries:
             return []
+        gave_up = self._gave_up
+        if gave_up is not None and t0 - gave_up[1] <= REWAIT_S and np.linalg.norm(np.asarray(at) - gave_up[0]) < 0.5:
+            return entries  # our patience with them ran out here just now: waiting again helps nobody
         self.waits += 1
         log.info("giving way to %s", ", ".join(e.drone_id for e in entries))
         while entries and self.ctx.clock.now_s() - t0 < self.patience_s:
@@ -256,6 +261,8 @@ class TrafficAwareFlight:
             entries = blocking()
         if not entries:
             log.info("way clear after %.1f s", self.ctx.clock.now_s() - t0)
+        else:
+            self._gave_up = (np.asarray(at, float).copy(), self.ctx.clock.now_s())
         return entries
 
     def _step_aside(self, at: np.ndarray, yaw_rad: float, entries: list[TrafficEntry],

@@ -82,6 +82,11 @@ def test_of_two_drones_in_each_others_way_the_first_in_the_team_stops_waiting_fi
         gave_up[me] = clock.t
     assert gave_up["photographer-1"] == pytest.approx(4.0 + 2.0, abs=0.6)
     assert gave_up["photographer-2"] == pytest.approx(4.0 + 4.0, abs=0.6)
+    # asked again at once, at the same spot (e.g. by the next way of flying on), it does not wait again
+    t_again = clock.t
+    assert [e.drone_id for e in flight.wait_for_way(np.array([0.0, 0.0, 10.0]), np.array([20.0, 0.0, 10.0]), 0.0)] \
+        == ["photographer-3"]
+    assert clock.t == t_again
 
 
 def test_a_drone_too_near_to_plan_round_is_left_straight_up_first():
