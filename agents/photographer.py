@@ -27,7 +27,7 @@ from agents.planners.astar import PathPlanner, PlanningError
 from agents.planners.scp import TRACKABLE, ScpPlan
 from agents.planning_process import PlanningProcess
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
-from agents.trajectory import BrakeAlong, Hold, Sampled, planned_path
+from agents.trajectory import BrakeAlong, Hold, Sampled
 from agents.traffic_flight import TrafficAwareFlight
 from agents.vehicle import Setpoint
 from protocol.runtime import Stopped
@@ -198,17 +198,25 @@ class Photographer:
         log.info("%s: SCP plan %.1f s of flight in %.2f + %.2f s of compute", a.assignment_id,
                  (head.flight_time_s if head else 0.0) + tail.flight_time_s, head.compute_s if head else 0.0,
                  tail.compute_s)
-        # Out of comm we hear nobody: set off only once that part of the flight meets no other plan.
-        legs = [self._leg(p) for p in (head, tail) if p is not None and p.ok]
-        self.flight.wait_for_plan(planned_path(legs, ctx.clock.now_s()), SCP_CONFLICT_RADIUS_M, self.camera.poll)
-        if head is not None and self._fly_plan(run, head, views, last=False, then=tail if tail.ok else None):
-            return self._still_to_shoot(run, views), True
-        if not tail.ok:
-            log.warning("%s: SCP plan onward %s (%s); %s", a.assignment_id, tail.status.name, tail.reason,
-                        "planning again from the first POI" if head else "flying home stop-and-go")
-            return self._still_to_shoot(run, views), head is not None
-        if self._fly_plan(run, tail, views, last=True):
-            return self._still_to_shoot(run, views), True
+        head_leg = self._leg(head) if head is not None else None
+        tail_leg = self._leg(tail) if tail.ok else None
+        # Out of comm we hear nobody: set off only once that part of the flight meets no other
+        # plan, then tell the others the whole flight.
+        self.flight.set_off([leg for leg in (head_leg, tail_leg) if leg is not None], SCP_CONFLICT_RADIUS_M,
+                            self.camera.poll)
+        try:
+            if head_leg is not None and self._fly_plan(run, head, head_leg, views, last=False):
+                return self._still_to_shoot(run, views), True
+            if tail_leg is None:
+                log.warning("%s: SCP plan onward %s (%s); %s", a.assignment_id, tail.status.name, tail.reason,
+                            "planning again from the first POI" if head else "flying home stop-and-go")
+                return self._still_to_shoot(run, views), head is not None
+            if head_leg is not None:
+                self.flight.publish([tail_leg])  # the rest, timed from now (phase 1 may have run late)
+            if self._fly_plan(run, tail, tail_leg, views, last=True):
+                return self._still_to_shoot(run, views), True
+        finally:
+            self.flight.clear_plan()
         run.report("completed")  # back inside the return sphere, at rest: the paper's phase 3 end
         run.completed = True
         return [], False
@@ -226,20 +234,10 @@ class Photographer:
         return Sampled(plan.t_s, plan.p_W, plan.v_W, plan.a_W, plan.yaw_rad, plan.yaw_rate_rad_s,
                        holds=[(c.t_s, SCP_CAPTURE_HOLD_S) for c in plan.captures])
 
-    def _fly_plan(self, run: "_AssignmentRun", plan: ScpPlan, views: list[tuple[str, np.ndarray, Viewpoint]],
-                  last: bool, then: ScpPlan | None = None) -> bool:
-        """Fly one SCP plan, shooting at its captures; the `last` one reports the way home. The
-        others are told of it and of the plan flown `then`. Returns whether it stopped short for
-        another drone (at rest there, on the plan's path)."""
-        leg = self._leg(plan)
-        self.flight.publish([leg] + ([self._leg(then)] if then is not None else []))
-        try:
-            return self._fly_leg(run, plan, leg, views, last)
-        finally:
-            self.flight.clear_plan()
-
-    def _fly_leg(self, run: "_AssignmentRun", plan: ScpPlan, leg: Sampled,
-                 views: list[tuple[str, np.ndarray, Viewpoint]], last: bool) -> bool:
+    def _fly_plan(self, run: "_AssignmentRun", plan: ScpPlan, leg: Sampled,
+                  views: list[tuple[str, np.ndarray, Viewpoint]], last: bool) -> bool:
+        """Fly one SCP plan (as `leg`), shooting at its captures; the `last` one reports the way
+        home. Returns whether it stopped short for another drone (at rest there, on its path)."""
         ctx, a = self.ctx, run.assignment
         shots = sorted((leg.shifted(c.t_s) + dt, c.poi_id) for c in plan.captures for dt in SCP_SHOT_OFFSETS_S)
         last_capture = max((t for t, _pid in shots), default=-1.0)
@@ -326,9 +324,7 @@ class Photographer:
             here = view.p_W
         way_home = self.planner.plan(here, self.home) or []  # none: go_to below says so, once the photos are taken
         run.compute_s += time.perf_counter() - t1
-        legs = self._route_legs(route, way_home)
-        self.flight.wait_for_plan(planned_path(legs, ctx.clock.now_s()), self.flight.cfg.radius_m, self.camera.poll)
-        self.flight.publish(legs)
+        self.flight.set_off(self._route_legs(route, way_home), self.flight.cfg.radius_m, self.camera.poll)
         try:
             for poi_id, view, path in route:
                 self.fly_path(path, view.yaw_rad, publish=False)

@@ -13,6 +13,7 @@ that flight's stretches out of comm would meet another drone's plan (`wait_for_p
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 from typing import Callable
 
@@ -69,6 +70,14 @@ class TrafficAwareFlight:
         now = self.ctx.clock.now_s()
         return conflicts_in_time(self.ctx.drone_id, plan_W, dt_s, self.ctx.link.traffic(now, self.cfg.max_age_s), now,
                                  radius_m, self.cfg, extra_late_s, stale)
+
+    def set_off(self, legs: list, radius_m: float, on_tick: Callable[[], None] | None = None) -> list[TrafficEntry]:
+        """Before flying `legs` from here: `wait_for_plan`, then tell the others the flight, timed
+        from the moment we set off. Returns the drones still in the way."""
+        plan = planned_path(legs, self.ctx.clock.now_s())
+        left = self.wait_for_plan(plan, radius_m, on_tick)
+        self.ctx.plan = dataclasses.replace(plan, t0_s=self.ctx.clock.now_s())
+        return left
 
     def publish(self, legs: list) -> PlannedPath:
         """Tell the others (through our status) the flight we set off on now."""

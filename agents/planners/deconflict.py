@@ -57,10 +57,13 @@ def patience_for(me: str, team: Sequence[str], cfg: DeconflictConfig = Deconflic
     return cfg.patience_s + cfg.patience_step_s * rank
 
 
+def hovering(o: TrafficEntry, cfg: DeconflictConfig) -> bool:
+    return float(np.linalg.norm(o.v_W)) < cfg.hover_speed_m_s
+
+
 def owes_way(me: str, other: TrafficEntry, cfg: DeconflictConfig) -> bool:
     """Whether `me` must give way to `other`."""
-    hovering = float(np.linalg.norm(other.v_W)) < cfg.hover_speed_m_s
-    return hovering or other.drone_id < me
+    return hovering(other, cfg) or other.drone_id < me
 
 
 def blockers(me: str, a_W: np.ndarray, b_W: np.ndarray, others: list[TrafficEntry], now_s: float,
@@ -85,9 +88,10 @@ def conflicts_in_time(me: str, own_W: np.ndarray, dt_s: float, others: list[Traf
                       radius_m: float, cfg: DeconflictConfig = DeconflictConfig(),
                       extra_late_s: float = 0.0, stale: bool = False) -> list[TrafficEntry]:
     """The drones that come within `radius_m` of us at the same moment over our planned next
-    seconds, `own_W[k]` being where we will be k * dt_s from now, each other drone predicted (by its
-    plan, or its last velocity: `predicted`). For a flight whose timing is known (SCP): a drone ahead going our way
-    is no conflict, and a hovering drone is one exactly when our path passes it. Own points given
+    seconds, `own_W[k]` being where we will be k * dt_s from now, each other drone predicted (by
+    its plan, or its last velocity: `predicted`). For a flight whose timing is known (SCP): a drone
+    ahead going our way is no conflict, and a hovering drone is one exactly when our path passes
+    it. Own points given
     as NaN are not checked (e.g. those in comm, when checking only the stretches out of it);
     `extra_late_s` allows drones on a plan to fall further behind it (see `predicted`); `stale`
     also counts plans heard before their drones left comm (`current`)."""
@@ -95,7 +99,7 @@ def conflicts_in_time(me: str, own_W: np.ndarray, dt_s: float, others: list[Traf
     ts = now_s + np.arange(len(own)) * dt_s
     out = []
     for o in others:
-        if o.drone_id == me or not (now_s - o.t_s <= cfg.max_age_s or stale and current(o, now_s, cfg)):
+        if o.drone_id == me or not (current(o, now_s, cfg) if stale else now_s - o.t_s <= cfg.max_age_s):
             continue
         d = np.linalg.norm(predicted(o, ts, now_s, cfg, extra_late_s, hovering_stays=not stale) - own, axis=-1)
         d = d[np.isfinite(d)]  # own points left out (NaN), or beyond what `o` predicts
@@ -152,9 +156,7 @@ def predicted(o: TrafficEntry, t_s: np.ndarray, now_s: float, cfg: DeconflictCon
     `hovering_stays`) one row, at its last velocity, up to `horizon_s` from now (NaN beyond: a
     guess that old says nothing)."""
     t_s = np.asarray(t_s, float)
-    lateness = plan_lateness(o, cfg)
-    if hovering_stays and float(np.linalg.norm(o.v_W)) < cfg.hover_speed_m_s:
-        lateness = None
+    lateness = None if hovering_stays and hovering(o, cfg) else plan_lateness(o, cfg)
     if lateness is None:
         out = np.asarray(o.p_W, float) + np.outer(t_s - o.t_s, np.asarray(o.v_W, float))
         out[t_s > now_s + cfg.horizon_s + 1e-9] = np.nan

@@ -102,8 +102,8 @@ class Flight:
     def clear_plan(self):
         self.published.append((self.clock.t, None))
 
-    def wait_for_plan(self, plan, radius_m, on_tick=None):
-        self.departures.append(plan)
+    def set_off(self, legs, radius_m, on_tick=None):
+        self.departures.append(self.publish(legs))
         return []
 
     def conflicts_on_plan(self, ahead, step_s, radius_m, extra_late_s=0.0):
