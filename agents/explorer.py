@@ -83,8 +83,7 @@ def fly_coverage(ctx: AgentContext) -> int:
     boxes = known_boxes(scenario)
     starts = [np.asarray(scenario.drone(d).start_W) for d in explorers]
     structure, antenna = scenario.structure_boxes(), np.asarray(scenario.antenna_W)
-    layers = coverage_layers(structure, antenna, starts, index, EXPLORER_CAMERA.tan_half_y, EXPLORER_CAMERA.far_m,
-                             scenario.comm.d_max_m, CoverageConfig(survey_m_s=CRUISE_M_S, transit_m_s=TRANSIT_M_S))
+    layers = coverage_layers(structure, antenna, starts, index, EXPLORER_CAMERA, scenario.comm.d_max_m, CoverageConfig(survey_m_s=CRUISE_M_S, transit_m_s=TRANSIT_M_S))
     home = np.asarray(home_slots(scenario, ctx.cfg.team)[ctx.drone_id])
     lo = np.minimum(np.asarray(scenario.workspace_min_W), np.min([L.points_W.min(axis=0) for L in layers], axis=0)) - 10
     hi = np.maximum(np.asarray(scenario.workspace_max_W), np.max([L.points_W.max(axis=0) for L in layers], axis=0)) + 10

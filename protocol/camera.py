@@ -50,6 +50,9 @@ class CameraModel:
 # The explorers' POI detection camera per the benchmark (FACTS.md): HFOV ~102 deg, 75 m range, 16:9.
 # The world's sensor model and the explorers' survey planning share it.
 EXPLORER_CAMERA = CameraModel(width_px=1280, height_px=720, hfov_deg=102.0, far_m=75.0)
+# A point of the structure is seen from at most this far off its surface's outward normal [deg]
+# (the world's detection and scoring rule; the survey planner assumes the same).
+MAX_VIEW_ANGLE_DEG = 75.0
 
 
 def to_camera(points_W: np.ndarray, p_W: np.ndarray, q_BW: np.ndarray) -> np.ndarray:
@@ -60,5 +63,11 @@ def to_camera(points_W: np.ndarray, p_W: np.ndarray, q_BW: np.ndarray) -> np.nda
 
 def in_fov(cam: CameraModel, r_S: np.ndarray) -> bool:
     """Whether a camera-frame point lies inside the rectangular field of view and range."""
-    x, y, z = (float(c) for c in r_S)
-    return 0.0 < z <= cam.far_m and abs(x) <= cam.tan_half_x * z and abs(y) <= cam.tan_half_y * z
+    return bool(in_fov_many(cam, r_S))
+
+
+def in_fov_many(cam: CameraModel, r_S: np.ndarray) -> np.ndarray:
+    """`in_fov` for many camera-frame points (..., 3) at once (a bool array)."""
+    r = np.asarray(r_S, float)
+    x, y, z = r[..., 0], r[..., 1], r[..., 2]
+    return (z > 0.0) & (z <= cam.far_m) & (np.abs(x) <= cam.tan_half_x * z) & (np.abs(y) <= cam.tan_half_y * z)

@@ -118,6 +118,20 @@ class OrientedBox:
                 return False
         return True
 
+    def segments_intersect(self, a_W: np.ndarray, b_W: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
+        """The slab test of `segment_intersects` for many segments at once: a_W, b_W (N, 3) or (3,)
+        -> (N,) bool. (The one-segment version stays scalar: the A* planner calls it in its inner loop.)"""
+        a_L = np.atleast_2d(self.to_local(a_W))
+        d_L = np.atleast_2d(self.to_local(b_W)) - a_L
+        a_L, d_L = np.broadcast_arrays(a_L, d_L)
+        half = self.half_m + margin_m
+        flat = np.abs(d_L) < _EPS_LEN_M
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = (-half - a_L) / d_L, (half - a_L) / d_L
+        t_lo = np.max(np.where(flat, -np.inf, np.minimum(t1, t2)), axis=-1, initial=0.0)
+        t_hi = np.min(np.where(flat, np.inf, np.maximum(t1, t2)), axis=-1, initial=1.0)
+        return (t_lo <= t_hi) & ~np.any(flat & (np.abs(a_L) > half), axis=-1)
+
 
 def segment_crosses_polygon_2d(a: np.ndarray, b: np.ndarray, poly_ccw: np.ndarray) -> bool:
     """Whether the 2-D segment a -> b passes through the inside of a convex ccw polygon (touching
@@ -148,6 +162,17 @@ def segment_blocked(a_W: np.ndarray, b_W: np.ndarray, boxes: Iterable[OrientedBo
     a = np.asarray(a_W, float)
     b = np.asarray(b_W, float)
     return any(box.segment_intersects(a, b, margin_m) for box in boxes)
+
+
+def segments_blocked(a_W: np.ndarray, b_W: np.ndarray, boxes: Iterable[OrientedBox],
+                     margin_m: float = 0.0) -> np.ndarray:
+    """`segment_blocked` for many segments (N, 3) at once -> (N,) bool."""
+    a = np.atleast_2d(np.asarray(a_W, float))
+    b = np.atleast_2d(np.asarray(b_W, float))
+    blocked = np.zeros(max(len(a), len(b)), dtype=bool)
+    for box in boxes:
+        blocked |= box.segments_intersect(a, b, margin_m)
+    return blocked
 
 
 def min_signed_distance(p_W: np.ndarray, boxes: Sequence[OrientedBox]) -> float:

@@ -7,8 +7,9 @@ one lap finds every POI on the outside and the explorers can report it early. A 
 for one ring within range gets several rings, at the middles of equal height bands, flown back and
 forth. The ring is cut into one arc per explorer at the point nearest the GCS and the point
 opposite; neighbouring arcs leave a gap of `arc_gap_m` at each end so two explorers turning
-together stay apart. Which explorer flies which arc, and which way, is chosen so that the last of
-them is back in comm (with everything it saw) as early as possible.
+together stay apart. Which explorer flies which arc, and which way, is chosen so that the GCS hears
+soonest of what they see of the structure (`survey_options`): a report goes out as soon as the
+explorer is in comm, so an arc flown from the GCS end reports what its first stretch sees at once.
 """
 from __future__ import annotations
 
@@ -18,8 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.camera import MAX_VIEW_ANGLE_DEG, CameraModel, in_fov_many, to_camera
 from protocol.errors import ConfigError
-from protocol.geometry import OrientedBox, segment_blocked, segment_crosses_polygon_2d
+from protocol.geometry import OrientedBox, link_open, quat_from_yaw, segment_crosses_polygon_2d, segments_blocked
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,6 +38,9 @@ class CoverageConfig:
     survey_m_s: float = 10.0  # [m/s] along the ring (for choosing arcs)
     transit_m_s: float = 8.0  # [m/s] to the ring and back into comm (for choosing arcs)
     report_range_use: float = 0.8  # [-] of the comm range: where "back in comm" is counted from
+    surface_step_m: float = 4.0  # [m] spacing of the surface points the arcs are chosen by
+    view_angle_deg: float = MAX_VIEW_ANGLE_DEG  # [deg] a surface is seen this far off its normal
+    exact_max_explorers: int = 5  # [-] up to this many, every assignment of arcs is tried
 
     def __post_init__(self) -> None:
         if not 0 < self.fov_use <= 1 or not 0 < self.range_use <= 1:
@@ -155,68 +160,144 @@ def ground_distance(a: np.ndarray, b: np.ndarray, hull_ccw: np.ndarray) -> float
     return float(np.linalg.norm(hull_ccw[ia] - a) + min(along, cum[-1] - along) + np.linalg.norm(b - hull_ccw[ib]))
 
 
-def coverage_layers(boxes: list[OrientedBox], antenna_W: np.ndarray, starts_W: list[np.ndarray], index: int,
-                    tan_half_v: float, camera_range_m: float, comm_range_m: float,
-                    cfg: CoverageConfig = CoverageConfig()) -> list[CoverageLayer]:
-    """The rings explorer `index` flies, in flight order, given every explorer's start position
-    (the same list, in the same order, for every explorer, so they agree without talking).
+def structure_surface(boxes: list[OrientedBox], step_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points (n, 3) spread `step_m` apart over the open side and top faces of the boxes, just
+    outside them, with their outward normals (n, 3): where POIs can show. A face (or the part of
+    one) covered by another box, and the bottom faces, are left out."""
+    points, normals = [], []
+    for box in boxes:
+        for axis, sign in ((0, -1.0), (0, 1.0), (1, -1.0), (1, 1.0), (2, 1.0)):
+            u, w = [k for k in range(3) if k != axis]
+            nu = max(1, int(math.ceil(2 * box.half_m[u] / step_m)))
+            nw = max(1, int(math.ceil(2 * box.half_m[w] / step_m)))
+            gu = (np.arange(nu) + 0.5) / nu * 2 - 1
+            gw = (np.arange(nw) + 0.5) / nw * 2 - 1
+            local = np.zeros((nu * nw, 3))
+            local[:, u] = np.repeat(gu, nw) * box.half_m[u]
+            local[:, w] = np.tile(gw, nu) * box.half_m[w]
+            local[:, axis] = sign * (box.half_m[axis] + 0.1)
+            n_L = np.zeros(3)
+            n_L[axis] = sign
+            points.append(box.to_world(local))
+            normals.append(np.repeat((box.R_LW @ n_L)[None, :], len(local), axis=0))
+    pts, nrm = np.vstack(points), np.vstack(normals)
+    open_ = ~np.any([box.contains(pts) for box in boxes], axis=0)
+    return pts[open_], nrm[open_]
 
-    Arcs and directions are chosen exactly over every assignment and way round (for up to 7
-    explorers) so that what they see reaches the GCS soonest: the last report plus the mean one,
-    each report made at the next ring point within `report_range_use` of the comm range with a
-    clear line to the antenna, or after the flight back into comm from the arc's end."""
+
+def first_seen(path_W: np.ndarray, yaws_rad: np.ndarray, surface_W: np.ndarray, normals_W: np.ndarray,
+               boxes: list[OrientedBox], camera: CameraModel, max_view_angle_deg: float) -> np.ndarray:
+    """For each surface point, the index of the first pose along the path (level camera at
+    `path_W` facing `yaws_rad`) that sees it: in the camera's view and range, within the view angle
+    of its normal, no box in between; len(path) where none does."""
+    first = np.full(len(surface_W), len(path_W))
+    cos_max = math.cos(math.radians(max_view_angle_deg))
+    for j in range(len(path_W) - 1, -1, -1):
+        d = path_W[j] - surface_W
+        r_S = to_camera(surface_W, path_W[j], np.array(quat_from_yaw(float(yaws_rad[j]))))
+        cand = in_fov_many(camera, r_S) & (np.sum(d * normals_W, axis=1) >= np.linalg.norm(d, axis=1) * cos_max)
+        idx = np.flatnonzero(cand)
+        if len(idx):
+            seen = idx[~segments_blocked(surface_W[idx], path_W[j], boxes)]
+            first[seen] = j
+    return first
+
+
+Choice = tuple[tuple[int, ...], tuple[int, ...]]  # (arc per explorer, 1 where it flies that arc reversed)
+
+
+@dataclass(frozen=True)
+class SurveyOptions:
+    """The ways the explorers can fly the ring, and when the GCS would hear what each sees."""
+
+    laps: int  # [-] rings flown, one per altitude
+    flown: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]]  # (arc, reversed) -> points (m, 3), yaws (m,)
+    starts_of_arcs: list[np.ndarray]  # (2,) [m] each arc's first point from the GCS end
+    # choice -> report time [s] of each surface point some arc sees (empty beyond exact_max_explorers)
+    reports: dict[Choice, np.ndarray]
+
+    def cost(self, choice: Choice) -> float:
+        """The last report plus the mean one: finds that reach the GCS early put photographers to work early."""
+        times = self.reports[choice]
+        return float(np.max(times) + np.mean(times)) if len(times) else 0.0
+
+
+def survey_options(boxes: list[OrientedBox], antenna_W: np.ndarray, starts_W: list[np.ndarray], camera: CameraModel,
+                   comm_range_m: float, cfg: CoverageConfig = CoverageConfig()) -> SurveyOptions:
+    """Every assignment of the ring's arcs to the explorers and way round each is flown, with the
+    time [s] from the start at which the GCS hears of each point of the structure's surface
+    (`structure_surface`): at the first ring point from which it is seen, if that has the GCS link
+    (within `report_range_use` of the comm range, a clear line to the antenna), else at the next
+    that has, or after the flight back into comm from the arc's end.
+
+    (The camera is wide and the ring far out: an arc begun in comm already sees much of the
+    structure, which the ring's points alone, counted evenly, do not show.)"""
     n = len(starts_W)
-    if not 0 <= index < n:
-        raise ConfigError(f"coverage: explorer index {index} outside 0..{n - 1}")
     top = float(max(np.max(b.corners_W()[:, 2]) for b in boxes))
-    altitudes, standoff = survey_rings(top, tan_half_v, camera_range_m, cfg)
+    altitudes, standoff = survey_rings(top, camera.tan_half_y, camera.far_m, cfg)
     arcs, hull = ring_arcs(boxes, antenna_W, n, standoff, cfg)
     starts = [np.asarray(p, float)[:2] for p in starts_W]
     antenna = np.asarray(antenna_W, float)
-    laps = len(altitudes)
     step_s = cfg.ring_step_m / cfg.survey_m_s
-    # Which ring points (at the first ring's altitude) have the GCS link: within range, clear line.
-    in_comm = []
-    for arc, _ in arcs:
-        pts = np.column_stack([arc, np.full(len(arc), altitudes[0])])
-        in_comm.append(np.array([float(np.linalg.norm(q - antenna)) <= cfg.report_range_use * comm_range_m
-                                 and not segment_blocked(q, antenna, boxes) for q in pts]))
+    surface, normals = structure_surface(boxes, cfg.surface_step_m)
 
-    def report_times(i: int, k: int, reverse: int) -> np.ndarray:
-        """When what explorer i sees from each point of arc k (flown `reverse` or not) reaches the GCS:
-        at the next point in comm, or after the flight back into comm from the arc's end."""
-        arc, comm = (arcs[k][0][::-1], in_comm[k][::-1]) if reverse else (arcs[k][0], in_comm[k])
-        path = np.concatenate([arc] + [arc[::-1] if lap % 2 else arc for lap in range(1, laps)])
-        comm = np.concatenate([comm] + [comm[::-1] if lap % 2 else comm for lap in range(1, laps)])
-        t = ground_distance(starts[i], path[0], hull) / cfg.transit_m_s + step_s * np.arange(len(path))
-        back = max(0.0, ground_distance(path[-1], antenna, hull) - cfg.report_range_use * comm_range_m)
-        out, next_in = np.empty(len(path)), t[-1] + back / cfg.transit_m_s
+    flown: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+    for k, (arc, arc_n) in enumerate(arcs):
+        for r in (0, 1):
+            a, a_n = (arc[::-1], arc_n[::-1]) if r else (arc, arc_n)
+            laps = [slice(None, None, -1) if lap % 2 else slice(None) for lap in range(len(altitudes))]
+            pts = np.vstack([np.column_stack([a[o], np.full(len(a), z)]) for o, z in zip(laps, altitudes)])
+            nrm = np.vstack([a_n[o] for o in laps])
+            flown[k, r] = pts, np.arctan2(-nrm[:, 1], -nrm[:, 0])  # the camera faces inward
+    options = SurveyOptions(len(altitudes), flown, [arc[0] for arc, _ in arcs], {})
+    if n > cfg.exact_max_explorers:
+        return options
+
+    # Along each way of flying each arc: the point that first sees each surface point, and the
+    # point at which the GCS then hears it (len(path): after the flight back into comm).
+    heard_at = {}
+    for key, (path, yaws) in flown.items():
+        first = first_seen(path, yaws, surface, normals, boxes, camera, cfg.view_angle_deg)
+        comm = [link_open(q, antenna, boxes, cfg.report_range_use * comm_range_m) for q in path] + [True]
+        next_in = np.empty(len(path) + 1, dtype=int)
+        next_in[-1] = len(path)
         for j in range(len(path) - 1, -1, -1):
-            if comm[j]:
-                next_in = t[j]
-            out[j] = next_in
-        return out
+            next_in[j] = j if comm[j] else next_in[j + 1]
+        heard_at[key] = np.where(first < len(path), next_in[np.minimum(first, len(path))], -1)
+    seen = np.any([h >= 0 for h in heard_at.values()], axis=0)  # by some arc: the points that count
 
-    if n > 7:  # too many to try every way: nearest arc starts, from the GCS end
-        perm, dirs = assign_arcs(starts, [arc[0] for arc, _ in arcs]), (0,) * n
-    else:
-        reports = {(i, k, r): report_times(i, k, r) for i in range(n) for k in range(n) for r in (0, 1)}
+    def report_times(i: int, k: int, r: int) -> np.ndarray:
+        path = flown[k, r][0]
+        t0 = ground_distance(starts[i], path[0], hull) / cfg.transit_m_s
+        back = max(0.0, ground_distance(path[-1], antenna, hull) - cfg.report_range_use * comm_range_m)
+        t_pts = t0 + step_s * np.arange(len(path) + 1.0)
+        t_pts[-1] = t_pts[-2] + back / cfg.transit_m_s
+        h = heard_at[k, r][seen]
+        return np.where(h >= 0, t_pts[h], np.inf)
 
-        def cost(choice: tuple[tuple[int, ...], tuple[int, ...]]) -> float:
-            # The last report plus the mean one: finds that reach the GCS early put photographers to work early.
-            times = np.concatenate([reports[i, choice[0][i], choice[1][i]] for i in range(n)])
-            return float(np.max(times) + np.mean(times))
-        perm, dirs = min(itertools.product(itertools.permutations(range(n)), itertools.product((0, 1), repeat=n)),
-                         key=cost)
-    arc, arc_n = arcs[perm[index]]
-    if dirs[index] == 1:
-        arc, arc_n = arc[::-1], arc_n[::-1]
-    yaws = np.arctan2(-arc_n[:, 1], -arc_n[:, 0])  # the camera faces inward
-    layers = []
-    for k, z in enumerate(altitudes):
-        pts = np.column_stack([arc, np.full(len(arc), z)])
-        layers.append(CoverageLayer(pts, yaws) if k % 2 == 0 else CoverageLayer(pts[::-1], yaws[::-1]))
-    return layers
+    each = {(i, k, r): report_times(i, k, r) for i in range(n) for k in range(n) for r in (0, 1)}
+    for choice in itertools.product(itertools.permutations(range(n)), itertools.product((0, 1), repeat=n)):
+        options.reports[choice] = np.min([each[i, choice[0][i], choice[1][i]] for i in range(n)], axis=0)
+    return options
+
+
+def coverage_layers(boxes: list[OrientedBox], antenna_W: np.ndarray, starts_W: list[np.ndarray], index: int,
+                    camera: CameraModel, comm_range_m: float,
+                    cfg: CoverageConfig = CoverageConfig()) -> list[CoverageLayer]:
+    """The rings explorer `index` flies, in flight order, given every explorer's start position
+    (the same list, in the same order, for every explorer, so they agree without talking): the
+    choice of `survey_options` whose reports reach the GCS soonest (`SurveyOptions.cost`)."""
+    n = len(starts_W)
+    if not 0 <= index < n:
+        raise ConfigError(f"coverage: explorer index {index} outside 0..{n - 1}")
+    options = survey_options(boxes, antenna_W, starts_W, camera, comm_range_m, cfg)
+    if options.reports:
+        perm, dirs = min(options.reports, key=options.cost)
+    else:  # too many to try every way: nearest arc starts, from the GCS end
+        perm = tuple(assign_arcs([np.asarray(p, float)[:2] for p in starts_W], options.starts_of_arcs))
+        dirs = (0,) * n
+    path, yaws = options.flown[perm[index], dirs[index]]
+    return [CoverageLayer(path[ix], yaws[ix]) for ix in np.split(np.arange(len(path)), options.laps)]
 
 
 def assign_arcs(starts_xy: list[np.ndarray], arc_starts_xy: list[np.ndarray]) -> list[int]:

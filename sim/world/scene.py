@@ -5,14 +5,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.camera import MAX_VIEW_ANGLE_DEG
 from protocol.geometry import BoxFace, OrientedBox, preferred_view_face, visible_from
 from protocol.scenario import Scenario, poi_id
 
 # A POI shows on a side face rather than a top or bottom face that is at most this much nearer:
 # the hulls are conservative (POIs 1-8 m inside) and the cameras look horizontally [m].
 FACE_SLACK_M = 4.0
-# A POI is seen from at most this far off its surface normal [deg].
-MAX_VIEW_ANGLE_DEG = 75.0
 
 
 @dataclass(frozen=True)

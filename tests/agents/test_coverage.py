@@ -1,12 +1,15 @@
 """Coverage geometry by hand: hull, offset ring, survey rings, crossings, arcs per explorer."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from agents.planners.coverage import (CoverageConfig, assign_arcs, convex_hull_2d, coverage_layers,
-                                      ground_distance, offset_ring, survey_rings)
-from protocol.geometry import OrientedBox
+from agents.planners.coverage import (CoverageConfig, assign_arcs, convex_hull_2d, coverage_layers, first_seen,
+                                      ground_distance, offset_ring, structure_surface, survey_options,
+                                      survey_rings)
+from protocol.camera import EXPLORER_CAMERA as CAMERA
+from protocol.geometry import OrientedBox, link_open
 
 SQUARE = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)  # ccw
 
@@ -62,7 +65,7 @@ def test_arcs_let_the_far_explorer_bring_its_finds_home_and_face_inward():
     # One explorer by the GCS (south), one on the far (north) side. The ring is cut south and north;
     # the far one starts at the north cut, on its own side, and flies its arc back to the GCS end.
     starts = [np.array([0.0, -20.0, 0.0]), np.array([0.0, 30.0, 0.0])]
-    layers = [coverage_layers([block], antenna, starts, i, 0.625, 75.0, 50.0) for i in range(2)]
+    layers = [coverage_layers([block], antenna, starts, i, CAMERA, 50.0) for i in range(2)]
     far = layers[1][0].points_W
     assert far[0][1] > 0 and far[-1][1] < 0
     assert len(layers[0]) == len(layers[1]) == 1
@@ -81,4 +84,58 @@ def test_arcs_let_the_far_explorer_bring_its_finds_home_and_face_inward():
 def test_assign_arcs_minimises_total_distance():
     assert assign_arcs([np.array([0.0, 0]), np.array([10.0, 0])], [np.array([9.0, 0]), np.array([1.0, 0])]) == [1, 0]
     with pytest.raises(Exception):
-        coverage_layers([OrientedBox.from_size((0, 0, 1), (1, 1, 1))], np.zeros(3), [np.zeros(3)], 3, 0.6, 75.0, 50.0)
+        coverage_layers([OrientedBox.from_size((0, 0, 1), (1, 1, 1))], np.zeros(3), [np.zeros(3)], 3, CAMERA, 50.0)
+
+
+def test_structure_surface_spreads_points_over_open_faces_only():
+    # A 4 m cube on the ground, 2 m spacing: 2 x 2 points on each of its four sides and its top,
+    # 0.1 m outside; none on the bottom.
+    cube = OrientedBox.from_size((0, 0, 2), (4, 4, 4))
+    pts, normals = structure_surface([cube], 2.0)
+    assert len(pts) == 20
+    top = normals[:, 2] > 0.5
+    assert top.sum() == 4 and np.allclose(pts[top, 2], 4.1)
+    assert sorted(map(tuple, np.round(pts[top, :2], 6))) == [(-1, -1), (-1, 1), (1, -1), (1, 1)]
+    east = normals[:, 0] > 0.5
+    assert np.allclose(pts[east, 0], 2.1) and sorted(pts[east, 2]) == [1.0, 1.0, 3.0, 3.0]
+    # A second cube on top covers the first one's top face, and has its own.
+    lid = OrientedBox.from_size((0, 0, 6), (4, 4, 4))
+    pts, normals = structure_surface([cube, lid], 2.0)
+    assert len(pts) == 36 and np.all(pts[normals[:, 2] > 0.5, 2] > 8.0)
+
+
+def test_first_seen_along_a_path():
+    cube = OrientedBox.from_size((0, 0, 2), (4, 4, 4))
+    pts, normals = structure_surface([cube], 2.0)
+    west = normals[:, 0] < -0.5
+    # Pose 0 looks away from the cube; pose 1, 20 m west at mid-height, looks at its west face
+    # (and, within 75 deg of their normals, nothing else: the north and south faces are seen at
+    # 84 deg off, the top at 87); pose 2 looks at the north face from 20 m north.
+    path = np.array([[-20.0, 0, 2], [-20.0, 0, 2], [0.0, 20, 2]])
+    yaws = np.array([math.pi, 0.0, -math.pi / 2])
+    first = first_seen(path, yaws, pts, normals, [cube], CAMERA, 75.0)
+    assert np.all(first[west] == 1)
+    assert np.all(first[normals[:, 1] > 0.5] == 2)
+    assert np.all(first[~west & ~(normals[:, 1] > 0.5)] == 3)  # never
+    # A box between pose 1 and the cube hides it.
+    wall = OrientedBox.from_size((-10, 0, 2), (1, 30, 10))
+    assert np.all(first_seen(path[:2], yaws[:2], pts, normals, [cube, wall], CAMERA, 75.0)[west] == 2)
+
+
+def test_mbs_survey_starts_by_the_gcs_where_the_structure_is_seen_in_comm():
+    # MBS: explorer-1 starts by the GCS, explorer-2 out of comm to the east. Counting ring points
+    # evenly, both arcs were flown from the far end back to the GCS, and the GCS heard of nothing
+    # until they came back. From the start of the arc nearest the GCS, in comm, the wide camera
+    # already sees most of the structure's south side: flown from there, more is heard early.
+    from protocol.scenario import load_scenario
+    scenario = load_scenario(Path(__file__).parents[2] / "deploy" / "scenarios" / "mbs.json")
+    starts = [np.asarray(d.start_W) for d in scenario.drones_of("explorer")]
+    boxes, antenna = scenario.structure_boxes(), np.asarray(scenario.antenna_W)
+    options = survey_options(boxes, antenna, starts, CAMERA, scenario.comm.d_max_m)
+    best = min(options.reports, key=options.cost)
+    both_back_to_gcs = [c for c in options.reports if all(
+        np.linalg.norm(options.flown[k, r][0][-1, :2] - antenna[:2]) < 60 for k, r in zip(*c))]
+    assert best not in both_back_to_gcs
+    assert np.mean(options.reports[best]) < min(np.mean(options.reports[c]) for c in both_back_to_gcs) - 5
+    first = coverage_layers(boxes, antenna, starts, 0, CAMERA, scenario.comm.d_max_m)[0].points_W[0]
+    assert link_open(first, antenna, boxes, 0.8 * scenario.comm.d_max_m)

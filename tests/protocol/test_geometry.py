@@ -5,12 +5,13 @@ import numpy as np
 import pytest
 
 from protocol.geometry import (OrientedBox, enclosing_faces, preferred_view_face, quat_from_yaw, quat_to_rot,
-                               segment_blocked, segment_crosses_polygon_2d, visible_from, wrap_angle, yaw_of_quat)
+                               segment_blocked, segment_crosses_polygon_2d, segments_blocked, visible_from,
+                               wrap_angle, yaw_of_quat)
 
 UNIT = OrientedBox.from_size((0, 0, 0), (2, 2, 2))  # the cube [-1, 1]^3
 
 
-@pytest.mark.parametrize("a, b, hit", [
+SLAB_CASES = [
     ((-5, 0, 0), (5, 0, 0), True),          # straight through the middle
     ((-5, 2, 0), (5, 2, 0), False),         # passes 1 m beside it
     ((-5, 1, 0), (5, 1, 0), True),          # grazes the face y = 1 (boundary counts)
@@ -20,9 +21,25 @@ UNIT = OrientedBox.from_size((0, 0, 0), (2, 2, 2))  # the cube [-1, 1]^3
     ((0.5, 0.5, 0.5), (5, 5, 5), True),     # starts inside
     ((0, 0, 3), (0, 0, 1.5), False),        # vertical, above the top
     ((0, 0, 3), (0, 0, 1.0), True),         # vertical, ends on the top face
-])
+    ((0.5, 0, 0), (0.5, 0, 0), True),       # a point inside
+    ((0, 0, 2), (0, 0, 2), False),          # a point outside
+]
+
+
+@pytest.mark.parametrize("a, b, hit", SLAB_CASES)
 def test_slab_segment_axis_aligned(a, b, hit):
     assert UNIT.segment_intersects(np.array(a, float), np.array(b, float)) is hit
+
+
+def test_slab_for_many_segments_at_once():
+    a, b, hit = (np.array(col, float) for col in zip(*SLAB_CASES))
+    assert UNIT.segments_intersect(a, b).tolist() == hit.astype(bool).tolist()
+    # One end shared by every segment; two boxes, grown by a margin.
+    other = OrientedBox.from_size((0, 6, 0), (2, 2, 2))
+    ends = np.array([[0, -5, 0], [0, 10, 0], [3, 6, 0], [3.4, 6, 0]], float)
+    assert segments_blocked(ends, np.array([0.0, 3.0, 0.0]), [UNIT, other]).tolist() == [True, True, False, False]
+    assert segments_blocked(ends, np.array([0.0, 3.0, 0.0]), [UNIT, other], margin_m=0.5).tolist() == \
+        [True, True, True, False]  # (3, 6) -> (0, 3) passes the corner (1, 5) at 0.71 m
 
 
 def test_slab_respects_yaw():

@@ -25,7 +25,7 @@ def test_coverage_pattern_detects_every_poi(name, poi_set):
     seen: set[str] = set()
     for index in range(len(starts)):
         for layer in coverage_layers(scenario.structure_boxes(), np.asarray(scenario.antenna_W), starts, index,
-                                     EXPLORER_CAMERA.tan_half_y, EXPLORER_CAMERA.far_m, scenario.comm.d_max_m):
+                                     EXPLORER_CAMERA, scenario.comm.d_max_m):
             # Sample every 1 m along the layer, with the heading interpolated like the flight does.
             pts, yaws = layer.points_W, np.unwrap(layer.yaws_rad)
             seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
