@@ -8,8 +8,9 @@ node (gcs/node.py) does the bus, the outbox and the ledger file. Rules, per the 
   `max_cluster_size` when the batch is bigger) and the clusters go out while photographers are
   free, each cluster ordered as an open-path TSP from
   the photographer, and given to the nearest available photographer (in comm and idle).
-- No cluster goes out while any of its POIs lies within `exclusion_radius_m` of a POI another
-  photographer is working on, so two photographers never share a viewpoint's airspace.
+- No POI goes out while it lies within `exclusion_radius_m` of a POI another photographer is
+  working on, so two photographers never share a viewpoint's airspace; it waits out of the batch,
+  so the POIs clustered with it would have been do not wait with it.
 - A POI is credited with the best quality among the photos delivered to the GCS; until one is at
   least `good_q`, it stays due (another assignment, up to `max_attempts`).
 - An assignment that is never acknowledged, or makes no progress for `assignment_timeout_s`, is
@@ -244,7 +245,11 @@ class GcsCore:
         return out
 
     def _assign(self, now_s: float) -> list[Outgoing]:
-        pending = [p for p in self.pois.values() if p.state == "pending"]
+        busy = [np.asarray(self.pois[pid].p_W) for a in self.assignments.values() if a.state in ("sent", "active")
+                for pid in a.poi_ids if pid in self.pois]
+        # A POI next to one another photographer works on waits its turn alone: clustered with the
+        # others it would hold them back too.
+        pending = [p for p in self.pois.values() if p.state == "pending" and not self._too_close([p], busy)]
         if not pending:
             return []
         # A full cluster, or any number once exploration is done or the oldest pending POI has waited
@@ -266,8 +271,6 @@ class GcsCore:
         points = np.array([p.p_W for p in pending])
         clusters = compact_clusters([p.poi_id for p in pending], points, [p.detected_s for p in pending],
                                    self._batch_cluster_size(len(pending), now_s))
-        busy = [np.asarray(self.pois[pid].p_W) for a in self.assignments.values() if a.state in ("sent", "active")
-                for pid in a.poi_ids if pid in self.pois]
         out = []
         # Once enough are pending, every cluster of the batch goes out (a partial one too) while
         # photographers are free: an idle photographer is the costliest thing in the mission.

@@ -212,6 +212,20 @@ def test_no_cluster_next_to_one_being_worked_on():
     assert len(out) == 1 and [p.poi_id for p in out[0].msg.pois][0].startswith("poi-02")
 
 
+def test_a_poi_next_to_one_being_worked_on_holds_back_only_itself():
+    core = make_core()
+    core.on_detections(detections(1.0, *[(f"poi-00{i}", (20.0 + i, 0, 5)) for i in range(3)]), 1.0)
+    assert len(core.tick(1.0)) == 1
+    # poi-010 is 5 m from the cluster being worked on, poi-011 5 m from poi-010, the other two far
+    # off. Before, poi-010 and poi-011 made one cluster, which waited whole; now only poi-010 waits.
+    core.on_detections(detections(2.0, ("poi-010", (25.0, 3.0, 5)), ("poi-011", (30.0, 3.0, 5)),
+                                  ("poi-012", (-40.0, 0, 5)), ("poi-013", (-42.0, 0, 5))), 2.0)
+    out = core.tick(2.0)
+    assert len(out) == 1
+    assert sorted(p.poi_id for p in out[0].msg.pois) == ["poi-011", "poi-012", "poi-013"]
+    assert core.pois["poi-010"].state == "pending"
+
+
 def test_a_lone_poi_goes_out_after_waiting_long_enough():
     core = make_core(max_wait_s=30.0)
     core.on_detections(detections(1.0, ("poi-000", (20.0, 0, 5))), 1.0)
