@@ -67,6 +67,7 @@ class AgentContext:
     reports: int = 0
     prepared: object = None  # what the agent's `prepare` hook built before the clock started
     plan: PlannedPath = NO_PLAN  # the flight it is on, told to the GCS (and through it the others)
+    giving_way_to: tuple[str, ...] = ()  # the drones it hovers for now (told likewise)
 
     @property
     def drone_id(self) -> str:
@@ -100,7 +101,7 @@ class AgentContext:
                            p_W=tuple(float(x) for x in p), v_W=tuple(float(x) for x in vel),
                            yaw_rad=yaw_of_quat(q), activity=self.activity, assignment_id=self.assignment_id,
                            coverage_done=self.coverage_done, outbox_pending=self.link.pending(),
-                           in_air=bool(v.in_air), plan=self.plan)
+                           in_air=bool(v.in_air), plan=self.plan, giving_way_to=self.giving_way_to)
 
 
 def known_boxes(scenario: Scenario) -> list[OrientedBox]:

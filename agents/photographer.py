@@ -149,13 +149,15 @@ class Photographer:
                 break
             # Stopped for another drone, or no plan onward: wait for the way to the next viewpoint
             # or home (clear at once in the second case), then plan afresh from here; if it is still
-            # in the way after the patience (two drones holding each other up), go on stop-and-go,
-            # which flies round it (or steps aside first) instead of stopping for it again and again.
+            # in the way after the patience, or waits for us in turn and we go first (two drones
+            # holding each other up), go on stop-and-go, which flies round it (or steps aside
+            # first) instead of stopping for it again and again.
             here = np.asarray(ctx.vehicle.position_W)
             # The drone we stopped for may be stopping for us too: let the traffic show it at rest
             # before judging the way, or we would set off on its plan while it no longer flies it.
             self.pilot.hold_until(here, self.yaw, lambda: False, TRAFFIC_SETTLE_S)
-            if self.flight.wait_for_way(here, remaining[0][2].p_W if remaining else self.home, self.yaw):
+            if self.flight.wait_for_way(here, remaining[0][2].p_W if remaining else self.home, self.yaw,
+                                        may_go_first=True):
                 log.warning("%s: still in the way after the patience; going on stop-and-go", a.assignment_id)
                 break
         if remaining:

@@ -22,7 +22,7 @@ import numpy as np
 from agents.node import AgentContext
 from agents.pilot import Pilot, legs_along
 from agents.planners.astar import PathPlanner
-from agents.planners.deconflict import DeconflictConfig, blockers, conflicts_in_time, patience_for
+from agents.planners.deconflict import DeconflictConfig, blockers, conflicts_in_time, goes_first, patience_for
 from agents.trajectory import Run, planned_path
 from protocol.geometry import OrientedBox, link_open, segment_blocked
 from protocol.messages import NO_PLAN, PlannedPath, TrafficEntry
@@ -57,6 +57,7 @@ class TrafficAwareFlight:
         self.waits = 0
         self.detours = 0
         self._gave_up: tuple[np.ndarray, float] | None = None  # where and when the patience last ran out
+        self._went_first = False  # the last wait ended early: the drones in the way were waiting for us
 
     def in_way(self, a: np.ndarray, b: np.ndarray, yield_to_all: bool = False) -> list[TrafficEntry]:
         now = self.ctx.clock.now_s()
@@ -129,14 +130,17 @@ class TrafficAwareFlight:
         while i < len(legs):
             leg = legs[i]
             start = leg.sample(0.0)
-            blocked = self.wait_for_way(start.p_W, leg.end_W, start.yaw_rad, on_tick)
+            blocked = self.wait_for_way(start.p_W, leg.end_W, start.yaw_rad, on_tick, may_go_first=detour)
             if blocked and detour:
-                around = self._path_around(start.p_W, path[-1], blocked)
+                around, aside = self._path_around(start.p_W, path[-1], blocked), None
                 if around is None:
                     # Too near them to plan round (we stand in the room kept round them): out of it
                     # first, straight up or down, then round them from there.
                     aside = self._step_aside(start.p_W, start.yaw_rad, blocked, on_tick)
                     around = self._path_around(aside, path[-1], blocked) if aside is not None else None
+                if around is None and aside is None and self._went_first:
+                    # We stopped waiting to go first, but there is no way round: wait after all.
+                    blocked = self.wait_for_way(start.p_W, leg.end_W, start.yaw_rad, on_tick)
                 if around is not None:
                     self.detours += 1
                     log.info("flying round %s", ", ".join(e.drone_id for e in blocked))
@@ -248,14 +252,17 @@ class TrafficAwareFlight:
         self.pilot.fly(leg, tick)
 
     def wait_for_way(self, a: np.ndarray, b: np.ndarray, yaw_rad: float,
-                     on_tick: Callable[[], None] | None = None) -> list[TrafficEntry]:
+                     on_tick: Callable[[], None] | None = None, may_go_first: bool = False) -> list[TrafficEntry]:
         """Hover at a while someone we owe the way is near a -> b; the drones still there after the
-        patience (empty if the way cleared)."""
-        return self._wait_while(lambda: self.in_way(a, b), a, yaw_rad, on_tick)
+        patience (empty if the way cleared). With `may_go_first` (the caller can fly round them),
+        the wait ends early once they turn out to be waiting for us and we go first (`goes_first`)."""
+        return self._wait_while(lambda: self.in_way(a, b), a, yaw_rad, on_tick, may_go_first)
 
     def _wait_while(self, blocking: Callable[[], list[TrafficEntry]], at: np.ndarray, yaw_rad: float,
-                    on_tick: Callable[[], None] | None) -> list[TrafficEntry]:
-        """Hover at `at` while `blocking()` names drones, up to the patience; those still named."""
+                    on_tick: Callable[[], None] | None, may_go_first: bool = False) -> list[TrafficEntry]:
+        """Hover at `at` while `blocking()` names drones, up to the patience; those still named.
+        While it waits, the drone's status names the drones it waits for."""
+        self._went_first = False
         t0 = self.ctx.clock.now_s()
         entries = blocking()
         if not entries:
@@ -265,9 +272,17 @@ class TrafficAwareFlight:
             return entries  # our patience with them ran out here just now: waiting again helps nobody
         self.waits += 1
         log.info("giving way to %s", ", ".join(e.drone_id for e in entries))
-        while entries and self.ctx.clock.now_s() - t0 < self.patience_s:
-            self.pilot.hold_until(at, yaw_rad, lambda: False, 0.5, on_tick)
-            entries = blocking()
+        try:
+            while entries and self.ctx.clock.now_s() - t0 < self.patience_s:
+                self.ctx.giving_way_to = tuple(sorted(e.drone_id for e in entries))
+                if may_go_first and goes_first(self.ctx.drone_id, entries, self.cfg):
+                    log.info("%s waiting for us in turn; going first", ", ".join(e.drone_id for e in entries))
+                    self._went_first = True
+                    return entries
+                self.pilot.hold_until(at, yaw_rad, lambda: False, 0.5, on_tick)
+                entries = blocking()
+        finally:
+            self.ctx.giving_way_to = ()
         if not entries:
             log.info("way clear after %.1f s", self.ctx.clock.now_s() - t0)
         else:

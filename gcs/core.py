@@ -388,7 +388,8 @@ class GcsCore:
                  and (d in heard or r.status.plan.points_W)}
         out = []
         for d in heard:
-            others = tuple(TrafficEntry(o, r.status.p_W, r.status.v_W, r.status.t_s, r.status.plan)
+            others = tuple(TrafficEntry(o, r.status.p_W, r.status.v_W, r.status.t_s, r.status.plan,
+                                        r.status.giving_way_to)
                            for o, r in sorted(known.items()) if o != d)
             out.append(Outgoing(d, keys.TRAFFIC, Traffic(t_s=now_s, drone_id=d, others=others)))
         return out

@@ -105,6 +105,9 @@ class DroneStatus:
     outbox_pending: int = field(default=0, metadata=_m(rng=_COUNT))  # [-] messages awaiting ack
     in_air: bool = False  # [-]
     plan: PlannedPath = NO_PLAN  # [-] the flight it is on, if planned ahead
+    # [-] the drones it hovers for now, waiting for them to pass (so that two drones each waiting
+    # for the other can tell, and one goes first)
+    giving_way_to: tuple[str, ...] = field(default=(), metadata=_m(max_len=32, pattern=DRONE_ID_PATTERN))
 
 
 @dataclass(frozen=True, slots=True)
@@ -241,6 +244,7 @@ class TrafficEntry:
     v_W: Vec3 = field(metadata=_m(rng=_VEL_M_S))  # [m/s] [frame ENU]
     t_s: float = field(metadata=_m(rng=_T_S))  # [s] time of that status
     plan: PlannedPath = NO_PLAN  # [-] its planned flight then, if any
+    giving_way_to: tuple[str, ...] = field(default=(), metadata=_m(max_len=32, pattern=DRONE_ID_PATTERN))  # [-] then
 
 
 @dataclass(frozen=True, slots=True)

@@ -61,6 +61,19 @@ def hovering(o: TrafficEntry, cfg: DeconflictConfig) -> bool:
     return float(np.linalg.norm(o.v_W)) < cfg.hover_speed_m_s
 
 
+def waiting_for(me: str, other: TrafficEntry, cfg: DeconflictConfig) -> bool:
+    """Whether `other` hovers waiting for `me` to pass."""
+    return hovering(other, cfg) and me in other.giving_way_to
+
+
+def goes_first(me: str, waited_for: list[TrafficEntry], cfg: DeconflictConfig = DeconflictConfig()) -> bool:
+    """Whether `me`, hovering for the drones `waited_for`, should stop waiting now: each of them
+    hovers waiting for us in turn (everyone gives way to a hovering drone, so each waits for the
+    other), and we come first in the team's order (the smaller id, as moving drones are given way
+    to). The other one goes on waiting, and gives way to us once we move."""
+    return bool(waited_for) and all(waiting_for(me, o, cfg) and me < o.drone_id for o in waited_for)
+
+
 def owes_way(me: str, other: TrafficEntry, cfg: DeconflictConfig) -> bool:
     """Whether `me` must give way to `other`."""
     return hovering(other, cfg) or other.drone_id < me

@@ -1,7 +1,9 @@
 """Who gives way to whom, and which drones stand in a leg's way."""
+import dataclasses
+
 import numpy as np
 
-from agents.planners.deconflict import (DeconflictConfig, blockers, conflicts_in_time, current, owes_way,
+from agents.planners.deconflict import (DeconflictConfig, blockers, conflicts_in_time, current, goes_first, owes_way,
                                        patience_for, plan_at, plan_lateness, plan_times, point_segment_distance,
                                        predicted)
 from protocol.messages import PlannedPath, TrafficEntry
@@ -155,3 +157,16 @@ def test_a_hovering_drone_is_taken_to_stay_put_however_its_plan_goes_on():
     assert blockers("photographer-3", a, b, [moving], 13.0) == [moving]
     # and before setting off out of comm, its plan counts even while it hovers
     assert conflicts_in_time("photographer-3", own, 0.1, [waiting], 13.0, 2.0, stale=True) == [waiting]
+
+
+def test_of_two_drones_waiting_for_each_other_the_smaller_id_goes_first():
+    waits_for_1 = TrafficEntry("photographer-3", (10.0, 2.0, 5.0), (0.0, 0.0, 0.0), 10.0, giving_way_to=("photographer-1",))
+    assert goes_first("photographer-1", [waits_for_1])
+    assert not goes_first("photographer-1", [])
+    # It waits for someone else, or moves, or has the smaller id: we go on waiting.
+    for other in (dataclasses.replace(waits_for_1, giving_way_to=("photographer-2",)),
+                  dataclasses.replace(waits_for_1, v_W=(1.0, 0.0, 0.0)),
+                  dataclasses.replace(waits_for_1, drone_id="explorer-1")):
+        assert not goes_first("photographer-1", [other])
+    # Every drone we wait for must be waiting for us.
+    assert not goes_first("photographer-1", [waits_for_1, entry("photographer-2", (12.0, 0.0, 5.0))])

@@ -14,13 +14,15 @@ from tests.agents.fakes import FakeClock, FakePilot
 
 class FakeLink:
     def __init__(self, clock: FakeClock, blocker_W: np.ndarray, gone_at_s: float,
-                 blocker_id: str = "photographer-1") -> None:
+                 blocker_id: str = "photographer-1", giving_way_to: tuple[str, ...] = ()) -> None:
         self.clock, self.blocker_W, self.gone_at_s, self.blocker_id = clock, blocker_W, gone_at_s, blocker_id
+        self.giving_way_to = giving_way_to
 
     def traffic(self, now_s: float, max_age_s: float) -> list[TrafficEntry]:
         if now_s >= self.gone_at_s:
             return []
-        return [TrafficEntry(drone_id=self.blocker_id, p_W=tuple(self.blocker_W), v_W=(0.0, 0.0, 0.0), t_s=now_s)]
+        return [TrafficEntry(drone_id=self.blocker_id, p_W=tuple(self.blocker_W), v_W=(0.0, 0.0, 0.0), t_s=now_s,
+                             giving_way_to=self.giving_way_to)]
 
 
 class FakeCtx:
@@ -105,3 +107,28 @@ def test_a_drone_too_near_to_plan_round_is_left_straight_up_first():
     assert max(p[2] for _, p in pilot.track) == pytest.approx(16.0, abs=0.01)
     assert min(float(np.linalg.norm(p - blocker)) for _, p in pilot.track) >= 1.0 - 1e-6  # never nearer than at the start
     assert min(float(np.linalg.norm(p - blocker)) for _, p in pilot.track if p[2] > 12.0) >= 2.0
+
+
+def test_of_two_drones_waiting_for_each_other_the_first_in_the_team_goes_at_once():
+    # As above, 1 m apart, but the other drone's status says it waits for us. photographer-1 (the
+    # smaller id) stops waiting at once, climbs and flies round; photographer-3 (the larger)
+    # waits its patience (the other one will go first). Each tells, while waiting, whom it waits for.
+    seen_waiting = {}
+    done_at = {}
+    for me, other in (("photographer-1", "photographer-3"), ("photographer-3", "photographer-1")):
+        clock = FakeClock()
+        pilot = FakePilot(clock)
+        planner = PathPlanner([], np.array([-10.0, -30.0, 0.0]), np.array([40.0, 30.0, 30.0]), margin_m=1.0,
+                              resolution_m=1.0)
+        ctx = FakeCtx(FakeLink(clock, np.array([1.0, 0.0, 10.0]), 1e9, blocker_id=other, giving_way_to=(me,)), clock,
+                      drone_id=me)
+        flight = TrafficAwareFlight(ctx, pilot, planner, 5.0, 2.0, DeconflictConfig(patience_s=4.0))
+        hold = pilot.hold_until
+        pilot.hold_until = lambda *a, **k: (seen_waiting.setdefault(me, ctx.giving_way_to), hold(*a, **k))[1]
+        flight.fly_path([np.array([0.0, 0.0, 10.0]), np.array([20.0, 0.0, 10.0])], 0.0, 0.0, publish=False)
+        assert flight.detours == 1 and ctx.giving_way_to == ()
+        climbed = [t for t, p in pilot.track if p[2] > 10.01]
+        done_at[me] = climbed[0]
+    assert done_at["photographer-1"] < 0.3  # no wait at all
+    assert done_at["photographer-3"] == pytest.approx(4.0, abs=0.6)  # its whole patience
+    assert seen_waiting == {"photographer-3": ("photographer-1",)}

@@ -299,7 +299,7 @@ def test_traffic_relays_the_others_plans_even_from_out_of_comm():
     core = make_core()
     plan = PlannedPath(t0_s=1.0, dt_s=0.5, points_W=((5.0, 0.0, 5.0), (6.0, 0.0, 5.0)))
     s = status("photographer-2", 1.0, (5.0, 0.0, 5.0), activity="to_cluster")
-    core.on_status(dataclasses.replace(s, plan=plan), 1.0)
+    core.on_status(dataclasses.replace(s, plan=plan, giving_way_to=("photographer-1",)), 1.0)
     core.on_status(status("photographer-1", 1.0, (-5.0, 0.0, 5.0)), 1.0)
     core.on_status(status("explorer-1", 1.0, activity="exploring"), 1.0)
 
@@ -308,6 +308,7 @@ def test_traffic_relays_the_others_plans_even_from_out_of_comm():
 
     others = heard_by("photographer-1", 1.0)
     assert set(others) == {"photographer-2", "explorer-1"} and others["photographer-2"].plan == plan
+    assert others["photographer-2"].giving_way_to == ("photographer-1",) and others["explorer-1"].giving_way_to == ()
     # Later photographer-2 and the explorer have gone quiet (out of comm); photographer-1 still
     # hears of photographer-2's plan, as last heard, but nothing of the explorer (no plan).
     later = 1.0 + core.cfg.comm_timeout_s + 1.0

@@ -16,7 +16,7 @@ SAMPLES = [
     VehicleState(t_s=2.0, drone_id="explorer-1", p_W=(1.0, 2.0, 3.0), v_W=(0.1, 0.0, -0.2),
                  q_BW=(1.0, 0.0, 0.0, 0.0), w_B=(0.0, 0.0, 0.5), armed=True, in_air=True),
     DroneStatus(t_s=3.0, drone_id="photographer-2", role="photographer", p_W=(0.0, 0.0, 5.0), v_W=(0, 0, 0),
-                yaw_rad=1.0, activity="idle", outbox_pending=2, in_air=True),
+                yaw_rad=1.0, activity="idle", outbox_pending=2, in_air=True, giving_way_to=("photographer-1",)),
     PoiDetections(t_s=4.0, drone_id="explorer-2", report_id="explorer-2/d0001",
                   pois=(DetectedPoi("poi-001", (1.0, 2.0, 3.0), (0.0, -1.0, 0.0), 3.5),)),
     Assignment(t_s=5.0, assignment_id="a0001-photographer-1", drone_id="photographer-1",
@@ -36,7 +36,7 @@ SAMPLES = [
     Traffic(t_s=12.0, drone_id="photographer-1",
             others=(TrafficEntry("photographer-2", (1.0, 2.0, 3.0), (0.5, 0.0, 0.0), 11.5),
                     TrafficEntry("photographer-3", (1.0, 2.0, 3.0), (0.5, 0.0, 0.0), 11.5,
-                                 PlannedPath(11.0, 0.25, ((0.9, 2.0, 3.0), (1.0, 2.0, 3.0)))))),
+                                 PlannedPath(11.0, 0.25, ((0.9, 2.0, 3.0), (1.0, 2.0, 3.0))), ("photographer-1",)))),
     AgentReady(t_s=0.0, drone_id="photographer-3", prepare_s=6.5),
 ]
 
@@ -127,3 +127,10 @@ def test_a_plan_out_of_bounds_is_refused_with_its_field_named():
                                        PlannedPath(11.0, 0.25, ((0.9, 2.0, 3.0), (1.0e6, 2.0, 3.0)))),))
     with pytest.raises(DecodeError, match=r"others\[0\].plan.points_W\[1\]"):
         decode(encode(bad))
+
+
+def test_a_bad_id_among_those_given_way_to_is_refused_with_its_field_named():
+    raw = _raw(SAMPLES[2])
+    raw["body"]["giving_way_to"] = ["photographer-1", "no such drone!"]
+    with pytest.raises(DecodeError, match=r"giving_way_to\[1\]"):
+        decode(msgpack.packb(raw))
