@@ -2,7 +2,8 @@
 
 Clusters are the fewest within the size limit, kept compact by a capacitated k-means (a greedy
 "oldest POI and its nearest neighbours" leaves far-flung leftovers for the last cluster); the
-cluster holding the oldest POI goes first, so no POI waits forever. The visiting
+cluster holding the oldest POI goes first, so no POI waits forever. Clusters too close to be
+worked on at once are merged where the size limit allows (`merge_neighbours`). The visiting
 order is an open-path travelling-salesman tour from the photographer's position: exact by
 enumeration for small clusters, nearest neighbour plus 2-opt beyond that.
 """
@@ -110,3 +111,24 @@ def centroid(points: np.ndarray) -> np.ndarray:
 
 
 
+
+
+def merge_neighbours(clusters: list[list[str]], positions: dict[str, np.ndarray], radius_m: float,
+                     max_size: int) -> list[list[str]]:
+    """Merge clusters that come within `radius_m` of each other (two photographers may not work
+    that close together, so the second would only wait for the first) while the merged cluster
+    has at most `max_size` POIs; nearest pairs first. Order kept: a merged cluster takes the
+    earlier one's place, the later one's members after its own."""
+    out = [list(c) for c in clusters]
+
+    def gap(a: list[str], b: list[str]) -> float:
+        return min(float(np.linalg.norm(np.asarray(positions[i]) - np.asarray(positions[j]))) for i in a for j in b)
+
+    while True:
+        pairs = [(gap(out[i], out[j]), i, j) for i in range(len(out)) for j in range(i + 1, len(out))
+                 if len(out[i]) + len(out[j]) <= max_size]
+        pairs = [p for p in pairs if p[0] < radius_m]
+        if not pairs:
+            return out
+        _, i, j = min(pairs)
+        out[i] += out.pop(j)

@@ -10,7 +10,9 @@ node (gcs/node.py) does the bus, the outbox and the ledger file. Rules, per the 
   the photographer, and given to the nearest available photographer (in comm and idle).
 - No POI goes out while it lies within `exclusion_radius_m` of a POI another photographer is
   working on, so two photographers never share a viewpoint's airspace; it waits out of the batch,
-  so the POIs clustered with it would have been do not wait with it.
+  so the POIs clustered with it would have been do not wait with it. For the same reason two
+  clusters of a batch that come that close are merged (up to `max_cluster_size`): one would only
+  wait for the other.
 - A POI is credited with the best quality among the photos delivered to the GCS; until one is at
   least `good_q`, it stays due (another assignment, up to `max_attempts`).
 - An assignment that is never acknowledged, or makes no progress for `assignment_timeout_s`, is
@@ -27,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from gcs.clustering import centroid, compact_clusters, nearest, open_tsp_order
+from gcs.clustering import centroid, compact_clusters, merge_neighbours, nearest, open_tsp_order
 from protocol import keys
 from protocol.errors import ConfigError
 from protocol.messages import (BATCH_CLUSTER_POIS, Ack, AssignedPoi, Assignment, AssignmentProgress, Command, DetectedPoi,
@@ -271,6 +273,8 @@ class GcsCore:
         points = np.array([p.p_W for p in pending])
         clusters = compact_clusters([p.poi_id for p in pending], points, [p.detected_s for p in pending],
                                    self._batch_cluster_size(len(pending), now_s))
+        clusters = merge_neighbours(clusters, {p.poi_id: np.asarray(p.p_W) for p in pending},
+                                    self.cfg.exclusion_radius_m, self.cfg.max_cluster_size)
         out = []
         # Once enough are pending, every cluster of the batch goes out (a partial one too) while
         # photographers are free: an idle photographer is the costliest thing in the mission.

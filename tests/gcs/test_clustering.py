@@ -1,7 +1,7 @@
 """Clustering, TSP order and nearest choice on hand-made cases."""
 import numpy as np
 
-from gcs.clustering import compact_clusters, nearest, open_tsp_order, path_length
+from gcs.clustering import compact_clusters, merge_neighbours, nearest, open_tsp_order, path_length
 
 
 def test_compact_clusters_group_neighbours_oldest_first():
@@ -61,3 +61,16 @@ def test_nearest_breaks_ties_by_id():
     cands = {"photographer-2": np.array([1.0, 0, 0]), "photographer-1": np.array([-1.0, 0, 0])}
     assert nearest(np.zeros(3), cands) == "photographer-1"
     assert nearest(np.zeros(3), {}) is None
+
+
+def test_clusters_too_close_to_work_at_once_are_merged_within_the_size_limit():
+    pos = {"a": np.array([0.0, 0, 0]), "b": np.array([4.0, 0, 0]), "c": np.array([10.0, 0, 0]),
+           "d": np.array([14.0, 0, 0]), "e": np.array([40.0, 0, 0])}
+    # {a, b} and {c, d} are 6 m apart (b to c): within 7 m, merged; {e} is 26 m from d.
+    assert merge_neighbours([["a", "b"], ["e"], ["c", "d"]], pos, 7.0, 4) == [["a", "b", "c", "d"], ["e"]]
+    # 5 m radius: 6 m apart is far enough, nothing merges.
+    assert merge_neighbours([["a", "b"], ["c", "d"]], pos, 5.0, 4) == [["a", "b"], ["c", "d"]]
+    # At most 3 per cluster: {a, b} + {c, d} would be 4; {c, d} + {e} are too far apart.
+    assert merge_neighbours([["a", "b"], ["c", "d"], ["e"]], pos, 7.0, 3) == [["a", "b"], ["c", "d"], ["e"]]
+    # Nearest pair first: {c} is 6 m from {b} and 4 m from {d}; with room for two, c joins d.
+    assert merge_neighbours([["b"], ["c"], ["d"]], pos, 7.0, 2) == [["b"], ["c", "d"]]

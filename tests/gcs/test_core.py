@@ -226,6 +226,16 @@ def test_a_poi_next_to_one_being_worked_on_holds_back_only_itself():
     assert core.pois["poi-010"].state == "pending"
 
 
+def test_two_halves_of_a_batch_too_close_to_work_at_once_go_out_as_one():
+    # Four POIs on one face, two pairs 6 m apart: clusters of N_C = 3 split them 2 + 2, and the
+    # second half would wait for the first (7 m exclusion). One cluster of 4 goes out instead.
+    core = make_core(max_cluster_size=4)
+    core.on_detections(detections(1.0, *[(f"poi-00{i}", (20.0 + x, 0, 5)) for i, x in enumerate((0, 3, 9, 12))]),
+                       1.0)
+    out = core.tick(1.0)
+    assert [sorted(p.poi_id for p in o.msg.pois) for o in out] == [["poi-000", "poi-001", "poi-002", "poi-003"]]
+
+
 def test_a_lone_poi_goes_out_after_waiting_long_enough():
     core = make_core(max_wait_s=30.0)
     core.on_detections(detections(1.0, ("poi-000", (20.0, 0, 5))), 1.0)
