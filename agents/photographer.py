@@ -160,6 +160,13 @@ class Photographer:
                                         may_go_first=True):
                 log.warning("%s: still in the way after the patience; going on stop-and-go", a.assignment_id)
                 break
+            # A drone still this near (beside our way, so not in it) would stop a new SCP flight at
+            # its first check: each try would cost a plan's compute, hovering, for nothing.
+            near = self.flight.conflicts_on_plan(here[None, :], SCP_CHECK_STEP_S, SCP_CONFLICT_RADIUS_M)
+            if near:
+                log.warning("%s: %s within %.0f m; going on stop-and-go", a.assignment_id,
+                            ", ".join(e.drone_id for e in near), SCP_CONFLICT_RADIUS_M)
+                break
         if remaining:
             self.fly_stop_and_go(run, remaining)
         elif not run.completed:  # every POI shot, but the flight home was cut short

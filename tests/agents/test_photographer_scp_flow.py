@@ -106,7 +106,12 @@ class Flight:
         self.departures.append(self.publish(legs))
         return []
 
+    stays_near = False  # after the stop, the drone stays beside us, within the radius (set by a test)
+
     def conflicts_on_plan(self, ahead, step_s, radius_m, extra_late_s=0.0):
+        if self.stays_near and self.blocked and len(ahead) == 1:  # asked about here and now
+            return [TrafficEntry(drone_id="photographer-2", p_W=tuple(ahead[0] + [0.0, 2.0, 0.0]), v_W=(0, 0, 0),
+                                 t_s=self.clock.t)]
         if self.block_when is not None and self.blocked == 0 and self.block_when(self.clock.t, ahead):
             self.blocked += 1
             return [TrafficEntry(drone_id="photographer-2", p_W=tuple(ahead[-1]), v_W=(0, 0, 0), t_s=self.clock.t)]
@@ -115,7 +120,7 @@ class Flight:
     still_in_the_way = False  # after waiting the patience (set by a test)
     stop_and_go: list | None = None  # paths flown stop-and-go, where a test allows it
 
-    def wait_for_way(self, a, b, yaw_rad, on_tick=None):
+    def wait_for_way(self, a, b, yaw_rad, on_tick=None, may_go_first=False):
         if self.still_in_the_way and self.blocked:
             return [TrafficEntry(drone_id="photographer-2", p_W=tuple(b), v_W=(0, 0, 0), t_s=self.clock.t)]
         return []
@@ -264,6 +269,17 @@ def test_a_drone_still_in_the_way_after_the_patience_is_left_to_stop_and_go():
     assert p.scp.calls == [("head", ["poi-000"]), ("onward", ["poi-001", "poi-002"])]  # no third SCP plan
     assert len(p.flight.stop_and_go) == 1 and np.allclose(p.flight.stop_and_go[0][-1], HOME)
     assert phases(p)[-1] == "completed"
+
+
+def test_a_drone_left_beside_us_within_the_conflict_radius_is_left_to_stop_and_go():
+    # Stopped on the way home for a drone that then hovers 2 m beside us, out of our way (the way
+    # is clear) but within the SCP check's 4 m: a new SCP plan would stop at once; stop-and-go.
+    p = photographer(Planning(), block_when=lambda t, ahead: ahead[0][1] < -8.0 and ahead[-1][1] < ahead[0][1])
+    p.flight.stays_near, p.flight.stop_and_go = True, []
+    p.planner = type("Straight", (), {"plan": staticmethod(lambda a, b: [np.asarray(a), np.asarray(b)])})()
+    p.execute(assignment())
+    assert p.scp.calls == [("head", ["poi-000"]), ("onward", ["poi-001", "poi-002"])]  # no third SCP plan
+    assert len(p.flight.stop_and_go) == 1 and np.allclose(p.flight.stop_and_go[0][-1], HOME)
 
 
 def test_the_end_of_phase_one_is_held_until_the_photo_is_sharp():
