@@ -259,11 +259,14 @@ def test_a_way_home_cut_short_is_flown_home_on_a_phase_three_plan():
     assert np.linalg.norm(p.pilot.last.p_W - HOME) < 1e-6
 
 
-def test_a_drone_still_in_the_way_after_the_patience_is_left_to_stop_and_go():
-    # Stopped on the way home for a drone that does not move off: after one wait it goes home on
-    # an A* path (which flies round it), not on SCP plans stopped again and again.
+def stopped_on_the_way_home_then(**traffic):
+    """Stopped on the way home for a drone that then stays (as `traffic` sets the fake): the
+    photographer goes home on one A* path (which flies round it), not on SCP plans stopped
+    again and again."""
     p = photographer(Planning(), block_when=lambda t, ahead: ahead[0][1] < -8.0 and ahead[-1][1] < ahead[0][1])
-    p.flight.still_in_the_way, p.flight.stop_and_go = True, []
+    p.flight.stop_and_go = []
+    for name, value in traffic.items():
+        setattr(p.flight, name, value)
     p.planner = type("Straight", (), {"plan": staticmethod(lambda a, b: [np.asarray(a), np.asarray(b)])})()
     p.execute(assignment())
     assert p.scp.calls == [("head", ["poi-000"]), ("onward", ["poi-001", "poi-002"])]  # no third SCP plan
@@ -271,15 +274,14 @@ def test_a_drone_still_in_the_way_after_the_patience_is_left_to_stop_and_go():
     assert phases(p)[-1] == "completed"
 
 
+def test_a_drone_still_in_the_way_after_the_patience_is_left_to_stop_and_go():
+    stopped_on_the_way_home_then(still_in_the_way=True)  # in our way after one wait
+
+
 def test_a_drone_left_beside_us_within_the_conflict_radius_is_left_to_stop_and_go():
-    # Stopped on the way home for a drone that then hovers 2 m beside us, out of our way (the way
-    # is clear) but within the SCP check's 4 m: a new SCP plan would stop at once; stop-and-go.
-    p = photographer(Planning(), block_when=lambda t, ahead: ahead[0][1] < -8.0 and ahead[-1][1] < ahead[0][1])
-    p.flight.stays_near, p.flight.stop_and_go = True, []
-    p.planner = type("Straight", (), {"plan": staticmethod(lambda a, b: [np.asarray(a), np.asarray(b)])})()
-    p.execute(assignment())
-    assert p.scp.calls == [("head", ["poi-000"]), ("onward", ["poi-001", "poi-002"])]  # no third SCP plan
-    assert len(p.flight.stop_and_go) == 1 and np.allclose(p.flight.stop_and_go[0][-1], HOME)
+    # 2 m beside us, out of our way (the way is clear) but within the SCP check's 4 m: a new SCP
+    # plan would stop at once.
+    stopped_on_the_way_home_then(stays_near=True)
 
 
 def test_the_end_of_phase_one_is_held_until_the_photo_is_sharp():
