@@ -1,11 +1,16 @@
 """SCP against the A* stop-and-go baseline on whole missions, side by side in one run.
 
-    python -m benchmarks.compare_planners [--scenarios mbs,powerline] [--pois 10] [--speed 4] [--out DIR]
+    python -m benchmarks.compare_planners [--scenarios mbs,powerline] [--pois 10] [--speed 1] [--out DIR]
 
 Runs each scenario's known-model mission once with each planner, one after the other on this
 machine, and prints per scenario: score, scoring duration, mission duration, median compute per
 assignment, collisions and minimum photographer separation for each planner, and the SCP / A*
 ratios. Missions are real process trees (`flocksight run`); the results folders stay in --out.
+
+By default in real time (speed 1), as the drones would fly: sped up, the sim clock runs on while
+the two cores plan, so each second of planning costs `speed` seconds of hovering (an SCP
+assignment takes about 1 s of compute here: 4 s of hovering at speed 4). This machine is
+CPU-bound at speed 4 anyway: the four missions take about 7 minutes either way.
 """
 from __future__ import annotations
 
@@ -47,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--scenarios", default="mbs,powerline")
     p.add_argument("--pois", default="10")
-    p.add_argument("--speed", type=float, default=4.0)
+    p.add_argument("--speed", type=float, default=1.0)
     p.add_argument("--out", default="results/compare")
     args = p.parse_args(argv)
     out = Path(args.out)
