@@ -20,7 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
-from agents.camera import Camera
+from agents.camera import GOOD_Q, Camera
 from agents.node import AgentConfig, AgentContext, agent_main, known_boxes, planning_bounds
 from agents.pilot import Pilot, legs_along
 from agents.planners.astar import PathPlanner, PlanningError
@@ -45,12 +45,12 @@ EPS_VEL_M_S = 0.1  # [m/s] and this slow (paper: eps_vel)
 SETTLE_TIMEOUT_S = 8.0  # [s] capture anyway after hovering this long
 CAPTURES_PER_POI = 3  # [-] shots per viewpoint, the best one counts
 CAPTURE_SPACING_S = 0.3  # [s]
-SCP_CAPTURE_HOLD_S = 0.6  # [s] pause at each planned capture (stretched while its photo is not sharp)
+SCP_CAPTURE_HOLD_S = 1.2  # [s] pause at each planned capture
 SCP_ATTEMPTS = 5  # [-] SCP plans per assignment (a flight stopped for another drone is re-planned)
-SCP_SHOT_OFFSETS_S = (0.0, 0.2, 0.4)  # [s] shots from the start of each pause (then one per stretch)
-SCP_STAY_STEP_S = 0.2  # [s] a pause without a sharp photo yet is stretched by this much, with a shot...
+SCP_SHOT_OFFSETS_S = (0.0, 0.4, 0.6, 0.8, 1.0, 1.2)  # [s] shots from the start of each pause
+SCP_STAY_STEP_S = 0.2  # [s] a pause without a good photo yet is stretched by this much, with a shot...
 SCP_STAY_MAX_S = 3.0  # [s] ...up to this much per capture
-SHARP_Q = 0.95  # [-] a capture pause lasts until a photo this good (the camera's estimate) is in
+SHARP_Q = 0.95  # [-] at the end of phase 1 (nothing to stretch there) stay for this good a photo
 BRAKE_M_S2 = 4.0  # [m/s^2] when an SCP flight stops short for another drone
 SCP_LOOKAHEAD_S = 5.0  # [s] of the plan checked for other drones in the way
 SCP_CHECK_STEP_S = 0.1  # [s] between the plan's positions compared with the others' predicted ones
@@ -262,12 +262,11 @@ class Photographer:
                     run.report("in_cluster")
                 self.camera.trigger()
                 state["next"] += 1
-            # At the end of a capture pause with no sharp photo yet (the vehicle, behind its
-            # setpoints, may still be settling or turning): stay a little longer, shooting. The
-            # pause is short (a photo is often sharp as the vehicle arrives) and as long as needed.
+            # At the end of a capture pause with no good photo yet (the vehicle, behind its
+            # setpoints, may still be settling or turning): stay a little longer, shooting.
             for end, pid in pause_ends:
                 if (end <= t < end + SCP_STAY_STEP_S and stayed[pid] < SCP_STAY_MAX_S
-                        and self.camera.best_q.get(pid, 0.0) < SHARP_Q):
+                        and self.camera.best_q.get(pid, 0.0) < GOOD_Q):
                     self.pilot.pause_leg(SCP_STAY_STEP_S)
                     state["t0"] += SCP_STAY_STEP_S
                     stayed[pid] += SCP_STAY_STEP_S

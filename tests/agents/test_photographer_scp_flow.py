@@ -294,19 +294,3 @@ def test_the_end_of_phase_one_is_held_until_the_photo_is_sharp():
     # the pause's own shots, then one more every SCP_STAY_STEP_S until a sharp one
     assert shots_at_first[0] == len(ph.SCP_SHOT_OFFSETS_S) - 1 or shots_at_first[0] == len(ph.SCP_SHOT_OFFSETS_S)
     assert shots_at_first[1] == 11
-
-
-def test_a_capture_pause_on_the_way_lasts_until_a_sharp_photo():
-    # poi-001 is shot in a pause in the middle of the plan: with its first eight shots blurred
-    # (q 0.8: good enough for the GCS to take it as done, not sharp), the pause is stretched, a
-    # shot every SCP_STAY_STEP_S, until the ninth, sharp one; with none blurred it ends on time.
-    stretched = []
-    for blurred in (0, 8):
-        p = photographer(Planning(), blurred={"poi-001": blurred})
-        p.execute(assignment())
-        at = [t for t, s in p.camera.shots if np.linalg.norm(s - VIEWS["poi-001"]) < 0.5]
-        assert p.camera.best_q["poi-001"] > ph.SHARP_Q
-        stretched.append((len(at), at[-1] - at[0]))
-    assert stretched[0][0] == len(ph.SCP_SHOT_OFFSETS_S)
-    assert stretched[1][0] == 9
-    assert abs(stretched[1][1] - (ph.SCP_CAPTURE_HOLD_S + 5 * ph.SCP_STAY_STEP_S)) < 0.11
