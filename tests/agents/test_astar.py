@@ -1,8 +1,9 @@
 """Grid A* and its path: every leg clear of the inflated boxes, even from points next to a face."""
 import numpy as np
+import pytest
 
 from agents.node import known_boxes
-from agents.planners.astar import PathPlanner, VoxelGrid, astar, shortcut
+from agents.planners.astar import PathPlanner, VoxelGrid, astar, grid_distance, shortcut
 from protocol.geometry import OrientedBox, segment_blocked
 from protocol.scenario import load_scenario
 from pathlib import Path
@@ -58,3 +59,25 @@ def test_astar_finds_the_shortest_cell_path_and_none_when_walled_in():
 def test_shortcut_keeps_only_needed_corners():
     pts = [np.array([x, 0.0, 0.0]) for x in range(6)]
     assert len(shortcut(pts, [], 1.0)) == 2
+
+
+def test_grid_distance_is_the_free_space_cell_path_length():
+    # offsets (3, 2, 1): one space diagonal, one face diagonal, one straight step
+    assert grid_distance((0, 0, 0), (3, -2, 1)) == pytest.approx(3 ** 0.5 + 2 ** 0.5 + 1.0)
+    assert grid_distance((5, 5, 5), (5, 5, 5)) == 0.0
+    assert grid_distance((0, 0, 0), (0, 4, 0)) == pytest.approx(4.0)
+    grid = VoxelGrid(np.zeros(3), 1.0, np.zeros((6, 6, 6), bool))
+    cells = astar(grid, (0, 0, 0), (5, 3, 1))
+    steps = sum(np.linalg.norm(np.subtract(b, a)) for a, b in zip(cells[:-1], cells[1:]))
+    assert steps == pytest.approx(grid_distance((0, 0, 0), (5, 3, 1)))
+
+
+def test_astar_is_still_shortest_round_a_wall():
+    # a wall at x = 3 with a gap at y = 6: the path must pass (3, 6); each half, (3, 6) in x and y,
+    # is 3 diagonal and 3 straight steps, so 6 sqrt 2 + 6 in all, nothing shorter
+    grid = VoxelGrid(np.zeros(3), 1.0, np.zeros((7, 7, 1), bool))
+    grid.occupied[3, 0:6, 0] = True
+    cells = astar(grid, (0, 0, 0), (6, 0, 0))
+    steps = sum(np.linalg.norm(np.subtract(b, a)) for a, b in zip(cells[:-1], cells[1:]))
+    assert (3, 6, 0) in cells
+    assert steps == pytest.approx(6 * 2 ** 0.5 + 6.0)

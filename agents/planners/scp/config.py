@@ -66,7 +66,11 @@ class ScpConfig:
     tol_defect: float = 5.0e-3  # [-] and the scaled full-state defect below this
     tol_slack: float = 1.0e-4  # [-] and all slack below this
     tol_time_rel: float = 3.0e-3  # [-] or, instead of the small step, the final time changed less than this
-    solver_eps: float = 1.0e-5  # [-] PIQP tolerances (residuals and duality gap, absolute and relative)
+    # [-] PIQP tolerances (residuals and duality gap, absolute and relative). Each QP is one step
+    # of an outer loop that re-linearises anyway: 1e-4 saves PIQP iterations (about 5 % of the
+    # compute) with the same flight times, defects and capture accuracy as 1e-5. (A lower w_time,
+    # 45, saved 10 % more but stopped 6 % above the analytic minimum time of tests/agents/scp.)
+    solver_eps: float = 1.0e-4
     # ---- budget and output ----
     time_budget_s: float = 3.0  # [s] compute for one assignment (all phases)
     sample_rate_hz: float = 50.0  # [Hz] output samples

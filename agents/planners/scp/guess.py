@@ -131,10 +131,16 @@ def leg_at(points_W: np.ndarray, t: np.ndarray, T: float, t_r: float, v_pk: floa
 
 
 def build_guess(legs: list[np.ndarray], yaws: list[float], yaw0: float, n_nodes: int, cfg: ScpConfig,
-                speed_frac: float = 0.9, acc_frac: float = 0.6, max_tilt_rad: float = 0.8
+                speed_frac: float = 1.0, acc_frac: float = 1.3, max_tilt_rad: float = 0.8
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Guess (X (N, 14), U (N, 7)) for legs (each a polyline from rest to rest) with the heading
-    turning from `yaw0` to `yaws[i]` over leg i; the legs share the node budget evenly."""
+    turning from `yaw0` to `yaws[i]` over leg i; the legs share the node budget evenly.
+
+    The ramps peak at `acc_frac` of the thrust's acceleration limit, so they average 0.65 of it: a
+    guess about as fast as the optimum. Over the benchmark's 42 clusters, a slower guess (peak 0.6,
+    cruise 0.9 v_max) took 33 SCP iterations per assignment against 24 and ended 3 % slower, as the
+    first steps towards the optimum, taken against a far-off linearisation, went astray; peaks of
+    1.6 and more left some phases unconverged."""
     vp = cfg.vehicle
     N = n_nodes
     n_legs = len(legs)

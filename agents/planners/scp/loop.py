@@ -280,6 +280,7 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
                          np.max(np.abs((sol.U[:, free] - U[:, free]) / sub.u_scale))))
         dt_rel = abs(float(sol.X[-1, 13] - X[-1, 13])) / max(float(X[-1, 13]), 1e-6)
         X, U = sol.X, sol.U
+        X[0] = prob.x0  # an equality the QP meets to its tolerance (1e-4): the start is where we are
         stiffen = max(1.0, stiffen / 2.0)  # relax again after accepted steps
         last_sl = sol.slack_l1
         log.append(IterLog(it, float(X[-1, 13]), step, defect_m, sol.vc_l1, sol.slack_l1, sol.solve_s, lin_s))
