@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from agents.planners.scp.config import ScpConfig
-from agents.planners.scp.model import IQ, NU, NX
+from agents.planners.scp.model import IQ, NU, NX, continuous_quaternions
 from protocol.geometry import wrap_angle
 
 
@@ -192,10 +192,7 @@ def build_guess(legs: list[np.ndarray], yaws: list[float], yaw0: float, n_nodes:
     yb = np.cross(zb, xc)
     yb /= np.linalg.norm(yb, axis=1, keepdims=True)
     xb = np.cross(yb, zb)
-    q = quat_from_rot(np.stack([xb, yb, zb], -1))
-    for k in range(1, N):
-        if np.dot(q[k], q[k - 1]) < 0:
-            q[k] = -q[k]
+    q = continuous_quaternions(quat_from_rot(np.stack([xb, yb, zb], -1)))
     # body rates from finite differences of q: w = 2 q* (x) dq/dt; moments left at zero
     dq = np.gradient(q, t, axis=0)
     w = 2 * _quat_mul(_quat_conj(q), dq)[:, 1:]

@@ -19,7 +19,7 @@ import numpy as np
 
 from agents.planners.scp.config import ScpConfig
 from agents.planners.scp.discretize import Linearization, linearize
-from agents.planners.scp.model import IP, IQ, NX
+from agents.planners.scp.model import IP, IQ, NX, continuous_quaternions
 from agents.planners.scp.problem import BoxSet, PhaseProblem, fov_rows, fov_violation_rad
 from agents.planners.scp.subproblem import X_SCALE, Dims, QpStatus, ScpSubproblem
 
@@ -194,6 +194,8 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
     free = sub.free
     X, U = np.array(X0, float), np.array(U0, float)
     X[0] = prob.x0
+    # the guess's attitudes on the start's side: the guess knows the start yaw, not its sign
+    X[:, IQ] = continuous_quaternions(X[:, IQ])
     # static parameters of this phase
     sub.set(sub.p_x0, prob.x0 / X_SCALE)
     sub.set(sub.p_Rend, prob.end.R)

@@ -217,3 +217,14 @@ def yaw_rate(q: np.ndarray, w: np.ndarray) -> np.ndarray:
     pitch = np.arcsin(np.clip(2 * (qw * qy - qz * qx), -1.0, 1.0))
     cp = np.maximum(np.cos(pitch), 1e-6)
     return (np.sin(roll) * w[..., 1] + np.cos(roll) * w[..., 2]) / cp
+
+
+def continuous_quaternions(q: np.ndarray) -> np.ndarray:
+    """The same attitudes (N, 4), each quaternion in the hemisphere of the one before it.
+
+    q and -q are one rotation but two states to the linearised dynamics: a sign change between
+    two nodes reads as a defect of norm 2, which the first SCP steps try to close."""
+    q = np.asarray(q, float)
+    d = np.einsum("ij,ij->i", q[1:], q[:-1])
+    sign = np.concatenate([[1.0], np.cumprod(np.where(d < 0.0, -1.0, 1.0))])
+    return q * sign[:, None]

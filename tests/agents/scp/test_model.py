@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from agents.planners.scp.model import (NU, NX, VehicleParams, d_rot_times, dynamics, jacobians, physical_rates,
-                                       rot, rot_t_times, yaw_rate)
+from agents.planners.scp.model import (NU, NX, VehicleParams, continuous_quaternions, d_rot_times, dynamics,
+                                       jacobians, physical_rates, rot, rot_t_times, yaw_rate)
 from protocol.geometry import quat_from_yaw, quat_to_rot, rot_z
 
 VP = VehicleParams()
@@ -83,3 +83,9 @@ def test_rotation_helpers():
 def test_yaw_rate_of_a_level_vehicle_is_body_z_rate(yaw):
     q = np.array(quat_from_yaw(yaw))
     assert yaw_rate(q[None], np.array([[0.0, 0.0, 0.8]]))[0] == pytest.approx(0.8)
+
+
+def test_continuous_quaternions_keep_each_on_the_side_of_the_one_before():
+    q = np.array([[1.0, 0, 0, 0], [-0.8, 0, 0, -0.6], [-0.6, 0, 0, -0.8], [0.6, 0, 0, 0.8]])
+    want = np.array([[1.0, 0, 0, 0], [0.8, 0, 0, 0.6], [0.6, 0, 0, 0.8], [0.6, 0, 0, 0.8]])
+    np.testing.assert_allclose(continuous_quaternions(q), want)

@@ -124,6 +124,18 @@ def test_phase_one_then_the_rest_planned_onward_from_its_end(mbs_planner):
     assert mbs_planner.plan_onward(head.p_W[-1], 0.0, [], None).status == ScpStatus.INVALID
 
 
+@pytest.mark.parametrize("yaw0", [-3.0, -2.82, 2.9])
+def test_a_start_heading_west_converges_as_fast_as_any(mbs_planner, yaw0):
+    """Headings near +-pi, where the start's quaternion and the guess's differ in sign (the same
+    attitude): until 2026-12-17 every start in (-pi, -pi/2) diverged or stalled."""
+    _, p0, req = _case(1)
+    plan = mbs_planner.plan_cluster(p0, yaw0, [req], None)
+    assert plan.status == ScpStatus.CONVERGED, plan.reason
+    assert plan.phases[0].retries == 0 and plan.iterations <= 12
+    east = mbs_planner.plan_cluster(p0, 0.0, [req], None)
+    assert plan.flight_time_s == pytest.approx(east.flight_time_s, rel=0.03)
+
+
 def test_a_viewpoint_inside_a_box_is_refused_with_a_status(mbs_planner):
     boxes, p0, req = _case(0)
     inside = PoiRequest(req.poi_id, req.poi_W, Viewpoint(req.poi_W.copy(), 0.0, 0.0))
