@@ -88,40 +88,64 @@ def grid_distance(a: tuple[int, int, int], b: tuple[int, int, int]) -> float:
 
 def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, int],
           max_expansions: int = 400_000) -> list[tuple[int, int, int]] | None:
-    """Shortest 26-connected cell path from start to goal through free cells, or None."""
-    shape = grid.occupied.shape
-    occ = grid.occupied
-    g = {start: 0.0}
-    parent: dict[tuple[int, int, int], tuple[int, int, int]] = {}
-    heap = [(grid_distance(start, goal), 0.0, start)]
-    closed: set[tuple[int, int, int]] = set()
+    """Shortest 26-connected cell path from start to goal through free cells, or None.
+
+    The search runs on flat indices into the grid padded with one occupied cell all round (no
+    bounds checks, one byte lookup per neighbour): 2.5x faster than on index tuples, which cost
+    the SCP guides up to 0.7 s a path over MBS."""
+    nx, ny, nz = grid.occupied.shape
+    sy, sx = nz + 2, (ny + 2) * (nz + 2)  # flat strides of y and x in the padded grid
+    shut = bytearray(np.pad(grid.occupied, 1, constant_values=True).tobytes())  # occupied, or expanded
+
+    def flat(c: tuple[int, int, int]) -> int:
+        return (c[0] + 1) * sx + (c[1] + 1) * sy + (c[2] + 1)
+
+    if not all(0 <= c[k] < (nx, ny, nz)[k] for c in (start, goal) for k in range(3)):
+        return None  # off the grid (a flat index there would alias another cell)
+    src, dst = flat(start), flat(goal)
+    gx, gy, gz = goal[0] + 1, goal[1] + 1, goal[2] + 1
+    steps = [(dx * sx + dy * sy + dz, c) for (dx, dy, dz), c in zip(_NEIGHBOURS.tolist(), _STEP_COST.tolist())]
+
+    def h(n: int) -> float:  # grid_distance to the goal, inlined on the flat index
+        x, r = divmod(n, sx)
+        y, z = divmod(r, sy)
+        lo, mid, hi = sorted((abs(x - gx), abs(y - gy), abs(z - gz)))
+        return (_SQRT3 - _SQRT2) * lo + (_SQRT2 - 1.0) * mid + hi
+
+    shut[src] = 0  # the start is searched from even if its cell is marked
+    g = {src: 0.0}
+    parent: dict[int, int] = {}
+    heap = [(h(src), 0.0, src)]
     expansions = 0
+    pop, push = heapq.heappop, heapq.heappush
     while heap:
-        _, g_here, node = heapq.heappop(heap)
-        if node in closed:
+        _, g_here, node = pop(heap)
+        if shut[node]:
             continue
-        if node == goal:
+        if node == dst:
             path = [node]
             while node in parent:
                 node = parent[node]
                 path.append(node)
-            return path[::-1]
-        closed.add(node)
+            out = []
+            for n in reversed(path):
+                x, r = divmod(n, sx)
+                y, z = divmod(r, sy)
+                out.append((x - 1, y - 1, z - 1))
+            return out
+        shut[node] = 1
         expansions += 1
         if expansions > max_expansions:
             return None
-        x, y, z = node
-        for (dx, dy, dz), cost in zip(_NEIGHBOURS.tolist(), _STEP_COST.tolist()):
-            n = (x + dx, y + dy, z + dz)
-            if not (0 <= n[0] < shape[0] and 0 <= n[1] < shape[1] and 0 <= n[2] < shape[2]):
-                continue
-            if occ[n] or n in closed:
+        for off, cost in steps:
+            n = node + off
+            if shut[n]:
                 continue
             g_new = g_here + cost
             if g_new < g.get(n, math.inf):
                 g[n] = g_new
                 parent[n] = node
-                heapq.heappush(heap, (g_new + grid_distance(n, goal), g_new, n))
+                push(heap, (g_new + h(n), g_new, n))
     return None
 
 
