@@ -318,18 +318,10 @@ class ScpPlanner:
             return ScpPlan(ScpStatus.INVALID, problems)
         # phase 1: hover at the start -> rest at the first viewpoint, photograph it
         first = pois[0]
-        v1 = np.asarray(first.view.p_W, float)
-
-        def phase1(n: int) -> PhaseProblem:
-            cap = Capture(n - 1, first.poi_id, np.asarray(first.poi_W, float), v1, first.view.yaw_rad)
-            return PhaseProblem("to_cluster", n, rest_state(start, yaw0), cube_region(v1, cfg.eps_pos_m),
-                                (cap,), self.plan_boxes, first.view.yaw_rad)
-
-        leg = self._guide(start, v1)
+        leg = self._guide(start, np.asarray(first.view.p_W, float))
         if leg is None:
             return ScpPlan(ScpStatus.INFEASIBLE, f"to_cluster: no path from the start to the viewpoint of {first.poi_id}")
-        solved = [self.solve_phase(phase1(self._transfer_nodes(leg)), [leg], [first.view.yaw_rad], yaw0, deadline,
-                                   phase1)]
+        solved = [self._visit("to_cluster", rest_state(start, yaw0), first, leg, deadline)]
         if not solved[-1].report.collision_free:
             return self._assemble(solved)
         return self._onward(solved, self._rest_from(solved[-1]), pois[1:], home_W, antenna_W, d_comm_m, deadline)
@@ -373,13 +365,23 @@ class ScpPlanner:
             def phase2_nodes(n_total: int) -> PhaseProblem:
                 return phase2(max(cfg.nodes_per_visit + 1, (n_total - 1) // len(rest)))
 
-            longest = max(float(np.sum(np.linalg.norm(np.diff(l, axis=0), axis=1))) for l in legs)
-            n_per = cfg.nodes_per_long_visit if longest > cfg.long_visit_m else cfg.nodes_per_visit
-            solved.append(self.solve_phase(phase2(n_per), legs, [p.view.yaw_rad for p in rest],
-                                           yaw_of_quat(x_end[IQ]), deadline, phase2_nodes))
-            if not solved[-1].report.collision_free:
-                return self._assemble(solved)
-            x_end = self._rest_from(solved[-1])
+            if any(self._transfer_nodes(leg) > cfg.nodes_transfer for leg in legs):
+                # A leg as long or winding as a long transfer needs its node count (with the 11 of
+                # a long visit, such a leg over the MBS towers diverged): one phase per POI then,
+                # each ending at rest on its capture, where phase 2 slows to eps_vel anyway.
+                for p, leg in zip(rest, legs):
+                    solved.append(self._visit("in_cluster", x_end, p, leg, deadline))
+                    if not solved[-1].report.collision_free:
+                        return self._assemble(solved)
+                    x_end = self._rest_from(solved[-1])
+            else:
+                longest = max(float(np.sum(np.linalg.norm(np.diff(l, axis=0), axis=1))) for l in legs)
+                n_per = cfg.nodes_per_long_visit if longest > cfg.long_visit_m else cfg.nodes_per_visit
+                solved.append(self.solve_phase(phase2(n_per), legs, [p.view.yaw_rad for p in rest],
+                                               yaw_of_quat(x_end[IQ]), deadline, phase2_nodes))
+                if not solved[-1].report.collision_free:
+                    return self._assemble(solved)
+                x_end = self._rest_from(solved[-1])
         # phase 3: back to rest within d_COMM of the antenna (or at home)
         if home is None and (antenna_W is None or d_comm_m is None):
             return self._assemble(solved)
@@ -404,6 +406,19 @@ class ScpPlanner:
         solved.append(self.solve_phase(phase3(self._transfer_nodes(leg)), [leg], [yaw_here], yaw_here, deadline,
                                        phase3))
         return self._assemble(solved)
+
+    def _visit(self, name: str, x0: np.ndarray, poi: PoiRequest, leg: np.ndarray, deadline: float) -> PhaseOutcome:
+        """One phase from rest at x0 along the guiding `leg` to rest at the viewpoint of `poi`, its
+        capture on the last node (phase 1, or one POI of phase 2): more nodes for a long leg."""
+        view = np.asarray(poi.view.p_W, float)
+
+        def visit(n: int) -> PhaseProblem:
+            cap = Capture(n - 1, poi.poi_id, np.asarray(poi.poi_W, float), view, poi.view.yaw_rad)
+            return PhaseProblem(name, n, x0, cube_region(view, self.cfg.eps_pos_m), (cap,), self.plan_boxes,
+                                poi.view.yaw_rad)
+
+        return self.solve_phase(visit(self._transfer_nodes(leg)), [leg], [poi.view.yaw_rad], yaw_of_quat(x0[IQ]),
+                                deadline, visit)
 
     @staticmethod
     def _rest_from(s: PhaseOutcome) -> np.ndarray:

@@ -8,10 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from agents.node import known_boxes, planning_bounds
 from agents.planners.scp import PoiRequest, ScpConfig, ScpPlanner, ScpStatus
 from agents.planners.scp.problem import fov_violation_rad
 from agents.planners.viewpoints import Viewpoint
 from protocol.geometry import OrientedBox, quat_from_yaw
+from protocol.scenario import load_scenario
 
 CASES = json.loads((Path(__file__).parent / "data" / "phase1_cases.json").read_text())
 ROOT = Path(__file__).resolve().parents[3]
@@ -134,6 +136,26 @@ def test_a_start_heading_west_converges_as_fast_as_any(mbs_planner, yaw0):
     assert plan.phases[0].retries == 0 and plan.iterations <= 12
     east = mbs_planner.plan_cluster(p0, 0.0, [req], None)
     assert plan.flight_time_s == pytest.approx(east.flight_time_s, rel=0.03)
+
+
+def test_a_winding_leg_in_the_cluster_gets_a_phase_of_its_own():
+    """MBS-50's second benchmark cluster: from a viewpoint on the west tower over the deck to one
+    on the east tower, a leg that winds like a long transfer; as one 12-node phase 2 it diverged."""
+    scenario = load_scenario(ROOT / "deploy" / "scenarios" / "mbs.json")
+    lo, hi = planning_bounds(scenario)
+    planner = ScpPlanner(known_boxes(scenario), ScpConfig(), lo_W=lo, hi_W=hi)
+    planner.warm_up(2)
+    pois = [PoiRequest("poi-001", np.array([9.4, 11.84, 35.818]),
+                       Viewpoint(np.array([6.968, 2.657, 35.818]), 1.3119, 9.5)),
+            PoiRequest("poi-049", np.array([62.091, -10.292, 49.4]),
+                       Viewpoint(np.array([58.179, -2.268, 46.151]), -1.1171, 9.5))]
+    home = np.array([-8.927, -30.528, 6.0])
+    plan = planner.plan_cluster(home, 0.0, pois, home, np.asarray(scenario.antenna_W), scenario.comm.d_comm_m)
+    assert plan.ok, plan.reason
+    assert [p.name for p in plan.phases] == ["to_cluster", "in_cluster", "return"]
+    assert plan.phases[1].n_nodes == ScpConfig().nodes_transfer_long
+    assert [c.poi_id for c in plan.captures] == ["poi-001", "poi-049"]
+    assert plan.capture_violation_m == 0.0 and plan.capture_violation_fov_rad == 0.0
 
 
 def test_a_viewpoint_inside_a_box_is_refused_with_a_status(mbs_planner):
