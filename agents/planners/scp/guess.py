@@ -16,6 +16,8 @@ from agents.planners.scp.config import ScpConfig
 from agents.planners.scp.model import IQ, NU, NX, continuous_quaternions
 from protocol.geometry import wrap_angle
 
+_MIN_UP_THRUST_G = 0.3  # [g] least upward thrust of the guess's attitude (body z never below level)
+
 
 def quat_from_rot(R: np.ndarray) -> np.ndarray:
     """Quaternions [w, x, y, z] (n, 4) of rotation matrices (n, 3, 3) (Shepperd's method)."""
@@ -182,6 +184,9 @@ def build_guess(legs: list[np.ndarray], yaws: list[float], yaw0: float, n_nodes:
     acc = np.gradient(v, t, axis=0)
     acc[0] = acc[-1] = 0.0
     thrust = vp.mass_kg * (acc - vp.g_W)
+    # Ramps peaking above the limit ask a steep descent for more than free fall: keep the guess's
+    # thrust pointing up (an upside-down node is far outside where the linearisation holds).
+    thrust[:, 2] = np.maximum(thrust[:, 2], _MIN_UP_THRUST_G * vp.mass_kg * vp.gravity_m_s2)
     horiz = np.linalg.norm(thrust[:, :2], axis=1)
     cap = np.maximum(thrust[:, 2], 1e-3) * math.tan(max_tilt_rad)
     scale = np.where(horiz > cap, cap / np.maximum(horiz, 1e-9), 1.0)
