@@ -48,6 +48,10 @@ class ScpConfig:
     nodes_transfer_long: int = 20  # [-] the same when the guiding path is longer than long_transfer_m
     long_transfer_m: float = 60.0  # [m] or turns more than long_transfer_turn_rad in all
     long_transfer_turn_rad: float = 2.0  # [rad]
+    # [-] the same when the guiding path is longer than very_long_transfer_m: 20 nodes, 5 m apart
+    # round the corners of a 105 m way behind the MBS towers, diverged; 28 converge
+    nodes_transfer_very_long: int = 28
+    very_long_transfer_m: float = 90.0  # [m]
     nodes_per_visit: int = 7  # [-] node intervals per POI-to-POI leg of phase 2
     nodes_per_long_visit: int = 11  # [-] the same when a leg is longer than long_visit_m
     long_visit_m: float = 20.0  # [m] (path length of the longest leg of the phase)
@@ -77,7 +81,7 @@ class ScpConfig:
 
     def __post_init__(self) -> None:
         positive = ["thrust_max_n", "v_max_m_s", "tilt_max_rad", "eps_pos_m", "eps_vel_m_s", "half_fov_x_rad", "half_fov_y_rad",
-                    "margin_m", "clearance_m", "long_visit_m", "long_transfer_m", "long_transfer_turn_rad", "verify_step_m", "max_phase_time_s", "min_phase_time_s",
+                    "margin_m", "clearance_m", "long_visit_m", "long_transfer_m", "long_transfer_turn_rad", "very_long_transfer_m", "verify_step_m", "max_phase_time_s", "min_phase_time_s",
                     "w_time", "w_virtual", "w_slack", "tol_step", "tol_defect_m", "tol_defect", "tol_slack", "tol_time_rel",
                     "solver_eps", "time_budget_s", "sample_rate_hz"]
         for name in positive:
@@ -97,6 +101,7 @@ class ScpConfig:
         if self.clearance_m > self.margin_m:
             raise ConfigError("scp.clearance_m: must not exceed margin_m (the planned clearance)")
         for name, lo in (("boxes_per_segment", 1), ("segments_per_interval", 1), ("nodes_transfer", 4), ("nodes_transfer_long", 4),
+                         ("nodes_transfer_very_long", 4),
                          ("nodes_per_visit", 3), ("nodes_per_long_visit", 3), ("rk4_steps", 2), ("max_iter", 1), ("max_refinements", 0)):
             v = getattr(self, name)
             if not isinstance(v, int) or v < lo:

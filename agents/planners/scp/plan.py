@@ -178,7 +178,7 @@ class ScpPlanner:
         region = cube_region(np.zeros(3), cfg.eps_pos_m)
         cap = Capture(0, "", np.zeros(3), np.zeros(3), 0.0)
         shapes = []
-        for n in sorted({cfg.nodes_transfer, cfg.nodes_transfer_long}):
+        for n in sorted({cfg.nodes_transfer, cfg.nodes_transfer_long, cfg.nodes_transfer_very_long}):
             shapes += [PhaseProblem("to_cluster", n, x0, region, (replace(cap, node=n - 1),), self.plan_boxes),
                        PhaseProblem("return", n, x0, region, (), self.plan_boxes)]
         for k in range(1, max_pois):
@@ -197,6 +197,8 @@ class ScpPlanner:
         length = float(np.sum(np.linalg.norm(d, axis=1)))
         u = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
         turn = float(np.sum(np.arccos(np.clip(np.einsum("ij,ij->i", u[:-1], u[1:]), -1.0, 1.0)))) if len(u) > 1 else 0.0
+        if length > cfg.very_long_transfer_m:
+            return cfg.nodes_transfer_very_long
         long = length > cfg.long_transfer_m or turn > cfg.long_transfer_turn_rad
         return cfg.nodes_transfer_long if long else cfg.nodes_transfer
 

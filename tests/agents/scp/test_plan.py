@@ -138,13 +138,19 @@ def test_a_start_heading_west_converges_as_fast_as_any(mbs_planner, yaw0):
     assert plan.flight_time_s == pytest.approx(east.flight_time_s, rel=0.03)
 
 
-def test_a_winding_leg_in_the_cluster_gets_a_phase_of_its_own():
-    """MBS-50's second benchmark cluster: from a viewpoint on the west tower over the deck to one
-    on the east tower, a leg that winds like a long transfer; as one 12-node phase 2 it diverged."""
+@pytest.fixture(scope="module")
+def mbs_site():
     scenario = load_scenario(ROOT / "deploy" / "scenarios" / "mbs.json")
     lo, hi = planning_bounds(scenario)
     planner = ScpPlanner(known_boxes(scenario), ScpConfig(), lo_W=lo, hi_W=hi)
     planner.warm_up(2)
+    return scenario, planner
+
+
+def test_a_winding_leg_in_the_cluster_gets_a_phase_of_its_own(mbs_site):
+    """MBS-50's second benchmark cluster: from a viewpoint on the west tower over the deck to one
+    on the east tower, a leg that winds like a long transfer; as one 12-node phase 2 it diverged."""
+    scenario, planner = mbs_site
     pois = [PoiRequest("poi-001", np.array([9.4, 11.84, 35.818]),
                        Viewpoint(np.array([6.968, 2.657, 35.818]), 1.3119, 9.5)),
             PoiRequest("poi-049", np.array([62.091, -10.292, 49.4]),
@@ -153,8 +159,20 @@ def test_a_winding_leg_in_the_cluster_gets_a_phase_of_its_own():
     plan = planner.plan_cluster(home, 0.0, pois, home, np.asarray(scenario.antenna_W), scenario.comm.d_comm_m)
     assert plan.ok, plan.reason
     assert [p.name for p in plan.phases] == ["to_cluster", "in_cluster", "return"]
-    assert plan.phases[1].n_nodes == ScpConfig().nodes_transfer_long
+    assert plan.phases[1].n_nodes >= ScpConfig().nodes_transfer_long  # a transfer's count, not 12
     assert [c.poi_id for c in plan.captures] == ["poi-001", "poi-049"]
+    assert plan.capture_violation_m == 0.0 and plan.capture_violation_fov_rad == 0.0
+
+
+def test_a_very_long_way_to_the_first_viewpoint_gets_more_nodes(mbs_site):
+    """MBS-50's ninth benchmark cluster: 105 m from home round the east of the towers to the far
+    side; on the 20 nodes of a long transfer, 5 m apart round the corners, phase 1 diverged."""
+    scenario, planner = mbs_site
+    poi = PoiRequest("poi-023", np.array([37.762, 3.969, 19.879]),
+                     Viewpoint(np.array([30.222, 10.538, 19.879]), -0.7167, 10.0))
+    plan = planner.plan_cluster(np.array([-2.442, -35.212, 6.0]), 0.0, [poi], None)
+    assert plan.ok, plan.reason
+    assert plan.phases[0].n_nodes == ScpConfig().nodes_transfer_very_long
     assert plan.capture_violation_m == 0.0 and plan.capture_violation_fov_rad == 0.0
 
 
