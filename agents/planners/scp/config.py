@@ -69,7 +69,9 @@ class ScpConfig:
     tol_defect_m: float = 2.0e-3  # [m] and the position defect below this
     tol_defect: float = 5.0e-3  # [-] and the scaled full-state defect below this
     tol_slack: float = 1.0e-4  # [-] and all slack below this
-    tol_time_rel: float = 3.0e-3  # [-] or, instead of the small step, the final time changed less than this
+    # [-] or, instead of the small step, the final time changed less than this: 6e-3 against 3e-3
+    # took 12 % fewer iterations over the benchmark's 42 clusters for 0.2-0.4 % more flight time
+    tol_time_rel: float = 6.0e-3
     # [-] PIQP tolerances (residuals and duality gap, absolute and relative). Each QP is one step
     # of an outer loop that re-linearises anyway: 1e-4 saves PIQP iterations (about 5 % of the
     # compute) with the same flight times, defects and capture accuracy as 1e-5. (A lower w_time,
