@@ -188,7 +188,7 @@ def build_guess(legs: list[np.ndarray], yaws: list[float], yaw0: float, n_nodes:
     # thrust pointing up (an upside-down node is far outside where the linearisation holds).
     thrust[:, 2] = np.maximum(thrust[:, 2], _MIN_UP_THRUST_G * vp.mass_kg * vp.gravity_m_s2)
     horiz = np.linalg.norm(thrust[:, :2], axis=1)
-    cap = np.maximum(thrust[:, 2], 1e-3) * math.tan(max_tilt_rad)
+    cap = thrust[:, 2] * math.tan(max_tilt_rad)
     scale = np.where(horiz > cap, cap / np.maximum(horiz, 1e-9), 1.0)
     thrust[:, :2] *= scale[:, None]
     fz = np.linalg.norm(thrust, axis=1)
