@@ -219,16 +219,35 @@ class Launcher:
 
 def read_json(path: Path) -> dict:
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):  # missing, not UTF-8, not JSON
         return {}
+    return data if isinstance(data, dict) else {}
+
+
+def read_world_report(path: Path) -> tuple[dict | None, str]:
+    """(the world's report, "") or (None, one line saying why it cannot be used)."""
+    try:
+        report = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return None, f"world report missing: {path}"
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        return None, f"world report unreadable: {path} ({type(exc).__name__})"
+    if not isinstance(report, dict) or not isinstance(report.get("collisions"), list):
+        return None, f"world report unreadable: {path} (no list of collisions)"
+    return report, ""
 
 
 def summarize(cfg: MissionConfig, run_id: str, exit_codes: dict[str, int | None], wall_s: float,
               error: str = "") -> dict:
-    """summary.json from the GCS ledger (what was delivered) and the world report (what happened)."""
+    """summary.json from the GCS ledger (what was delivered) and the world report (what happened).
+
+    Without a usable world report nothing is known of collisions and separation: those figures are
+    None (never 0) and `error` says why, so the run fails."""
     ledger = read_json(cfg.out_dir / "gcs_ledger.json")
-    world = read_json(cfg.out_dir / "world_report.json")
+    report, problem = read_world_report(cfg.out_dir / "world_report.json")
+    world = report or {}
+    error = "; ".join(e for e in (error, problem) if e)
     truth = cfg.scenario.pois(cfg.poi_set)
     credited = {p["poi_id"]: p for p in ledger.get("pois", [])}
     pois = []
@@ -265,8 +284,8 @@ def summarize(cfg: MissionConfig, run_id: str, exit_codes: dict[str, int | None]
         # Mission: first take-off -> the last drone home, explorers included.
         "scoring_duration_s": (last_photo - first_det) if first_det is not None and last_photo is not None else None,
         "mission_duration_s": (last_ret - first_to) if first_to is not None and last_ret is not None else None,
-        "collisions": len(world.get("collisions", [])),
-        "collision_events": world.get("collisions", []),
+        "collisions": None if report is None else len(report["collisions"]),
+        "collision_events": None if report is None else report["collisions"],
         "min_separation_m": world.get("min_separation_m"),
         "min_photographer_separation_m": world.get("min_photographer_separation_m"),
         "mean_separation_m": sum(means) / len(means) if means else None,
@@ -274,7 +293,7 @@ def summarize(cfg: MissionConfig, run_id: str, exit_codes: dict[str, int | None]
         "assignments": len(assignments),
         "assignments_failed": sum(1 for a in assignments if a.get("state") == "failed"),
         "per_drone": per_drone,
-        "photos_taken": world.get("photos_taken", 0),
+        "photos_taken": world.get("photos_taken"),
         "end_reason": ledger.get("end_reason", ""),
         "error": error,
         "wall_time_s": round(wall_s, 1),
@@ -291,14 +310,16 @@ def print_summary(summary: dict) -> None:
     print(f"  score               {summary['score']:.3f}  ({summary['pois_credited']}/{summary['pois_total']} POIs credited)")
     print(f"  scoring duration    {fmt(summary['scoring_duration_s'], ' s')}")
     print(f"  mission duration    {fmt(summary['mission_duration_s'], ' s')}")
-    print(f"  collisions          {summary['collisions']}")
+    print(f"  collisions          {'unknown' if summary['collisions'] is None else summary['collisions']}")
     print(f"  min separation      {fmt(summary['min_separation_m'], ' m')} (photographers "
           f"{fmt(summary['min_photographer_separation_m'], ' m')})")
     compute = summary["compute_per_assignment_s"]
     print(f"  assignments         {summary['assignments']} ({summary['assignments_failed']} failed), planner "
           f"{summary['planner']}, compute per assignment "
           f"{'n/a' if not compute else f'median {sorted(compute)[len(compute) // 2]:.3f} s'}")
-    print(f"  ended because       {summary['end_reason'] or summary['error'] or 'n/a'}")
+    print(f"  ended because       {summary['end_reason'] or 'n/a'}")
+    if summary["error"]:
+        print(f"  error               {summary['error']}")
     bad = {k: v for k, v in summary["exit_codes"].items() if v not in (0, None)}
     print(f"  processes           {len(summary['exit_codes'])} started, "
           f"{'all exited cleanly' if not bad else 'non-zero exits: ' + ', '.join(f'{k}={v}' for k, v in bad.items())}")
@@ -341,7 +362,7 @@ def run_mission(cfg: MissionConfig) -> int:
     except Exception as exc:  # plots are a convenience: a failure must not cost the summary
         print(f"flocksight run: warning: plots not written: {exc}", file=sys.stderr)
     print_summary(summary)
-    if error:
-        print(f"flocksight run: error: {error}", file=sys.stderr)
+    if summary["error"]:  # the run's own, or a world report that could not be read
+        print(f"flocksight run: error: {summary['error']}", file=sys.stderr)
         return 1
     return 0
