@@ -18,7 +18,7 @@ from typing import Sequence
 from gcs.core import GcsConfig, GcsCore, Outgoing, Site
 from protocol import keys
 from protocol.bus import Bus, BusConfig, open_bus
-from protocol.errors import ConfigError
+from protocol.errors import ConfigError, DecodeError
 from protocol.keys import RunNamespace
 from protocol.messages import Ack, AssignmentProgress, DroneStatus, PhotoRecord, PoiDetections
 from protocol.outbox import Outbox
@@ -56,7 +56,9 @@ class GcsNode:
         for key, msg in self._inbox.drain():
             parts = keys.split_link_key(self.bus.ns, key)
             if parts is None or parts[1] != msg.drone_id:
-                log.warning("ignored %s on %s: sender id does not match the key", type(msg).__name__, key)
+                # A drone speaks only for itself: the relay gated this key on that drone's link.
+                self.bus.note_reject(key, DecodeError(
+                    "sender_mismatch", f"{type(msg).__name__} claims drone {msg.drone_id!r}"))
                 continue
             if isinstance(msg, DroneStatus):
                 self.core.on_status(msg, now_s)

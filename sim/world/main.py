@@ -21,6 +21,7 @@ from protocol import keys
 from protocol.bus import Bus, BusConfig, open_bus
 from protocol.camera import EXPLORER_CAMERA, CameraModel
 from protocol.clock import SimClock
+from protocol.errors import DecodeError
 from protocol.keys import RunNamespace
 from protocol.messages import CaptureRequest, ClockInfo, DetectedPoi, PhotoPoi, PhotoRecord, PoiDetections, VehicleState
 from protocol.runtime import (CLOCK, OneLineArgumentParser, add_common_args, positive_float_arg, run_main,
@@ -65,8 +66,9 @@ class World:
     def step(self, wall_s: float) -> None:
         now_s = self.clock.now_s()
         for key, state in self._truth.drain():
-            if keys.last_segment(key) != state.drone_id:
-                continue  # a state published under another drone's key is not trusted
+            if keys.last_segment(key) != state.drone_id:  # a state under another drone's key is not trusted
+                self.bus.note_reject(key, DecodeError("sender_mismatch", f"state claims drone {state.drone_id!r}"))
+                continue
             self.states[state.drone_id] = (state, wall_s)
             self.flights.update(state)
             self.recorder.state(state)
@@ -84,6 +86,7 @@ class World:
                 self._detect(drone_id, state, now_s)
         for key, req in self._captures.drain():
             if keys.last_segment(key.rsplit("/", 1)[0]) != req.drone_id:
+                self.bus.note_reject(key, DecodeError("sender_mismatch", f"capture claims drone {req.drone_id!r}"))
                 continue
             self._capture(req, fresh.get(req.drone_id), now_s)
 
