@@ -98,6 +98,7 @@ class PoiRecord:
     detected_s: float
     reported_by: str
     registered_s: float = 0.0  # [s] when the GCS heard of it
+    reported: bool = True  # an explorer's report has given its side (False: known from a photo only)
     state: str = "pending"  # pending | assigned | credited | given_up | photographed (not yet reported)
     attempts: int = 0
     best_q: float = 0.0
@@ -199,7 +200,7 @@ class GcsCore:
             if rec is None:  # photographed before any explorer reported it: it counts, though its
                 # side is unknown until a report comes, so it cannot be sent out before that
                 rec = self.pois[shown.poi_id] = PoiRecord(shown.poi_id, msg.p_W, (0.0, 0.0, 1.0), msg.t_s,
-                                                          msg.drone_id, state="photographed")
+                                                          msg.drone_id, state="photographed", reported=False)
             if msg.photo_id not in rec.photos:
                 rec.photos.append(msg.photo_id)
             if shown.q > rec.best_q:
@@ -447,7 +448,8 @@ class GcsCore:
 
     def _register(self, poi: DetectedPoi, drone_id: str, now_s: float) -> bool:
         rec = self.pois.get(poi.poi_id)
-        if rec is not None and rec.state != "photographed":
+        # Test `reported`, not the state: a good photo turns a photo-only POI "credited" before its report.
+        if rec is not None and rec.reported:
             # Heard of already, but this drone may have seen it first and come into comm later:
             # the scoring clock starts at the earliest sighting, not at the first report to arrive.
             rec.detected_s = min(rec.detected_s, poi.t_detected_s)

@@ -101,6 +101,18 @@ def test_best_delivered_quality_is_credited_and_photos_are_acked():
     assert core.pois["poi-009"].state == "pending" and core.pois["poi-009"].best_q == 0.5
 
 
+def test_a_report_after_a_good_photo_still_registers_the_poi_and_its_side():
+    core = make_core()
+    core.on_photo(photo("photographer-1", [("poi-007", 0.9)], 3.0, "photographer-1/p0001"), 3.0)
+    assert core.pois["poi-007"].state == "credited" and core.pois["poi-007"].reported_by == "photographer-1"
+    core.on_detections(detections(4.0, ("poi-007", (30.0, 0, 5)), seen_s=2.0), 4.0)
+    rec = core.pois["poi-007"]
+    assert rec.reported_by == "explorer-1" and rec.n_W == (1.0, 0.0, 0.0) and rec.p_W == (30.0, 0, 5)
+    assert rec.state == "credited" and rec.best_q == 0.9 and rec.photos == ["photographer-1/p0001"]
+    assert rec.detected_s == 2.0
+    assert [e["poi_id"] for e in core.events if e["event"] == "poi_detected"] == ["poi-007"]
+
+
 def test_a_poor_photo_counts_but_the_poi_goes_out_again():
     core = make_core()
     core.on_detections(detections(1.0, ("poi-000", (20.0, 0, 5))), 1.0)
