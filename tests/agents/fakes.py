@@ -1,8 +1,26 @@
-"""Fakes shared by the agents' flight tests: a sim clock the tests move by hand, and a pilot that
-puts the vehicle exactly on each setpoint as that clock advances."""
-import numpy as np
+"""Fakes shared by the agents' tests: a sim clock the tests move by hand, a pilot that puts the
+vehicle exactly on each setpoint as that clock advances, a vehicle that is wherever that pilot put
+it, an in-memory bus (encoding and decoding every message, as the real one does), a world camera
+answering on that bus, and an AgentContext built of them."""
+from __future__ import annotations
 
+import collections
+import threading
+from typing import Any, Callable
+
+import numpy as np
+import zenoh
+
+from agents.link import GcsLink
+from agents.node import AgentConfig, AgentContext
 from agents.trajectory import Setpoint
+from protocol import keys
+from protocol.codec import decode, encode
+from protocol.errors import DecodeError
+from protocol.geometry import quat_from_yaw
+from protocol.keys import RunNamespace
+from protocol.messages import CaptureRequest, PhotoPoi, PhotoRecord
+from protocol.scenario import load_scenario
 
 DT_S = 0.05  # [s] sim time per setpoint
 
@@ -10,26 +28,42 @@ DT_S = 0.05  # [s] sim time per setpoint
 class FakeClock:
     def __init__(self) -> None:
         self.t = 0.0
+        self.speed = 1.0
 
     def now_s(self) -> float:
         return self.t
 
 
 class FakePilot:
-    """Puts the vehicle exactly on each setpoint as sim time advances; records where it went."""
+    """Puts the vehicle exactly on each setpoint as sim time advances; records where it went
+    (`track`) and how fast its setpoints asked it to go (`speeds`)."""
 
-    def __init__(self, clock: FakeClock) -> None:
+    def __init__(self, clock: FakeClock, start_W=(0.0, 0.0, 10.0)) -> None:
         self.clock = clock
-        self.last = Setpoint(np.array([0.0, 0.0, 10.0]), np.zeros(3), np.zeros(3), 0.0, 0.0)
+        self.last = Setpoint(np.asarray(start_W, float), np.zeros(3), np.zeros(3), 0.0, 0.0)
         self.track: list[tuple[float, np.ndarray]] = []
+        self.speeds: list[tuple[float, float]] = []
+        self.streaming = False  # between start() and halt()
+        self.on_step: Callable[[], None] | None = None  # what else runs as sim time advances (a test's world)
         self._hold: np.ndarray | None = None
 
     def _step(self, sp: Setpoint, on_tick) -> None:
         self.clock.t += DT_S
         self.last = sp
         self.track.append((self.clock.t, sp.p_W.copy()))
+        self.speeds.append((self.clock.t, float(np.linalg.norm(sp.v_W))))
+        if self.on_step is not None:
+            self.on_step()
         if on_tick is not None:
             on_tick()
+
+    def start(self, p_W, yaw_rad) -> None:
+        self.streaming = True
+        self.hover(p_W, yaw_rad)
+        self._hold = None
+
+    def halt(self) -> None:
+        self.streaming = False
 
     def fly(self, leg, on_tick=None) -> None:
         t0 = self.clock.t
@@ -54,3 +88,165 @@ class FakePilot:
 
     def settled_at(self, p_W, pos_tol_m, speed_tol_m_s) -> bool:
         return True
+
+
+class FakeVehicle:
+    """The vehicle facade: wherever the pilot's last setpoint put it; records the flight commands."""
+
+    def __init__(self, pilot: FakePilot) -> None:
+        self.pilot = pilot
+        self.in_air = False
+        self.calls: list[str] = []
+
+    @property
+    def position_W(self) -> np.ndarray:
+        return self.pilot.last.p_W
+
+    @property
+    def velocity_W(self) -> np.ndarray:
+        return self.pilot.last.v_W
+
+    @property
+    def q_BW(self) -> tuple[float, float, float, float]:
+        return quat_from_yaw(self.pilot.last.yaw_rad)
+
+    def _put(self, z_m: float) -> None:
+        p = self.pilot.last.p_W.copy()
+        p[2] = z_m
+        self.pilot.last = Setpoint(p, np.zeros(3), np.zeros(3), self.pilot.last.yaw_rad, 0.0)
+
+    def wait_healthy(self, timeout_s: float) -> None:
+        self.calls.append("wait_healthy")
+
+    def arm(self) -> None:
+        self.calls.append("arm")
+
+    def take_off(self, altitude_m: float) -> None:
+        self.calls.append("take_off")
+        self.in_air = True
+        self._put(altitude_m)
+
+    def offboard_start(self, setpoint=None) -> None:
+        self.calls.append("offboard_start")
+
+    def offboard_stop(self) -> None:
+        self.calls.append("offboard_stop")
+
+    def land(self) -> None:
+        self.calls.append("land")
+        self._put(0.0)
+
+    def wait_landed(self, timeout_s: float) -> None:
+        self.calls.append("wait_landed")
+        self.in_air = False
+
+
+class _FakeInbox:
+    def __init__(self, bus: "FakeBus", key_expr: str, expected, capacity: int) -> None:
+        self.key_expr, self._bus, self._expected = zenoh.KeyExpr(key_expr), bus, expected
+        self._queue: collections.deque[tuple[str, bytes]] = collections.deque(maxlen=capacity)  # a ring
+
+    def drain(self, max_items: int = 10_000) -> list[tuple[str, Any]]:
+        self._bus.deliver_due()
+        out = []
+        with self._bus.lock:
+            while self._queue and len(out) < max_items:
+                key, payload = self._queue.popleft()
+                try:
+                    out.append((key, decode(payload, self._expected)))
+                except DecodeError as err:
+                    self._bus.rejected.append((key, err.reason))
+        return out
+
+
+class FakeBus:
+    """The bus in memory: every message is encoded on publish and decoded by each subscriber whose
+    key expression matches, as over Zenoh. `published` lists everything sent, in order. With
+    `uplink_open` False, what a drone sends on its `up/` keys is lost (as the relay drops it out of
+    comm); `at(t_s, key, msg)` publishes a message once the clock reaches t_s; `answer(key_expr, fn)`
+    publishes fn(key, msg)'s messages in reply to each message sent on matching keys."""
+
+    def __init__(self, clock: FakeClock | None = None, run: str = "t0") -> None:
+        self.ns = RunNamespace(run)
+        self.clock = clock
+        self.lock = threading.RLock()
+        self.published: list[tuple[str, Any]] = []
+        self.lost: list[tuple[str, Any]] = []
+        self.rejected: list[tuple[str, str]] = []
+        self.uplink_open = True
+        self._inboxes: list[_FakeInbox] = []
+        self._scheduled: list[tuple[float, str, Any]] = []
+        self._answers: list[tuple[zenoh.KeyExpr, Callable[[str, Any], list[tuple[str, Any]]]]] = []
+
+    def subscribe(self, key_expr: str, expected, capacity: int = 256) -> _FakeInbox:
+        inbox = _FakeInbox(self, key_expr, expected, capacity)
+        self._inboxes.append(inbox)
+        return inbox
+
+    def publish(self, key: str, msg: Any) -> None:
+        payload = encode(msg)
+        with self.lock:
+            if not self.uplink_open and "/up/" in key:
+                self.lost.append((key, msg))
+                return
+            self.published.append((key, msg))
+            ke = zenoh.KeyExpr(key)
+            for inbox in self._inboxes:
+                if inbox.key_expr.intersects(ke):
+                    inbox._queue.append((key, payload))
+            replies = [r for expr, fn in self._answers if expr.intersects(ke) for r in fn(key, msg)]
+        for k, m in replies:
+            self.publish(k, m)
+
+    def at(self, t_s: float, key: str, msg: Any) -> None:
+        with self.lock:
+            self._scheduled.append((t_s, key, msg))
+
+    def answer(self, key_expr: str, fn: Callable[[str, Any], list[tuple[str, Any]]]) -> None:
+        with self.lock:
+            self._answers.append((zenoh.KeyExpr(key_expr), fn))
+
+    def deliver_due(self) -> None:
+        if self.clock is None:
+            return
+        with self.lock:
+            due = [s for s in self._scheduled if s[0] <= self.clock.now_s()]
+            self._scheduled = [s for s in self._scheduled if s[0] > self.clock.now_s()]
+        for _t, key, msg in sorted(due, key=lambda s: s[0]):
+            self.publish(key, msg)
+
+    def sent(self, key: str) -> list[Any]:
+        """The messages published on exactly this key, in order."""
+        with self.lock:
+            return [m for k, m in self.published if k == key]
+
+
+def answer_photos(bus: FakeBus, vehicle: FakeVehicle, views: dict[str, np.ndarray], q: float = 0.99) -> None:
+    """The world's camera for one photographer: each CaptureRequest is answered with a photo of
+    the vehicle's pose showing (at quality q) every POI whose viewpoint (`views`) it is within 0.5 m of."""
+
+    def photo(_key: str, req: CaptureRequest) -> list[tuple[str, PhotoRecord]]:
+        p = np.asarray(vehicle.position_W, float)
+        shown = tuple(PhotoPoi(pid, q, 1.0, 1.0, 1.0, float(np.linalg.norm(p - v)))
+                      for pid, v in views.items() if np.linalg.norm(p - np.asarray(v)) <= 0.5)
+        return [(keys.camera_photo(bus.ns, req.drone_id),
+                 PhotoRecord(t_s=req.t_s, drone_id=req.drone_id, photo_id=req.photo_id,
+                             p_W=tuple(float(x) for x in p), v_W=tuple(float(x) for x in vehicle.velocity_W),
+                             q_BW=vehicle.q_BW, pois=shown))]
+
+    bus.answer(keys.camera_capture(bus.ns, "*"), photo)
+
+
+def agent_context(drone_id: str, scenario_path: str, start_W=None, planner: str = "scp") -> AgentContext:
+    """A real AgentContext (and GcsLink, not started: a test steps it) over the fakes above: the
+    drone starts at `start_W` (default: its scenario start), the clock at 0."""
+    scenario = load_scenario(scenario_path)
+    clock = FakeClock()
+    pilot = FakePilot(clock, scenario.drone(drone_id).start_W if start_W is None else start_W)
+    bus = FakeBus(clock)
+    cfg = AgentConfig(run=bus.ns.run, router="tcp/127.0.0.1:7447", drone_id=drone_id, mavlink_port=14540,
+                      scenario_path=str(scenario_path), team=tuple(d.drone_id for d in scenario.drones),
+                      planner=planner)
+    ctx = AgentContext(cfg, scenario, bus, clock, FakeVehicle(pilot), link=None, stop=threading.Event())  # type: ignore[arg-type]
+    ctx.link = GcsLink(bus, drone_id, clock, ctx.status)
+    return ctx
