@@ -146,5 +146,6 @@ def test_on_its_ring_it_keeps_clear_of_a_drone_the_traffic_shows_there(monkeypat
     ctx = fly(monkeypatch, traffic)
     pts = track(ctx)
     assert np.linalg.norm(ring - spot, axis=1).min() < 1.0  # the plain flight went right through it
-    assert np.linalg.norm(pts - spot, axis=1).min() >= DeconflictConfig().radius_m
+    nearest_m = float(np.linalg.norm(pts - spot, axis=1).min())
+    assert nearest_m >= DeconflictConfig().radius_m, f"came within {nearest_m:.1f} m of it"
     assert sectors_visited(pts) == set(range(36))  # and still flew the whole ring

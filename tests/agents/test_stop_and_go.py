@@ -92,6 +92,16 @@ def shots_at(p, poi_id: str) -> list[tuple[float, np.ndarray, float]]:
     return [s for s in shots(p) if np.linalg.norm(s[1] - VIEWS[poi_id]) < 0.5]
 
 
+def flown_clear(p) -> np.ndarray:
+    """The track, checked stop-and-go: never faster than cruise, and never nearer the block than
+    the planner's margin (2 m; 1.5 m on the legs joining a viewpoint to its grid)."""
+    track = np.array([w for _t, w in p.pilot.track])
+    assert max(v for _t, v in p.pilot.speeds) <= ph.CRUISE_M_S + 1e-9
+    nearest_m = float(p.boxes[0].signed_distance(track).min())  # boxes[0]: the block
+    assert nearest_m >= 1.5 - 1e-6, f"flew {nearest_m:.2f} m from the block"
+    return track
+
+
 def test_the_viewpoints_are_where_worked_out_by_hand():
     boxes = known_boxes(load_small())
     for pid, poi, n in POIS:
@@ -113,11 +123,8 @@ def test_stop_and_go_visits_each_viewpoint_in_order_shoots_at_rest_and_comes_hom
     # the slot (-4, -27.74, 6) to (0, -9.5, 5): 2 * 2 s ramping + (18.71 - 8) / 4 = 6.68 s.
     assert np.linalg.norm(VIEWS["poi-000"] - home) == pytest.approx(18.71, abs=0.01)
     assert first[0] == pytest.approx(6.68, abs=2 * 0.05)
-    # Stop-and-go: never faster than cruise, and round the block, never nearer it than the
-    # planner's margin (2 m; 1.5 m on the legs joining a viewpoint to its grid).
-    track = np.array([w for _t, w in p.pilot.track])
-    assert max(v for _t, v in p.pilot.speeds) <= ph.CRUISE_M_S + 1e-9
-    assert p.boxes[0].signed_distance(track).min() >= 1.5 - 1e-6  # the block
+    # Stop-and-go, round the block.
+    track = flown_clear(p)
     assert np.allclose(track[-1], home, atol=1e-9)
     # At rest at the end of every leg: at each viewpoint, at one corner of the block on each of the
     # three transfers (view to view and the last view home: each straight line passes within the
@@ -180,8 +187,7 @@ def test_a_failed_scp_plan_flies_the_whole_cluster_stop_and_go(plan):
     assert p.scp.calls == [("head", ["poi-000"])]  # asked once, then never again for this cluster
     for pid, _poi, _n in POIS:
         assert len(shots_at(p, pid)) == ph.CAPTURES_PER_POI, pid
-    assert max(v for _t, v in p.pilot.speeds) <= ph.CRUISE_M_S + 1e-9  # no SCP flight at all
-    assert np.allclose(p.pilot.track[-1][1], p.home)
+    assert np.allclose(flown_clear(p)[-1], p.home)  # no SCP flight at all
     assert [r.phase for r in progress(p)][-1] == "completed"
 
 

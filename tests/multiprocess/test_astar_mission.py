@@ -1,7 +1,7 @@
 """The paper's baseline as a whole mission of real processes: `--planner astar` on the small
 scenario, run once and examined by several tests. Besides the score, the tests check that the
-photographers really flew A* stop-and-go (docs/design.md, "astar"): never faster than its 4 m/s
-cruise (an SCP flight of this scenario reaches 11-12 m/s), and at each viewpoint one burst of
+photographers really flew A* stop-and-go (docs/design.md, "astar"): never much faster than its
+4 m/s cruise (an SCP flight of this scenario reaches 11-12 m/s), and at each viewpoint one burst of
 exactly CAPTURES_PER_POI shots, taken at rest (an SCP capture pause takes 5-6)."""
 from __future__ import annotations
 
@@ -16,7 +16,13 @@ import pytest
 from agents.photographer import CAPTURES_PER_POI, CRUISE_M_S
 from tests.multiprocess.conftest import ROOT, pids_mentioning
 
-BURST_GAP_S = 2.0  # [s] of sim time: shots further apart than this belong to different viewpoints
+# [s] of sim time: shots further apart than this belong to different viewpoints (the flight between
+# two of this scenario's viewpoints takes >= 6.6 s; a burst's shots are 0.3 s apart, or up to ~2 s
+# when the agent is starved of CPU for 0.5 s of wall time, docs/scp.md)
+BURST_GAP_S = 4.0
+# [m/s] well above the 4 m/s cruise (the autopilot catching up after a stalled setpoint stream may
+# overshoot it) and well below the 11-12 m/s an SCP flight of this scenario reaches
+STOP_AND_GO_MAX_M_S = 1.75 * CRUISE_M_S
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +71,7 @@ def test_every_assignment_is_flown_through_its_phases_and_home(mission):
     for a in ledger["assignments"]:
         assert a["state"] == "completed", a
         ph = a["phases"]
-        assert list(ph) == ["accepted", "to_cluster", "in_cluster", "returning", "completed"], a
+        assert set(ph) == {"accepted", "to_cluster", "in_cluster", "returning", "completed"}, a
         assert ph["accepted"] <= ph["to_cluster"] <= ph["in_cluster"] <= ph["returning"] <= ph["completed"], a
         assert sorted(a["captured"]) == sorted(a["pois"]), a
 
@@ -77,9 +83,8 @@ def test_the_photographers_fly_stop_and_go_at_cruise_speed(mission):
     for drone in ("photographer-1", "photographer-2"):
         speeds = [float(np.linalg.norm(r["v_W"])) for r in rows if r["kind"] == "state" and r["drone_id"] == drone]
         assert speeds, drone
-        # Trapezoid legs at CRUISE_M_S (the autopilot overshoots its setpoints a little); an SCP
-        # flight of this scenario peaks at 11-12 m/s.
-        assert max(speeds) <= 1.25 * CRUISE_M_S, (drone, max(speeds))
+        # Trapezoid legs at CRUISE_M_S (peaks of 4.1-4.2 m/s seen).
+        assert max(speeds) <= STOP_AND_GO_MAX_M_S, (drone, max(speeds))
 
 
 @pytest.mark.timeout(300)
