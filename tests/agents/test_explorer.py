@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,8 +19,8 @@ from protocol import keys
 from protocol.messages import Ack, AssignmentProgress, DetectedPoi, PoiDetections, Traffic, TrafficEntry
 from protocol.scenario import home_slots
 from tests.agents.fakes import DT_S, agent_context
-from tests.multiprocess.conftest import SCENARIOS
 
+SCENARIOS = Path(__file__).parents[2] / "deploy" / "scenarios"
 SMALL = str(SCENARIOS / "small.json")
 ME = "explorer-1"
 TICK_S = DT_S + 1e-9  # [s]

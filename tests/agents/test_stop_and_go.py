@@ -9,6 +9,7 @@ answers each shot on the fake bus, and the link is stepped by hand to see what i
 from __future__ import annotations
 
 from concurrent.futures import Future
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,9 +25,11 @@ from protocol.messages import AssignedPoi, Assignment, AssignmentProgress, Photo
 from protocol.runtime import Stopped
 from protocol.scenario import home_slots, load_scenario
 from tests.agents.fakes import agent_context, answer_photos
-from tests.multiprocess.conftest import SCENARIOS
 
+SCENARIOS = Path(__file__).parents[2] / "deploy" / "scenarios"
 SMALL = SCENARIOS / "small.json"
+SCENARIO = load_scenario(SMALL)
+TEAM = tuple(d.drone_id for d in SCENARIO.drones)
 ME = "photographer-1"
 # Three POIs of the small scenario's 12 m block (faces at +-6 m), on its -y, +x and +y faces.
 POIS = [("poi-000", (0.0, -4.5, 5.0), (0.0, -1.0, 0.0)),
@@ -40,7 +43,7 @@ VIEWS = {"poi-000": np.array([0.0, -9.5, 5.0]), "poi-001": np.array([9.5, 0.0, 8
 
 def photographer(scp=None):
     """The photographer at rest at its waiting slot, its pilot and flight on the fakes."""
-    ctx = agent_context(ME, str(SMALL), start_W=home_slots(load_small(), team())[ME])
+    ctx = agent_context(ME, str(SMALL), start_W=home_slots(SCENARIO, TEAM)[ME])
     p = ph.Photographer(ctx)
     p.pilot = ctx.vehicle.pilot
     p.flight = TrafficAwareFlight(ctx, p.pilot, p.planner, ph.CRUISE_M_S, ph.ACCEL_M_S2)
@@ -49,19 +52,11 @@ def photographer(scp=None):
     return p
 
 
-def load_small():
-    return load_scenario(SMALL)
-
-
-def team() -> tuple[str, ...]:
-    return tuple(d.drone_id for d in load_small().drones)
-
-
 def assignment(pois=POIS) -> Assignment:
-    s = load_small()
+    s = SCENARIO
     return Assignment(t_s=0.0, assignment_id=f"a0001-{ME}", drone_id=ME,
                       pois=tuple(AssignedPoi(pid, p, n) for pid, p, n in pois),
-                      home_W=home_slots(s, team())[ME], return_radius_m=s.comm.d_comm_m, antenna_W=s.antenna_W)
+                      home_W=home_slots(s, TEAM)[ME], return_radius_m=s.comm.d_comm_m, antenna_W=s.antenna_W)
 
 
 def sent(p) -> dict[str, list]:
@@ -103,7 +98,7 @@ def flown_clear(p) -> np.ndarray:
 
 
 def test_the_viewpoints_are_where_worked_out_by_hand():
-    boxes = known_boxes(load_small())
+    boxes = known_boxes(SCENARIO)
     for pid, poi, n in POIS:
         assert np.allclose(viewpoint_for(np.array(poi), np.array(n), boxes).p_W, VIEWS[pid], atol=1e-9), pid
 
