@@ -4,23 +4,19 @@ it, an in-memory bus (encoding and decoding every message, as the real one does)
 answering on that bus, and an AgentContext built of them."""
 from __future__ import annotations
 
-import collections
 import threading
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
-import zenoh
 
 from agents.link import GcsLink
 from agents.node import AgentConfig, AgentContext
 from agents.trajectory import Setpoint
 from protocol import keys
-from protocol.codec import decode, encode
-from protocol.errors import DecodeError
 from protocol.geometry import quat_from_yaw
-from protocol.keys import RunNamespace
 from protocol.messages import CaptureRequest, PhotoPoi, PhotoRecord
 from protocol.scenario import load_scenario
+from tests.fake_bus import FakeBus
 
 DT_S = 0.05  # [s] sim time per setpoint
 
@@ -139,86 +135,6 @@ class FakeVehicle:
     def wait_landed(self, timeout_s: float) -> None:
         self.calls.append("wait_landed")
         self.in_air = False
-
-
-class _FakeInbox:
-    def __init__(self, bus: "FakeBus", key_expr: str, expected, capacity: int) -> None:
-        self.key_expr, self._bus, self._expected = zenoh.KeyExpr(key_expr), bus, expected
-        self._queue: collections.deque[tuple[str, bytes]] = collections.deque(maxlen=capacity)  # a ring
-
-    def drain(self, max_items: int = 10_000) -> list[tuple[str, Any]]:
-        self._bus.deliver_due()
-        out = []
-        with self._bus.lock:
-            while self._queue and len(out) < max_items:
-                key, payload = self._queue.popleft()
-                try:
-                    out.append((key, decode(payload, self._expected)))
-                except DecodeError as err:
-                    self._bus.rejected.append((key, err.reason))
-        return out
-
-
-class FakeBus:
-    """The bus in memory: every message is encoded on publish and decoded by each subscriber whose
-    key expression matches, as over Zenoh. `published` lists everything sent, in order. With
-    `uplink_open` False, what a drone sends on its `up/` keys is lost (as the relay drops it out of
-    comm); `at(t_s, key, msg)` publishes a message once the clock reaches t_s; `answer(key_expr, fn)`
-    publishes fn(key, msg)'s messages in reply to each message sent on matching keys."""
-
-    def __init__(self, clock: FakeClock | None = None, run: str = "t0") -> None:
-        self.ns = RunNamespace(run)
-        self.clock = clock
-        self.lock = threading.RLock()
-        self.published: list[tuple[str, Any]] = []
-        self.lost: list[tuple[str, Any]] = []
-        self.rejected: list[tuple[str, str]] = []
-        self.uplink_open = True
-        self._inboxes: list[_FakeInbox] = []
-        self._scheduled: list[tuple[float, str, Any]] = []
-        self._answers: list[tuple[zenoh.KeyExpr, Callable[[str, Any], list[tuple[str, Any]]]]] = []
-
-    def subscribe(self, key_expr: str, expected, capacity: int = 256) -> _FakeInbox:
-        inbox = _FakeInbox(self, key_expr, expected, capacity)
-        self._inboxes.append(inbox)
-        return inbox
-
-    def publish(self, key: str, msg: Any) -> None:
-        payload = encode(msg)
-        with self.lock:
-            if not self.uplink_open and "/up/" in key:
-                self.lost.append((key, msg))
-                return
-            self.published.append((key, msg))
-            ke = zenoh.KeyExpr(key)
-            for inbox in self._inboxes:
-                if inbox.key_expr.intersects(ke):
-                    inbox._queue.append((key, payload))
-            replies = [r for expr, fn in self._answers if expr.intersects(ke) for r in fn(key, msg)]
-        for k, m in replies:
-            self.publish(k, m)
-
-    def at(self, t_s: float, key: str, msg: Any) -> None:
-        with self.lock:
-            self._scheduled.append((t_s, key, msg))
-
-    def answer(self, key_expr: str, fn: Callable[[str, Any], list[tuple[str, Any]]]) -> None:
-        with self.lock:
-            self._answers.append((zenoh.KeyExpr(key_expr), fn))
-
-    def deliver_due(self) -> None:
-        if self.clock is None:
-            return
-        with self.lock:
-            due = [s for s in self._scheduled if s[0] <= self.clock.now_s()]
-            self._scheduled = [s for s in self._scheduled if s[0] > self.clock.now_s()]
-        for _t, key, msg in sorted(due, key=lambda s: s[0]):
-            self.publish(key, msg)
-
-    def sent(self, key: str) -> list[Any]:
-        """The messages published on exactly this key, in order."""
-        with self.lock:
-            return [m for k, m in self.published if k == key]
 
 
 def answer_photos(bus: FakeBus, vehicle: FakeVehicle, views: dict[str, np.ndarray], q: float = 0.99) -> None:

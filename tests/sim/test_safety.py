@@ -15,13 +15,13 @@ import pytest
 
 from protocol import keys
 from protocol.geometry import OrientedBox
-from protocol.keys import RunNamespace
 from protocol.messages import VehicleState
 from protocol.scenario import load_scenario
 from sim.world.main import _STATE_TIMEOUT_S, World
 from sim.world.safety import CollisionEvent, SafetyMonitor
 from sim.world.scene import Scene
 from tests.agents.fakes import FakeClock
+from tests.fake_bus import FakeBus
 
 SMALL = Path(__file__).resolve().parents[2] / "deploy" / "scenarios" / "small.json"
 
@@ -193,43 +193,18 @@ def test_fewer_than_two_drones_in_the_air_give_no_separation():
 
 # --- how the world feeds the monitor -----------------------------------------------------------
 
-class FakeInbox:
-    def __init__(self) -> None:
-        self.items: list[tuple[str, object]] = []
-
-    def drain(self) -> list[tuple[str, object]]:
-        out, self.items = self.items, []
-        return out
-
-
-class FakeBus:
-    """What World needs of a bus: a namespace, subscriptions to drain, somewhere to publish."""
-
-    def __init__(self) -> None:
-        self.ns = RunNamespace("t-safety")
-        self.inboxes: dict[str, FakeInbox] = {}
-        self.published: list[tuple[str, object]] = []
-
-    def subscribe(self, key_expr: str, expected: type, capacity: int = 256) -> FakeInbox:
-        return self.inboxes.setdefault(key_expr, FakeInbox())
-
-    def publish(self, key: str, msg: object) -> None:
-        self.published.append((key, msg))
-
-
 class WorldHarness:
     """A World over the small scenario, fed truth states by hand at wall times the test chooses."""
 
     def __init__(self) -> None:
-        self.bus, self.clock = FakeBus(), FakeClock()
+        self.bus, self.clock = FakeBus(run="t-safety"), FakeClock()
         self.world = World(self.bus, Scene(load_scenario(SMALL)), self.clock, None)
-        self.truth = self.bus.inboxes[keys.truth(self.bus.ns, "*")]
 
     def send(self, drone_id: str, p_W: tuple[float, float, float], in_air: bool = True,
              key_id: str | None = None) -> None:
         state = VehicleState(t_s=self.clock.t, drone_id=drone_id, p_W=p_W, v_W=(0.0, 0.0, 0.0),
                              q_BW=(1.0, 0.0, 0.0, 0.0), w_B=(0.0, 0.0, 0.0), armed=True, in_air=in_air)
-        self.truth.items.append((keys.truth(self.bus.ns, key_id or drone_id), state))
+        self.bus.deliver(keys.truth(self.bus.ns, key_id or drone_id), state)
 
     def step(self, wall_s: float) -> None:
         self.clock.t = wall_s  # speed 1: sim time follows the wall
