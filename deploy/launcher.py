@@ -31,6 +31,7 @@ from protocol.scenario import Scenario, poi_id, role_of
 from protocol.ports import free_udp_port
 from protocol.runtime import write_json_atomic
 from deploy.plots import write_plots
+from deploy.stats import median
 
 log = logging.getLogger(__name__)
 
@@ -316,7 +317,7 @@ def print_summary(summary: dict) -> None:
     compute = summary["compute_per_assignment_s"]
     print(f"  assignments         {summary['assignments']} ({summary['assignments_failed']} failed), planner "
           f"{summary['planner']}, compute per assignment "
-          f"{'n/a' if not compute else f'median {sorted(compute)[len(compute) // 2]:.3f} s'}")
+          f"{'n/a' if not compute else f'median {median(compute):.3f} s'}")
     print(f"  ended because       {summary['end_reason'] or 'n/a'}")
     if summary["error"]:
         print(f"  error               {summary['error']}")
