@@ -61,7 +61,7 @@ QUICK = {"max_clusters": 2, "heldout": 6, "phase1_repeats": 1}
 
 def clusters_from(sc: Scenario, scene: Scene, label: str) -> tuple[list[dict], int]:
     """The scene's POIs with a viewpoint, clustered and ordered as the GCS does; and how many POIs
-    had no viewpoint (left out: no photographer could take them either)."""
+    had no viewpoint (left out, and printed: a photographer skips such a POI too)."""
     boxes = known_boxes(sc)
     reqs = {}
     for poi in scene.pois:
