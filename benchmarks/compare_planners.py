@@ -55,14 +55,17 @@ def run_mission(scenario: str, pois: str | None, planner: str, speed: float, see
 
 def failure_of(summary: dict) -> str | None:
     """Why a run counts as failed (None when it did not): a non-zero exit, an error in its
-    summary, or no score or scoring duration to report."""
+    summary, no score or scoring duration to report, or a collision (a faster mission that hit
+    something is no win to put in a ratio)."""
     if summary.get("_exit", 0) != 0:
         return f"exit {summary.get('_exit')}"
     if summary.get("error"):
         return f"error: {summary['error']}"
-    for key in ("score", "scoring_duration_s"):
+    for key in ("score", "scoring_duration_s", "collisions"):
         if summary.get(key) is None:
             return f"no {key}"
+    if summary["collisions"] > 0:
+        return f"{summary['collisions']} collision(s)"
     return None
 
 

@@ -20,6 +20,8 @@ def run(score=0.98, scoring_s=100.0, mission_s=150.0, compute=(0.5,), collisions
     (run(score=None), "no score"),
     (run(scoring_s=None), "no scoring_duration_s"),
     ({"_exit": 0}, "no score"),  # no summary.json at all
+    (run(collisions=2), "2 collision(s)"),
+    (run(collisions=None), "no collisions"),  # the world's report was missing
 ])
 def test_failure_of_names_why_a_run_failed(summary, why):
     assert failure_of(summary) == why
@@ -31,7 +33,7 @@ def test_cell_figures_are_true_medians_and_min_max():
     assert c["score"] == pytest.approx((0.95, 0.9, 1.0))
     assert c["scoring_s"] == (100.0, 90.0, 120.0)
     assert c["compute_s"] == pytest.approx(0.25)  # pooled 0.1 0.2 0.3 0.9: (0.2 + 0.3) / 2
-    assert (c["collisions"], c["min_sep_m"], c["failures"]) == (1, 2.5, [])
+    assert (c["collisions"], c["min_sep_m"], c["failures"]) == (1, 2.5, ["1 collision(s)"])
     assert cell_figures([run(scoring_s=100.0), run(scoring_s=110.0)])["scoring_s"] == (105.0, 100.0, 110.0)
 
 
@@ -44,7 +46,8 @@ def test_report_prints_the_ratio_of_the_medians_and_exits_0_when_every_run_passe
     assert any("60.0 [50.0-70.0]" in line for line in lines), lines
 
 
-@pytest.mark.parametrize("bad", [run(exit_code=1), run(error="interrupted"), run(score=None), run(scoring_s=None)])
+@pytest.mark.parametrize("bad", [run(exit_code=1), run(error="interrupted"), run(score=None), run(scoring_s=None),
+                                 run(collisions=1)])
 def test_report_refuses_a_ratio_and_exits_1_when_a_run_failed(bad):
     rows = [("mbs", {"scp": [run(), run(), bad], "astar": [run(), run(), run()]}),
             ("powerline", {"scp": [run(scoring_s=50.0)], "astar": [run(scoring_s=100.0)]})]
