@@ -44,12 +44,16 @@ class AgentConfig:
     team: tuple[str, ...] = ()  # every drone id of the mission (explorers split coverage by it)
     planner: str = "scp"  # photographers: how trajectories are planned
     connect_timeout_s: float = 60.0
+    # The autopilot listens on mavlink_port (it bound the port and reported it) and the vehicle
+    # sends to it (--autopilot-port); else the vehicle listens there itself (--mavlink-port).
+    autopilot_listens: bool = False
 
     def __post_init__(self) -> None:
         if not re.fullmatch(DRONE_ID_PATTERN, self.drone_id):
             raise ConfigError(f"--id: must look like explorer-1 or photographer-2, got {self.drone_id!r}")
         if not 1024 <= self.mavlink_port <= 65535:
-            raise ConfigError(f"--mavlink-port: must be in [1024, 65535], got {self.mavlink_port}")
+            flag = "--autopilot-port" if self.autopilot_listens else "--mavlink-port"
+            raise ConfigError(f"{flag}: must be in [1024, 65535], got {self.mavlink_port}")
 
 
 @dataclass
@@ -121,7 +125,10 @@ def build_parser(role: str, doc: str) -> argparse.ArgumentParser:
     parser = OneLineArgumentParser(prog=f"flocksight {role}", description=doc.split("\n")[0])
     add_common_args(parser)
     parser.add_argument("--id", required=True, help=f"drone id, e.g. {role}-1")
-    parser.add_argument("--mavlink-port", type=int, required=True, help="UDP port its autopilot sends to")
+    port = parser.add_mutually_exclusive_group(required=True)
+    port.add_argument("--mavlink-port", type=int, help="UDP port to listen on, where its autopilot sends to")
+    port.add_argument("--autopilot-port", type=int,
+                      help="UDP port its autopilot listens on (autopilot --mavlink-listen): send to it")
     parser.add_argument("--scenario", required=True, help="site description (structure boxes, GCS, comm)")
     parser.add_argument("--team", default=None, help="comma-separated drone ids of the mission (default: the scenario's)")
     if role == "photographer":
@@ -140,7 +147,9 @@ def agent_main(role: str, doc: str, argv: Sequence[str] | None, body: Callable[[
         scenario = load_scenario(args.scenario)
         team = tuple(d.drone_id for d in scenario.drones) if args.team is None else \
             tuple(t for t in args.team.split(",") if t)
-        cfg = AgentConfig(run=args.run, router=args.router, drone_id=args.id, mavlink_port=args.mavlink_port,
+        listens = args.autopilot_port is not None
+        cfg = AgentConfig(run=args.run, router=args.router, drone_id=args.id,
+                          mavlink_port=args.autopilot_port if listens else args.mavlink_port, autopilot_listens=listens,
                           scenario_path=args.scenario, team=team, planner=getattr(args, "planner", "scp"))
         if role_of(cfg.drone_id) != role:
             raise ConfigError(f"--id: {cfg.drone_id} is not a {role}")
@@ -155,7 +164,8 @@ def agent_main(role: str, doc: str, argv: Sequence[str] | None, body: Callable[[
                 ready = AgentReady(t_s=0.0, drone_id=cfg.drone_id, prepare_s=time.perf_counter() - t0)
                 clock = wait_for_clock(bus, stop,
                                        while_waiting=lambda: bus.publish(keys.ready(bus.ns, cfg.drone_id), ready))
-                vehicle = Vehicle.connect(cfg.mavlink_port, timeout_s=cfg.connect_timeout_s)
+                port = {"autopilot_port" if cfg.autopilot_listens else "port": cfg.mavlink_port}
+                vehicle = Vehicle.connect(**port, timeout_s=cfg.connect_timeout_s)
                 ctx: AgentContext | None = None
                 try:
                     ctx = AgentContext(cfg, scenario, bus, clock, vehicle, link=None, stop=stop,  # type: ignore[arg-type]

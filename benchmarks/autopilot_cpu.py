@@ -21,7 +21,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.vehicle import Setpoint, Vehicle  # noqa: E402
-from sim.autopilot.launch import StandaloneAutopilot, free_udp_port  # noqa: E402
+from sim.autopilot.launch import StandaloneAutopilot  # noqa: E402
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 
@@ -58,11 +58,10 @@ def main() -> int:
     threads = []
     try:
         for k, (model, speed) in enumerate(runs):
-            port = free_udp_port()
-            ap_ = StandaloneAutopilot(port, model=model, speed=speed, sysid=k + 1,
+            ap_ = StandaloneAutopilot(model=model, speed=speed, sysid=k + 1,  # binds a port, reports it
                                       start=(10.0 * k, 0.0, 0.0), log_level="WARNING").start()
             procs.append(ap_)
-            vehicles.append(Vehicle.connect(port, timeout_s=10.0))
+            vehicles.append(Vehicle.connect(autopilot_port=ap_.port, timeout_s=10.0))
         for k, v in enumerate(vehicles):
             v.wait_healthy()
             v.arm()

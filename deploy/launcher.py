@@ -1,7 +1,7 @@
 """Starts a whole mission on this machine as separate processes, watches it, tears it down.
 
-Order: router+relay (on a free port it reports), GCS, per drone its autopilot (own MAVLink port)
-and its agent; once every agent reports ready (planners compiled), the world, whose start starts
+Order: router+relay (on a free port it reports), GCS, every autopilot (on a MAVLink port it binds
+and reports), every agent; once every agent reports ready (planners compiled), the world, whose start starts
 the sim clock. Every child runs in its own session, so a Ctrl-C at
 the terminal reaches only the launcher, which then stops the children in reverse order (SIGTERM,
 then SIGKILL after a grace period), by the PIDs it started. If a child dies before the mission
@@ -28,7 +28,7 @@ from protocol.errors import ConfigError, FlockSightError
 from protocol.keys import RunNamespace
 from protocol.messages import AgentReady, MissionStatus
 from protocol.scenario import Scenario, poi_id, role_of
-from protocol.ports import free_udp_port
+from protocol.ports import udp_endpoint_port
 from protocol.runtime import write_json_atomic
 from deploy.plots import write_plots
 from deploy.stats import median
@@ -112,16 +112,24 @@ class Launcher:
         team = ",".join(cfg.team)
         self._spawn("gcs", "gcs", common + ["--scenario", scenario_path, "--team", team, "--out", str(cfg.out_dir),
                                             "--mission-timeout", str(cfg.mission_timeout_s)])
+        # Each autopilot binds a free MAVLink port itself, keeps it and reports it (READY), and its
+        # agent sends to it: a port chosen by binding it cannot be taken before the agent comes.
+        autopilots = []
         for index, drone_id in enumerate(cfg.team):
             spec = cfg.scenario.drone(drone_id)
-            port = free_udp_port()
             start = ",".join(f"{c:.3f}" for c in spec.start_W)
-            self._spawn(f"autopilot-{drone_id}", "sim.autopilot.node",
-                        common + ["--drone-id", drone_id, "--mavlink-port", str(port), f"--start={start}",
-                                  f"--yaw-rad={spec.yaw_rad:.6f}", f"--sysid={index + 1}"])
+            autopilots.append(self._spawn(
+                f"autopilot-{drone_id}", "sim.autopilot.node",
+                common + ["--drone-id", drone_id, "--mavlink-listen", "0", f"--start={start}",
+                          f"--yaw-rad={spec.yaw_rad:.6f}", f"--sysid={index + 1}"], capture_stdout=True))
+        for drone_id, autopilot in zip(cfg.team, autopilots):
+            try:
+                port = udp_endpoint_port(self._read_ready(autopilot))
+            except ValueError as exc:
+                raise LaunchError(f"{autopilot.name}: {exc}") from None
             planner = ["--planner", cfg.planner] if role_of(drone_id) == "photographer" else []
             self._spawn(drone_id, f"agents.{role_of(drone_id)}",
-                        common + ["--id", drone_id, "--mavlink-port", str(port), "--scenario", scenario_path,
+                        common + ["--id", drone_id, "--autopilot-port", str(port), "--scenario", scenario_path,
                                   "--team", team] + planner)
         # The clock starts with the world: only once every agent has prepared (e.g. compiled its
         # planner), so no drone spends mission time getting ready.
@@ -144,19 +152,19 @@ class Launcher:
         if self.cfg.progress:
             print(f"  every agent ready after {time.time() - t0:.1f} s; starting the clock", flush=True)
 
-    def _read_ready(self, router: Child) -> str:
-        assert router.popen.stdout is not None
+    def _read_ready(self, child: Child) -> str:
+        assert child.popen.stdout is not None
         result: list[str] = []
 
         def reader() -> None:
-            line = router.popen.stdout.readline().decode(errors="replace").strip()
+            line = child.popen.stdout.readline().decode(errors="replace").strip()
             result.append(line)
 
         t = threading.Thread(target=reader, daemon=True)
         t.start()
         t.join(_READY_TIMEOUT_S)
         if not result or not result[0].startswith("READY "):
-            raise LaunchError(f"router did not start (see {self.cfg.out_dir / 'logs' / 'router.log'})")
+            raise LaunchError(f"{child.name} did not start (see {self.cfg.out_dir / 'logs' / (child.name + '.log')})")
         return result[0].split(" ", 1)[1]
 
     def _check_children(self) -> None:

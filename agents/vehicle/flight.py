@@ -33,34 +33,47 @@ class Link:
         self.config.destroy()
 
 
-def connect(port: int, timeout_s: float = 10.0, host: str = "127.0.0.1") -> Link:
-    """Listen on ``udpin://host:port`` for an autopilot for up to `timeout_s` wall seconds.
+def connect(port: int | None = None, timeout_s: float = 10.0, host: str = "127.0.0.1", *,
+            autopilot_port: int | None = None) -> Link:
+    """Reach an autopilot within `timeout_s` wall seconds, in one of two ways (give one port):
 
-    Raises FlightError: INVALID_ARGUMENT (bad port), PORT_IN_USE (another socket is bound to the
-    port), NO_LINK (no autopilot heard in time).
+    - `port` (the PX4 convention): listen on ``udpin://host:port``, where the autopilot sends to;
+    - `autopilot_port`: the autopilot listens there (it bound the port itself and reported it);
+      send to it with ``udpout://host:autopilot_port`` from an ephemeral socket MAVSDK binds
+      itself, so there is no port of ours that anything could take first.
+
+    Raises FlightError: INVALID_ARGUMENT (a bad port or timeout, both ports or neither),
+    PORT_IN_USE (udpin: another socket is bound to the port), NO_LINK (no autopilot heard in time).
     """
-    if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
-        raise FlightError(FlightResult.INVALID_ARGUMENT, "connect()", f"port {port!r}")
-    if not udp_port_is_free(port, host):
+    if (port is None) == (autopilot_port is None):
+        raise FlightError(FlightResult.INVALID_ARGUMENT, "connect()",
+                          f"give port or autopilot_port, not {'both' if port is not None else 'neither'}")
+    given = port if port is not None else autopilot_port
+    if isinstance(given, bool) or not isinstance(given, int) or not 1 <= given <= 65535:
+        raise FlightError(FlightResult.INVALID_ARGUMENT, "connect()", f"port {given!r}")
+    if isinstance(timeout_s, bool) or not isinstance(timeout_s, (int, float)) or not 0.0 < timeout_s < math.inf:
+        raise FlightError(FlightResult.INVALID_ARGUMENT, "connect()", f"timeout_s {timeout_s!r}")
+    if port is not None and not udp_port_is_free(port, host):
         raise FlightError(FlightResult.PORT_IN_USE, "connect()", f"udp {host}:{port} is taken")
+    url = f"udpin://{host}:{port}" if port is not None else f"udpout://{host}:{autopilot_port}"
     _mavsdk.silence_mavsdk_log()
     config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
     instance = Mavsdk(config)
     try:
-        result = instance.add_any_connection(f"udpin://{host}:{port}")
+        result = instance.add_any_connection(url)
         if result != ConnectionResult.SUCCESS:
             kind = (FlightResult.PORT_IN_USE if result == ConnectionResult.BIND_ERROR
                     else FlightResult.NO_LINK)
-            raise FlightError(kind, "connect()", f"udpin://{host}:{port}: {result.name}")
+            raise FlightError(kind, "connect()", f"{url}: {result.name}")
         system = instance.first_autopilot(float(timeout_s))
         if system is None:
-            raise FlightError(FlightResult.NO_LINK, "connect()",
-                              f"no autopilot heard on udp {host}:{port} within {timeout_s} s")
+            heard = f"heard on udp {host}:{port}" if port is not None else f"answered on udp {host}:{autopilot_port}"
+            raise FlightError(FlightResult.NO_LINK, "connect()", f"no autopilot {heard} within {timeout_s} s")
     except BaseException:
         instance.destroy()
         config.destroy()
         raise
-    return Link(instance, config, system, port)
+    return Link(instance, config, system, given)
 
 TAKEOFF_ALT_RANGE_M = (0.5, 100.0)  # [m] what the autopilot's MIS_TAKEOFF_ALT accepts
 TAKEOFF_TOLERANCE_M = 0.3  # [m] take_off(wait=True) returns within this of the target height

@@ -1,6 +1,6 @@
 """`Vehicle`: the synchronous facade agents fly with (world frame ENU, typed failures only).
 
-    with Vehicle.connect(port=14541, timeout_s=10.0) as v:
+    with Vehicle.connect(autopilot_port=P, timeout_s=10.0) as v:  # or .connect(14540), PX4 style
         v.wait_healthy()
         v.arm()
         v.take_off(altitude_m=5.0)
@@ -39,13 +39,17 @@ class Vehicle:
         self._closed = False
 
     @classmethod
-    def connect(cls, port: int, timeout_s: float = 10.0, host: str = "127.0.0.1") -> "Vehicle":
-        """Listen on udp `host:port` (MAVSDK ``udpin://``) for an autopilot, up to `timeout_s`.
+    def connect(cls, port: int | None = None, timeout_s: float = 10.0, host: str = "127.0.0.1", *,
+                autopilot_port: int | None = None) -> "Vehicle":
+        """Reach an autopilot within `timeout_s` wall seconds: listen on udp `host:port` (MAVSDK
+        ``udpin://``, the PX4 convention), or send to the autopilot listening on udp
+        `host:autopilot_port` (``udpout://``, how the launcher connects its agents).
 
-        Raises FlightError: INVALID_ARGUMENT (bad port), PORT_IN_USE (another process is bound
-        to the port), NO_LINK (no autopilot heard in time).
+        Raises FlightError: INVALID_ARGUMENT (a bad port or timeout, both ports or neither),
+        PORT_IN_USE (udpin: another process is bound to the port), NO_LINK (no autopilot heard in
+        time).
         """
-        link = connect(port, timeout_s, host)
+        link = connect(port, timeout_s, host, autopilot_port=autopilot_port)
         try:
             return cls(link)
         except BaseException:

@@ -5,8 +5,9 @@ Public surface (see docs/autopilot.md):
     sim.autopilot.config.AutopilotConfig (from_file, from_dict)
     sim.autopilot.core.AutopilotState (what on_state receives), AutopilotCore (pure, fixed-step)
     sim.autopilot.dynamics.VehicleModel
-    sim.autopilot.launch.StandaloneAutopilot, free_udp_port
-    python -m sim.autopilot --standalone --mavlink-port P ...
+    sim.autopilot.main.open_link(cfg) -> MavlinkLink (bound now; run(..., link=) takes it)
+    sim.autopilot.launch.StandaloneAutopilot
+    python -m sim.autopilot --standalone --mavlink-port P | --mavlink-listen 0 ...
 
 `run` and `AutopilotConfig` are also importable from here; `run` is loaded lazily so that the
 pure cores (dynamics, controller, modes, core) import without pymavlink.

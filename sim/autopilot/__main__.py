@@ -1,5 +1,10 @@
 """python -m sim.autopilot --standalone --mavlink-port P [options]: one vehicle, no world, no Zenoh.
 
+``--mavlink-port P``: the PX4 convention, the client listens on P (MAVSDK ``udpin://127.0.0.1:P``).
+``--mavlink-listen P``: the autopilot binds P itself (0: any free port), prints
+``READY udp://127.0.0.1:<port>`` on stdout once bound, and answers whoever talks to it (MAVSDK
+``udpout://127.0.0.1:<port>``).
+
 Bad arguments print one line naming the argument and exit with code 2. SIGTERM and Ctrl-C stop
 the vehicle cleanly (exit code 0).
 """
@@ -15,9 +20,10 @@ import threading
 
 from protocol.clock import SimClock
 from protocol.errors import ConfigError
+from protocol.ports import ready_line
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.dynamics import VehicleModel
-from sim.autopilot.main import run
+from sim.autopilot.main import LinkError, open_link, run
 
 PROG = "sim.autopilot"
 
@@ -71,8 +77,12 @@ def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog=f"python -m {PROG}", description="PX4-like software autopilot (MAVLink 2/UDP)")
     p.add_argument("--standalone", action="store_true",
                    help="run one vehicle without a world or Zenoh (required for this entry point)")
-    p.add_argument("--mavlink-port", type=_int_in(1, 65535), required=True,
-                   help="UDP port the client listens on (udpin://127.0.0.1:PORT)")
+    port = p.add_mutually_exclusive_group(required=True)
+    port.add_argument("--mavlink-port", type=_int_in(1, 65535),
+                      help="UDP port the client listens on (udpin://127.0.0.1:PORT)")
+    port.add_argument("--mavlink-listen", type=_int_in(0, 65535), metavar="PORT",
+                      help="bind this UDP port (0: any free one), print 'READY udp://127.0.0.1:<port>' "
+                           "and answer whoever talks to it (udpout://127.0.0.1:<port>)")
     p.add_argument("--config", default=None,
                    help="AutopilotConfig as .json/.toml; the options below override it")
     p.add_argument("--start", type=_xyz, default=None, help="start x,y,z [m] world ENU (0,0,0)")
@@ -102,7 +112,8 @@ def main(argv: list[str] | None = None) -> int:
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
         base = AutopilotConfig.from_file(args.config) if args.config else AutopilotConfig()
-        overrides = {"mavlink_port": args.mavlink_port}
+        overrides = ({"mavlink_listen_port": args.mavlink_listen} if args.mavlink_listen is not None
+                     else {"mavlink_port": args.mavlink_port, "mavlink_listen_port": None})
         if args.sysid is not None:
             overrides["sysid"] = args.sysid
         if args.model is not None:
@@ -121,6 +132,13 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         sys.stderr.write(f"{PROG}: error: {exc}\n")
         return 2
+    try:
+        link = open_link(cfg)
+    except LinkError as exc:
+        sys.stderr.write(f"{PROG}: error: {exc}\n")
+        return 1
+    if link.target is None:  # listening: say where, once bound (a launcher reads this line)
+        print(ready_line(cfg.host, link.local_port), flush=True)
     stop = threading.Event()
 
     def _on_signal(signum, frame) -> None:
@@ -129,10 +147,11 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _on_signal)
     signal.signal(signal.SIGINT, _on_signal)
     if args.truth_csv is None:
-        return run(cfg, clock, stop=stop)
+        return run(cfg, clock, stop=stop, link=link)
     try:
         out = open(args.truth_csv, "w", encoding="utf-8")
     except OSError as exc:
+        link.close()
         sys.stderr.write(f"{PROG}: error: argument --truth-csv: {exc}\n")
         return 2
     with out:
@@ -142,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
             out.write("%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.7f,%.7f,%.7f,%.7f,%d,%s\n" % (
                 t_s, *s.p_W, *s.v_W, *s.q_BW, s.armed, s.mode.name))
 
-        return run(cfg, clock, on_state=on_state, stop=stop)
+        return run(cfg, clock, on_state=on_state, stop=stop, link=link)
 
 
 if __name__ == "__main__":

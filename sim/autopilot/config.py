@@ -29,6 +29,9 @@ class AutopilotConfig:
     """
 
     mavlink_port: int = 14540  # [-] UDP port the client listens on (udpin://127.0.0.1:P)
+    # [-] if set: bind this UDP port instead (0: any free one) and answer whoever talks to it
+    # (the client sends to it: udpout://127.0.0.1:P); mavlink_port is then unused
+    mavlink_listen_port: int | None = None
     drone_id: str = "drone-1"  # [-] stable id, used in log lines
     sysid: int = 1  # [-] MAVLink system id (component id is always 1)
     host: str = "127.0.0.1"  # [-] where the client listens
@@ -53,6 +56,11 @@ class AutopilotConfig:
     def __post_init__(self) -> None:
         if not 1 <= self.mavlink_port <= 65535:
             raise ConfigError(f"autopilot.mavlink_port: must be in [1, 65535], got {self.mavlink_port}")
+        if self.mavlink_listen_port is not None and (
+                isinstance(self.mavlink_listen_port, bool) or not isinstance(self.mavlink_listen_port, int)
+                or not 0 <= self.mavlink_listen_port <= 65535):
+            raise ConfigError(f"autopilot.mavlink_listen_port: must be an integer in [0, 65535], "
+                              f"got {self.mavlink_listen_port!r}")
         if not 1 <= self.sysid <= 254:
             raise ConfigError(f"autopilot.sysid: must be in [1, 254], got {self.sysid}")
         if not self.drone_id or len(self.drone_id) > 64:

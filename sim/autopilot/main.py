@@ -18,6 +18,7 @@ import time
 from typing import Callable
 
 from protocol.clock import SimClock
+from protocol.errors import FlockSightError
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.core import AutopilotCore, AutopilotState
 from sim.autopilot.mavlink_link import MavlinkLink
@@ -29,6 +30,25 @@ _MAX_SLEEP_S = 0.02  # [s] wall: longest select timeout (bounds stop latency)
 _MAX_CATCH_UP_SIM_S = 0.25  # [s] sim: most physics done per iteration before serving I/O again
 
 OnState = Callable[[float, AutopilotState], None]
+
+
+class LinkError(FlockSightError):
+    """The MAVLink socket could not be bound; the message names the address."""
+
+
+def open_link(cfg: AutopilotConfig) -> MavlinkLink:
+    """The vehicle's MAVLink socket, bound now, so that a caller can report its port
+    (``link.local_port``) before `run` starts: with ``cfg.mavlink_listen_port`` the autopilot
+    listens there (0: any free port), else it sends to the client's ``cfg.mavlink_port``.
+
+    Raises LinkError (one line naming the address) if the socket cannot be bound."""
+    listen = cfg.mavlink_listen_port is not None
+    port = cfg.mavlink_listen_port if listen else cfg.mavlink_port
+    try:
+        return MavlinkLink(port, cfg.sysid, cfg.host, log_prefix=f"[{cfg.drone_id}] ", listen=listen)
+    except OSError as exc:
+        what = f"bind udp {cfg.host}:{port}" if listen else "open a UDP socket"
+        raise LinkError(f"cannot {what}: {exc.strerror or exc}") from None
 
 
 class _SimTimeLog(logging.LoggerAdapter):
@@ -44,7 +64,7 @@ class _SimTimeLog(logging.LoggerAdapter):
 
 
 def run(cfg: AutopilotConfig, clock: SimClock, on_state: OnState | None = None,
-        stop: threading.Event | None = None) -> int:
+        stop: threading.Event | None = None, link: MavlinkLink | None = None) -> int:
     """Fly one vehicle until `stop` is set; returns the exit code (0 = clean stop).
 
     Args:
@@ -53,6 +73,7 @@ def run(cfg: AutopilotConfig, clock: SimClock, on_state: OnState | None = None,
         on_state: called as ``on_state(t_s, state)`` with the ground truth at
             ``cfg.state_rate_hz`` (wall); an exception in it is logged once and the loop goes on.
         stop: set it (from any thread or a signal handler) to end the loop.
+        link: the socket from `open_link`, if the caller opened it already; `run` closes it.
 
     Returns:
         0 after a clean stop, 1 if the MAVLink socket could not be opened.
@@ -61,15 +82,17 @@ def run(cfg: AutopilotConfig, clock: SimClock, on_state: OnState | None = None,
     core = AutopilotCore(cfg, t0_s=clock.now_s())
     alog = _SimTimeLog(log, cfg.drone_id, core)
     prefix = cfg.drone_id
-    try:
-        link = MavlinkLink(cfg.mavlink_port, cfg.sysid, cfg.host,
-                           log_prefix=lambda: f"[{cfg.drone_id} t={core.t_s:.2f}] ")
-    except OSError as exc:
-        alog.error("cannot open the MAVLink socket: %s", exc)
-        return 1
+    if link is None:
+        try:
+            link = open_link(cfg)
+        except LinkError as exc:
+            alog.error("%s", exc)
+            return 1
+    link.set_log_prefix(lambda: f"[{cfg.drone_id} t={core.t_s:.2f}] ")
     server = MavlinkServer(core, link, cfg, alog)
-    alog.info("autopilot up: sysid %d, model %s, sending to udp %s:%d from port %d, speed %g",
-              cfg.sysid, cfg.model.value, cfg.host, cfg.mavlink_port, link.local_port, clock.speed)
+    where = (f"listening on udp {cfg.host}:{link.local_port}" if link.target is None else
+             f"sending to udp {cfg.host}:{link.target[1]} from port {link.local_port}")
+    alog.info("autopilot up: sysid %d, model %s, %s, speed %g", cfg.sysid, cfg.model.value, where, clock.speed)
     max_steps = max(1, int(_MAX_CATCH_UP_SIM_S / core.dt_s))
     state_interval = 1.0 / cfg.state_rate_hz
     next_state = time.monotonic()

@@ -1,8 +1,15 @@
 """MAVLink 2 over UDP: the autopilot's socket, parser and peers (pymavlink). I/O only.
 
-Convention: the autopilot is started with a port P. It sends from its own (ephemeral) socket to
-127.0.0.1:P, where the client listens (MAVSDK ``udpin://127.0.0.1:P``), and it also replies to
-any other address that talks to it (seen within the last `PEER_TIMEOUT_S`).
+Two ways to meet the client; either way the autopilot replies to every address that talks to it
+(seen within the last `PEER_TIMEOUT_S`):
+
+- PX4 convention (``listen=False``): started with the client's port P, it sends from its own
+  ephemeral socket to 127.0.0.1:P, where the client listens (MAVSDK ``udpin://127.0.0.1:P``).
+- Listening (``listen=True``): it binds 127.0.0.1:P itself (P = 0: any free port, read back from
+  `local_port`) and keeps the socket, and the client sends to it (MAVSDK
+  ``udpout://127.0.0.1:P``). The launcher uses this form: the port is chosen by binding it, so
+  nothing can take it before the agent connects, and a taken fixed port fails the bind loudly
+  (no SO_REUSEADDR here).
 
 Received bytes go through pymavlink's parser in robust mode: a malformed packet becomes a
 "bad data" item that is counted and logged once per kind, never an exception.
@@ -45,13 +52,21 @@ class MavlinkLink:
     """One UDP endpoint speaking MAVLink 2 as (sysid, compid 1)."""
 
     def __init__(self, port: int, sysid: int, host: str = "127.0.0.1",
-                 log_prefix: Callable[[], str] | str = "") -> None:
-        self.target = (host, int(port))
+                 log_prefix: Callable[[], str] | str = "", *, listen: bool = False) -> None:
+        """Bind the socket now (OSError if it cannot be bound); see the module doc for `listen`."""
+        self.host = host
+        self.target: tuple[str, int] | None = None if listen else (host, int(port))
         self.sysid = int(sysid)
-        self._prefix = log_prefix if callable(log_prefix) else (lambda: log_prefix)
+        self.set_log_prefix(log_prefix)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind((host, 0))
+        try:
+            self.sock.bind((host, int(port) if listen else 0))
+        except BaseException:
+            self.sock.close()
+            raise
         self.sock.setblocking(False)
+        self._port: int = self.sock.getsockname()[1]
+        self._closed = False
         self.mav = mavlink.MAVLink(_Fanout(self), srcSystem=self.sysid, srcComponent=COMPONENT_ID)
         self.mav.robust_parsing = True
         self._peers: dict[tuple[str, int], float] = {}  # addr -> wall time of the last packet
@@ -61,7 +76,10 @@ class MavlinkLink:
 
     @property
     def local_port(self) -> int:
-        return self.sock.getsockname()[1]
+        return self._port
+
+    def set_log_prefix(self, log_prefix: Callable[[], str] | str) -> None:
+        self._prefix = log_prefix if callable(log_prefix) else (lambda: log_prefix)
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -87,7 +105,7 @@ class MavlinkLink:
 
     def _sendto_all(self, buf: bytes) -> None:
         now = time.monotonic()
-        dests = [self.target]
+        dests = [] if self.target is None else [self.target]
         for addr, seen in list(self._peers.items()):
             if now - seen > PEER_TIMEOUT_S:
                 del self._peers[addr]
@@ -135,8 +153,11 @@ class MavlinkLink:
         return out
 
     def close(self) -> None:
+        """Flush and close the socket (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
         try:
             self.flush()
+        finally:
             self.sock.close()
-        except OSError:
-            pass

@@ -1,6 +1,13 @@
 """One autopilot attached to a run: MAVLink to its agent, ground truth to the world.
 
     python -m sim.autopilot.node --run RUN --router EP --drone-id ID --mavlink-port P --start x,y,z
+    python -m sim.autopilot.node --run RUN --router EP --drone-id ID --mavlink-listen 0 --start x,y,z
+
+`--mavlink-port P`: the agent listens on P (PX4 convention; the agent's `--mavlink-port P`).
+`--mavlink-listen P`: the autopilot binds P itself (0: any free port) before it waits for the clock,
+prints `READY udp://127.0.0.1:<port>` on stdout and answers whoever talks to it (the agent's
+`--autopilot-port <port>`); the launcher starts every autopilot this way, so no port is chosen by
+a bind that is then let go.
 
 The vehicle's physics follow the run's sim clock (announced by the world); its ground-truth state
 goes out on `sim/truth/<id>` as a VehicleState at the autopilot's state rate. Without a world,
@@ -15,12 +22,13 @@ from protocol import keys
 from protocol.bus import BusConfig, open_bus
 from protocol.keys import RunNamespace
 from protocol.messages import VehicleState
+from protocol.ports import ready_line
 from protocol.runtime import (OneLineArgumentParser, add_common_args, run_main, setup_logging, stop_on_signals,
                               vec3_arg, wait_for_clock)
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.core import AutopilotState
 from sim.autopilot.dynamics import VehicleModel
-from sim.autopilot.main import run
+from sim.autopilot.main import open_link, run
 from sim.autopilot.modes import LandedState
 
 
@@ -37,7 +45,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = OneLineArgumentParser(prog="flocksight autopilot", description=__doc__.split("\n")[0])
     add_common_args(parser)
     parser.add_argument("--drone-id", required=True, help="the drone this autopilot flies, e.g. explorer-1")
-    parser.add_argument("--mavlink-port", type=int, required=True, help="UDP port its client listens on")
+    port = parser.add_mutually_exclusive_group(required=True)
+    port.add_argument("--mavlink-port", type=int, help="UDP port its client listens on (PX4 convention)")
+    port.add_argument("--mavlink-listen", type=int, metavar="PORT",
+                      help="bind this UDP port (0: any free one), print 'READY udp://127.0.0.1:<port>' and "
+                           "answer whoever talks to it (the agent's --autopilot-port)")
     parser.add_argument("--start", type=vec3_arg, default=(0.0, 0.0, 0.0), help="start x,y,z [m] world ENU")
     parser.add_argument("--yaw-rad", type=float, default=0.0, help="start heading [rad] ENU (0 = east)")
     parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id")
@@ -46,17 +58,25 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def body() -> int:
         setup_logging(args.log_level, f"autopilot-{args.drone_id}")
-        cfg = AutopilotConfig(mavlink_port=args.mavlink_port, drone_id=args.drone_id, sysid=args.sysid,
-                              model=VehicleModel(args.model), start_W=tuple(args.start), yaw_rad=args.yaw_rad)
+        port = ({"mavlink_listen_port": args.mavlink_listen} if args.mavlink_listen is not None
+                else {"mavlink_port": args.mavlink_port})
+        cfg = AutopilotConfig(drone_id=args.drone_id, sysid=args.sysid, model=VehicleModel(args.model),
+                              start_W=tuple(args.start), yaw_rad=args.yaw_rad, **port)
         stop = stop_on_signals()
-        with open_bus(BusConfig(router_endpoint=args.router), RunNamespace(args.run)) as bus:
-            clock = wait_for_clock(bus, stop)
-            key = keys.truth(bus.ns, args.drone_id)
+        link = open_link(cfg)  # bound before the clock starts: the agent needs its port to get ready
+        try:
+            if link.target is None:
+                print(ready_line(cfg.host, link.local_port), flush=True)
+            with open_bus(BusConfig(router_endpoint=args.router), RunNamespace(args.run)) as bus:
+                clock = wait_for_clock(bus, stop)
+                key = keys.truth(bus.ns, args.drone_id)
 
-            def publish(_t_s: float, state: AutopilotState) -> None:
-                bus.publish(key, to_vehicle_state(args.drone_id, state))
+                def publish(_t_s: float, state: AutopilotState) -> None:
+                    bus.publish(key, to_vehicle_state(args.drone_id, state))
 
-            return run(cfg, clock, on_state=publish, stop=stop)
+                return run(cfg, clock, on_state=publish, stop=stop, link=link)
+        finally:
+            link.close()
 
     return run_main(body, "autopilot")
 

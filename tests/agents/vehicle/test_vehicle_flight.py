@@ -3,6 +3,10 @@
 One autopilot process and one connected Vehicle for the module; the tests run in order and each
 leaves the vehicle where the next one starts (connect -> telemetry -> arm -> take-off ->
 offboard position / velocity / p+v+a -> stop -> land), as an agent would fly it.
+
+Both ways of meeting the autopilot are flown: the 6-DoF vehicle listens on a port it bound and
+reported (how the launcher connects its agents), the point mass sends to a port the client
+listens on (the PX4 convention outside clients and the attach examples use).
 """
 import math
 import time
@@ -11,7 +15,9 @@ import numpy as np
 import pytest
 
 from agents.vehicle import FlightError, FlightMode, FlightResult, Setpoint, Vehicle
-from sim.autopilot.launch import StandaloneAutopilot, free_udp_port
+from protocol.clock import SimClock
+from px4_port import unused_udp_port
+from sim.autopilot.launch import StandaloneAutopilot
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -21,21 +27,29 @@ TAKEOFF_ALT_M = 3.0
 
 
 # The default 6-DoF vehicle in real time, and the point mass at twice real time.
-MODELS = [("rigid_body_6dof", 1.0), ("point_mass", 2.0)]
+MODELS = [("rigid_body_6dof", 1.0, "autopilot listens"), ("point_mass", 2.0, "client listens")]
 
 
-@pytest.fixture(scope="module", params=MODELS, ids=[m for m, _ in MODELS])
+@pytest.fixture(scope="module", params=MODELS, ids=[m for m, _, _ in MODELS])
 def model_speed(request):
-    return request.param
+    return request.param[:2]
 
 
 @pytest.fixture(scope="module")
-def vehicle(model_speed):
+def sim_clock(model_speed):
+    """The autopilot's sim clock (shared through its --epoch-wall-s)."""
+    return SimClock(epoch_wall_s=time.time(), speed=model_speed[1])
+
+
+@pytest.fixture(scope="module")
+def vehicle(model_speed, sim_clock):
     model, speed = model_speed
-    port = free_udp_port()
+    autopilot_listens = dict((m, form) for m, _, form in MODELS)[model] == "autopilot listens"
+    port = None if autopilot_listens else unused_udp_port()
     with StandaloneAutopilot(port, start=START, yaw_deg=START_YAW_DEG, sysid=7, model=model,
-                             speed=speed, drone_id="photographer-7") as ap:
-        v = Vehicle.connect(port, timeout_s=10.0)
+                             speed=speed, drone_id="photographer-7", epoch_wall_s=sim_clock.epoch_wall_s) as ap:
+        v = (Vehicle.connect(autopilot_port=ap.port, timeout_s=10.0) if autopilot_listens
+             else Vehicle.connect(ap.port, timeout_s=10.0))
         try:
             yield v
         finally:
@@ -89,7 +103,7 @@ def test_take_off_to_the_set_altitude(vehicle):
     vehicle.take_off(TAKEOFF_ALT_M, timeout_s=20.0)
     assert vehicle.in_air
     assert vehicle.flight_mode is FlightMode.HOLD
-    time.sleep(1.0)  # settled hold
+    assert wait(lambda: np.linalg.norm(vehicle.velocity_W) < 0.05, 10.0), vehicle.velocity_W  # settled
     p = vehicle.position_W
     print(f"take-off: z = {p[2]:.3f} m for {TAKEOFF_ALT_M} m")
     assert p[2] == pytest.approx(START[2] + TAKEOFF_ALT_M, abs=0.3)
@@ -109,19 +123,32 @@ def test_offboard_position_setpoint_reaches_target(vehicle):
     assert v.flight_mode is FlightMode.OFFBOARD
 
 
-def test_offboard_velocity_setpoint_reaches_velocity(vehicle, model_speed):
+def theil_sen_slope(ts, ys) -> float:
+    """Median of the pairwise slopes over pairs at least 0.2 s apart: a few late samples (a
+    stalled process) do not move it, unlike a least-squares fit."""
+    ts, ys = np.asarray(ts), np.asarray(ys)
+    i, j = np.triu_indices(len(ts), 1)
+    far = ts[j] - ts[i] >= 0.2
+    return float(np.median((ys[j] - ys[i])[far] / (ts[j] - ts[i])[far]))
+
+
+def test_offboard_velocity_setpoint_reaches_velocity(vehicle, sim_clock):
     v = vehicle
-    speed = model_speed[1]
     vel = np.array([-1.5, 1.0, 0.0])
     v.set_velocity(vel, yaw_rate_rad_s=0.4)
-    yaw0 = v.yaw_rad
-    t0 = time.monotonic()
     assert wait(lambda: np.linalg.norm(v.velocity_W - vel) < 0.1, 5.0), v.velocity_W
-    time.sleep(1.0)
+    # Turning at 0.4 rad/s of sim time while moving: the heading against the shared sim clock over
+    # 1.5 s of sim time, sampled as telemetry arrives (unwrapped, robust slope).
+    samples = []
+
+    def collect(t) -> bool:
+        samples.append((sim_clock.now_s(), t.yaw_rad))
+        return samples[-1][0] - samples[0][0] >= 1.5
+
+    assert v.telemetry.wait_for(collect, 10.0)
+    ts, yaws = zip(*samples)
+    assert theil_sen_slope(ts, np.unwrap(yaws)) == pytest.approx(0.4, rel=0.15)
     np.testing.assert_allclose(v.velocity_W, vel, atol=0.1)
-    # Turning at 0.4 rad/s while moving (wrap-safe difference).
-    turned = math.atan2(math.sin(v.yaw_rad - yaw0), math.cos(v.yaw_rad - yaw0))
-    assert turned == pytest.approx(0.4 * speed * (time.monotonic() - t0), abs=0.25)
 
 
 def test_offboard_pva_setpoint_reaches_target(vehicle):
@@ -138,7 +165,7 @@ def test_offboard_stop_holds(vehicle):
     v.offboard_stop()
     assert wait(lambda: v.flight_mode is FlightMode.HOLD, 2.0)
     p0 = v.position_W
-    time.sleep(2.0)  # no setpoints stream any more; hold keeps the vehicle in place
+    time.sleep(2.0)  # the stimulus: 2 s with no setpoint stream; hold keeps the vehicle in place
     assert v.flight_mode is FlightMode.HOLD
     np.testing.assert_allclose(v.position_W, p0, atol=0.1)
     assert v.in_air

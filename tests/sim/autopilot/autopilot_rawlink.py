@@ -1,4 +1,9 @@
-"""A bare pymavlink ground station for protocol-level tests (no MAVSDK in between)."""
+"""A bare pymavlink ground station for protocol-level tests (no MAVSDK in between).
+
+    RawLink.listening()      listens on a port of its own (bound now, kept): start the autopilot
+                             with --mavlink-port link.port (the PX4 convention)
+    RawLink.to(ap.port)      talks to an autopilot that listens (--mavlink-listen 0)
+"""
 import os
 import time
 
@@ -15,10 +20,25 @@ def custom_mode(main, sub):
 
 
 class RawLink:
-    def __init__(self, port: int, sysid: int = 1):
+    def __init__(self, url: str, sysid: int = 1):
         self.sysid = sysid
-        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245,
-                                               source_component=190, dialect="common")
+        self.conn = mavutil.mavlink_connection(url, source_system=245, source_component=190, dialect="common")
+
+    @classmethod
+    def listening(cls, sysid: int = 1) -> "RawLink":
+        """Listen on a free port it binds itself (0: the OS picks it), read back from `port`."""
+        return cls("udpin:127.0.0.1:0", sysid)
+
+    @classmethod
+    def to(cls, autopilot_port: int, sysid: int = 1) -> "RawLink":
+        """Send to an autopilot listening on `autopilot_port`; the first heartbeat tells it our address."""
+        link = cls(f"udpout:127.0.0.1:{autopilot_port}", sysid)
+        link.send_heartbeat()
+        return link
+
+    @property
+    def port(self) -> int:
+        return self.conn.port.getsockname()[1]
 
     def close(self):
         self.conn.close()
@@ -31,6 +51,20 @@ class RawLink:
                 return msg
         return None
 
+    def recv_counting(self, kind, count_kind, timeout_s=3.0, cond=None):
+        """(the first `kind` message meeting `cond`, how many `count_kind` messages came before it)."""
+        deadline = time.monotonic() + timeout_s
+        seen = 0
+        while time.monotonic() < deadline:
+            msg = self.conn.recv_match(type=[kind, count_kind], blocking=True, timeout=0.05)
+            if msg is None:
+                continue
+            if msg.get_type() == kind and (cond is None or cond(msg)):
+                return msg, seen
+            if msg.get_type() == count_kind:
+                seen += 1
+        return None, seen
+
     def drain(self):
         """Drop everything already received, so the next recv is fresh."""
         while self.conn.recv_match(blocking=False) is not None:
@@ -41,6 +75,15 @@ class RawLink:
 
     def send_heartbeat(self):
         self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+
+    def sim_time_s(self, timeout_s=3.0) -> float:
+        """The autopilot's sim time when it handled a TIMESYNC sent now: later than everything we
+        sent before (one socket, handled in order), earlier than everything we send after."""
+        ts1 = time.monotonic_ns()
+        self.conn.mav.timesync_send(0, ts1)
+        reply = self.recv("TIMESYNC", timeout_s, lambda m: m.ts1 == ts1 and m.tc1 != 0)
+        assert reply is not None, "no TIMESYNC reply"
+        return reply.tc1 / 1e9
 
     def command(self, cmd, *params, timeout_s=2.0):
         p = list(params) + [0.0] * (7 - len(params))

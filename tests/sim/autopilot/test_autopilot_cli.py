@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from autopilot_rawlink import RawLink
-from sim.autopilot.launch import REPO_ROOT, StandaloneAutopilot, free_udp_port
+from sim.autopilot.launch import REPO_ROOT, StandaloneAutopilot
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -30,6 +30,9 @@ def run_cli(*args):
     (["--standalone", "--mavlink-port", "14540", "--log-level", "LOUD"], "--log-level"),
     (["--standalone", "--mavlink-port", "14540", "--yaw-deg", "inf"], "--yaw-deg"),
     (["--mavlink-port", "14540"], "--standalone"),
+    (["--standalone", "--mavlink-listen", "-1"], "--mavlink-listen"),
+    (["--standalone", "--mavlink-listen", "x"], "--mavlink-listen"),
+    (["--standalone", "--mavlink-port", "14540", "--mavlink-listen", "0"], "--mavlink-listen"),
     (["--standalone", "--mavlink-port", "14540", "--bogus"], "--bogus"),
 ])
 def test_bad_arguments_give_one_line_and_exit_2(args, names):
@@ -44,9 +47,8 @@ def test_bad_arguments_give_one_line_and_exit_2(args, names):
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_signal_stops_cleanly_with_exit_0(sig):
-    port = free_udp_port()
-    ap = StandaloneAutopilot(port, model="point_mass").start()
-    link = RawLink(port)
+    ap = StandaloneAutopilot(model="point_mass").start()  # binds a port and reports it
+    link = RawLink.to(ap.port)
     try:
         assert link.heartbeat(5.0) is not None  # it is up and talking
         os.kill(ap.pid, sig)

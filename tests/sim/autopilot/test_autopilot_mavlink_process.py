@@ -1,29 +1,35 @@
-"""The autopilot process at the MAVLink level, with a bare pymavlink ground station."""
+"""The autopilot process at the MAVLink level, with a bare pymavlink ground station.
+
+The ground station listens on a port it bound itself and the autopilot is started with
+`--mavlink-port` of that port: the PX4 convention outside clients use, with no port chosen by a
+bind that is let go. Timing is judged on the autopilot's own sim clock (its time fields, its
+TIMESYNC replies, its logged events), never on the wall time of two busy processes.
+"""
 import math
 import time
 
+import numpy as np
 import pytest
 
 from autopilot_rawlink import PX4_LOITER, PX4_OFFBOARD, RawLink, custom_mode, mavlink
-from sim.autopilot.launch import StandaloneAutopilot, free_udp_port
+from protocol.clock import SimClock
+from sim.autopilot.launch import StandaloneAutopilot
 
 pytestmark = pytest.mark.timeout(60)
 
 
 @pytest.fixture
-def link_and_ap(request):
-    speed = getattr(request, "param", 1.0)
-    port = free_udp_port()
-    with StandaloneAutopilot(port, sysid=3, speed=speed) as ap:
-        link = RawLink(port, sysid=3)
-        try:
+def link_and_ap():
+    link = RawLink.listening(sysid=3)
+    try:
+        with StandaloneAutopilot(link.port, sysid=3) as ap:
             assert link.heartbeat(5.0) is not None, ap.stderr_text()
             link.send_heartbeat()  # lets the autopilot learn our address too
             yield link, ap
-        finally:
-            link.close()
             assert ap.stop() == 0
             assert "Traceback" not in ap.stderr_text(), ap.stderr_text()
+    finally:
+        link.close()
 
 
 def test_heartbeat_identifies_a_px4_quadrotor(link_and_ap):
@@ -51,13 +57,15 @@ def test_telemetry_streams_and_health_bits(link_and_ap):
         assert getattr(st, field) & need == need
     assert link.recv("GPS_RAW_INT").fix_type == mavlink.GPS_FIX_TYPE_3D_FIX
     assert link.recv("EXTENDED_SYS_STATE").landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
-    # Fast streams at ~50 Hz.
-    t0 = time.monotonic()
-    n = 0
-    while time.monotonic() - t0 < 1.0:
-        if link.recv("LOCAL_POSITION_NED", 0.2) is not None:
-            n += 1
-    assert 35 <= n <= 65
+    # Fast streams at ~50 Hz, judged on the autopilot's own timestamps (sim = wall at speed 1) by
+    # the median spacing: a scheduler stall of either process delays a few messages, not the median.
+    stamps_ms = []
+    while len(stamps_ms) < 41:
+        msg = link.recv("LOCAL_POSITION_NED", 2.0)
+        assert msg is not None, "the position stream stopped"
+        stamps_ms.append(msg.time_boot_ms)
+    median_ms = float(np.median(np.diff(stamps_ms)))
+    assert 1000.0 / 65.0 <= median_ms <= 1000.0 / 35.0, stamps_ms
 
 
 def test_unsupported_command_is_acked_unsupported(link_and_ap):
@@ -74,24 +82,31 @@ def test_unsupported_command_is_acked_unsupported(link_and_ap):
 
 
 def test_offboard_needs_a_fresh_setpoint(link_and_ap):
-    link, _ = link_and_ap
+    link, ap = link_and_ap
     ack = link.set_mode(*PX4_OFFBOARD)
     assert ack.result == mavlink.MAV_RESULT_DENIED  # never had a setpoint
     link.setpoint_position_ned(0, 0, -2)
-    time.sleep(0.8)  # now 0.8 s old: too old (limit 0.5 s)
+    t_sent = link.sim_time_s()  # the setpoint was handled at this sim time or before
+    # The stimulus: let the setpoint age 0.8 s of the autopilot's own time (limit 0.5 s).
+    assert link.recv("ATTITUDE", 5.0, lambda m: m.time_boot_ms >= 1000.0 * (t_sent + 0.8)) is not None
     ack = link.set_mode(*PX4_OFFBOARD)
     assert ack.result == mavlink.MAV_RESULT_DENIED
     assert link.heartbeat().custom_mode == custom_mode(*PX4_LOITER)
+    t_before = link.sim_time_s()  # the next setpoint is handled at this sim time or later
     link.setpoint_position_ned(0, 0, -2)
     ack = link.set_mode(*PX4_OFFBOARD)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
-    hb = link.recv("HEARTBEAT", 1.0, lambda m: m.custom_mode == custom_mode(*PX4_OFFBOARD))
-    assert hb is not None  # sent at once on the change, not a second later
-    # No more setpoints: back to hold after ~1 s.
-    t0 = time.monotonic()
-    link.drain()
-    hb = link.recv("HEARTBEAT", 3.0, lambda m: m.custom_mode == custom_mode(*PX4_LOITER))
-    assert hb is not None and 0.5 < time.monotonic() - t0 < 1.5
+    # The heartbeat goes out with the ack (same loop iteration), not at the next 1 Hz one, which
+    # would come ~50 position messages later: counted in the stream, so a busy host cannot fake it.
+    hb, positions_before = link.recv_counting("HEARTBEAT", "LOCAL_POSITION_NED", 3.0,
+                                              lambda m: m.custom_mode == custom_mode(*PX4_OFFBOARD))
+    assert hb is not None and positions_before <= 2, positions_before
+    t_after = link.sim_time_s()  # ... and at this sim time or before
+    # No more setpoints: back to hold COM_OF_LOSS_T = 1 s of sim time after the last one, by the
+    # autopilot's own log of the failsafe (sim time, 10 ms resolution).
+    assert link.recv("HEARTBEAT", 5.0, lambda m: m.custom_mode == custom_mode(*PX4_LOITER)) is not None
+    (t_hold,) = ap.event_times(r"offboard setpoints lost")
+    assert t_before + 1.0 - 0.02 <= t_hold <= t_after + 1.0 + 0.02, (t_before, t_hold, t_after)
 
 
 def test_arm_takeoff_with_param_altitude(link_and_ap):
@@ -145,7 +160,7 @@ def test_malformed_packets_are_ignored(link_and_ap):
     link.conn.mav.set_attitude_target_send(0, 3, 1, 0, [1, 0, 0, 0], 0, 0, 0, 0.5)
     link.conn.mav.set_position_target_local_ned_send(0, 3, 1, mavlink.MAV_FRAME_BODY_NED, 0x09F8,
                                                      1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
-    time.sleep(0.3)
+    link.sim_time_s()  # answered after everything above was handled (one socket, in order)
     assert ap.proc.poll() is None
     hb = link.heartbeat()
     assert hb is not None and not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # not armed
@@ -157,15 +172,23 @@ def test_malformed_packets_are_ignored(link_and_ap):
     assert "ignoring unexpected SET_ATTITUDE_TARGET" in err and "frame 8 unsupported" in err
 
 
-@pytest.mark.parametrize("link_and_ap", [5.0], indirect=True)
-def test_time_fields_are_sim_time(link_and_ap):
-    link, _ = link_and_ap
-    link.drain()
-    a = link.recv("ATTITUDE")
-    t_wall = time.monotonic()
-    time.sleep(1.0)
-    link.drain()
-    b = link.recv("ATTITUDE")
-    dt_wall = time.monotonic() - t_wall
-    dt_sim = (b.time_boot_ms - a.time_boot_ms) / 1000.0
-    assert dt_sim == pytest.approx(5.0 * dt_wall, rel=0.1)
+def test_time_fields_follow_the_sim_clock():
+    speed = 5.0
+    clock = SimClock(epoch_wall_s=time.time(), speed=speed)
+    link = RawLink.listening(sysid=3)
+    try:
+        with StandaloneAutopilot(link.port, sysid=3, speed=speed, epoch_wall_s=clock.epoch_wall_s) as ap:
+            assert link.heartbeat(5.0) is not None, ap.stderr_text()
+            lags_s = []
+            for _ in range(15):
+                link.drain()  # a fresh message: sent just before it is read
+                msg = link.recv("ATTITUDE", 2.0)
+                assert msg is not None
+                lags_s.append(clock.now_s() - msg.time_boot_ms / 1000.0)
+            assert ap.stop() == 0
+    finally:
+        link.close()
+    # Never ahead of the shared sim clock, and on it but for link and reading delays (the median
+    # shrugs off a stall). A wall-time field would lag (speed - 1) x the seconds since start: >= 4 s.
+    assert min(lags_s) >= -0.01, lags_s
+    assert float(np.median(lags_s)) <= 0.25, lags_s
