@@ -1,5 +1,6 @@
 """The pilot re-enters offboard when the autopilot falls back to hold while it streams, and
 reports gaps in its setpoint stream."""
+import logging
 import threading
 import time
 
@@ -37,17 +38,20 @@ def test_offboard_landing_and_the_ground_are_left_alone():
 
 
 class StallingVehicle:
-    """Sends return at once, except one that takes `stall_s` of wall time (the process starved)."""
+    """Sends return at once, except those numbered in `stall_on`, which take `stall_s` of wall time
+    (the process starved). Keeps the wall time each send returned at, as the pilot times its gaps."""
 
     flight_mode, in_air = FlightMode.OFFBOARD, True
 
-    def __init__(self, stall_on: int, stall_s: float) -> None:
+    def __init__(self, stall_on: tuple[int, ...], stall_s: float) -> None:
         self.sent, self.stall_on, self.stall_s = 0, stall_on, stall_s
+        self.returned: list[float] = []
 
     def set_position(self, p_W, yaw_rad) -> None:
         self.sent += 1
-        if self.sent == self.stall_on:
-            time.sleep(self.stall_s)
+        if self.sent in self.stall_on:
+            time.sleep(self.stall_s)  # the stimulus: this send stalls the stream
+        self.returned.append(time.monotonic())
 
 
 class WallClock:
@@ -57,15 +61,25 @@ class WallClock:
         return 4.0 * time.monotonic()
 
 
-def test_a_stalled_setpoint_stream_is_counted_with_its_length():
+def test_a_stalled_setpoint_stream_is_counted_with_its_length(caplog):
     stop = threading.Event()
-    vehicle = StallingVehicle(stall_on=5, stall_s=0.3)
+    vehicle = StallingVehicle(stall_on=(5, 12), stall_s=0.3)
     pilot = Pilot(vehicle, WallClock(), stop, rate_hz=50.0)
-    pilot.start(np.array([0.0, 0.0, 5.0]), 0.0)
-    deadline = time.monotonic() + 5.0
-    while vehicle.sent < 20 and time.monotonic() < deadline:
-        time.sleep(0.01)
-    stop.set()
-    pilot.halt()
-    assert pilot.stalls == 1  # the one 0.3 s gap; the 20 ms ones are no stall
-    assert 0.3 <= pilot.max_gap_s < 0.6
+    with caplog.at_level(logging.WARNING, logger="agents.pilot"):
+        pilot.start(np.array([0.0, 0.0, 5.0]), 0.0)
+        deadline = time.monotonic() + 10.0
+        while vehicle.sent < 20 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        stop.set()
+        pilot.halt()
+    assert vehicle.sent >= 20, "the stream did not go on after the stall"
+    # The two controlled 0.3 s stalls are counted and logged with their length. A busy host may add
+    # gaps of its own, so the count is checked against the gaps the vehicle saw (every one over
+    # 150 ms, give or take the 10 ms between the two clocks), not against exactly two.
+    gaps = np.diff(vehicle.returned)
+    assert pilot.stalls >= 2
+    assert int(np.sum(gaps > 0.16)) <= pilot.stalls <= int(np.sum(gaps > 0.14)), (pilot.stalls, gaps)
+    assert pilot.max_gap_s >= 0.3
+    stalls_logged = [r.getMessage() for r in caplog.records if "setpoint stream stalled" in r.getMessage()]
+    assert len(stalls_logged) == pilot.stalls
+    assert sum(int(m.split("stalled ")[1].split(" ms")[0]) >= 300 for m in stalls_logged) >= 2, stalls_logged

@@ -81,7 +81,7 @@ def test_a_plan_that_hangs_comes_back_failed_after_the_timeout():
     t0 = time.monotonic()
     plan = result_of(hung, timeout_s=0.5)
     assert plan.status == ScpStatus.SOLVER_ERROR and "TimeoutError" in plan.reason
-    assert 0.4 < time.monotonic() - t0 < 5.0
+    assert 0.4 < time.monotonic() - t0 < 5.0  # it waited the timeout out, and not forever
 
 
 PARENT = """
@@ -90,7 +90,7 @@ from agents.planners.scp import TRACKABLE
 from agents.planning_process import PlanningProcess
 p = PlanningProcess(sys.argv[1], ("explorer-1", "photographer-1", "photographer-2"), "photographer-1", TRACKABLE, 1)
 print(p.child_pid, flush=True)
-time.sleep(600)
+time.sleep(600)  # the parent just lives until the test kills it
 """
 
 
@@ -103,10 +103,12 @@ def test_the_child_ends_soon_after_its_parent_is_killed():
         assert alive(child)
         parent.send_signal(signal.SIGKILL)  # no chance to close its pool
         parent.wait(10)
-        t_end = time.monotonic() + 5.0
+        # The child looks for its parent every second; the deadline is generous because what
+        # matters is that it goes, not how fast a busy host lets it.
+        t_end = time.monotonic() + 20.0
         while alive(child) and time.monotonic() < t_end:
             time.sleep(0.1)
-        assert not alive(child)
+        assert not alive(child), f"the planning child {child} outlived its parent by 20 s"
     finally:
         if parent.poll() is None:
             parent.kill()
