@@ -36,7 +36,7 @@ from deploy.stats import median
 log = logging.getLogger(__name__)
 
 _TERM_GRACE_S = 8.0  # [wall s] between SIGTERM and SIGKILL
-_READY_TIMEOUT_S = 20.0  # [wall s] for the router to report its endpoint
+_READY_TIMEOUT_S = 20.0  # [wall s] for the router or an autopilot to report its endpoint
 _READY_WAIT_S = 300.0  # [wall s] for every agent to prepare
 
 
