@@ -22,8 +22,8 @@ from protocol.geometry import OrientedBox, yaw_of_quat
 from protocol.keys import RunNamespace
 from protocol import keys
 from protocol.messages import DRONE_ID_PATTERN, NO_PLAN, AgentReady, AssignmentProgress, DroneStatus, PlannedPath
-from protocol.runtime import OneLineArgumentParser, add_common_args, run_main, setup_logging, stop_on_signals, \
-    wait_for_clock
+from protocol.runtime import OneLineArgumentParser, add_common_args, mark_run, run_main, setup_logging, \
+    stop_on_signals, wait_for_clock
 from protocol.scenario import Scenario, load_scenario, role_of
 from agents.link import GcsLink
 
@@ -141,6 +141,7 @@ def agent_main(role: str, doc: str, argv: Sequence[str] | None, body: Callable[[
     """Run an agent: `prepare` (slow set-up, e.g. compiling a planner) runs before the mission
     clock starts and announces the agent ready; `body` then flies the mission."""
     args = build_parser(role, doc).parse_args(argv)
+    mark_run(args.run)
 
     def run() -> int:
         setup_logging(args.log_level, args.id)

@@ -5,7 +5,8 @@ and reports), every agent; once every agent reports ready (planners compiled), t
 the sim clock. Every child runs in its own session, so a Ctrl-C at
 the terminal reaches only the launcher, which then stops the children in reverse order (SIGTERM,
 then SIGKILL after a grace period), by the PIDs it started. If a child dies before the mission
-ends, the launcher names it, tears everything down and fails.
+ends, the launcher names it, tears everything down and fails. Every child carries the run id in
+its environment (`protocol.runtime.RUN_ENV`), and so do the processes it starts in turn.
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ from protocol.keys import RunNamespace
 from protocol.messages import AgentReady, MissionStatus
 from protocol.scenario import Scenario, poi_id, role_of
 from protocol.ports import udp_endpoint_port
-from protocol.runtime import write_json_atomic
+from protocol.runtime import RUN_ENV, write_json_atomic
 from deploy.plots import write_plots
 from deploy.stats import median
 
@@ -89,7 +90,7 @@ class Launcher:
         logs = self.cfg.out_dir / "logs"
         logs.mkdir(parents=True, exist_ok=True)
         log_file = open(logs / f"{name}.log", "wb")
-        env = dict(os.environ, PYTHONUNBUFFERED="1", MAVLINK20="1")
+        env = dict(os.environ, PYTHONUNBUFFERED="1", MAVLINK20="1", **{RUN_ENV: self.run_id})
         popen = subprocess.Popen([sys.executable, "-m", module, *args], stdin=subprocess.DEVNULL,
                                  stdout=subprocess.PIPE if capture_stdout else log_file, stderr=log_file,
                                  env=env, start_new_session=True)

@@ -22,8 +22,8 @@ from protocol.errors import ConfigError, DecodeError
 from protocol.keys import RunNamespace
 from protocol.messages import Ack, AssignmentProgress, DroneStatus, PhotoRecord, PoiDetections
 from protocol.outbox import Outbox
-from protocol.runtime import (OneLineArgumentParser, add_common_args, run_main, setup_logging, stop_on_signals,
-                              wait_for_clock, write_json_atomic)
+from protocol.runtime import (OneLineArgumentParser, add_common_args, mark_run, run_main, setup_logging,
+                              stop_on_signals, wait_for_clock, write_json_atomic)
 from protocol.scenario import Scenario, home_slots, load_scenario
 
 log = logging.getLogger(__name__)
@@ -145,6 +145,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--mission-timeout", type=float, default=3600.0, help="[sim s] wind the mission up after this")
     parser.add_argument("--out", default=None, help="folder for gcs_ledger.json")
     args = parser.parse_args(argv)
+    mark_run(args.run)
 
     def body() -> int:
         setup_logging(args.log_level, "gcs")

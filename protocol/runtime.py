@@ -146,6 +146,16 @@ def run_main(body: Callable[[], int], tag: str) -> int:
         return EXIT_FAILURE
 
 
+RUN_ENV = "FLOCKSIGHT_RUN"  # every process of a run carries the run id in this environment variable
+
+
+def mark_run(run: str) -> None:
+    """Mark this process's future children as processes of `run`: they inherit the environment,
+    so the photographer's planning child and multiprocessing's resource tracker, which carry no
+    `--run` on their command lines, can still be found (and stopped) as part of the run."""
+    os.environ[RUN_ENV] = run
+
+
 def add_common_args(parser: argparse.ArgumentParser) -> None:
     """--run, --router, --log-level: every bus-attached process takes these."""
     parser.add_argument("--run", required=True, help="run namespace (keys live under flocksight/<run>/)")

@@ -25,7 +25,8 @@ from protocol import keys
 from protocol.bus import Bus, open_router_bus, router_locators
 from protocol.keys import RunNamespace
 from protocol.messages import DRONE_ID_PATTERN, LinkCount, RelayStats, VehicleState
-from protocol.runtime import CLOCK, OneLineArgumentParser, run_main, setup_logging, stop_on_signals, wait_for_clock
+from protocol.runtime import (CLOCK, OneLineArgumentParser, mark_run, run_main, setup_logging, stop_on_signals,
+                              wait_for_clock)
 from protocol.scenario import Scenario, load_scenario
 from sim.relay import LinkGate, RelayConfig
 
@@ -139,6 +140,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--log-level", default="warning")
     args = parser.parse_args(argv)
+    mark_run(args.run)
 
     def body() -> int:
         setup_logging(args.log_level, "router")

@@ -23,8 +23,8 @@ from protocol.bus import BusConfig, open_bus
 from protocol.keys import RunNamespace
 from protocol.messages import VehicleState
 from protocol.ports import ready_line
-from protocol.runtime import (OneLineArgumentParser, add_common_args, run_main, setup_logging, stop_on_signals,
-                              vec3_arg, wait_for_clock)
+from protocol.runtime import (OneLineArgumentParser, add_common_args, mark_run, run_main, setup_logging,
+                              stop_on_signals, vec3_arg, wait_for_clock)
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.core import AutopilotState
 from sim.autopilot.dynamics import VehicleModel
@@ -55,6 +55,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id")
     parser.add_argument("--model", choices=[m.value for m in VehicleModel], default=VehicleModel.RIGID_BODY_6DOF.value)
     args = parser.parse_args(argv)
+    mark_run(args.run)
 
     def body() -> int:
         setup_logging(args.log_level, f"autopilot-{args.drone_id}")

@@ -24,8 +24,8 @@ from protocol.clock import SimClock
 from protocol.errors import DecodeError
 from protocol.keys import RunNamespace
 from protocol.messages import CaptureRequest, ClockInfo, DetectedPoi, PhotoPoi, PhotoRecord, PoiDetections, VehicleState
-from protocol.runtime import (CLOCK, OneLineArgumentParser, add_common_args, positive_float_arg, run_main,
-                              setup_logging, stop_on_signals, write_json_atomic)
+from protocol.runtime import (CLOCK, OneLineArgumentParser, add_common_args, mark_run, positive_float_arg,
+                              run_main, setup_logging, stop_on_signals, write_json_atomic)
 from protocol.scenario import Scenario, load_scenario, role_of
 from sim.world.detection import DetectionConfig, detect_pois
 from sim.world.recorder import FlightTimes, Recorder
@@ -195,6 +195,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--speed", type=positive_float_arg, default=1.0, help="sim seconds per wall second")
     parser.add_argument("--out", default=None, help="folder for the recording and world_report.json")
     args = parser.parse_args(argv)
+    mark_run(args.run)
 
     def body() -> int:
         setup_logging(args.log_level, "world")
