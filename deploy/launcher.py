@@ -5,8 +5,9 @@ and reports), every agent; once every agent reports ready (planners compiled), t
 the sim clock. Every child runs in its own session, so a Ctrl-C at
 the terminal reaches only the launcher, which then stops the children in reverse order (SIGTERM,
 then SIGKILL after a grace period), by the PIDs it started. If a child dies before the mission
-ends, the launcher names it, tears everything down and fails. Every child carries the run id in
-its environment (`protocol.runtime.RUN_ENV`), and so do the processes it starts in turn.
+ends, or the router, the agents or the mission take longer than their timeouts, the launcher names
+it, tears everything down and fails. Every child carries the run id in its environment
+(`protocol.runtime.RUN_ENV`), and so do the processes it starts in turn.
 """
 from __future__ import annotations
 
@@ -37,8 +38,6 @@ from deploy.stats import median
 log = logging.getLogger(__name__)
 
 _TERM_GRACE_S = 8.0  # [wall s] between SIGTERM and SIGKILL
-_READY_TIMEOUT_S = 20.0  # [wall s] for the router or an autopilot to report its endpoint
-_READY_WAIT_S = 300.0  # [wall s] for every agent to prepare
 
 
 class LaunchError(FlockSightError):
@@ -59,6 +58,8 @@ class MissionConfig:
     relay_loss: float = 0.0
     progress: bool = True
     planner: str = "scp"
+    endpoint_timeout_s: float = 20.0  # [wall s] for the router or an autopilot to report its endpoint
+    agents_ready_timeout_s: float = 300.0  # [wall s] for every agent to prepare (compile its planner)
 
     def __post_init__(self) -> None:
         if not 0.0 < self.speed <= 100.0:
@@ -67,6 +68,9 @@ class MissionConfig:
             raise ConfigError(f"--timeout: must be > 0, got {self.wall_timeout_s}")
         if not self.mission_timeout_s > 0:
             raise ConfigError(f"--mission-timeout: must be > 0, got {self.mission_timeout_s}")
+        if not (self.endpoint_timeout_s > 0 and self.agents_ready_timeout_s > 0):
+            raise ConfigError(f"ready timeouts must be > 0, got router {self.endpoint_timeout_s}, "
+                              f"agents {self.agents_ready_timeout_s}")
 
 
 @dataclass
@@ -98,8 +102,10 @@ class Launcher:
         self.children.append(child)
         return child
 
-    def start(self) -> None:
+    def start(self, stop: threading.Event | None = None) -> None:
+        """Start every process; returns early (the world not started) if `stop` is set meanwhile."""
         cfg = self.cfg
+        stop = stop if stop is not None else threading.Event()
         scenario_path = cfg.scenario.path
         common = ["--run", self.run_id, "--log-level", cfg.log_level]
         self.started_wall_s = time.time()
@@ -134,24 +140,36 @@ class Launcher:
                                   "--team", team] + planner)
         # The clock starts with the world: only once every agent has prepared (e.g. compiled its
         # planner), so no drone spends mission time getting ready.
-        self._wait_until_ready()
+        if not self._wait_until_ready(stop):
+            return
         self._spawn("world", "sim.world", common + ["--scenario", scenario_path, "--speed", str(cfg.speed),
                                                     "--out", str(cfg.out_dir)] + pois)
 
-    def _wait_until_ready(self) -> None:
+    def _wait_until_ready(self, stop: threading.Event) -> bool:
+        """Wait for every agent's AgentReady; False if stopped first. The wall timeout counts too."""
         waiting = set(self.cfg.team)
         t0 = time.time()
+        timeout_s = self.cfg.agents_ready_timeout_s
         with open_bus(BusConfig(router_endpoint=self.router_endpoint), RunNamespace(self.run_id)) as bus:
             inbox = bus.subscribe(keys.ready(bus.ns, "*"), AgentReady, capacity=64)
             while waiting:
+                if stop.is_set():
+                    return False
                 for _key, msg in inbox.drain():
                     waiting.discard(msg.drone_id)
                 self._check_children()
-                if time.time() - t0 > _READY_WAIT_S:
-                    raise LaunchError(f"{', '.join(sorted(waiting))} not ready after {_READY_WAIT_S:.0f} s")
+                self._check_wall_time(f"; {', '.join(sorted(waiting))} still preparing")
+                if time.time() - t0 > timeout_s:
+                    raise LaunchError(f"{', '.join(sorted(waiting))} not ready after {timeout_s:g} s "
+                                      f"(logs: {self.cfg.out_dir / 'logs'})")
                 time.sleep(0.1)
         if self.cfg.progress:
             print(f"  every agent ready after {time.time() - t0:.1f} s; starting the clock", flush=True)
+        return True
+
+    def _check_wall_time(self, detail: str = "") -> None:
+        if time.time() > self.started_wall_s + self.cfg.wall_timeout_s:
+            raise LaunchError(f"the mission did not end within {self.cfg.wall_timeout_s:g} s of wall time{detail}")
 
     def _read_ready(self, child: Child) -> str:
         assert child.popen.stdout is not None
@@ -163,9 +181,13 @@ class Launcher:
 
         t = threading.Thread(target=reader, daemon=True)
         t.start()
-        t.join(_READY_TIMEOUT_S)
-        if not result or not result[0].startswith("READY "):
-            raise LaunchError(f"{child.name} did not start (see {self.cfg.out_dir / 'logs' / (child.name + '.log')})")
+        t.join(self.cfg.endpoint_timeout_s)
+        log_path = self.cfg.out_dir / "logs" / f"{child.name}.log"
+        if not result:
+            raise LaunchError(f"{child.name} did not report its endpoint within {self.cfg.endpoint_timeout_s:g} s "
+                              f"(log: {log_path})")
+        if not result[0].startswith("READY "):
+            raise LaunchError(f"{child.name} did not start (see {log_path})")
         return result[0].split(" ", 1)[1]
 
     def _check_children(self) -> None:
@@ -178,7 +200,6 @@ class Launcher:
     def watch(self, stop: threading.Event) -> MissionStatus | None:
         """Follow the GCS's status until the mission ends; raise LaunchError if a child dies."""
         cfg = self.cfg
-        deadline = self.started_wall_s + cfg.wall_timeout_s
         with open_bus(BusConfig(router_endpoint=self.router_endpoint), RunNamespace(self.run_id)) as bus:
             inbox = bus.subscribe(keys.gcs_status(bus.ns), MissionStatus, capacity=8)
             next_print = 0.0
@@ -195,8 +216,7 @@ class Launcher:
                           f"{len(st.drones_in_comm)}", flush=True)
                 if st is not None and st.state == "ended":
                     return st
-                if now > deadline:
-                    raise LaunchError(f"the mission did not end within {cfg.wall_timeout_s:.0f} s of wall time")
+                self._check_wall_time()
                 time.sleep(0.2)
         return self.last_status
 
@@ -351,7 +371,7 @@ def run_mission(cfg: MissionConfig) -> int:
     try:
         print(f"FlockSight run {launcher.run_id}: {cfg.scenario.name}, team {', '.join(cfg.team)}, speed x{cfg.speed:g}, "
               f"results in {cfg.out_dir}", flush=True)
-        launcher.start()
+        launcher.start(stop)
         final = launcher.watch(stop)
         if stop.is_set():
             error = "interrupted"
