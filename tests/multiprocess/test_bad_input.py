@@ -1,6 +1,7 @@
 """Malformed, oversized and wrong-version messages are rejected with a reason; nothing crashes."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import signal
 import time
@@ -33,17 +34,25 @@ def test_gcs_survives_bad_messages_and_still_acks_good_ones(procs, run_id, tmp_p
             msgpack.packb(bad_field), msgpack.packb({"type": "Unheard", "v": 1, "body": {}})]
     with open_bus(BusConfig(router_endpoint=endpoint), RunNamespace(run_id)) as bus:
         acks = bus.subscribe(keys.gcs_out(bus.ns, "explorer-1", keys.ACK), Ack)
-        time.sleep(1.0)  # the GCS waits for the world's clock, then subscribes
         key = keys.gcs_in(bus.ns, "explorer-1", keys.DETECTIONS)
-        got = []
-        deadline = time.time() + 20.0
-        while not got and time.time() < deadline:
-            for payload in junk:
-                bus.publish_raw(key, payload)
-            bus.publish(key, good)
-            time.sleep(0.3)
-            got = [a for _k, a in acks.drain() if a.kind == "detections"]
-        assert got and got[0].ids == ("explorer-1/d0001",)
+
+        def offer_until_acked(report: PoiDetections) -> None:
+            """Publish the junk, then the good report, until the good report is acked."""
+            deadline = time.monotonic() + 30.0
+            while True:
+                assert time.monotonic() < deadline, f"the GCS never acked {report.report_id}"
+                for payload in junk:
+                    bus.publish_raw(key, payload)
+                bus.publish(key, report)
+                retry = time.monotonic() + 0.3
+                while time.monotonic() < retry:
+                    if any(a.kind == "detections" and a.ids == (report.report_id,) for _k, a in acks.drain()):
+                        return
+                    time.sleep(0.02)
+
+        offer_until_acked(good)  # the GCS subscribes only once the world's clock runs: now it listens
+        # ... so this round's junk reached it before this report did (one publisher, in order).
+        offer_until_acked(dataclasses.replace(good, report_id="explorer-1/d0002"))
         assert gcs.poll() is None, "the GCS is still running"
     gcs.send_signal(signal.SIGTERM)
     assert gcs.wait(timeout=15) == 0

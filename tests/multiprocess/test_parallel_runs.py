@@ -12,6 +12,8 @@ from protocol.keys import RunNamespace
 from protocol.messages import DroneStatus, VehicleState
 from tests.multiprocess.conftest import SCENARIOS
 
+_RELAYED_ENOUGH = 20  # own relayed status samples each listener hears before the check
+
 
 def _traffic(bus, drone: str) -> None:
     ns = bus.ns
@@ -30,7 +32,8 @@ def test_parallel_runs_are_isolated(procs, run_id):
         _p, endpoints[run] = procs.start_router(run)
         procs.start(f"world-{run}", "sim.world", "--run", run, "--router", endpoints[run],
                     "--scenario", str(SCENARIOS / "small.json"))
-    seen: dict[str, set[str]] = {}
+    seen: dict[str, set[str]] = {run: set() for run in runs}
+    relayed = {run: 0 for run in runs}
     sessions = []
     try:
         # A raw session per run listening to *every* key, not only the run's own namespace.
@@ -41,17 +44,23 @@ def test_parallel_runs_are_isolated(procs, run_id):
             subs[run] = s.declare_subscriber("**", zenoh.handlers.RingChannel(10000))
         with open_bus(BusConfig(router_endpoint=endpoints[runs[0]]), RunNamespace(runs[0])) as bus_a, \
                 open_bus(BusConfig(router_endpoint=endpoints[runs[1]]), RunNamespace(runs[1])) as bus_b:
-            end = time.time() + 3.0
-            while time.time() < end:
+            # Both runs publish side by side until each listener has heard its own world's clock and
+            # plenty of its own relayed traffic: by then the other run's traffic, sent alongside,
+            # would have reached it too if the runs were not isolated.
+            deadline = time.monotonic() + 30.0
+            def heard_enough(run: str) -> bool:
+                return f"flocksight/{run}/clock" in seen[run] and relayed[run] >= _RELAYED_ENOUGH
+
+            while not all(heard_enough(run) for run in runs):
+                assert time.monotonic() < deadline, f"own traffic not heard within 30 s: {relayed}, {seen}"
                 _traffic(bus_a, "explorer-1")
                 _traffic(bus_b, "explorer-1")
-                time.sleep(0.05)
-            time.sleep(0.5)
-        for run in runs:
-            keys_seen = set()
-            while (sample := subs[run].try_recv()) is not None:
-                keys_seen.add(str(sample.key_expr))
-            seen[run] = keys_seen
+                time.sleep(0.05)  # publishing pace, not a wait
+                for run in runs:
+                    while (sample := subs[run].try_recv()) is not None:
+                        key = str(sample.key_expr)
+                        seen[run].add(key)
+                        relayed[run] += key == f"flocksight/{run}/gcs/in/explorer-1/status"
     finally:
         for s in sessions:
             s.close()
