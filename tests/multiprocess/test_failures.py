@@ -2,68 +2,40 @@
 from __future__ import annotations
 
 import os
-import re
 import signal
-import subprocess
-import sys
-import time
 
 import pytest
 
-from tests.multiprocess.conftest import ROOT, pids_mentioning
+from tests.multiprocess.conftest import assert_nothing_left, run_processes
+
+MISSION = ("--scenario", "small", "--speed", "4", "--timeout", "200")
 
 
-def _start_mission(out) -> tuple[subprocess.Popen, str]:
-    proc = subprocess.Popen([sys.executable, "-m", "deploy", "run", "--scenario", "small", "--speed", "4",
-                             "--out", str(out), "--timeout", "200"], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
-    first = proc.stdout.readline()
-    match = re.search(r"FlockSight run (\S+):", first)
-    assert match, first
-    return proc, match.group(1)
+def _agent_pid(run: str, drone_id: str) -> int | None:
+    """The agent process itself (its planning child has no --id on its command line)."""
+    return next((pid for pid, cmd in run_processes(run).items() if f" --id {drone_id} " in f" {cmd} "), None)
 
 
-def _wait_for(pred, timeout_s: float) -> bool:
-    end = time.time() + timeout_s
-    while time.time() < end:
-        if pred():
-            return True
-        time.sleep(0.2)
-    return False
+@pytest.mark.timeout(300)
+def test_a_killed_agent_is_named_and_everything_stops(mission):
+    m = mission(*MISSION)
+    m.wait_for(lambda: m.flying("photographer-2"), 240, "photographer-2 in the air")
+    victim = _agent_pid(m.run, "photographer-2")
+    assert victim is not None, run_processes(m.run)
+    os.kill(victim, signal.SIGKILL)
+    assert m.wait(timeout_s=60) == 1
+    assert "photographer-2 exited with code -9 before the mission ended" in m.stderr
+    assert "Traceback" not in m.stderr
+    assert_nothing_left(m.run, within_s=10.0)  # its planning child ends with it, the others by the launcher
 
 
-@pytest.mark.timeout(120)
-def test_a_killed_agent_is_named_and_everything_stops(tmp_path):
-    proc, run = _start_mission(tmp_path / "r")
-    try:
-        def victim() -> list[int]:
-            return [p for p in pids_mentioning(run) if b"--id\0photographer-2" in open(f"/proc/{p}/cmdline", "rb").read()]
-        assert _wait_for(lambda: victim() != [], 30.0), "photographer-2 never started"
-        time.sleep(3.0)
-        os.kill(victim()[0], signal.SIGKILL)
-        out, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 1
-    assert "photographer-2 exited with code -9 before the mission ended" in err
-    assert "Traceback" not in err
-    assert pids_mentioning(run) == []
-
-
-@pytest.mark.timeout(120)
-def test_ctrl_c_stops_every_process(tmp_path):
-    proc, run = _start_mission(tmp_path / "r")
-    try:
-        assert _wait_for(lambda: len(pids_mentioning(run)) >= 9, 30.0), "the mission never fully started"
-        time.sleep(2.0)
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 1
-    assert "interrupted" in err
-    assert "Traceback" not in err + out
-    assert pids_mentioning(run) == []
-    assert (tmp_path / "r" / "summary.json").exists()
+@pytest.mark.timeout(300)
+def test_ctrl_c_stops_every_process(mission):
+    m = mission(*MISSION)
+    m.wait_for(lambda: m.flying("photographer-1") and m.flying("explorer-1"), 240, "the mission in flight")
+    m.proc.send_signal(signal.SIGINT)
+    assert m.wait(timeout_s=60) == 1
+    assert "interrupted" in m.stderr
+    assert "Traceback" not in m.stderr + m.stdout
+    assert_nothing_left(m.run, within_s=10.0)
+    assert (m.out / "summary.json").exists()

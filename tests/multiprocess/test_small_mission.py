@@ -3,8 +3,6 @@ every POI credited, nothing left behind, photos taken out of comm credited only 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -12,16 +10,16 @@ import pytest
 
 from protocol.scenario import load_scenario
 from protocol.geometry import link_open
-from tests.multiprocess.conftest import ROOT, SCENARIOS, pids_mentioning
+from tests.multiprocess.conftest import SCENARIOS, Mission, assert_nothing_left
 
 
 @pytest.fixture(scope="module")
 def mission(tmp_path_factory):
-    out = tmp_path_factory.mktemp("small") / "results"
-    proc = subprocess.run([sys.executable, "-m", "deploy", "run", "--scenario", "small", "--speed", "4",
-                           "--out", str(out), "--timeout", "200", "--quiet"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=280)
-    return proc, out
+    """The mission, run to its end (Mission ends whatever is left of it after the module's tests)."""
+    with Mission(tmp_path_factory.mktemp("small") / "results", "--scenario", "small", "--speed", "4",
+                 "--timeout", "200", "--quiet") as m:
+        m.wait(timeout_s=280)
+        yield m
 
 
 def _load(out: Path, name: str) -> dict:
@@ -30,8 +28,8 @@ def _load(out: Path, name: str) -> dict:
 
 @pytest.mark.timeout(300)
 def test_small_mission_credits_every_poi_and_cleans_up(mission):
-    proc, out = mission
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    out = mission.out
+    assert mission.returncode == 0, mission.stdout[-2000:] + mission.stderr[-2000:]
     summary = _load(out, "summary.json")
     assert summary["pois_total"] == 4 and summary["planner"] == "scp"
     assert all(p["best_q"] > 0 for p in summary["pois"]), summary["pois"]
@@ -45,8 +43,9 @@ def test_small_mission_credits_every_poi_and_cleans_up(mission):
                                           "autopilot-photographer-1", "photographer-1",
                                           "autopilot-photographer-2", "photographer-2"}
     assert all(code == 0 for code in summary["exit_codes"].values()), summary["exit_codes"]
-    assert pids_mentioning(summary["run"]) == []
-    assert "score" in proc.stdout and "all exited cleanly" in proc.stdout
+    assert summary["run"] == mission.run
+    assert_nothing_left(mission.run, within_s=10.0)  # the launcher's own teardown, planning children included
+    assert "score" in mission.stdout and "all exited cleanly" in mission.stdout
     for name in ("gcs_ledger.json", "world_report.json", "recording.jsonl", "events.jsonl", "score.png",
                  "utilization.png", "separation.png", "logs/gcs.log"):
         assert (out / name).exists(), name
@@ -56,7 +55,7 @@ def test_small_mission_credits_every_poi_and_cleans_up(mission):
 
 @pytest.mark.timeout(300)
 def test_a_photo_taken_out_of_comm_is_credited_only_once_back_in_range(mission):
-    _proc, out = mission
+    out = mission.out
     scenario = load_scenario(SCENARIOS / "small.json")
     antenna, boxes, d_max = np.asarray(scenario.antenna_W), scenario.boxes(), scenario.comm.d_max_m
     rows = [json.loads(line) for line in (out / "recording.jsonl").read_text().splitlines()]
