@@ -215,10 +215,15 @@ class Mission:
         with Mission(tmp / "results", "--scenario", "small") as m:
             ...
 
+    The fixture passes `--out` (a fresh folder under tmp_path, or `out=`); give the other launcher
+    arguments (`--planner astar`, `--scenario FILE` ...). Outside tests/multiprocess, import the
+    fixture: `from tests.multiprocess.conftest import mission  # noqa: F401`.
+
     Attributes: `proc` (the launcher's Popen), `run` (the run id of its first line), `out` (the
     results folder), `stdout_lines` / `stderr_lines` (read while it runs; `stdout` / `stderr` join
-    them), `returncode`. `module` and `env` let a test run the launcher with some children faked
-    (tests/deploy/launcher_driver.py).
+    them), `returncode`; `recording()` is the world's recording so far, `flying(drone)` whether it
+    has recorded that drone in the air, `summary()` OUT/summary.json. `module` and `env` let a test
+    run the launcher with some children faked (tests/deploy/launcher_driver.py).
 
     `end()` is what teardown does whether the test passed, failed or timed out: it ends the
     launcher (SIGTERM, which lets it stop its children itself; SIGKILL after a grace), then every
