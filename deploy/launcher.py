@@ -69,7 +69,7 @@ class MissionConfig:
         if not self.mission_timeout_s > 0:
             raise ConfigError(f"--mission-timeout: must be > 0, got {self.mission_timeout_s}")
         if not (self.endpoint_timeout_s > 0 and self.agents_ready_timeout_s > 0):
-            raise ConfigError(f"ready timeouts must be > 0, got router {self.endpoint_timeout_s}, "
+            raise ConfigError(f"ready timeouts must be > 0, got endpoint {self.endpoint_timeout_s}, "
                               f"agents {self.agents_ready_timeout_s}")
 
 

@@ -23,6 +23,7 @@ from typing import Callable
 
 import pytest
 
+from protocol.ports import udp_endpoint_port
 from protocol.runtime import RUN_ENV
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -141,6 +142,16 @@ def wait_for(pred: Callable[[], object], timeout_s: float, what: str, period_s: 
         time.sleep(period_s)
 
 
+def read_ready(p: subprocess.Popen, what: str, timeout_s: float = 30.0) -> str:
+    """The endpoint of the `READY <endpoint>` line a router or autopilot prints first on stdout."""
+    line: list[str] = []
+    t = threading.Thread(target=lambda: line.append(p.stdout.readline().decode().strip()), daemon=True)
+    t.start()
+    t.join(timeout_s)
+    assert line and line[0].startswith("READY "), f"{what} did not report READY: {line}"
+    return line[0].split(" ", 1)[1]
+
+
 class Processes:
     """Starts processes (each in its own session) and, at teardown, ends every one by PID, then
     whatever each left in its process group (what it started itself, e.g. a planning child)."""
@@ -160,12 +171,14 @@ class Processes:
     def start_router(self, run: str, scenario: str = "small.json", *extra: str) -> tuple[subprocess.Popen, str]:
         p = self.start(f"router-{run}", "sim.router", "--run", run, "--scenario", str(SCENARIOS / scenario),
                        "--listen", "tcp/127.0.0.1:0", *extra, stdout_pipe=True)
-        line: list[str] = []
-        t = threading.Thread(target=lambda: line.append(p.stdout.readline().decode().strip()), daemon=True)
-        t.start()
-        t.join(20.0)
-        assert line and line[0].startswith("READY "), f"router did not start: {line}"
-        return p, line[0].split(" ", 1)[1]
+        return p, read_ready(p, "the router")
+
+    def start_autopilot(self, drone_id: str, *args: str) -> tuple[subprocess.Popen, int]:
+        """An attached autopilot (`sim.autopilot.node`) on a MAVLink port it binds and reports, as the
+        launcher starts it; returns it and that port (for the agent's `--autopilot-port`)."""
+        p = self.start(f"autopilot-{drone_id}", "sim.autopilot.node", "--drone-id", drone_id,
+                       "--mavlink-listen", "0", *args, stdout_pipe=True)
+        return p, udp_endpoint_port(read_ready(p, f"autopilot-{drone_id}"))
 
     def stop_all(self) -> None:
         for _name, p in reversed(self.started):

@@ -6,15 +6,13 @@ exactly CAPTURES_PER_POI shots, taken at rest (an SCP capture pause takes 5-6)."
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from agents.photographer import CAPTURES_PER_POI, CRUISE_M_S
-from tests.multiprocess.conftest import ROOT, pids_mentioning
+from tests.multiprocess.conftest import Mission, assert_nothing_left
 
 # [s] of sim time: shots further apart than this belong to different viewpoints (the flight between
 # two of this scenario's viewpoints takes >= 6.6 s; a burst's shots are 0.3 s apart, or up to ~2 s
@@ -27,11 +25,11 @@ STOP_AND_GO_MAX_M_S = 1.75 * CRUISE_M_S
 
 @pytest.fixture(scope="module")
 def mission(tmp_path_factory):
-    out = tmp_path_factory.mktemp("astar") / "results"
-    proc = subprocess.run([sys.executable, "-m", "deploy", "run", "--scenario", "small", "--planner", "astar",
-                           "--speed", "4", "--out", str(out), "--timeout", "200", "--quiet"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=280)
-    return proc, out
+    """The mission, run to its end (Mission ends whatever is left of it after the module's tests)."""
+    with Mission(tmp_path_factory.mktemp("astar") / "results", "--scenario", "small", "--planner", "astar",
+                 "--speed", "4", "--timeout", "200", "--quiet") as m:
+        m.wait(timeout_s=280)
+        yield m
 
 
 def _load(out: Path, name: str) -> dict:
@@ -44,8 +42,8 @@ def _recording(out: Path) -> list[dict]:
 
 @pytest.mark.timeout(300)
 def test_astar_mission_credits_every_poi_and_cleans_up(mission):
-    proc, out = mission
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    out = mission.out
+    assert mission.returncode == 0, mission.stdout[-2000:] + mission.stderr[-2000:]
     summary = _load(out, "summary.json")
     assert summary["planner"] == "astar" and summary["pois_total"] == 4
     assert all(p["best_q"] > 0 for p in summary["pois"]), summary["pois"]
@@ -59,13 +57,13 @@ def test_astar_mission_credits_every_poi_and_cleans_up(mission):
                                           "autopilot-photographer-1", "photographer-1",
                                           "autopilot-photographer-2", "photographer-2"}
     assert all(code == 0 for code in summary["exit_codes"].values()), summary["exit_codes"]
-    assert pids_mentioning(summary["run"]) == [] and pids_mentioning(str(out)) == []
-    assert "all exited cleanly" in proc.stdout
+    assert_nothing_left(summary["run"], within_s=10)
+    assert "all exited cleanly" in mission.stdout
 
 
 @pytest.mark.timeout(300)
 def test_every_assignment_is_flown_through_its_phases_and_home(mission):
-    _proc, out = mission
+    out = mission.out
     ledger = _load(out, "gcs_ledger.json")
     assert ledger["assignments"], "no assignment was made"
     for a in ledger["assignments"]:
@@ -78,7 +76,7 @@ def test_every_assignment_is_flown_through_its_phases_and_home(mission):
 
 @pytest.mark.timeout(300)
 def test_the_photographers_fly_stop_and_go_at_cruise_speed(mission):
-    _proc, out = mission
+    out = mission.out
     rows = _recording(out)
     for drone in ("photographer-1", "photographer-2"):
         speeds = [float(np.linalg.norm(r["v_W"])) for r in rows if r["kind"] == "state" and r["drone_id"] == drone]
@@ -89,7 +87,7 @@ def test_the_photographers_fly_stop_and_go_at_cruise_speed(mission):
 
 @pytest.mark.timeout(300)
 def test_each_viewpoint_gets_one_burst_of_shots_taken_at_rest(mission):
-    _proc, out = mission
+    out = mission.out
     ledger = _load(out, "gcs_ledger.json")
     photos = [r for r in _recording(out) if r.get("event") == "photo"]
     for drone in ("photographer-1", "photographer-2"):

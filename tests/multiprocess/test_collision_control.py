@@ -21,7 +21,6 @@ from protocol import keys
 from protocol.bus import BusConfig, open_bus
 from protocol.keys import RunNamespace
 from protocol.messages import AgentReady
-from protocol.ports import free_udp_port
 from protocol.scenario import load_scenario
 from tests.multiprocess.conftest import SCENARIOS
 
@@ -72,11 +71,9 @@ def test_a_drone_taking_off_through_a_box_is_counted_as_a_collision(procs, run_i
 
     _router, endpoint = procs.start_router(run_id)
     common = ["--run", run_id, "--router", endpoint, "--log-level", "warning"]
-    port = free_udp_port()
-    procs.start(f"autopilot-{DRONE}", "sim.autopilot.node", *common, "--drone-id", DRONE,
-                "--mavlink-port", str(port), f"--start={','.join(f'{c:.3f}' for c in start)}",
-                f"--yaw-rad={spec.yaw_rad:.6f}", "--sysid=1")
-    agent = procs.start(DRONE, "agents.explorer", *common, "--id", DRONE, "--mavlink-port", str(port),
+    _autopilot, port = procs.start_autopilot(DRONE, *common, f"--start={','.join(f'{c:.3f}' for c in start)}",
+                                             f"--yaw-rad={spec.yaw_rad:.6f}", "--sysid=1")
+    agent = procs.start(DRONE, "agents.explorer", *common, "--id", DRONE, "--autopilot-port", str(port),
                         "--scenario", str(agents_scenario), "--team", DRONE)
     # As the launcher does: the clock starts with the world, once the agent is ready.
     _wait_ready(endpoint, run_id, DRONE, timeout_s=45.0)

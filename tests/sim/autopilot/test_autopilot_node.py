@@ -10,7 +10,6 @@ import secrets
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -23,6 +22,7 @@ from protocol.keys import RunNamespace
 from protocol.messages import ClockInfo, VehicleState
 from protocol.ports import udp_endpoint_port
 from sim.autopilot.launch import REPO_ROOT
+from tests.multiprocess.conftest import read_ready
 
 pytestmark = pytest.mark.timeout(90)
 
@@ -33,15 +33,6 @@ def start(log: Path, *args: str) -> subprocess.Popen:
     env = dict(os.environ, PYTHONUNBUFFERED="1", MAVLINK20="1")
     return subprocess.Popen([sys.executable, "-m", *args], cwd=REPO_ROOT, env=env, stdin=subprocess.DEVNULL,
                             stdout=subprocess.PIPE, stderr=open(log, "wb"), start_new_session=True)
-
-
-def ready(p: subprocess.Popen, what: str) -> str:
-    line: list[str] = []
-    t = threading.Thread(target=lambda: line.append(p.stdout.readline().decode().strip()), daemon=True)
-    t.start()
-    t.join(30.0)
-    assert line and line[0].startswith("READY "), f"{what} did not report READY: {line}"
-    return line[0].split(" ", 1)[1]
 
 
 def stop(procs: list[subprocess.Popen]) -> list[int]:
@@ -67,12 +58,12 @@ def test_an_attached_autopilot_flies_on_the_run_clock(form, tmp_path):
     try:
         procs.append(start(tmp_path / "router.log", "sim.router", "--run", run, "--scenario", str(SMALL),
                            "--listen", "tcp/127.0.0.1:0"))
-        router = ready(procs[0], "the router")
+        router = read_ready(procs[0], "the router")
         where = ["--mavlink-listen", "0"] if form == "listen" else ["--mavlink-port", str(client.port)]
         procs.append(start(tmp_path / "autopilot.log", "sim.autopilot.node", "--run", run, "--router", router,
                            "--drone-id", "photographer-5", "--sysid", "5", "--start", "3,4,0", *where))
         if form == "listen":  # reported with no clock anywhere yet
-            client = RawLink.to(udp_endpoint_port(ready(procs[1], "the autopilot")), sysid=5)
+            client = RawLink.to(udp_endpoint_port(read_ready(procs[1], "the autopilot")), sysid=5)
         with open_bus(BusConfig(router_endpoint=router), RunNamespace(run)) as bus:
             truth = bus.subscribe(keys.truth(bus.ns, "photographer-5"), VehicleState, capacity=64)
             epoch = time.time()
