@@ -277,6 +277,8 @@ def summarize(cfg: MissionConfig, run_id: str, exit_codes: dict[str, int | None]
     ledger = read_json(cfg.out_dir / "gcs_ledger.json")
     report, problem = read_world_report(cfg.out_dir / "world_report.json")
     world = report or {}
+    if error and "world" not in exit_codes:
+        problem = ""  # the run failed before the world started: no report is its consequence, not news
     error = "; ".join(e for e in (error, problem) if e)
     truth = cfg.scenario.pois(cfg.poi_set)
     credited = {p["poi_id"]: p for p in ledger.get("pois", [])}

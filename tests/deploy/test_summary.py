@@ -102,8 +102,11 @@ def test_an_unreadable_report_makes_every_world_figure_unknown_and_says_why(cfg,
 
 def test_the_report_problem_is_added_to_the_runs_own_error(cfg):
     write_results(cfg.out_dir, None)
-    s = summarize(cfg, "run-x", {}, 1.0, error="interrupted")
+    s = summarize(cfg, "run-x", {"world": -9}, 1.0, error="interrupted")
     assert s["error"] == f"interrupted; world report missing: {cfg.out_dir / 'world_report.json'}"
+    # A run that failed before the world was started says only why it failed.
+    s = summarize(cfg, "run-x", {"router": 0}, 1.0, error="router did not start")
+    assert s["error"] == "router did not start" and s["collisions"] is None
 
 
 def test_the_printout_shows_unknown_collisions_and_the_error(cfg, capsys):
@@ -130,7 +133,7 @@ class FakeLauncher:
     def __init__(self, cfg: MissionConfig) -> None:
         self.cfg, self.run_id = cfg, "run-fake"
 
-    def start(self) -> None:
+    def start(self, stop=None) -> None:
         write_results(self.cfg.out_dir, self.report)  # after run_mission cleared stale files
 
     def watch(self, stop) -> MissionStatus:
