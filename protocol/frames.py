@@ -22,6 +22,8 @@ from typing import Sequence
 
 import numpy as np
 
+from protocol.geometry import wrap_angle
+
 _H = math.sqrt(0.5)
 # q_NE = [0, h, h, 0]: rotation taking ENU vectors into NED (180 deg about (1, 1, 0)/sqrt 2).
 # q_LR = [0, 1, 0, 0]: rotation taking FRD vectors into FLU (180 deg about body x).
@@ -89,22 +91,14 @@ def quat_ned_frd_to_enu_flu(q_BW_ned: Sequence[float]) -> np.ndarray:
     return _fixed_rotations(q_BW_ned)
 
 
-def wrap_pi(angle_rad: float) -> float:
-    """Angle wrapped to (-pi, pi]."""
-    a = math.fmod(float(angle_rad) + math.pi, 2.0 * math.pi)
-    if a <= 0.0:
-        a += 2.0 * math.pi
-    return a - math.pi
-
-
 def yaw_enu_to_ned(yaw_enu_rad: float) -> float:
     """Heading from east counter-clockwise -> heading from north clockwise, in (-pi, pi]."""
-    return wrap_pi(math.pi / 2.0 - float(yaw_enu_rad))
+    return wrap_angle(math.pi / 2.0 - float(yaw_enu_rad))
 
 
 def yaw_ned_to_enu(yaw_ned_rad: float) -> float:
     """Heading from north clockwise -> heading from east counter-clockwise, in (-pi, pi]."""
-    return wrap_pi(math.pi / 2.0 - float(yaw_ned_rad))
+    return wrap_angle(math.pi / 2.0 - float(yaw_ned_rad))
 
 
 def yaw_rate_enu_to_ned(yaw_rate_enu_rad_s: float) -> float:
@@ -115,16 +109,6 @@ def yaw_rate_enu_to_ned(yaw_rate_enu_rad_s: float) -> float:
 def yaw_rate_ned_to_enu(yaw_rate_ned_rad_s: float) -> float:
     """Yaw rate about world down -> yaw rate about world up (sign flip)."""
     return -float(yaw_rate_ned_rad_s)
-
-
-def quat_to_euler_ned(q_BW_ned: Sequence[float]) -> tuple[float, float, float]:
-    """(roll, pitch, yaw) [rad] of an FRD->NED quaternion, ZYX (aerospace) convention."""
-    w, x, y, z = (float(c) for c in q_BW_ned)
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    s = max(-1.0, min(1.0, 2.0 * (w * y - z * x)))
-    pitch = math.asin(s)
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
 
 
 def enu_to_geodetic(p_W: Sequence[float], home_lat_deg: float, home_lon_deg: float,

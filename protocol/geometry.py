@@ -39,15 +39,40 @@ def quat_from_yaw(yaw_rad: float) -> tuple[float, float, float, float]:
     return (math.cos(yaw_rad / 2), 0.0, 0.0, math.sin(yaw_rad / 2))
 
 
-def yaw_of_quat(q: Sequence[float]) -> float:
-    """Yaw [rad] (rotation about +z, from +x towards +y) of a quaternion [w, x, y, z]."""
+def _yaw_terms(w, x, y, z):
+    """(sin, cos) up to a common positive factor of the yaw of [w, x, y, z] (scalars or arrays)."""
+    return 2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)
+
+
+def yaw_of_quat(q):
+    """Yaw [rad] in [-pi, pi] (rotation about +z, from +x towards +y) of a quaternion [w, x, y, z].
+
+    The heading of body x projected on the horizontal plane (ZYX Euler yaw), so it holds for a
+    tilted attitude too. `q` is one quaternion (returns a float) or an (N, 4) array (returns N).
+    """
+    if isinstance(q, np.ndarray) and q.ndim > 1:
+        return np.arctan2(*_yaw_terms(q[..., 0], q[..., 1], q[..., 2], q[..., 3]))
     w, x, y, z = q
-    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return math.atan2(*_yaw_terms(float(w), float(x), float(y), float(z)))
+
+
+def euler_zyx_of_quat(q: Sequence[float]) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) [rad] of a unit quaternion [w, x, y, z], ZYX (aerospace) convention.
+
+    Pure math: the frames the quaternion maps between are the caller's (FRD->NED for MAVLink).
+    """
+    w, x, y, z = (float(c) for c in q)
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    return roll, pitch, yaw_of_quat((w, x, y, z))
 
 
 def wrap_angle(a_rad: float) -> float:
-    """Angle wrapped into (-pi, pi]."""
-    return math.atan2(math.sin(a_rad), math.cos(a_rad))
+    """Angle wrapped into (-pi, pi] (pi stays pi, -pi becomes pi)."""
+    a = math.fmod(float(a_rad) + math.pi, 2.0 * math.pi)
+    if a <= 0.0:
+        a += 2.0 * math.pi
+    return a - math.pi
 
 
 @dataclass(frozen=True)

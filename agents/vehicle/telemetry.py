@@ -24,6 +24,7 @@ from mavsdk.plugins.telemetry.telemetry import FlightMode as _MavFlightMode
 from mavsdk.plugins.telemetry.telemetry import Telemetry
 
 from protocol import frames
+from protocol.geometry import yaw_of_quat
 
 _NAN3 = (math.nan, math.nan, math.nan)
 
@@ -189,10 +190,9 @@ class VehicleTelemetry:
     @property
     def yaw_rad(self) -> float:
         """[rad] ENU heading (0 = east, counter-clockwise); NaN before the first attitude."""
-        w, x, y, z = self._q_BW
-        if math.isnan(w):
+        if math.isnan(self._q_BW[0]):
             return math.nan
-        return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        return yaw_of_quat(self._q_BW)
 
     @property
     def armed(self) -> bool:

@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass, field
 
 from protocol.errors import ConfigError
+from protocol.geometry import yaw_of_quat
 from sim.autopilot.dynamics import (GRAVITY_M_S2, VehicleParams, _quat_from_b3_yaw, body_z, rotate,
                                     shortest_rotation_vector)
 
@@ -278,8 +279,7 @@ class AttitudeControl:
         veh = self.vehicle
         m = veh.mass_kg
         if _isnan(yaw_sp_rad):  # no heading given: keep the current one
-            yaw_sp_rad = math.atan2(2.0 * (q[0] * q[3] + q[1] * q[2]),
-                                    1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]))
+            yaw_sp_rad = yaw_of_quat(q)
         if _isnan(yaw_rate_ff_rad_s):
             yaw_rate_ff_rad_s = 0.0
         fx, fy, fz = m * acc_W[0], m * acc_W[1], m * (acc_W[2] + GRAVITY_M_S2)

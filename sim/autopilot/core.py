@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.geometry import quat_from_yaw
 from sim.autopilot import dynamics as dyn
 from sim.autopilot.battery import BatteryState, drain
 from sim.autopilot.config import AutopilotConfig
@@ -48,7 +49,7 @@ class AutopilotCore:
         self.dt_s = 1.0 / cfg.physics_rate_hz
         self._t0_s = float(t0_s)
         self._k = 0  # steps taken; t_s = t0 + k dt (no accumulated rounding)
-        self.x = dyn.make_state(p_W=cfg.start_W, q_BW=dyn.yaw_quat(cfg.yaw_rad)).tolist()
+        self.x = dyn.make_state(p_W=cfg.start_W, q_BW=quat_from_yaw(cfg.yaw_rad)).tolist()
         self.params = ParamStore(dict(cfg.params))
         self.modes = FlightModeMachine(self.params, cfg.start_W, t0_s, self.x, cfg.timings)
         self.vehicle = cfg.vehicle

@@ -33,6 +33,7 @@ from enum import Enum
 import numpy as np
 
 from protocol.errors import ConfigError
+from protocol.geometry import quat_from_yaw, yaw_of_quat
 
 GRAVITY_M_S2 = 9.80665  # [m/s^2] standard gravity
 
@@ -103,17 +104,6 @@ def make_state(p_W=(0.0, 0.0, 0.0), v_W=(0.0, 0.0, 0.0), q_BW=(1.0, 0.0, 0.0, 0.
     return x
 
 
-def yaw_quat(yaw_rad: float) -> tuple[float, float, float, float]:
-    """q_BW of a level body turned by yaw about world up (ENU yaw: 0 = facing east)."""
-    return (math.cos(0.5 * yaw_rad), 0.0, 0.0, math.sin(0.5 * yaw_rad))
-
-
-def yaw_of(q_BW) -> float:
-    """ENU yaw [rad] of q_BW: heading of body x projected on the horizontal plane."""
-    w, x, y, z = float(q_BW[0]), float(q_BW[1]), float(q_BW[2]), float(q_BW[3])
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
 def rotate(q, v) -> tuple[float, float, float]:
     """R(q) v for a unit quaternion q (body -> world)."""
     w, x, y, z = q
@@ -180,10 +170,9 @@ def _ground_contact(out: list, thrust_up_n: float, weight_n: float) -> None:
         out[5] = 0.0
     if thrust_up_n <= weight_n:
         # Resting on the floor: no motion, level attitude, yaw kept.
-        qw, qx, qy, qz = out[6], out[7], out[8], out[9]
-        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        yaw = yaw_of_quat(out[6:10])
         out[3] = out[4] = out[5] = 0.0
-        out[6], out[7], out[8], out[9] = yaw_quat(yaw)
+        out[6], out[7], out[8], out[9] = quat_from_yaw(yaw)
         out[10] = out[11] = out[12] = 0.0
 
 
@@ -237,7 +226,7 @@ def attitude_from_accel(a_W, yaw_rad: float) -> tuple[float, float, float, float
     fx, fy, fz = float(a_W[0]), float(a_W[1]), float(a_W[2]) + GRAVITY_M_S2
     n = math.sqrt(fx * fx + fy * fy + fz * fz)
     if n < 1e-6:
-        return yaw_quat(yaw_rad)
+        return quat_from_yaw(yaw_rad)
     b3 = (fx / n, fy / n, fz / n)
     return _quat_from_b3_yaw(b3, yaw_rad)
 
@@ -247,7 +236,7 @@ def _quat_from_b3_yaw(b3, yaw_rad: float) -> tuple[float, float, float, float]:
     b2 = (b3[1] * c1[2] - b3[2] * c1[1], b3[2] * c1[0] - b3[0] * c1[2], b3[0] * c1[1] - b3[1] * c1[0])
     n2 = math.sqrt(b2[0] ** 2 + b2[1] ** 2 + b2[2] ** 2)
     if n2 < 1e-6:  # thrust axis horizontal along the heading: keep a level body
-        return yaw_quat(yaw_rad)
+        return quat_from_yaw(yaw_rad)
     b2 = (b2[0] / n2, b2[1] / n2, b2[2] / n2)
     b1 = (b2[1] * b3[2] - b2[2] * b3[1], b2[2] * b3[0] - b2[0] * b3[2], b2[0] * b3[1] - b2[1] * b3[0])
     return quat_from_rotation(b1, b2, b3)

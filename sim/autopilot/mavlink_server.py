@@ -23,10 +23,10 @@ import struct
 import time
 
 from protocol import frames
+from protocol.geometry import euler_zyx_of_quat, yaw_of_quat
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.controller import Setpoint
 from sim.autopilot.core import AutopilotCore
-from sim.autopilot.dynamics import yaw_of
 from sim.autopilot.mavlink_link import MavlinkLink, mavlink
 from sim.autopilot.modes import CommandResult
 from sim.autopilot.params import PARAM_SPECS, ParamType
@@ -377,7 +377,7 @@ class MavlinkServer:
     def _send_global_position(self) -> None:
         x = self.core.x
         lat, lon, alt = self._geo()
-        yaw_ned = frames.yaw_enu_to_ned(yaw_of(x[6:10]))
+        yaw_ned = frames.yaw_enu_to_ned(yaw_of_quat(x[6:10]))
         hdg = int(round(math.degrees(yaw_ned) * 100.0)) % 36000
         rel = alt - self._home_geo[2]
         vn, ve, vd = frames.enu_to_ned(x[3:6]).tolist()
@@ -395,7 +395,7 @@ class MavlinkServer:
 
     def _send_attitude(self) -> None:
         x = self.core.x
-        roll, pitch, yaw = frames.quat_to_euler_ned(self._q_ned())
+        roll, pitch, yaw = euler_zyx_of_quat(self._q_ned())
         p, q, r = frames.flu_to_frd(x[10:13]).tolist()
         self.mav.attitude_send(self._ms(), roll, pitch, yaw, p, q, r)
 

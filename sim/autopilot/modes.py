@@ -26,8 +26,9 @@ from dataclasses import dataclass
 from enum import Enum
 
 from protocol.errors import ConfigError
+from protocol.geometry import yaw_of_quat
 from sim.autopilot.controller import NAN, Setpoint, carry_forward, estimate_jerk
-from sim.autopilot.dynamics import GROUND_Z_M, at_rest_on_ground, yaw_of
+from sim.autopilot.dynamics import GROUND_Z_M, at_rest_on_ground
 from sim.autopilot.params import ParamStore
 
 
@@ -132,7 +133,7 @@ class FlightModeMachine:
         self._has_flown = False
         self.events: list[tuple[float, str, bool]] = []  # (t_s, transition, failsafe?), drained by the caller
         self._hold = (float(x0[0]), float(x0[1]), max(float(x0[2]), GROUND_Z_M))
-        self._hold_yaw = yaw_of(x0[6:10])
+        self._hold_yaw = yaw_of_quat(x0[6:10])
         self._takeoff = None  # (t_start, x, y, z_start, z_target, yaw)
         self._land_xy = (float(x0[0]), float(x0[1]))
         self._land_yaw = self._hold_yaw
@@ -187,13 +188,13 @@ class FlightModeMachine:
         if not (alt > 0.0 and math.isfinite(alt)):
             return CommandResult.DENIED, f"bad take-off altitude {alt}"
         z0 = max(float(x[2]), GROUND_Z_M)
-        self._takeoff = (t_s, float(x[0]), float(x[1]), z0, z0 + alt, yaw_of(x[6:10]))
+        self._takeoff = (t_s, float(x[0]), float(x[1]), z0, z0 + alt, yaw_of_quat(x[6:10]))
         self._set_mode(t_s, NavMode.AUTO_TAKEOFF)
         return CommandResult.ACCEPTED, ""
 
     def land(self, t_s: float, x) -> tuple[CommandResult, str]:
         self._land_xy = (float(x[0]), float(x[1]))
-        self._land_yaw = yaw_of(x[6:10])
+        self._land_yaw = yaw_of_quat(x[6:10])
         self._set_mode(t_s, NavMode.AUTO_LAND)
         return CommandResult.ACCEPTED, ""
 
@@ -251,7 +252,7 @@ class FlightModeMachine:
         rate_given = not math.isnan(sp.yaw_rate_rad_s)
         if not yaw_given and not rate_given:
             if self._yaw_cmd is None:
-                self._yaw_cmd = (t_s, yaw_of(x[6:10]), NAN)
+                self._yaw_cmd = (t_s, yaw_of_quat(x[6:10]), NAN)
             return  # keep the current heading command
         if self._yaw_in is not None and _same(yaw_in, self._yaw_in) and self._yaw_cmd is not None:
             return  # a repeat: keep its origin
@@ -259,7 +260,7 @@ class FlightModeMachine:
         if yaw_given:
             self._yaw_cmd = (t_s, float(sp.yaw_rad), float(sp.yaw_rate_rad_s))
         else:
-            start = self._yaw_at(t_s) if self._yaw_cmd is not None else yaw_of(x[6:10])
+            start = self._yaw_at(t_s) if self._yaw_cmd is not None else yaw_of_quat(x[6:10])
             self._yaw_cmd = (t_s, start, float(sp.yaw_rate_rad_s))
 
     # ---- the step ------------------------------------------------------------------------
@@ -327,7 +328,7 @@ class FlightModeMachine:
             p[i] += vi * abs(vi) / (2.0 * b)
         p[2] = max(p[2], GROUND_Z_M)
         self._hold = (p[0], p[1], p[2])
-        self._hold_yaw = yaw_of(x[6:10])
+        self._hold_yaw = yaw_of_quat(x[6:10])
 
     def _yaw_at(self, t_s: float) -> float:
         t0, yaw, rate = self._yaw_cmd
@@ -341,7 +342,7 @@ class FlightModeMachine:
         sp = carry_forward(self._motion, t_s, tm.stale_carry_s, tm.propagation_horizon_s, tm.stale_brake_m_s2)
         t0, yaw, rate = self._yaw_cmd
         if not math.isnan(rate):
-            vehicle_yaw = yaw_of(x[6:10])
+            vehicle_yaw = yaw_of_quat(x[6:10])
             yaw_t = self._yaw_at(t_s)
             err = _wrap(yaw_t - vehicle_yaw)
             if abs(err) > 1.0:  # the vehicle cannot keep up: do not wind the heading up

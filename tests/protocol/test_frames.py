@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from protocol import frames
+from protocol.geometry import euler_zyx_of_quat
 
 H = math.sqrt(0.5)
 
@@ -49,7 +50,7 @@ def test_quaternion_pitch_nose_up_by_hand():
     q_pitch_flu = (c, 0.0, -s, 0.0)
     q_enu = frames.quat_multiply(q_yaw, q_pitch_flu)
     np.testing.assert_allclose(frames.quat_enu_flu_to_ned_frd(q_enu), (c, 0.0, s, 0.0), atol=1e-12)
-    roll, pitch, yaw = frames.quat_to_euler_ned((c, 0.0, s, 0.0))
+    roll, pitch, yaw = euler_zyx_of_quat((c, 0.0, s, 0.0))
     assert roll == pytest.approx(0.0, abs=1e-12)
     assert pitch == pytest.approx(math.radians(30), abs=1e-12)
     assert yaw == pytest.approx(0.0, abs=1e-12)
@@ -89,12 +90,6 @@ def test_yaw_by_hand(yaw_enu_deg, yaw_ned_deg):
 def test_yaw_rate_sign_flip():
     assert frames.yaw_rate_enu_to_ned(0.5) == -0.5
     assert frames.yaw_rate_ned_to_enu(-0.5) == 0.5
-
-
-def test_wrap_pi():
-    assert frames.wrap_pi(math.pi) == pytest.approx(math.pi)
-    assert frames.wrap_pi(-math.pi) == pytest.approx(math.pi)
-    assert frames.wrap_pi(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
 
 
 def test_geodetic_by_hand():

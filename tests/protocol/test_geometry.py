@@ -6,7 +6,7 @@ import pytest
 
 from protocol.geometry import (OrientedBox, enclosing_faces, preferred_view_face, quat_from_yaw, quat_to_rot,
                                segment_blocked, segment_crosses_polygon_2d, segments_blocked, visible_from,
-                               wrap_angle, yaw_of_quat)
+                               euler_zyx_of_quat, wrap_angle, yaw_of_quat)
 
 UNIT = OrientedBox.from_size((0, 0, 0), (2, 2, 2))  # the cube [-1, 1]^3
 
@@ -75,6 +75,44 @@ def test_quaternion_helpers():
     assert np.allclose(quat_to_rot(q) @ np.array([1.0, 0, 0]), [0, 1, 0])
     assert yaw_of_quat(q) == pytest.approx(math.pi / 2)
     assert wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
+
+
+H = math.sqrt(0.5)
+
+
+def test_yaw_of_quat_by_hand():
+    # A yaw psi about +z is q = [cos psi/2, 0, 0, sin psi/2].
+    assert yaw_of_quat((1.0, 0.0, 0.0, 0.0)) == 0.0
+    assert yaw_of_quat((H, 0.0, 0.0, H)) == pytest.approx(math.pi / 2, abs=1e-12)
+    assert yaw_of_quat((H, 0.0, 0.0, -H)) == pytest.approx(-math.pi / 2, abs=1e-12)
+    assert yaw_of_quat((0.0, 0.0, 0.0, 1.0)) == pytest.approx(math.pi, abs=1e-12)  # facing -x
+    assert abs(yaw_of_quat((0.0, 0.0, 0.0, -1.0))) == pytest.approx(math.pi, abs=1e-12)  # same attitude
+    # Not level: yaw 30 deg about z, then pitch 20 deg about the new y. Body x is
+    # (cos 30 cos 20, sin 30 cos 20, -sin 20): its horizontal heading is still 30 deg.
+    # q = [a0, 0, 0, a3] * [b0, 0, b2, 0] = [a0 b0, -a3 b2, a0 b2, a3 b0] (half angles 15, 10 deg).
+    a0, a3 = math.cos(math.radians(15)), math.sin(math.radians(15))
+    b0, b2 = math.cos(math.radians(10)), math.sin(math.radians(10))
+    q = (a0 * b0, -a3 * b2, a0 * b2, a3 * b0)
+    c20 = math.cos(math.radians(20))
+    assert np.allclose(quat_to_rot(q) @ [1.0, 0.0, 0.0], [math.cos(math.radians(30)) * c20, 0.5 * c20,
+                                                         -math.sin(math.radians(20))])
+    assert yaw_of_quat(q) == pytest.approx(math.radians(30), abs=1e-12)
+    roll, pitch, yaw = euler_zyx_of_quat(q)
+    assert (roll, pitch, yaw) == pytest.approx((0.0, math.radians(20), math.radians(30)), abs=1e-12)
+    # Many at once (the planner samples a whole trajectory): the same values as an (N, 4) array.
+    qs = np.array([(1.0, 0.0, 0.0, 0.0), (H, 0.0, 0.0, H), (0.0, 0.0, 0.0, 1.0), q])
+    np.testing.assert_allclose(yaw_of_quat(qs), [0.0, math.pi / 2, math.pi, math.radians(30)], atol=1e-12)
+
+
+def test_wrap_angle_edges():
+    assert wrap_angle(math.pi) == math.pi  # the interval is (-pi, pi]: pi stays
+    assert wrap_angle(-math.pi) == math.pi  # and -pi is the same angle
+    assert wrap_angle(0.0) == 0.0
+    assert wrap_angle(math.pi + 0.25) == pytest.approx(-math.pi + 0.25, abs=1e-12)
+    assert wrap_angle(-math.pi - 0.25) == pytest.approx(math.pi - 0.25, abs=1e-12)
+    assert wrap_angle(-math.pi + 0.25) == pytest.approx(-math.pi + 0.25, abs=1e-12)
+    assert wrap_angle(5 * math.pi / 2) == pytest.approx(math.pi / 2, abs=1e-12)
+    assert wrap_angle(-7 * math.pi) == pytest.approx(math.pi, abs=1e-12)
 
 
 def test_enclosing_faces_nearest_first_and_not_into_other_boxes():

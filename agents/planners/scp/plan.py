@@ -493,7 +493,7 @@ class ScpPlanner:
         q /= np.linalg.norm(q, axis=1, keepdims=True)
         w = (1 - s) * x[k, 10:13] + s * x[k + 1, 10:13]
         plan.t_s = ts_out
-        plan.yaw_rad = np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
+        plan.yaw_rad = yaw_of_quat(q)
         plan.yaw_rate_rad_s = yaw_rate(q, w)
 
 

@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 
+from protocol.geometry import quat_from_yaw, yaw_of_quat
 from sim.autopilot import dynamics as dyn
 from sim.autopilot.dynamics import GRAVITY_M_S2 as G, VehicleParams
 
@@ -63,7 +64,7 @@ def test_constant_moment_spins_up_as_j_says():
     for _ in range(int(round(1.0 / DT))):
         x = dyn.step_rigid_body(x, PARAMS.hover_thrust_n, (0.0, 0.0, 0.04), DT, PARAMS)
     assert x[12] == pytest.approx(1.0, abs=1e-9)
-    assert dyn.yaw_of(x[dyn.Q]) == pytest.approx(0.5, abs=1e-9)  # theta = t^2 / 2
+    assert yaw_of_quat(x[dyn.Q]) == pytest.approx(0.5, abs=1e-9)  # theta = t^2 / 2
 
 
 def test_quaternion_norm_stays_one_for_60_s():
@@ -84,7 +85,7 @@ def test_step_returns_new_state_and_leaves_input():
 
 
 def test_ground_stops_the_fall_and_rests():
-    x = dyn.make_state(p_W=(3.0, 4.0, 1.0), v_W=(1.0, 0.0, 0.0), q_BW=dyn.yaw_quat(0.7),
+    x = dyn.make_state(p_W=(3.0, 4.0, 1.0), v_W=(1.0, 0.0, 0.0), q_BW=quat_from_yaw(0.7),
                        w_B=(0.5, 0.0, 0.0))
     for _ in range(int(2.0 / DT)):
         x = dyn.step_rigid_body(x, 0.0, (0.0, 0.0, 0.0), DT, PARAMS)

@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 
+from protocol.geometry import quat_from_yaw
 from sim.autopilot import dynamics as dyn
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.controller import NAN, NAN3, Setpoint, carry_forward, estimate_jerk, propagate
@@ -145,14 +146,14 @@ def test_yaw_rate_integrates_while_setpoints_keep_coming():
         m.offboard_setpoint(t, Setpoint(t, v_W=(0.0, 0.0, 0.0)), x)
         d = m.tick(t, x)
         yaw = d.setpoint.yaw_rad
-        x[6:10] = dyn.yaw_quat(yaw)  # the vehicle follows
+        x[6:10] = quat_from_yaw(yaw)  # the vehicle follows
     assert yaw == pytest.approx(1.5, abs=1e-9)
     assert d.setpoint.yaw_rate_rad_s == 0.5
 
 
 def test_yaw_nan_keeps_the_heading_command():
     x = hovering_state()
-    x[6:10] = dyn.yaw_quat(0.3)
+    x[6:10] = quat_from_yaw(0.3)
     m = machine(x)
     m.landed, m.armed = False, True
     m.offboard_setpoint(0.0, Setpoint(0.0, p_W=(0.0, 0.0, 5.0)), x)
