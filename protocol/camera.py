@@ -47,6 +47,9 @@ class CameraModel:
         return (self.height_px / 2.0) / self.focal_px
 
 
+# The photographers' camera (FACTS.md): 1280 x 720, HFOV 80 deg, 75 m range. The world scores
+# photos with it; the viewpoint and SCP planners aim with it.
+PHOTOGRAPHER_CAMERA = CameraModel(width_px=1280, height_px=720, hfov_deg=80.0, far_m=75.0)
 # The explorers' POI detection camera per the benchmark (FACTS.md): HFOV ~102 deg, 75 m range, 16:9.
 # The world's sensor model and the explorers' survey planning share it.
 EXPLORER_CAMERA = CameraModel(width_px=1280, height_px=720, hfov_deg=102.0, far_m=75.0)

@@ -14,10 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from protocol.camera import CameraModel
+from protocol.camera import PHOTOGRAPHER_CAMERA, CameraModel
 from protocol.geometry import OrientedBox, rot_z, visible_from
-
-PHOTO_CAMERA = CameraModel()  # 1280 x 720, HFOV 80 deg: the photographers' camera
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,7 +39,7 @@ class Viewpoint:
 
 
 def viewpoint_for(poi_W: np.ndarray, n_W: np.ndarray, boxes: list[OrientedBox],
-                  cfg: ViewpointConfig = ViewpointConfig(), camera: CameraModel = PHOTO_CAMERA
+                  cfg: ViewpointConfig = ViewpointConfig(), camera: CameraModel = PHOTOGRAPHER_CAMERA
                   ) -> Viewpoint | None:
     """The best viewpoint for a POI facing `n_W`, or None if no candidate works."""
     poi = np.asarray(poi_W, float)

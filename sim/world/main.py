@@ -19,7 +19,7 @@ import numpy as np
 
 from protocol import keys
 from protocol.bus import Bus, BusConfig, open_bus
-from protocol.camera import EXPLORER_CAMERA, CameraModel
+from protocol.camera import EXPLORER_CAMERA, PHOTOGRAPHER_CAMERA
 from protocol.clock import SimClock
 from protocol.errors import DecodeError
 from protocol.keys import RunNamespace
@@ -35,7 +35,6 @@ from sim.world.scoring import ScoringConfig, photo_quality
 
 log = logging.getLogger(__name__)
 
-PHOTOGRAPHER_CAMERA = CameraModel(width_px=1280, height_px=720, hfov_deg=80.0, far_m=75.0)
 _LOOP_PERIOD_S = 0.01  # [wall s]
 _CLOCK_PERIOD_S = 0.5  # [wall s] how often the clock is re-announced
 _REPORT_PERIOD_S = 2.0  # [wall s]

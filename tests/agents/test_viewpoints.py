@@ -4,8 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from agents.planners.viewpoints import PHOTO_CAMERA, viewpoint_for
-from protocol.camera import in_fov, to_camera
+from agents.planners.scp.config import ScpConfig
+from agents.planners.viewpoints import viewpoint_for
+from protocol.camera import PHOTOGRAPHER_CAMERA, in_fov, to_camera
 from protocol.geometry import OrientedBox, quat_from_yaw, visible_from
 
 BLOCK = OrientedBox.from_size((0, 0, 6), (12, 12, 12))
@@ -31,7 +32,7 @@ def test_an_overhang_tilts_the_view_down_and_the_poi_stays_in_frame():
     assert vp.p_W[2] < poi[2]  # below the POI, out of the deck's margin
     assert min(b.signed_distance(vp.p_W) for b in (BLOCK, deck)) >= 2.5
     r_S = to_camera(poi, vp.p_W, np.array(quat_from_yaw(vp.yaw_rad)))
-    assert in_fov(PHOTO_CAMERA, r_S)
+    assert in_fov(PHOTOGRAPHER_CAMERA, r_S)
     assert visible_from(poi, n, vp.p_W, [BLOCK, deck], 75.0)
 
 
@@ -41,9 +42,17 @@ def test_a_bottom_facing_poi_is_seen_from_below():
     vp = viewpoint_for(poi, n, [slab])
     assert vp is not None and vp.p_W[2] < 18.0
     assert visible_from(poi, n, vp.p_W, [slab], 75.0)
-    assert in_fov(PHOTO_CAMERA, to_camera(poi, vp.p_W, np.array(quat_from_yaw(vp.yaw_rad))))
+    assert in_fov(PHOTOGRAPHER_CAMERA, to_camera(poi, vp.p_W, np.array(quat_from_yaw(vp.yaw_rad))))
 
 
 def test_no_viewpoint_when_boxed_in():
     shell = [OrientedBox.from_size((0, 0, 6), (12, 12, 12)), OrientedBox.from_size((0, 0, 10), (60, 60, 40))]
     assert viewpoint_for(np.array([0.0, -4.5, 5.0]), np.array([0.0, -1.0, 0.0]), shell) is None
+
+
+def test_planners_aim_with_the_photographer_camera():
+    # The SCP's field-of-view bounds and the viewpoint planner's default are that one camera.
+    cfg = ScpConfig()
+    assert cfg.half_fov_x_rad == pytest.approx(math.radians(40))
+    assert cfg.half_fov_y_rad == pytest.approx(math.atan(PHOTOGRAPHER_CAMERA.tan_half_y))
+    assert viewpoint_for.__defaults__[-1] is PHOTOGRAPHER_CAMERA

@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from protocol.camera import CameraModel, in_fov, to_camera
+from protocol.camera import PHOTOGRAPHER_CAMERA, in_fov, to_camera
 from protocol.geometry import quat_from_yaw
 from sim.world.scoring import ScoringConfig, photo_quality, q_area, q_blur, q_res
 
-CAM = CameraModel()
+CAM = PHOTOGRAPHER_CAMERA
 CFG = ScoringConfig()
 LEVEL = np.array([1.0, 0.0, 0.0, 0.0])  # yaw 0: camera looks along world +x
 ORIGIN = np.zeros(3)

@@ -8,10 +8,8 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 from agents.planners.scp.model import VehicleParams
-from protocol.camera import CameraModel
+from protocol.camera import PHOTOGRAPHER_CAMERA as _CAM
 from protocol.errors import ConfigError
-
-_CAM = CameraModel()
 
 
 @dataclass(frozen=True)

@@ -6,10 +6,10 @@ import pytest
 
 from agents.planners.scp.problem import (BoxSet, ball_region, cube_region, fov_rows, fov_violation_rad,
                                          prune_boxes)
-from protocol.camera import CameraModel, in_fov, to_camera
+from protocol.camera import PHOTOGRAPHER_CAMERA, in_fov, to_camera
 from protocol.geometry import OrientedBox, quat_from_yaw
 
-CAM = CameraModel()
+CAM = PHOTOGRAPHER_CAMERA
 AX, AY = math.atan(CAM.tan_half_x), math.atan(CAM.tan_half_y)
 
 
