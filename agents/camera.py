@@ -12,12 +12,9 @@ import time
 
 from agents.node import AgentContext
 from protocol import keys
-from protocol.messages import CaptureRequest, PhotoRecord
+from protocol.messages import GOOD_PHOTO_Q, CaptureRequest, PhotoRecord
 
 log = logging.getLogger(__name__)
-
-GOOD_Q = 0.7  # [-] the quality the GCS takes as done (GcsConfig.good_q)
-
 
 class Camera:
     def __init__(self, ctx: AgentContext) -> None:
@@ -60,7 +57,7 @@ class Camera:
             log.warning("no photo came back for %s", ", ".join(sorted(self.waiting)))
             self.waiting.clear()
 
-    def shows(self, poi_id: str, min_q: float = GOOD_Q) -> bool:
+    def shows(self, poi_id: str, min_q: float = GOOD_PHOTO_Q) -> bool:
         """Whether a photo of this camera shows the POI at least this well (a far, incidental view of
         it does not count as having photographed it)."""
         return self.best_q.get(poi_id, 0.0) >= min_q

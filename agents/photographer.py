@@ -20,7 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
-from agents.camera import GOOD_Q, Camera
+from agents.camera import Camera
 from agents.node import AgentConfig, AgentContext, agent_main, known_boxes, planning_bounds
 from agents.pilot import Pilot, legs_along
 from agents.planners.astar import PathPlanner, PlanningError
@@ -32,7 +32,7 @@ from agents.traffic_flight import TrafficAwareFlight
 from agents.vehicle import Setpoint
 from protocol.runtime import Stopped
 from protocol.geometry import yaw_of_quat
-from protocol.messages import BATCH_CLUSTER_POIS, Assignment, Command
+from protocol.messages import BATCH_CLUSTER_POIS, GOOD_PHOTO_Q, Assignment, Command
 from protocol.scenario import Scenario, home_slots, parking_boxes
 
 log = logging.getLogger(__name__)
@@ -266,7 +266,7 @@ class Photographer:
             # setpoints, may still be settling or turning): stay a little longer, shooting.
             for end, pid in pause_ends:
                 if (end <= t < end + SCP_STAY_STEP_S and stayed[pid] < SCP_STAY_MAX_S
-                        and self.camera.best_q.get(pid, 0.0) < GOOD_Q):
+                        and self.camera.best_q.get(pid, 0.0) < GOOD_PHOTO_Q):
                     self.pilot.pause_leg(SCP_STAY_STEP_S)
                     state["t0"] += SCP_STAY_STEP_S
                     stayed[pid] += SCP_STAY_STEP_S

@@ -14,7 +14,7 @@ node (gcs/node.py) does the bus, the outbox and the ledger file. Rules, per the 
   clusters of a batch that come that close are merged (up to `max_cluster_size`): one would only
   wait for the other.
 - A POI is credited with the best quality among the photos delivered to the GCS; until one is at
-  least `good_q`, it stays due (another assignment, up to `max_attempts`).
+  least `GOOD_PHOTO_Q` (protocol.messages), it stays due (another assignment, up to `max_attempts`).
 - An assignment that is never acknowledged, or makes no progress for `assignment_timeout_s`, is
   failed and its uncredited POIs go back to pending (up to `max_attempts` times each).
 - The mission ends when exploration is complete and every detected POI is credited or given up,
@@ -32,8 +32,8 @@ import numpy as np
 from gcs.clustering import centroid, compact_clusters, merge_neighbours, nearest, open_tsp_order
 from protocol import keys
 from protocol.errors import ConfigError
-from protocol.messages import (BATCH_CLUSTER_POIS, Ack, AssignedPoi, Assignment, AssignmentProgress, Command, DetectedPoi,
-                               DroneStatus, MissionStatus, PhotoRecord, PoiDetections, Traffic, TrafficEntry,
+from protocol.messages import (BATCH_CLUSTER_POIS, GOOD_PHOTO_Q, Ack, AssignedPoi, Assignment, AssignmentProgress,
+                               Command, DetectedPoi, DroneStatus, MissionStatus, PhotoRecord, PoiDetections, Traffic, TrafficEntry,
                                Vec3)
 from protocol.scenario import role_of
 
@@ -51,7 +51,6 @@ class GcsConfig:
     land_grace_s: float = 180.0  # [s] after the land orders, end anyway after this
     exclusion_radius_m: float = 7.0  # [m] no two photographers work on POIs closer than this
     max_wait_s: float = 20.0  # [s] a POI pending this long goes out even in a partial cluster
-    good_q: float = 0.7  # [-] a POI is done once a photo this good arrives; poorer ones count but it goes out again
     batch_settle_s: float = 1.5  # [s] after a new POI, wait this long for the rest of a burst of reports...
     batch_settle_max_s: float = 4.0  # [s] ...but never hold a POI back longer than this for it
 
@@ -210,7 +209,7 @@ class GcsCore:
                             drone_id=msg.drone_id)
             if rec.credited_s is None:
                 rec.credited_s = now_s
-            if rec.best_q >= self.cfg.good_q:
+            if rec.best_q >= GOOD_PHOTO_Q:
                 rec.state = "credited"  # a poor photo counts too, but the POI stays due another look
         return [self._ack(msg.drone_id, "photo", msg.photo_id, now_s)]
 
@@ -458,7 +457,7 @@ class GcsCore:
         if rec is not None:  # seen in a photo first: keep its photos, learn its side
             new.best_q, new.credited_s, new.photos, new.history = rec.best_q, rec.credited_s, rec.photos, rec.history
             new.detected_s = min(rec.detected_s, poi.t_detected_s)
-            if new.best_q >= self.cfg.good_q:
+            if new.best_q >= GOOD_PHOTO_Q:
                 new.state = "credited"
         self.pois[poi.poi_id] = new
         return True

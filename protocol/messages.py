@@ -186,6 +186,11 @@ class CaptureRequest:
     photo_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
 
 
+# [-] A POI is done once a photo of at least this quality reaches the GCS; poorer ones count but it
+# goes out again. The GCS credits by it and a photographer re-shoots below it: one number for both.
+GOOD_PHOTO_Q = 0.7
+
+
 @dataclass(frozen=True, slots=True)
 class PhotoPoi:
     """What one photo shows of one POI: its quality terms (FACTS.md scoring)."""

@@ -96,7 +96,7 @@ def test_best_delivered_quality_is_credited_and_photos_are_acked():
     # A POI no explorer reported still counts when photographed.
     core.on_photo(photo("photographer-1", [("poi-009", 0.5)], 11.0, "photographer-1/p0004"), 11.0)
     assert core.pois["poi-009"].best_q == 0.5 and core.pois["poi-009"].state == "photographed"
-    # Its report comes later: now it can be sent out (0.5 is below good_q), its photo is kept.
+    # Its report comes later: now it can be sent out (0.5 is below GOOD_PHOTO_Q), its photo is kept.
     core.on_detections(detections(12.0, ("poi-009", (30.0, 0, 5))), 12.0)
     assert core.pois["poi-009"].state == "pending" and core.pois["poi-009"].best_q == 0.5
 
