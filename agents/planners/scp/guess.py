@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from agents.planners.scp.config import ScpConfig
-from agents.planners.scp.model import IQ, NU, NX, continuous_quaternions
+from agents.planners.scp.model import IFZ, IP, IQ, IS, IT, IV, IW, NU, NX, continuous_quaternions
 from protocol.geometry import wrap_angle
 
 _MIN_UP_THRUST_G = 0.3  # [g] least upward thrust of the guess's attitude (body z never below level)
@@ -204,11 +204,11 @@ def build_guess(legs: list[np.ndarray], yaws: list[float], yaw0: float, n_nodes:
     w[0] = w[-1] = 0.0
     w = np.clip(w, -np.asarray(cfg.omega_max_rad_s), np.asarray(cfg.omega_max_rad_s))
     X = np.zeros((N, NX))
-    X[:, 0:3], X[:, 3:6], X[:, IQ], X[:, 10:13], X[:, 13] = p, v, q, w, t
+    X[:, IP], X[:, IV], X[:, IQ], X[:, IW], X[:, IT] = p, v, q, w, t
     U = np.zeros((N, NU))
-    U[:, 2] = np.clip(fz, cfg.thrust_min_n, cfg.thrust_max_n)
-    U[[0, -1], 2] = vp.hover_thrust_n
-    U[:, 6] = s
+    U[:, IFZ] = np.clip(fz, cfg.thrust_min_n, cfg.thrust_max_n)
+    U[[0, -1], IFZ] = vp.hover_thrust_n
+    U[:, IS] = s
     return X, U
 
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from agents.planners.scp.config import ScpConfig
 from agents.planners.scp.discretize import Linearization, linearize
-from agents.planners.scp.model import IP, IQ, NX, continuous_quaternions
+from agents.planners.scp.model import IP, IQ, IT, IV, IW, NX, continuous_quaternions
 from agents.planners.scp.problem import BoxSet, PhaseProblem, fov_rows, fov_violation_rad
 from agents.planners.scp.subproblem import X_SCALE, Dims, QpStatus, ScpSubproblem
 
@@ -59,7 +59,7 @@ class PhaseSolution:
 
     @property
     def t_f_s(self) -> float:
-        return float(self.X[-1, 13])
+        return float(self.X[-1, IT])
 
 
 class SubproblemCache:
@@ -91,7 +91,7 @@ def dims_for(prob: PhaseProblem, cfg: ScpConfig) -> Dims:
 _DIVERGE_AFTER = 8  # [-] iterations before a growing defect counts as divergence
 _DIVERGE_DEFECT = 0.5  # [-] scaled defect (5 m) that, grown past twice the first one, is divergence
 _REJECT_DEFECT = 50.0  # [-] a scaled defect this large means the last step left the model's validity
-_PATH_COMPONENTS = np.array([3, 4, 5, 10, 11, 12])  # v and w: box-limited states
+_PATH_COMPONENTS = np.r_[IV, IW]  # v and w: box-limited states
 
 
 def _path_rows(L: Linearization, X: np.ndarray, U: np.ndarray, cfg: ScpConfig, dims: Dims,
@@ -171,7 +171,7 @@ def _fov_rows(prob: PhaseProblem, X: np.ndarray, cfg: ScpConfig) -> tuple[np.nda
         x = X[cap.node]
         g, gp, gq = fov_rows(x[IP], x[IQ], cap.poi_W, tx, ty)
         rows = np.zeros((4, NX))
-        rows[:, 0:3], rows[:, 6:10] = gp, gq
+        rows[:, IP], rows[:, IQ] = gp, gq
         G[4 * i:4 * i + 4] = rows * X_SCALE
         b[4 * i:4 * i + 4] = rows @ x - g
     return G, b
@@ -205,8 +205,8 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
     if prob.captures:
         h = cfg.eps_pos_m / math.sqrt(3.0)
         views = np.stack([c.view_W for c in prob.captures])
-        sub.set(sub.p_cap_lo, (views - h) / X_SCALE[0:3])
-        sub.set(sub.p_cap_hi, (views + h) / X_SCALE[0:3])
+        sub.set(sub.p_cap_lo, (views - h) / X_SCALE[IP])
+        sub.set(sub.p_cap_hi, (views + h) / X_SCALE[IP])
     sx_row = X_SCALE
     log: list[IterLog] = []
     step = math.inf
@@ -233,7 +233,7 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
             stiffen *= 8.0
             defect_s = float(np.max(np.abs(L.defect / X_SCALE)))
             step = dt_rel = math.inf
-        defect_m = float(np.max(np.abs(L.defect[:, 0:3])))
+        defect_m = float(np.max(np.abs(L.defect[:, IP])))
         first_defect = defect_s if it == 0 else first_defect
         if it >= _DIVERGE_AFTER and defect_s > max(2.0 * first_defect, _DIVERGE_DEFECT):
             return done(ScpStatus.INFEASIBLE, f"diverged: the defect grew to {defect_m:.3g} m by iteration {it}", it)
@@ -280,12 +280,12 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
             return done(status, f"subproblem {sol.status.value} at iteration {it}", it)
         step = float(max(np.max(np.abs((sol.X - X) / sx_row)),
                          np.max(np.abs((sol.U[:, free] - U[:, free]) / sub.u_scale))))
-        dt_rel = abs(float(sol.X[-1, 13] - X[-1, 13])) / max(float(X[-1, 13]), 1e-6)
+        dt_rel = abs(float(sol.X[-1, IT] - X[-1, IT])) / max(float(X[-1, IT]), 1e-6)
         X, U = sol.X, sol.U
         X[0] = prob.x0  # an equality the QP meets to its tolerance (1e-4): the start is where we are
         stiffen = max(1.0, stiffen / 2.0)  # relax again after accepted steps
         last_sl = sol.slack_l1
-        log.append(IterLog(it, float(X[-1, 13]), step, defect_m, sol.vc_l1, sol.slack_l1, sol.solve_s, lin_s))
+        log.append(IterLog(it, float(X[-1, IT]), step, defect_m, sol.vc_l1, sol.slack_l1, sol.solve_s, lin_s))
     if last_sl > 10 * cfg.tol_slack or defect_s > 10 * cfg.tol_defect:
         return done(ScpStatus.INFEASIBLE, f"after {cfg.max_iter} iterations slack {last_sl:.3g} and defect "
                     f"{defect_s:.3g} remain: the constraints cannot be met", cfg.max_iter)

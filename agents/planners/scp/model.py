@@ -20,6 +20,10 @@ NX = 14  # [-] state size
 NU = 7  # [-] input size
 IP, IV, IQ, IW, IT = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), 13
 IF, IM, IS = slice(0, 3), slice(3, 6), 6
+IZ = 2  # [-] the height p_z within the state (and the upward thrust f_z within the input: IFZ)
+IFZ = 2
+IQ_TILT = slice(7, 9)  # [-] the quaternion's x and y: both zero when level (no roll, no pitch)
+IRATE = slice(0, IT)  # [-] the states with their own dynamics (p, v, q, w); the clock's rate is s
 
 
 @dataclass(frozen=True)
@@ -135,7 +139,7 @@ def dynamics(x: np.ndarray, u: np.ndarray, vp: VehicleParams) -> np.ndarray:
     """dx/dtau (n, 14) of the time-dilated model for states (n, 14) and inputs (n, 7)."""
     xT, uT = np.asarray(x, float).T, np.asarray(u, float).T
     out = np.empty((NX,) + xT.shape[1:])
-    out[:13] = _rates_T(xT, uT, vp) * uT[IS]
+    out[IRATE] = _rates_T(xT, uT, vp) * uT[IS]
     out[IT] = uT[IS]
     return out.T
 

@@ -26,7 +26,7 @@ from agents.planners.astar import PathPlanner
 from agents.planners.scp.config import ScpConfig
 from agents.planners.scp.guess import build_guess
 from agents.planners.scp.loop import PhaseSolution, ScpStatus, SubproblemCache, fov_violation, solve_phase
-from agents.planners.scp.model import IP, IQ, IV, IW, yaw_rate
+from agents.planners.scp.model import IP, IQ, IQ_TILT, IT, IV, IW, yaw_rate
 from agents.planners.scp.problem import (Capture, PhaseProblem, ball_region, cube_region, prune_boxes,
                                          rest_state)
 from agents.planners.scp.verify import CollisionChecker, Dense, hermite_positions, min_clearance_m, reintegrate
@@ -145,7 +145,7 @@ def _resample(X: np.ndarray, U: np.ndarray, n_new: int) -> tuple[np.ndarray, np.
     tau_new = np.linspace(0.0, 1.0, n_new)
     Xn = np.stack([np.interp(tau_new, tau_old, X[:, i]) for i in range(X.shape[1])], 1)
     Un = np.stack([np.interp(tau_new, tau_old, U[:, i]) for i in range(U.shape[1])], 1)
-    Xn[:, 6:10] /= np.linalg.norm(Xn[:, 6:10], axis=1, keepdims=True)
+    Xn[:, IQ] /= np.linalg.norm(Xn[:, IQ], axis=1, keepdims=True)
     return Xn, Un
 
 
@@ -428,10 +428,9 @@ class ScpPlanner:
         x = s.sol.X[-1].copy()
         x[IV] = 0.0
         x[IW] = 0.0
-        q = x[IQ].copy()
-        q[1:3] = 0.0
-        x[IQ] = q / np.linalg.norm(q)
-        x[13] = 0.0
+        x[IQ_TILT] = 0.0
+        x[IQ] /= np.linalg.norm(x[IQ])
+        x[IT] = 0.0
         return x
 
     # ---- concatenation ----------------------------------------------------------------------------
@@ -451,11 +450,11 @@ class ScpPlanner:
             X = s.sol.X
             for c in s.prob.captures:
                 x = X[c.node]
-                plan.captures.append(CaptureInstant(offset + float(x[13]), c.poi_id, x[IP].copy(), yaw_of_quat(x[IQ])))
+                plan.captures.append(CaptureInstant(offset + float(x[IT]), c.poi_id, x[IP].copy(), yaw_of_quat(x[IQ])))
                 viol_p = max(viol_p, float(np.linalg.norm(x[IP] - c.view_W)) - cfg.eps_pos_m)
                 viol_v = max(viol_v, float(np.linalg.norm(x[IV])) - cfg.eps_vel_m_s)
             viol_f = max(viol_f, fov_violation(s.prob, X, cfg))
-            offset += float(X[-1, 13])
+            offset += float(X[-1, IT])
         plan.capture_violation_m = max(viol_p, 0.0)
         plan.capture_violation_m_s = max(viol_v, 0.0)
         plan.capture_violation_fov_rad = viol_f
@@ -483,15 +482,15 @@ class ScpPlanner:
         k = np.clip(np.searchsorted(t, ts_out, side="right") - 1, 0, len(t) - 2)
         h = t[k + 1] - t[k]
         s = np.where(h > 0, (ts_out - t[k]) / np.where(h > 0, h, 1.0), 0.0)[:, None]
-        p0, p1, v0, v1 = x[k, 0:3], x[k + 1, 0:3], x[k, 3:6], x[k + 1, 3:6]
+        p0, p1, v0, v1 = x[k, IP], x[k + 1, IP], x[k, IV], x[k + 1, IV]
         hh = h[:, None]
         plan.p_W = ((2 * s ** 3 - 3 * s ** 2 + 1) * p0 + (s ** 3 - 2 * s ** 2 + s) * hh * v0
                     + (-2 * s ** 3 + 3 * s ** 2) * p1 + (s ** 3 - s ** 2) * hh * v1)
         plan.v_W = (1 - s) * v0 + s * v1
-        plan.a_W = (1 - s) * xdot[k, 3:6] + s * xdot[k + 1, 3:6]
-        q = (1 - s) * x[k, 6:10] + s * x[k + 1, 6:10]
+        plan.a_W = (1 - s) * xdot[k, IV] + s * xdot[k + 1, IV]
+        q = (1 - s) * x[k, IQ] + s * x[k + 1, IQ]
         q /= np.linalg.norm(q, axis=1, keepdims=True)
-        w = (1 - s) * x[k, 10:13] + s * x[k + 1, 10:13]
+        w = (1 - s) * x[k, IW] + s * x[k + 1, IW]
         plan.t_s = ts_out
         plan.yaw_rad = yaw_of_quat(q)
         plan.yaw_rate_rad_s = yaw_rate(q, w)

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from agents.planners.scp.model import IP, IQ, NX, rot, rot_t_times
+from agents.planners.scp.model import IP, IQ, IT, NX, rot, rot_t_times
 from protocol.camera import R_BS
 from protocol.geometry import OrientedBox, quat_from_yaw
 
@@ -100,7 +100,7 @@ def rest_state(p_W: np.ndarray, yaw_rad: float, t_s: float = 0.0) -> np.ndarray:
     x = np.zeros(NX)
     x[IP] = p_W
     x[IQ] = quat_from_yaw(yaw_rad)
-    x[13] = t_s
+    x[IT] = t_s
     return x
 
 

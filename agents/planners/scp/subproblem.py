@@ -30,11 +30,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from agents.planners.scp.config import ScpConfig
-from agents.planners.scp.model import IS, NU, NX
+from agents.planners.scp.model import IF, IFZ, IM, IP, IQ, IQ_TILT, IS, IT, IV, IW, IZ, NU, NX
 
 # State and input scales [unit per scaled unit]: p, v, q, w, t | f, M, s.
-X_SCALE = np.array([10.0] * 3 + [10.0] * 3 + [1.0] * 4 + [5.0] * 3 + [10.0])
-U_SCALE_FULL = np.array([40.0] * 3 + [1.0] * 3 + [10.0])
+X_SCALE = np.empty(NX)
+X_SCALE[IP], X_SCALE[IV], X_SCALE[IQ], X_SCALE[IW], X_SCALE[IT] = 10.0, 10.0, 1.0, 5.0, 10.0
+U_SCALE_FULL = np.empty(NU)
+U_SCALE_FULL[IF], U_SCALE_FULL[IM], U_SCALE_FULL[IS] = 40.0, 1.0, 10.0
 
 
 @dataclass(frozen=True)
@@ -100,13 +102,13 @@ class ScpSubproblem:
         # ---- variable bounds (scaled) ----
         xl = np.full((N, NX), -np.inf)
         xu = np.full((N, NX), np.inf)
-        xl[:, 3:6], xu[:, 3:6] = -cfg.v_max_m_s, cfg.v_max_m_s
-        xl[:, 6:10], xu[:, 6:10] = -1.05, 1.05
+        xl[:, IV], xu[:, IV] = -cfg.v_max_m_s, cfg.v_max_m_s
+        xl[:, IQ], xu[:, IQ] = -1.05, 1.05
         q_tilt = math.sin(min(cfg.tilt_max_rad, math.pi) / 2.0)
-        xl[:, 7:9], xu[:, 7:9] = -q_tilt, q_tilt
-        xl[:, 10:13], xu[:, 10:13] = -np.asarray(cfg.omega_max_rad_s), np.asarray(cfg.omega_max_rad_s)
-        xl[:, 2] = cfg.z_min_m
-        xl[:, 13], xu[:, 13] = 0.0, cfg.max_phase_time_s
+        xl[:, IQ_TILT], xu[:, IQ_TILT] = -q_tilt, q_tilt
+        xl[:, IW], xu[:, IW] = -np.asarray(cfg.omega_max_rad_s), np.asarray(cfg.omega_max_rad_s)
+        xl[:, IZ] = cfg.z_min_m
+        xl[:, IT], xu[:, IT] = 0.0, cfg.max_phase_time_s
         ul_full = np.array([-cfg.thrust_max_n, -cfg.thrust_max_n, cfg.thrust_min_n]
                            + [-t for t in cfg.torque_max_n_m] + [cfg.min_phase_time_s])
         uu_full = np.array([cfg.thrust_max_n, cfg.thrust_max_n, cfg.thrust_max_n]
@@ -147,14 +149,14 @@ class ScpSubproblem:
         cons = [nxt == lin + cp.reshape(self.p_c, (K * NX,), order="C") + nu]
         # boundary: start from x0; end at rest: v = w = 0, level, hover thrust, zero moment
         hover = np.zeros(NU)
-        hover[2] = vp.hover_thrust_n
+        hover[IFZ] = vp.hover_thrust_n
         hover_free = (hover[self.free] / self.u_scale)
         fixed_u = [i for i, f in enumerate(self.free) if f != IS]
         # the start is a state at rest; its input is free (thrust and moments may step)
         cons += [self.X[0] == self.p_x0,
                  self.U[N - 1, fixed_u] == hover_free[fixed_u],
-                 self.X[N - 1, 3:6] == 0, self.X[N - 1, 10:13] == 0, self.X[N - 1, 7:9] == 0]
-        p_end = cp.multiply(X_SCALE[0:3], self.X[N - 1, 0:3])
+                 self.X[N - 1, IV] == 0, self.X[N - 1, IW] == 0, self.X[N - 1, IQ_TILT] == 0]
+        p_end = cp.multiply(X_SCALE[IP], self.X[N - 1, IP])
         cons += [self.p_Rend @ p_end >= self.p_end_lo, self.p_Rend @ p_end <= self.p_end_hi]
         if dims.n_obs:
             self.p_gobs = cp.Parameter((dims.n_obs, nzq), name="G_obs")
@@ -169,9 +171,9 @@ class ScpSubproblem:
             self.p_gfov = cp.Parameter((4 * n_cap, NX), name="G_fov")
             self.p_bfov = cp.Parameter(4 * n_cap, name="b_fov")
             Xc = self.X[caps]
-            ev = cfg.eps_vel_m_s / math.sqrt(3.0) / X_SCALE[3]
-            cons += [Xc[:, 0:3] >= self.p_cap_lo, Xc[:, 0:3] <= self.p_cap_hi,
-                     Xc[:, 3:6] <= ev, Xc[:, 3:6] >= -ev]
+            ev = cfg.eps_vel_m_s / math.sqrt(3.0) / X_SCALE[IV.start]
+            cons += [Xc[:, IP] >= self.p_cap_lo, Xc[:, IP] <= self.p_cap_hi,
+                     Xc[:, IV] <= ev, Xc[:, IV] >= -ev]
             rep_c = sp.kron(sp.eye(n_cap), np.ones((4, 1)), format="csr")
             g = cp.sum(cp.multiply(self.p_gfov, rep_c @ Xc), axis=1)
             sl_fov = self.sl[self._sl_fov:self._sl_fov + 4 * n_cap]
@@ -183,7 +185,7 @@ class ScpSubproblem:
             g = cp.sum(cp.multiply(self.p_gpath, rep_p @ Z), axis=1)
             o = self._sl_path
             cons += [g <= self.p_bpath + rep_p @ self.sl[o:o + K]]
-        obj = (self.p_wt * self.X[N - 1, 13]
+        obj = (self.p_wt * self.X[N - 1, IT]
                + cp.sum_squares(self.X) + cp.sum_squares(self.U)
                - 2 * cp.sum(cp.multiply(self.p_Xr, self.X)) - 2 * cp.sum(cp.multiply(self.p_Ur, self.U))
                + self.p_wvc * cp.sum(self.vp_ + self.vn_)

@@ -15,7 +15,7 @@ import fcl
 import numpy as np
 
 from agents.planners.scp.discretize import propagate
-from agents.planners.scp.model import IP, IV, VehicleParams, dynamics
+from agents.planners.scp.model import IP, IRATE, IS, IT, IV, NU, NX, VehicleParams, dynamics
 from protocol.geometry import OrientedBox
 
 
@@ -32,19 +32,19 @@ class Dense:
 
 def reintegrate(X: np.ndarray, U: np.ndarray, vp: VehicleParams, max_step_s: float = 0.04) -> Dense:
     """Integrate every interval from its node with FOH inputs at steps of at most `max_step_s`."""
-    dt = np.diff(X[:, 13])
+    dt = np.diff(X[:, IT])
     n = max(2, int(math.ceil(float(np.max(dt)) / max_step_s)))
     xs = propagate(X, U, vp, n)  # (K, n+1, 14)
     lam = np.linspace(0.0, 1.0, n + 1)
     us = (1 - lam)[None, :, None] * U[:-1, None, :] + lam[None, :, None] * U[1:, None, :]
     defect = xs[:, -1] - X[1:]
     # drop each interval's last point (the next interval starts at the node) except the very last
-    x = np.concatenate([xs[:, :-1].reshape(-1, 14), xs[-1:, -1]], 0)
-    u = np.concatenate([us[:, :-1].reshape(-1, 7), us[-1:, -1]], 0)
+    x = np.concatenate([xs[:, :-1].reshape(-1, NX), xs[-1:, -1]], 0)
+    u = np.concatenate([us[:, :-1].reshape(-1, NU), us[-1:, -1]], 0)
     rates = dynamics(x, u, vp)
-    s = np.maximum(u[:, 6:7], 1e-9)
-    xdot_t = rates[:, :13] / s
-    return Dense(x[:, 13].copy(), x, xdot_t, u, defect)
+    s = np.maximum(u[:, IS:IS + 1], 1e-9)
+    xdot_t = rates[:, IRATE] / s
+    return Dense(x[:, IT].copy(), x, xdot_t, u, defect)
 
 
 def hermite_positions(dense: Dense, step_m: float) -> np.ndarray:
