@@ -1,4 +1,4 @@
-"""The SCP iterations of one phase: linearise, set Parameters, solve the QP, test convergence.
+"""The SCP iterations of one phase: linearise, update the subproblem, solve the QP, test convergence.
 
 A penalised trust-region method: every iteration re-linearises the nonlinear dynamics (FOH,
 multiple shooting), the obstacle halfspaces and the FOV rows about the last solution and solves
@@ -19,9 +19,9 @@ import numpy as np
 
 from agents.planners.scp.config import ScpConfig
 from agents.planners.scp.discretize import Linearization, linearize
-from agents.planners.scp.model import IP, IQ, IT, IV, IW, NX, continuous_quaternions
+from agents.planners.scp.model import IFZ, IM, IP, IQ, IS, IT, IV, IW, NU, NX, continuous_quaternions
 from agents.planners.scp.problem import BoxSet, PhaseProblem, fov_rows, fov_violation_rad
-from agents.planners.scp.subproblem import X_SCALE, Dims, QpStatus, ScpSubproblem
+from agents.planners.scp.subproblem import X_SCALE, Dims, PenaltyWeights, QpStatus, Rows, ScpSubproblem
 
 
 class ScpStatus(Enum):
@@ -82,7 +82,7 @@ class SubproblemCache:
 
 
 def dims_for(prob: PhaseProblem, cfg: ScpConfig) -> Dims:
-    free = (0, 1, 2, 3, 4, 5, 6) if cfg.lateral_force else (2, 3, 4, 5, 6)
+    free = tuple(range(NU)) if cfg.lateral_force else (IFZ, *range(IM.start, IM.stop), IS)
     kb = min(cfg.boxes_per_segment, len(prob.boxes))
     return Dims(prob.n_nodes, cfg.segments_per_interval * kb * 2, 2 * len(_PATH_COMPONENTS),
                 tuple(c.node for c in prob.captures), free)
@@ -94,8 +94,7 @@ _REJECT_DEFECT = 50.0  # [-] a scaled defect this large means the last step left
 _PATH_COMPONENTS = np.r_[IV, IW]  # v and w: box-limited states
 
 
-def _path_rows(L: Linearization, X: np.ndarray, U: np.ndarray, cfg: ScpConfig, dims: Dims,
-               zeta_scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _path_rows(L: Linearization, X: np.ndarray, U: np.ndarray, cfg: ScpConfig, dims: Dims) -> Rows:
     """Limits on v and w between the nodes: for every interval and component, the largest and the
     smallest value along the propagated reference (interior RK4 points) stay within the bound,
     linearised through the sensitivities there. The nodes themselves carry Variable bounds."""
@@ -113,14 +112,14 @@ def _path_rows(L: Linearization, X: np.ndarray, U: np.ndarray, cfg: ScpConfig, d
         S = L.S_sub[kk, j_idx, cc, :] * sign  # (K, 6, NZ)
         x = L.x_sub[kk, j_idx, cc] * sign  # (K, 6)
         rhs.append(lim[None, :] - x + np.einsum("kcz,kz->kc", S, zeta))
-        rows.append(S[..., dims.zeta_cols] * zeta_scale)
+        rows.append(S)
     G = np.stack(rows, 1).reshape(K * dims.path_per_interval, -1)
     b = np.stack(rhs, 1).reshape(-1)
     return G, b
 
 
 def _obstacle_rows(L: Linearization, X: np.ndarray, U: np.ndarray, boxes: BoxSet, kb: int, cfg: ScpConfig,
-                   dims: Dims, zeta_scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                   dims: Dims) -> Rows:
     """Halfspace rows for every sub-segment of every interval and its `kb` nearest boxes.
 
     For each sub-segment of the propagated reference, each box's halfspace is the supporting plane
@@ -158,11 +157,11 @@ def _obstacle_rows(L: Linearization, X: np.ndarray, U: np.ndarray, boxes: BoxSet
     nP = np.einsum("kmbi,kmei->kmbe", n_sel, P_e)
     nc = np.einsum("kmbi,kmbi->kmb", n_sel, c_sel)[..., None]
     b = nc + cfg.margin_m - nP + lin0
-    G = G[..., dims.zeta_cols] * zeta_scale
     return G.reshape(K * dims.obs_per_interval, -1), b.reshape(-1)
 
 
-def _fov_rows(prob: PhaseProblem, X: np.ndarray, cfg: ScpConfig) -> tuple[np.ndarray, np.ndarray]:
+def _fov_rows(prob: PhaseProblem, X: np.ndarray, cfg: ScpConfig) -> Rows:
+    """The linearised FOV rows at the capture nodes, over x (physical)."""
     tx = math.tan(cfg.half_fov_x_rad - cfg.fov_margin_rad)
     ty = math.tan(cfg.half_fov_y_rad - cfg.fov_margin_rad)
     G = np.zeros((4 * len(prob.captures), NX))
@@ -172,7 +171,7 @@ def _fov_rows(prob: PhaseProblem, X: np.ndarray, cfg: ScpConfig) -> tuple[np.nda
         g, gp, gq = fov_rows(x[IP], x[IQ], cap.poi_W, tx, ty)
         rows = np.zeros((4, NX))
         rows[:, IP], rows[:, IQ] = gp, gq
-        G[4 * i:4 * i + 4] = rows * X_SCALE
+        G[4 * i:4 * i + 4] = rows
         b[4 * i:4 * i + 4] = rows @ x - g
     return G, b
 
@@ -196,17 +195,8 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
     X[0] = prob.x0
     # the guess's attitudes on the start's side: the guess knows the start yaw, not its sign
     X[:, IQ] = continuous_quaternions(X[:, IQ])
-    # static parameters of this phase
-    sub.set(sub.p_x0, prob.x0 / X_SCALE)
-    sub.set(sub.p_Rend, prob.end.R)
-    rc = prob.end.R @ prob.end.center_W
-    sub.set(sub.p_end_lo, prob.end.lo + rc)
-    sub.set(sub.p_end_hi, prob.end.hi + rc)
-    if prob.captures:
-        h = cfg.eps_pos_m / math.sqrt(3.0)
-        views = np.stack([c.view_W for c in prob.captures])
-        sub.set(sub.p_cap_lo, (views - h) / X_SCALE[IP])
-        sub.set(sub.p_cap_hi, (views + h) / X_SCALE[IP])
+    views = np.stack([c.view_W for c in prob.captures]) if prob.captures else None
+    sub.set_phase(prob.x0, prob.end, views, cfg.eps_pos_m)
     sx_row = X_SCALE
     log: list[IterLog] = []
     step = math.inf
@@ -246,33 +236,15 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
             break
         if clock() > deadline_s:
             return done(ScpStatus.TIMEOUT, f"compute budget ran out after {it} iterations", it)
-        # dynamics rows in scaled variables: row (k, i) of [A Sx, Bm Su, Bp Su] / Sx_i
-        Ah = L.A * sx_row[None, None, :]
-        Bmh = L.Bm[:, :, free] * sub.u_scale
-        Bph = L.Bp[:, :, free] * sub.u_scale
-        G = np.concatenate([Ah, Bmh, Bph], 2) / sx_row[None, :, None]
-        sub.set(sub.p_dyn, G.reshape(-1, dims.nzq))
-        sub.set(sub.p_c, L.c / sx_row)
-        if dims.n_obs:
-            Go, bo = _obstacle_rows(L, X, U, boxes, kb, cfg, dims, sub.zeta_scale)
-            sub.set(sub.p_gobs, Go)
-            sub.set(sub.p_bobs, bo)
-        Gp, bp = _path_rows(L, X, U, cfg, dims, sub.zeta_scale)
-        sub.set(sub.p_gpath, Gp)
-        sub.set(sub.p_bpath, bp)
-        if prob.captures:
-            Gf, bf = _fov_rows(prob, X, cfg)
-            sub.set(sub.p_gfov, Gf)
-            sub.set(sub.p_bfov, bf)
-        sub.set(sub.p_Xr, X / sx_row)
-        sub.set(sub.p_Ur, U[:, free] / sub.u_scale)
         # the trust region's weight grows geometrically (only the time is down-weighted, so the
         # penalties stay exact); after a rejected step every linear weight is scaled down, which is
         # the same minimiser as a stiffer trust region
         growth = min(cfg.tr_growth ** it, cfg.tr_max_growth)
-        sub.set(sub.p_wt, cfg.w_time / growth / stiffen)
-        sub.set(sub.p_wvc, cfg.w_virtual / stiffen)
-        sub.set(sub.p_wsl, cfg.w_slack / stiffen)
+        weights = PenaltyWeights(cfg.w_time / growth / stiffen, cfg.w_virtual / stiffen, cfg.w_slack / stiffen)
+        sub.update(L, X, U, weights,
+                   obstacles=_obstacle_rows(L, X, U, boxes, kb, cfg, dims) if dims.n_obs else None,
+                   path=_path_rows(L, X, U, cfg, dims) if dims.n_path else None,
+                   fov=_fov_rows(prob, X, cfg) if prob.captures else None)
         prev = (X, U, L)
         sol = sub.solve()
         if sol.status in (QpStatus.ERROR, QpStatus.INFEASIBLE) or sol.X is None or sol.U is None:

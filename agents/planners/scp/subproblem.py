@@ -30,13 +30,26 @@ import numpy as np
 import scipy.sparse as sp
 
 from agents.planners.scp.config import ScpConfig
+from agents.planners.scp.discretize import Linearization
 from agents.planners.scp.model import IF, IFZ, IM, IP, IQ, IQ_TILT, IS, IT, IV, IW, IZ, NU, NX
+from agents.planners.scp.problem import Region
 
 # State and input scales [unit per scaled unit]: p, v, q, w, t | f, M, s.
 X_SCALE = np.empty(NX)
 X_SCALE[IP], X_SCALE[IV], X_SCALE[IQ], X_SCALE[IW], X_SCALE[IT] = 10.0, 10.0, 1.0, 5.0, 10.0
 U_SCALE_FULL = np.empty(NU)
 U_SCALE_FULL[IF], U_SCALE_FULL[IM], U_SCALE_FULL[IS] = 40.0, 1.0, 10.0
+
+# Linear rows (G, b) in physical units: G over zeta = [x_k, u_k, u_k+1] (all NX + 2 NU columns)
+# for the obstacle and path rows, over x for the FOV rows. `update` scales them.
+Rows = tuple[np.ndarray, np.ndarray]
+
+
+@dataclass(frozen=True)
+class PenaltyWeights:
+    time: float  # [-] on the scaled final time (the trust region's growth folded in)
+    virtual: float  # [-] on the L1 norm of the virtual control
+    slack: float  # [-] on the L1 norm of the obstacle and FOV slack
 
 
 @dataclass(frozen=True)
@@ -89,7 +102,8 @@ class QpSolution:
 
 
 class ScpSubproblem:
-    """Built once per `Dims`; `set_*` only writes Parameter values; `solve` runs PIQP."""
+    """Built once per `Dims`; `set_phase` and `update` only write Parameter values (physical units
+    in, the scaling is this class's business); `solve` runs PIQP."""
 
     def __init__(self, dims: Dims, cfg: ScpConfig) -> None:
         self.dims = dims
@@ -200,6 +214,42 @@ class ScpSubproblem:
         self.p_end_hi.value = np.ones(3)
         self.problem.get_problem_data(cp.PIQP, canon_backend="COO")
         self.build_s = time.perf_counter() - t0
+
+    def set_phase(self, x0: np.ndarray, end: Region, views_W: np.ndarray | None, eps_pos_m: float) -> None:
+        """The Parameters fixed over one phase: start state, end region, capture boxes (half size
+        eps_pos_m / sqrt 3 about each viewpoint, so the corner is eps_pos_m off)."""
+        self.set(self.p_x0, x0 / X_SCALE)
+        self.set(self.p_Rend, end.R)
+        rc = end.R @ end.center_W
+        self.set(self.p_end_lo, end.lo + rc)
+        self.set(self.p_end_hi, end.hi + rc)
+        if views_W is not None:
+            h = eps_pos_m / math.sqrt(3.0)
+            self.set(self.p_cap_lo, (views_W - h) / X_SCALE[IP])
+            self.set(self.p_cap_hi, (views_W + h) / X_SCALE[IP])
+
+    def update(self, lin: Linearization, X: np.ndarray, U: np.ndarray, w: PenaltyWeights,
+               obstacles: Rows | None = None, path: Rows | None = None, fov: Rows | None = None) -> None:
+        """The Parameters of one iteration: dynamics linearised about the reference (X, U), that
+        reference, the obstacle / path / FOV rows and the penalty weights."""
+        f, su, sx = self.free, self.u_scale, X_SCALE
+        # dynamics rows in scaled variables: row (k, i) of [A Sx, Bm Su, Bp Su] / Sx_i
+        G = np.concatenate([lin.A * sx[None, None, :], lin.Bm[:, :, f] * su, lin.Bp[:, :, f] * su], 2)
+        self.set(self.p_dyn, (G / sx[None, :, None]).reshape(-1, self.dims.nzq))
+        self.set(self.p_c, lin.c / sx)
+        cols = self.dims.zeta_cols
+        for rows, p_g, p_b in ((obstacles, "p_gobs", "p_bobs"), (path, "p_gpath", "p_bpath")):
+            if rows is not None:
+                self.set(getattr(self, p_g), rows[0][:, cols] * self.zeta_scale)
+                self.set(getattr(self, p_b), rows[1])
+        if fov is not None:
+            self.set(self.p_gfov, fov[0] * sx)
+            self.set(self.p_bfov, fov[1])
+        self.set(self.p_Xr, X / sx)
+        self.set(self.p_Ur, U[:, f] / su)
+        self.set(self.p_wt, w.time)
+        self.set(self.p_wvc, w.virtual)
+        self.set(self.p_wsl, w.slack)
 
     @staticmethod
     def set(param: cp.Parameter, value: np.ndarray | float) -> None:

@@ -10,6 +10,7 @@ import pytest
 
 from agents.node import known_boxes, planning_bounds
 from agents.planners.scp import PoiRequest, ScpConfig, ScpPlanner, ScpStatus
+from agents.planners.scp.model import IQ, IT
 from agents.planners.scp.problem import fov_violation_rad
 from agents.planners.viewpoints import Viewpoint
 from protocol.geometry import OrientedBox, quat_from_yaw
@@ -245,8 +246,8 @@ def test_rest_to_rest_double_integrator_reaches_the_analytic_minimum_time(precis
     t_star = 2.0 * math.sqrt(d / a_max)
     assert sol.t_f_s >= t_star * (1 - 1e-3)  # never (suspiciously) better than the optimum
     assert sol.t_f_s <= t_star * (1 + tol)
-    assert X0[-1, 13] > t_star * (1 + 2 * tol)  # the guess was not already there
-    assert np.abs(sol.X[:, 6:10] - [1.0, 0.0, 0.0, 0.0]).max() < 1e-3  # it stayed a point mass
+    assert X0[-1, IT] > t_star * (1 + 2 * tol)  # the guess was not already there
+    assert np.abs(sol.X[:, IQ] - [1.0, 0.0, 0.0, 0.0]).max() < 1e-3  # it stayed a point mass
 
 
 def test_the_planner_package_does_not_import_sim():
