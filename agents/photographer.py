@@ -24,7 +24,7 @@ from agents.camera import Camera
 from agents.node import AgentConfig, AgentContext, agent_main, known_boxes, planning_bounds
 from agents.pilot import Pilot, legs_along
 from agents.planners.astar import PathPlanner, PlanningError
-from agents.planners.scp import TRACKABLE, ScpPlan
+from agents.planners.scp import TRACKABLE, PoiRequest, ScpPlan
 from agents.planning_process import PlanningProcess
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
 from agents.trajectory import BrakeAlong, Hold, Sampled
@@ -132,13 +132,13 @@ class Photographer:
         ctx.assignment_id = a.assignment_id
         run.report("accepted")
         t0 = time.perf_counter()
-        views: list[tuple[str, np.ndarray, Viewpoint]] = []
+        views: list[PoiRequest] = []
         for p in a.pois:
             view = viewpoint_for(np.asarray(p.p_W), np.asarray(p.n_W), self.boxes)
             if view is None:
                 log.warning("%s: no viewpoint for %s; skipping it", a.assignment_id, p.poi_id)
             else:
-                views.append((p.poi_id, np.asarray(p.p_W), view))
+                views.append(PoiRequest(p.poi_id, np.asarray(p.p_W), view))
         run.compute_s += time.perf_counter() - t0
         ctx.activity = "to_cluster"
         run.report("to_cluster")
@@ -177,8 +177,8 @@ class Photographer:
             run.report("completed")
         ctx.assignment_id = ""
 
-    def fly_scp(self, run: "_AssignmentRun", views: list[tuple[str, np.ndarray, Viewpoint]]
-                ) -> tuple[list[tuple[str, np.ndarray, Viewpoint]], bool]:
+    def fly_scp(self, run: "_AssignmentRun", views: list[PoiRequest]
+                ) -> tuple[list[PoiRequest], bool]:
         """Fly the POIs on SCP trajectories and home. Returns the POIs still to photograph and
         whether to plan again from here (the flight stopped short for another drone, or phases 2-3
         failed: a new phase 1 to the next POI is an easier problem). With no plan at all, every
@@ -230,8 +230,8 @@ class Photographer:
         run.completed = True
         return [], False
 
-    def _still_to_shoot(self, run: "_AssignmentRun", views: list[tuple[str, np.ndarray, Viewpoint]]
-                        ) -> list[tuple[str, np.ndarray, Viewpoint]]:
+    def _still_to_shoot(self, run: "_AssignmentRun", views: list[PoiRequest]
+                        ) -> list[PoiRequest]:
         self.camera.settle()
         run.captured = sorted(set(run.captured) | {pid for pid, _p, _v in views if self.camera.shows(pid)})
         return [v for v in views if v[0] not in run.captured]
@@ -244,7 +244,7 @@ class Photographer:
                        holds=[(c.t_s, SCP_CAPTURE_HOLD_S) for c in plan.captures])
 
     def _fly_plan(self, run: "_AssignmentRun", plan: ScpPlan, leg: Sampled,
-                  views: list[tuple[str, np.ndarray, Viewpoint]], last: bool) -> bool:
+                  views: list[PoiRequest], last: bool) -> bool:
         """Fly one SCP plan (as `leg`), shooting at its captures; the `last` one reports the way
         home. Returns whether it stopped short for another drone (at rest there, on its path)."""
         ctx, a = self.ctx, run.assignment
@@ -317,7 +317,7 @@ class Photographer:
         self._still_to_shoot(run, views)
         return False
 
-    def fly_stop_and_go(self, run: "_AssignmentRun", views: list[tuple[str, np.ndarray, Viewpoint]]) -> None:
+    def fly_stop_and_go(self, run: "_AssignmentRun", views: list[PoiRequest]) -> None:
         """A* paths between the viewpoints, a stop at each to photograph, then home."""
         ctx, a = self.ctx, run.assignment
         here = np.asarray(ctx.vehicle.position_W)

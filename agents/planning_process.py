@@ -20,10 +20,12 @@ import os
 import threading
 import time
 from concurrent.futures import Future, ProcessPoolExecutor
-from typing import Sequence
+from typing import Callable, Sequence
+
+import numpy as np
 
 from agents.node import known_boxes, planning_bounds
-from agents.planners.scp import ScpConfig, ScpPlan, ScpPlanner, ScpStatus
+from agents.planners.scp import PoiRequest, ScpConfig, ScpPlan, ScpPlanner, ScpStatus
 from protocol.scenario import load_scenario, parking_boxes
 
 log = logging.getLogger(__name__)
@@ -50,17 +52,21 @@ class PlanningProcess:
             self.close()
             raise
 
-    def plan_cluster(self, *args) -> ScpPlan:
+    def plan_cluster(self, start_W: np.ndarray, start_yaw_rad: float, pois: Sequence[PoiRequest],
+                     home_W: np.ndarray | None, antenna_W: np.ndarray | None = None,
+                     d_comm_m: float | None = None) -> ScpPlan:
         """`ScpPlanner.plan_cluster` in the child; waits for it."""
-        return result_of(self._submit("plan_cluster", args))
+        return result_of(self._submit(_plan_cluster, (start_W, start_yaw_rad, tuple(pois), home_W, antenna_W, d_comm_m)))
 
-    def plan_onward(self, *args) -> ScpPlan:
+    def plan_onward(self, start_W: np.ndarray, start_yaw_rad: float, pois: Sequence[PoiRequest],
+                    home_W: np.ndarray | None, antenna_W: np.ndarray | None = None,
+                    d_comm_m: float | None = None) -> ScpPlan:
         """`ScpPlanner.plan_onward` in the child; waits for it."""
-        return result_of(self._submit("plan_onward", args))
+        return result_of(self._submit(_plan_onward, (start_W, start_yaw_rad, tuple(pois), home_W, antenna_W, d_comm_m)))
 
-    def _submit(self, method: str, args: tuple) -> Future:
+    def _submit(self, call: Callable[..., ScpPlan], args: tuple) -> Future:
         try:
-            return self._pool.submit(_plan, method, args)
+            return self._pool.submit(call, *args)
         except Exception as exc:  # the child is gone (a broken pool refuses work): a failed future
             failed: Future = Future()
             failed.set_exception(exc)
@@ -104,6 +110,11 @@ def _warm_up(max_pois: int) -> float:
         return 0.0
 
 
-def _plan(method: str, args: tuple) -> ScpPlan:
+def _plan_cluster(*args) -> ScpPlan:  # the arguments of ScpPlanner.plan_cluster
     assert _planner is not None
-    return getattr(_planner, method)(*args)
+    return _planner.plan_cluster(*args)
+
+
+def _plan_onward(*args) -> ScpPlan:  # the arguments of ScpPlanner.plan_onward
+    assert _planner is not None
+    return _planner.plan_onward(*args)

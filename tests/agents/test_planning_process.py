@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from agents.node import known_boxes
-from agents.planners.scp import TRACKABLE, ScpStatus
+from agents.planners.scp import TRACKABLE, PoiRequest, ScpStatus
 from agents.planners.viewpoints import viewpoint_for
 from agents.planning_process import PlanningProcess, result_of
 from protocol.scenario import home_slots, load_scenario
@@ -45,7 +45,7 @@ def requests():
     out = []
     for i, poi in enumerate(scenario.poi_sets["4"][:2]):
         poi = np.asarray(poi, float)
-        out.append((f"poi-{i:03d}", poi, viewpoint_for(poi, poi - np.array([0.0, 0.0, poi[2]]), boxes)))
+        out.append(PoiRequest(f"poi-{i:03d}", poi, viewpoint_for(poi, poi - np.array([0.0, 0.0, poi[2]]), boxes)))
     return out, np.asarray(home_slots(scenario, TEAM)["photographer-1"])
 
 

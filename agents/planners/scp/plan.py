@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -34,9 +34,9 @@ from agents.planners.viewpoints import Viewpoint
 from protocol.geometry import OrientedBox, min_signed_distance, yaw_of_quat
 
 
-@dataclass(frozen=True)
-class PoiRequest:
-    """One POI of the cluster, in visiting order."""
+class PoiRequest(NamedTuple):
+    """One POI of the cluster, in visiting order: the one type the planners take a POI as (a
+    named tuple, so `poi_id, poi_W, view = req` reads it too)."""
 
     poi_id: str
     poi_W: np.ndarray  # [m] [frame ENU]
@@ -263,29 +263,23 @@ class ScpPlanner:
 
     # ---- the assignment -------------------------------------------------------------------------
     def plan_cluster(self, start_W: np.ndarray, start_yaw_rad: float,
-                     pois: Sequence[PoiRequest | tuple[str, np.ndarray, Viewpoint]],
-                     home_W: np.ndarray | None, antenna_W: np.ndarray | None = None, d_comm_m: float | None = None
-                     ) -> ScpPlan:
+                     pois: Sequence[PoiRequest], home_W: np.ndarray | None, antenna_W: np.ndarray | None = None,
+                     d_comm_m: float | None = None) -> ScpPlan:
         """Plan the three phases of one assignment. Never raises: failures come back as a status.
 
         Phase 3 ends at rest inside the d_COMM ball around `antenna_W` when both are given, else at
         `home_W`; with neither (home_W None) the plan stops after phase 2. With one POI and no
         home, only phase 1 is planned: a photographer can fly it while `plan_onward` plans the rest."""
         return self._guarded(lambda t0: self._plan_cluster(np.asarray(start_W, float), float(start_yaw_rad),
-                                                           self._requests(pois), home_W, antenna_W, d_comm_m, t0))
+                                                           list(pois), home_W, antenna_W, d_comm_m, t0))
 
     def plan_onward(self, start_W: np.ndarray, start_yaw_rad: float,
-                    pois: Sequence[PoiRequest | tuple[str, np.ndarray, Viewpoint]],
-                    home_W: np.ndarray | None, antenna_W: np.ndarray | None = None, d_comm_m: float | None = None
-                    ) -> ScpPlan:
+                    pois: Sequence[PoiRequest], home_W: np.ndarray | None, antenna_W: np.ndarray | None = None,
+                    d_comm_m: float | None = None) -> ScpPlan:
         """Phases 2 and 3 from rest at `start_W` (where phase 1 ended, its POI photographed): the
         `pois` in order (none: phase 3 only), then home as in `plan_cluster`. Never raises."""
         return self._guarded(lambda t0: self._plan_onward(np.asarray(start_W, float), float(start_yaw_rad),
-                                                          self._requests(pois), home_W, antenna_W, d_comm_m, t0))
-
-    @staticmethod
-    def _requests(pois: Sequence[PoiRequest | tuple[str, np.ndarray, Viewpoint]]) -> list[PoiRequest]:
-        return [p if isinstance(p, PoiRequest) else PoiRequest(*p) for p in pois]  # or (id, poi_W, view)
+                                                          list(pois), home_W, antenna_W, d_comm_m, t0))
 
     def _guarded(self, plan_from: Callable[[float], ScpPlan]) -> ScpPlan:
         t0 = self.clock()
@@ -304,6 +298,9 @@ class ScpPlanner:
 
     def _check_points(self, start: np.ndarray, pois: list[PoiRequest]) -> str:
         cfg = self.cfg
+        wrong = _not_requests(pois)
+        if wrong:
+            return wrong
         problems = [self._check_point(start, "the start", cfg.clearance_m)]
         problems += [self._check_point(np.asarray(p.view.p_W, float), f"the viewpoint of {p.poi_id}", cfg.margin_m)
                      for p in pois]
@@ -496,13 +493,20 @@ class ScpPlanner:
         plan.yaw_rate_rad_s = yaw_rate(q, w)
 
 
+def _not_requests(pois: Sequence[PoiRequest]) -> str:
+    """Why `pois` is not a sequence of PoiRequest ("" when it is)."""
+    wrong = [type(p).__name__ for p in pois if not isinstance(p, PoiRequest)]
+    return f"pois: PoiRequest expected, got {', '.join(wrong)}" if wrong else ""
+
+
 def plan_cluster(start_W: np.ndarray, start_yaw_rad: float,
-                 pois: Sequence[PoiRequest | tuple[str, np.ndarray, Viewpoint]], home_W: np.ndarray | None,
+                 pois: Sequence[PoiRequest], home_W: np.ndarray | None,
                  antenna_W: np.ndarray | None, d_comm_m: float | None, boxes: Sequence[OrientedBox],
                  cfg: ScpConfig = ScpConfig()) -> ScpPlan:
     """One-shot convenience: builds a planner (A* grid, QP cache) for these boxes and plans.
     Keep an `ScpPlanner` instead when planning repeatedly: it reuses the compiled subproblems."""
-    pois = [p if isinstance(p, PoiRequest) else PoiRequest(*p) for p in pois]
+    if _not_requests(pois):
+        return ScpPlan(ScpStatus.INVALID, _not_requests(pois))
     pts = [start_W] + ([] if home_W is None else [home_W]) + [p.view.p_W for p in pois]
     lo, hi = _bounds_of(boxes, pts)
     planner = ScpPlanner(boxes, cfg, lo_W=lo, hi_W=hi)

@@ -257,9 +257,11 @@ def test_the_planner_package_does_not_import_sim():
     assert r.returncode == 0, r.stdout + r.stderr
 
 
-def test_the_module_function_takes_tuples():
+def test_the_module_function_plans_and_a_bare_tuple_is_refused_with_a_reason():
     from agents.planners.scp import plan_cluster
     boxes, p0, req = _case(4)
-    plan = plan_cluster(p0, 0.0, [(req.poi_id, req.poi_W, req.view)], None, None, None, boxes)
+    plan = plan_cluster(p0, 0.0, [req], None, None, None, boxes)
     assert plan.ok, plan.reason
     assert plan.captures[0].poi_id == req.poi_id
+    bare = plan_cluster(p0, 0.0, [tuple(req)], None, None, None, boxes)
+    assert bare.status == ScpStatus.INVALID and bare.reason == "pois: PoiRequest expected, got tuple"
