@@ -82,7 +82,9 @@ class Pilot:
                 if isinstance(leg, Hold):  # hovering: a plain position setpoint, no feed-forward
                     self.vehicle.set_position(sp.p_W, sp.yaw_rad)
                 else:
-                    self.vehicle.set_pva(sp.p_W, sp.v_W, sp.a_W, sp.yaw_rad)
+                    # the heading and its rate: the autopilot feeds the rate forward (a turn
+                    # tracked without the lag of a pure heading loop)
+                    self.vehicle.set_pva(sp.p_W, sp.v_W, sp.a_W, sp.yaw_rad, sp.yaw_rate_rad_s)
                 self.last = sp
                 now = time.monotonic()
                 if last_sent is not None:

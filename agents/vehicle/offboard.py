@@ -1,17 +1,21 @@
 """Offboard setpoints in the world frame ENU, sent through MAVSDK's Offboard plugin.
 
 Three setpoint kinds, each with a heading given either as an angle (`yaw_rad`, ENU: 0 = east,
-counter-clockwise) or as a rate (`yaw_rate_rad_s`, about world up), or neither (keep heading):
+counter-clockwise) or as a rate (`yaw_rate_rad_s`, about world up), or neither (keep heading);
+a p + v + a setpoint (a trajectory sample) may give both: the heading and its rate as
+feed-forward, as PX4's trajectory setpoints do:
 
-- position:      type mask 0x09F8 (yaw) on the wire
-- velocity:      0x09C7
-- p + v + a:     0x0800
+- position:      type mask 0x09F8 (yaw), 0x05F8 (yaw rate) on the wire
+- velocity:      0x09C7, 0x05C7
+- p + v + a:     0x0800, 0x0400, 0x0000 (yaw and yaw rate)
 
 MAVSDK's plugin repeats the latest setpoint at 20 Hz (wall) by itself, so a setpoint holds until
 the next one; the autopilot propagates it with its own velocity and acceleration in between.
-The plugin has no yaw-rate field for these kinds, so for a yaw rate the plugin stream carries
-yaw = NaN ("keep heading command") and the same p/v/a plus the rate go out once per call as a
-raw SET_POSITION_TARGET_LOCAL_NED (yaw ignored, yaw rate set) through MAVSDK's MavlinkDirect.
+The plugin has no yaw-rate field for these kinds (`set_position_velocity_acceleration_ned` sends
+mask 0x0800, yaw rate ignored), so with a yaw rate the plugin stream carries yaw = NaN ("keep
+heading command": its repeats neither override the rate nor drop it) and the same p/v/a plus the
+heading and rate go out once per call as a raw SET_POSITION_TARGET_LOCAL_NED through MAVSDK's
+MavlinkDirect.
 """
 from __future__ import annotations
 
@@ -36,8 +40,15 @@ class SetpointKind(Enum):
     PVA = "position_velocity_acceleration"
 
 
-# Type masks of the raw yaw-rate variant: yaw ignored (0x400), yaw rate used.
-_RATE_MASK = {SetpointKind.POSITION: 0x05F8, SetpointKind.VELOCITY: 0x05C7, SetpointKind.PVA: 0x0400}
+# Type masks of the raw yaw-rate variant (yaw rate used): what the kind ignores of p, v, a, and
+# the yaw too when only its rate is given.
+_KIND_MASK = {SetpointKind.POSITION: 0x01F8, SetpointKind.VELOCITY: 0x01C7, SetpointKind.PVA: 0x0000}
+_IGNORE_YAW = 0x0400
+
+
+def rate_type_mask(sp: "Setpoint") -> int:
+    """SET_POSITION_TARGET_LOCAL_NED type mask of `sp`'s raw yaw-rate message."""
+    return _KIND_MASK[sp.kind] | (_IGNORE_YAW if sp.yaw_rad is None else 0)
 
 
 def _vec3(name: str, value) -> tuple[float, float, float]:
@@ -62,10 +73,10 @@ class Setpoint:
     yaw_rate_rad_s: float | None = None  # [rad/s] about world up
 
     @staticmethod
-    def _yaw(yaw_rad, yaw_rate_rad_s):
-        if yaw_rad is not None and yaw_rate_rad_s is not None:
+    def _yaw(yaw_rad, yaw_rate_rad_s, both: bool = False):
+        if yaw_rad is not None and yaw_rate_rad_s is not None and not both:
             raise FlightError(FlightResult.INVALID_ARGUMENT, "setpoint",
-                              "give yaw_rad or yaw_rate_rad_s, not both")
+                              "give yaw_rad or yaw_rate_rad_s, not both (both: pva only)")
         for name, v in (("yaw_rad", yaw_rad), ("yaw_rate_rad_s", yaw_rate_rad_s)):
             if v is not None and not math.isfinite(v):
                 raise FlightError(FlightResult.INVALID_ARGUMENT, "setpoint", f"{name} must be finite")
@@ -87,7 +98,8 @@ class Setpoint:
     @classmethod
     def pva(cls, p_W, v_W, a_W, yaw_rad: float | None = None,
             yaw_rate_rad_s: float | None = None) -> "Setpoint":
-        y, r = cls._yaw(yaw_rad, yaw_rate_rad_s)
+        """A trajectory sample: with both a heading and a yaw rate, the rate is its feed-forward."""
+        y, r = cls._yaw(yaw_rad, yaw_rate_rad_s, both=True)
         return cls(SetpointKind.PVA, p_W=_vec3("p_W", p_W), v_W=_vec3("v_W", v_W),
                    a_W=_vec3("a_W", a_W), yaw_rad=y, yaw_rate_rad_s=r)
 
@@ -109,8 +121,8 @@ class OffboardControl:
 
     def set(self, sp: Setpoint) -> None:
         """Send `sp` now; MAVSDK repeats it until the next call. Raises FlightError."""
-        yaw_deg = math.nan
-        if sp.yaw_rad is not None:
+        yaw_deg = math.nan  # with a yaw rate the heading goes in the raw message only (see above)
+        if sp.yaw_rad is not None and sp.yaw_rate_rad_s is None:
             yaw_deg = math.degrees(frames.yaw_enu_to_ned(sp.yaw_rad))
         ob = self._offboard
         if sp.kind is SetpointKind.POSITION:
@@ -139,9 +151,10 @@ class OffboardControl:
         a = frames.enu_to_ned(sp.a_W if sp.a_W is not None else z3).tolist()
         fields = {
             "time_boot_ms": 0, "target_system": self._sysid, "target_component": 1,
-            "coordinate_frame": 1, "type_mask": _RATE_MASK[sp.kind],
+            "coordinate_frame": 1, "type_mask": rate_type_mask(sp),
             "x": p[0], "y": p[1], "z": p[2], "vx": v[0], "vy": v[1], "vz": v[2],
-            "afx": a[0], "afy": a[1], "afz": a[2], "yaw": 0.0,
+            "afx": a[0], "afy": a[1], "afz": a[2],
+            "yaw": 0.0 if sp.yaw_rad is None else frames.yaw_enu_to_ned(sp.yaw_rad),
             "yaw_rate": frames.yaw_rate_enu_to_ned(sp.yaw_rate_rad_s),
         }
         msg = MavlinkMessage(message_name="SET_POSITION_TARGET_LOCAL_NED",

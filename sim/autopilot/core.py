@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from protocol.geometry import quat_from_yaw
+from protocol.geometry import quat_from_yaw, wrap_angle
 from sim.autopilot import dynamics as dyn
 from sim.autopilot.battery import BatteryState, drain
 from sim.autopilot.config import AutopilotConfig
@@ -178,7 +178,7 @@ class AutopilotCore:
         g = self.cfg.gains
         yaw_sp = self._pm_yaw if math.isnan(sp.yaw_rad) else sp.yaw_rad
         ff = 0.0 if math.isnan(sp.yaw_rate_rad_s) else sp.yaw_rate_rad_s
-        err = (yaw_sp - self._pm_yaw + math.pi) % (2.0 * math.pi) - math.pi
+        err = wrap_angle(yaw_sp - self._pm_yaw)
         rate = g.att_p_yaw * err + ff
         rmax = min(g.yaw_rate_max_rad_s, self.vehicle.rate_max_rad_s)
         rate = min(max(rate, -rmax), rmax)

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from enum import Enum
 
 from protocol.errors import ConfigError
-from protocol.geometry import yaw_of_quat
+from protocol.geometry import wrap_angle, yaw_of_quat
 from sim.autopilot.controller import NAN, Setpoint, carry_forward, estimate_jerk
 from sim.autopilot.dynamics import GROUND_Z_M, at_rest_on_ground
 from sim.autopilot.params import ParamStore
@@ -111,10 +111,6 @@ class ModeTimings:
             value = getattr(self, name)
             if not (value > 0.0 and math.isfinite(value)):
                 raise ConfigError(f"modes.{name}: must be > 0, got {value}")
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class FlightModeMachine:
@@ -344,7 +340,7 @@ class FlightModeMachine:
         if not math.isnan(rate):
             vehicle_yaw = yaw_of_quat(x[6:10])
             yaw_t = self._yaw_at(t_s)
-            err = _wrap(yaw_t - vehicle_yaw)
+            err = wrap_angle(yaw_t - vehicle_yaw)
             if abs(err) > 1.0:  # the vehicle cannot keep up: do not wind the heading up
                 yaw_t = vehicle_yaw + math.copysign(1.0, err)
                 self._yaw_cmd = (t_s, yaw_t, rate)
