@@ -15,8 +15,8 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from agents.trajectory import Hold, Run, Setpoint
-from agents.vehicle import FlightMode
+from agents.trajectory import Hold, Run
+from agents.vehicle import FlightMode, Setpoint
 from protocol.clock import SimClock
 from protocol.geometry import wrap_angle
 from protocol.runtime import Stopped

@@ -7,23 +7,13 @@ stays at a point. Pure: `sample(t)` returns the setpoint t seconds into the leg.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-
 import numpy as np
 
+from agents.vehicle.setpoint import Setpoint
 from protocol.geometry import wrap_angle
 from protocol.messages import PLAN_MAX_POINTS, PlannedPath
 
 PLAN_STEP_S = 0.25  # [s] between the points of a published plan (interpolation error ~ a dt^2 / 8: cm)
-
-
-@dataclass(frozen=True)
-class Setpoint:
-    p_W: np.ndarray  # [m] [frame ENU]
-    v_W: np.ndarray  # [m/s]
-    a_W: np.ndarray  # [m/s^2]
-    yaw_rad: float  # [rad] ENU heading
-    yaw_rate_rad_s: float  # [rad/s]
 
 
 def trapezoid(length_m: float, v_max_m_s: float, a_max_m_s2: float) -> tuple[float, float, float]:

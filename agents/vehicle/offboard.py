@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
-from enum import Enum
 
 import numpy as np
 from mavsdk.plugins.mavlink_direct.mavlink_direct import MavlinkDirect, MavlinkMessage
@@ -31,13 +29,8 @@ from mavsdk.plugins.offboard.offboard import (AccelerationNed, Offboard, Positio
 
 from agents.vehicle import _mavsdk
 from agents.vehicle.errors import FlightError, FlightResult
+from agents.vehicle.setpoint import Setpoint, SetpointKind
 from protocol import frames
-
-
-class SetpointKind(Enum):
-    POSITION = "position"
-    VELOCITY = "velocity"
-    PVA = "position_velocity_acceleration"
 
 
 # Type masks of the raw yaw-rate variant (yaw rate used): what the kind ignores of p, v, a, and
@@ -49,59 +42,6 @@ _IGNORE_YAW = 0x0400
 def rate_type_mask(sp: "Setpoint") -> int:
     """SET_POSITION_TARGET_LOCAL_NED type mask of `sp`'s raw yaw-rate message."""
     return _KIND_MASK[sp.kind] | (_IGNORE_YAW if sp.yaw_rad is None else 0)
-
-
-def _vec3(name: str, value) -> tuple[float, float, float]:
-    try:
-        arr = np.asarray(value, dtype=float).reshape(3)
-    except (TypeError, ValueError):
-        raise FlightError(FlightResult.INVALID_ARGUMENT, "setpoint", f"{name} must be 3 numbers") from None
-    if not np.all(np.isfinite(arr)):
-        raise FlightError(FlightResult.INVALID_ARGUMENT, "setpoint", f"{name} must be finite: {value}")
-    return (float(arr[0]), float(arr[1]), float(arr[2]))
-
-
-@dataclass(frozen=True, slots=True)
-class Setpoint:
-    """One offboard setpoint, world ENU. Build with `position`, `velocity` or `pva`."""
-
-    kind: SetpointKind
-    p_W: tuple[float, float, float] | None = None  # [m]
-    v_W: tuple[float, float, float] | None = None  # [m/s]
-    a_W: tuple[float, float, float] | None = None  # [m/s^2]
-    yaw_rad: float | None = None  # [rad] ENU heading
-    yaw_rate_rad_s: float | None = None  # [rad/s] about world up
-
-    @staticmethod
-    def _yaw(yaw_rad, yaw_rate_rad_s, both: bool = False):
-        if yaw_rad is not None and yaw_rate_rad_s is not None and not both:
-            raise FlightError(FlightResult.INVALID_ARGUMENT, "setpoint",
-                              "give yaw_rad or yaw_rate_rad_s, not both (both: pva only)")
-        for name, v in (("yaw_rad", yaw_rad), ("yaw_rate_rad_s", yaw_rate_rad_s)):
-            if v is not None and not math.isfinite(v):
-                raise FlightError(FlightResult.INVALID_ARGUMENT, "setpoint", f"{name} must be finite")
-        return (None if yaw_rad is None else float(yaw_rad),
-                None if yaw_rate_rad_s is None else float(yaw_rate_rad_s))
-
-    @classmethod
-    def position(cls, p_W, yaw_rad: float | None = None,
-                 yaw_rate_rad_s: float | None = None) -> "Setpoint":
-        y, r = cls._yaw(yaw_rad, yaw_rate_rad_s)
-        return cls(SetpointKind.POSITION, p_W=_vec3("p_W", p_W), yaw_rad=y, yaw_rate_rad_s=r)
-
-    @classmethod
-    def velocity(cls, v_W, yaw_rad: float | None = None,
-                 yaw_rate_rad_s: float | None = None) -> "Setpoint":
-        y, r = cls._yaw(yaw_rad, yaw_rate_rad_s)
-        return cls(SetpointKind.VELOCITY, v_W=_vec3("v_W", v_W), yaw_rad=y, yaw_rate_rad_s=r)
-
-    @classmethod
-    def pva(cls, p_W, v_W, a_W, yaw_rad: float | None = None,
-            yaw_rate_rad_s: float | None = None) -> "Setpoint":
-        """A trajectory sample: with both a heading and a yaw rate, the rate is its feed-forward."""
-        y, r = cls._yaw(yaw_rad, yaw_rate_rad_s, both=True)
-        return cls(SetpointKind.PVA, p_W=_vec3("p_W", p_W), v_W=_vec3("v_W", v_W),
-                   a_W=_vec3("a_W", a_W), yaw_rad=y, yaw_rate_rad_s=r)
 
 
 class OffboardControl:

@@ -11,7 +11,7 @@ import numpy as np
 
 from agents.link import GcsLink
 from agents.node import AgentConfig, AgentContext
-from agents.trajectory import Setpoint
+from agents.vehicle import Setpoint
 from protocol import keys
 from protocol.geometry import quat_from_yaw
 from protocol.messages import CaptureRequest, PhotoPoi, PhotoRecord

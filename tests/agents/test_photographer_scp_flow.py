@@ -10,7 +10,8 @@ from agents import photographer as ph
 from agents.planners.scp import ScpPlan, ScpStatus
 from agents.planners.scp.plan import CaptureInstant, PhaseReport
 from agents.planners.viewpoints import viewpoint_for
-from agents.trajectory import Setpoint, planned_path
+from agents.trajectory import planned_path
+from agents.vehicle import Setpoint
 from protocol.messages import AssignedPoi, Assignment, TrafficEntry
 from tests.agents.fakes import FakeClock
 

@@ -116,4 +116,4 @@ def test_bad_setpoints_are_invalid_arguments():
             bad()
         assert err.value.result is FlightResult.INVALID_ARGUMENT
     sp = Setpoint.pva((1, 2, 3), np.zeros(3), [0, 0, 0], yaw_rate_rad_s=0.2)
-    assert sp.p_W == (1.0, 2.0, 3.0) and sp.yaw_rad is None and sp.yaw_rate_rad_s == 0.2
+    assert tuple(sp.p_W) == (1.0, 2.0, 3.0) and sp.yaw_rad is None and sp.yaw_rate_rad_s == 0.2
