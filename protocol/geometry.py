@@ -56,15 +56,19 @@ def yaw_of_quat(q):
     return math.atan2(*_yaw_terms(float(w), float(x), float(y), float(z)))
 
 
-def euler_zyx_of_quat(q: Sequence[float]) -> tuple[float, float, float]:
-    """(roll, pitch, yaw) [rad] of a unit quaternion [w, x, y, z], ZYX (aerospace) convention.
+def euler_zyx_of_quat(q):
+    """(roll, pitch, yaw) [rad] of a unit quaternion [w, x, y, z], ZYX (aerospace) convention:
+    floats for one quaternion, arrays for an (N, 4) array.
 
     Pure math: the frames the quaternion maps between are the caller's (FRD->NED for MAVLink).
     """
-    w, x, y, z = (float(c) for c in q)
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    return roll, pitch, yaw_of_quat((w, x, y, z))
+    qa = np.asarray(q, dtype=float)
+    w, x, y, z = np.moveaxis(qa, -1, 0)
+    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    if qa.ndim == 1:
+        return float(roll), float(pitch), yaw_of_quat(qa)
+    return roll, pitch, yaw_of_quat(qa)
 
 
 def wrap_angle(a_rad: float) -> float:

@@ -102,6 +102,10 @@ def test_yaw_of_quat_by_hand():
     # Many at once (the planner samples a whole trajectory): the same values as an (N, 4) array.
     qs = np.array([(1.0, 0.0, 0.0, 0.0), (H, 0.0, 0.0, H), (0.0, 0.0, 0.0, 1.0), q])
     np.testing.assert_allclose(yaw_of_quat(qs), [0.0, math.pi / 2, math.pi, math.radians(30)], atol=1e-12)
+    rolls, pitches, yaws = euler_zyx_of_quat(qs)
+    np.testing.assert_allclose(pitches, [0.0, 0.0, 0.0, math.radians(20)], atol=1e-12)
+    np.testing.assert_allclose(rolls, 0.0, atol=1e-12)
+    np.testing.assert_allclose(yaws, yaw_of_quat(qs), atol=0.0)
 
 
 def test_wrap_angle_edges():

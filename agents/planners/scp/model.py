@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.geometry import euler_zyx_of_quat
+
 NX = 14  # [-] state size
 NU = 7  # [-] input size
 IP, IV, IQ, IW, IT = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), 13
@@ -216,9 +218,7 @@ def jacobians(x: np.ndarray, u: np.ndarray, vp: VehicleParams) -> tuple[np.ndarr
 
 def yaw_rate(q: np.ndarray, w: np.ndarray) -> np.ndarray:
     """World yaw rate [rad/s] (ZYX Euler) from attitude (..., 4) and body rates (..., 3)."""
-    qw, qx, qy, qz = np.moveaxis(np.asarray(q, float), -1, 0)
-    roll = np.arctan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
-    pitch = np.arcsin(np.clip(2 * (qw * qy - qz * qx), -1.0, 1.0))
+    roll, pitch, _yaw = euler_zyx_of_quat(q)
     cp = np.maximum(np.cos(pitch), 1e-6)
     return (np.sin(roll) * w[..., 1] + np.cos(roll) * w[..., 2]) / cp
 
