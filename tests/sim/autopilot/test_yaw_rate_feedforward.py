@@ -60,3 +60,38 @@ def test_the_autopilot_decodes_heading_and_rate_and_flies_the_rate_forward():
     assert mz == pytest.approx(cfg.vehicle.inertia_kg_m2[2] * cfg.gains.rate_p_yaw * 0.1)
     _t, (_mx, _my, mz0) = att.update(q, w, hover, 0.45, 0.0)
     assert mz0 == pytest.approx(0.0, abs=1e-12)
+
+
+def heading_lag_rad(model, with_rate: bool, omega_rad_s: float = 0.6, spacing_s: float = 0.08) -> float:
+    """Mean |heading error| over the last 2 s of a 6 s turn on the spot at omega, the heading
+    streamed every spacing_s (50 Hz wall at speed 4) with or without its rate."""
+    from protocol.geometry import wrap_angle, yaw_of_quat
+    from sim.autopilot.core import AutopilotCore
+    from sim.autopilot.modes import CommandResult, NavMode
+    core = AutopilotCore(AutopilotConfig(model=model, start_W=(0.0, 0.0, 0.0)))
+    assert core.arm()[0] is CommandResult.ACCEPTED and core.takeoff(3.0)[0] is CommandResult.ACCEPTED
+    core.advance_to(core.t_s + 6.0)
+    p = tuple(float(c) for c in core.x[0:3])
+    zero = (0.0, 0.0, 0.0)
+    core.offboard_setpoint(ctl.Setpoint(0.0, p_W=p, v_W=zero, a_W=zero, yaw_rad=0.0))
+    assert core.set_mode(6, 0)[0] is CommandResult.ACCEPTED
+    t0, next_sp, errs = core.t_s, core.t_s, []
+    while core.t_s < t0 + 6.0:
+        t = core.t_s - t0
+        if core.t_s >= next_sp:
+            core.offboard_setpoint(ctl.Setpoint(0.0, p_W=p, v_W=zero, a_W=zero, yaw_rad=wrap_angle(omega_rad_s * t),
+                                                yaw_rate_rad_s=omega_rad_s if with_rate else math.nan))
+            next_sp += spacing_s
+        core.step()
+        if t > 4.0:
+            errs.append(abs(wrap_angle(omega_rad_s * (core.t_s - t0) - yaw_of_quat(core.x[6:10]))))
+        assert core.modes.mode is NavMode.OFFBOARD
+    return float(np.mean(errs))
+
+
+@pytest.mark.parametrize("model", [dyn.VehicleModel.RIGID_BODY_6DOF, dyn.VehicleModel.POINT_MASS])
+def test_the_rate_feed_forward_removes_the_heading_lag_of_a_turn(model):
+    without, with_rate = heading_lag_rad(model, False), heading_lag_rad(model, True)
+    print(f"{model.value}: heading lag {math.degrees(without):.2f} deg without the rate, "
+          f"{math.degrees(with_rate):.2f} deg with it")
+    assert with_rate < 0.3 * without and with_rate < math.radians(1.0)
