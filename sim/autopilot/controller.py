@@ -30,8 +30,10 @@ def _isnan(x: float) -> bool:
 
 
 @dataclass(frozen=True, slots=True)
-class Setpoint:
-    """A trajectory setpoint in the world frame (ENU). NaN components are not given.
+class TrajectorySetpoint:
+    """The autopilot's setpoint, world frame (ENU), decoded from SET_POSITION_TARGET_LOCAL_NED or
+    made by a flight mode; named after PX4's uORB trajectory_setpoint, which carries the same.
+    NaN components are not given (the agents' side of MAVLink is agents/vehicle/setpoint.py).
 
     `yaw_rad` NaN and `yaw_rate_rad_s` NaN together mean "keep the current heading command".
     """
@@ -45,7 +47,7 @@ class Setpoint:
     j_W: tuple[float, float, float] = NAN3  # [m/s^3] jerk, estimated by the receiver (not sent)
     j_horizon_s: float = 0.0  # [s] how long the jerk is extrapolated (then a stays constant)
 
-    def same_motion(self, other: "Setpoint") -> bool:
+    def same_motion(self, other: "TrajectorySetpoint") -> bool:
         """True if p, v and a are identical (NaN equals NaN): a repeat of the same sample."""
         for a, b in ((self.p_W, other.p_W), (self.v_W, other.v_W), (self.a_W, other.a_W)):
             for x, y in zip(a, b):
@@ -54,7 +56,7 @@ class Setpoint:
         return True
 
 
-def propagate(sp: Setpoint, t_s: float, horizon_s: float) -> Setpoint:
+def propagate(sp: TrajectorySetpoint, t_s: float, horizon_s: float) -> TrajectorySetpoint:
     """The setpoint carried forward to `t_s` with its own velocity, acceleration and jerk.
 
     Per axis where the terms are given, with dt = t_s - sp.t_s clipped to [0, horizon_s]:
@@ -87,12 +89,12 @@ def propagate(sp: Setpoint, t_s: float, horizon_s: float) -> Setpoint:
     if not _isnan(yaw) and not _isnan(sp.yaw_rate_rad_s):
         yaw = yaw + sp.yaw_rate_rad_s * dt
     jerk_left = sp.j_horizon_s - tj
-    return Setpoint(t_s=t_s, p_W=(np_[0], np_[1], np_[2]), v_W=(nv[0], nv[1], nv[2]),
+    return TrajectorySetpoint(t_s=t_s, p_W=(np_[0], np_[1], np_[2]), v_W=(nv[0], nv[1], nv[2]),
                     a_W=(na[0], na[1], na[2]), yaw_rad=yaw, yaw_rate_rad_s=sp.yaw_rate_rad_s,
                     j_W=j if jerk_left > 0.0 else NAN3, j_horizon_s=max(jerk_left, 0.0))
 
 
-def carry_forward(sp: Setpoint, t_s: float, carry_s: float, horizon_s: float, brake_m_s2: float) -> Setpoint:
+def carry_forward(sp: TrajectorySetpoint, t_s: float, carry_s: float, horizon_s: float, brake_m_s2: float) -> TrajectorySetpoint:
     """The setpoint as tracked `t_s - sp.t_s` after it arrived with no newer one: `propagate`d for
     up to `carry_s` (a late sample, or a sparse stream), then brought to rest along its velocity
     at `brake_m_s2`: a stream that stalls in a manoeuvre (its sender starved of CPU) must not send
@@ -110,21 +112,21 @@ def carry_forward(sp: Setpoint, t_s: float, carry_s: float, horizon_s: float, br
     u = math.sqrt(sum(x * x for x in c.v_W))
     e = min(dt - carry_s, u / brake_m_s2)
     if u < 1e-9:
-        return Setpoint(t_s=t_s, p_W=c.p_W, v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0), yaw_rad=c.yaw_rad,
+        return TrajectorySetpoint(t_s=t_s, p_W=c.p_W, v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0), yaw_rad=c.yaw_rad,
                         yaw_rate_rad_s=c.yaw_rate_rad_s)
     n = tuple(x / u for x in c.v_W)
     moving = dt - carry_s < u / brake_m_s2
     s = u * e - 0.5 * brake_m_s2 * e * e
-    return Setpoint(t_s=t_s, p_W=tuple(c.p_W[i] + n[i] * s for i in range(3)),
+    return TrajectorySetpoint(t_s=t_s, p_W=tuple(c.p_W[i] + n[i] * s for i in range(3)),
                     v_W=tuple(n[i] * (u - brake_m_s2 * e) for i in range(3)),
                     a_W=tuple(-brake_m_s2 * n[i] if moving else 0.0 for i in range(3)),
                     yaw_rad=c.yaw_rad, yaw_rate_rad_s=c.yaw_rate_rad_s)
 
 
-def estimate_jerk(prev: Setpoint, new: Setpoint, window_s: float, limit_m_s3: float) -> tuple:
+def estimate_jerk(prev: TrajectorySetpoint, new: TrajectorySetpoint, window_s: float, limit_m_s3: float) -> tuple:
     """Backward-difference jerk between two acceleration samples, per axis where both give an
     acceleration and they are at most `window_s` apart; clipped to +-limit_m_s3. NaN elsewhere.
-    (The caller extrapolates it for about one sample interval: see Setpoint.j_horizon_s.)"""
+    (The caller extrapolates it for about one sample interval: see TrajectorySetpoint.j_horizon_s.)"""
     dt = new.t_s - prev.t_s
     if not 0.0 < dt <= window_s:
         return NAN3
@@ -193,7 +195,7 @@ class PositionControl:
     def reset(self) -> None:
         self.integ[0] = self.integ[1] = self.integ[2] = 0.0
 
-    def update(self, p, v, sp: Setpoint, limits: MotionLimits, dt_s: float) -> tuple:
+    def update(self, p, v, sp: TrajectorySetpoint, limits: MotionLimits, dt_s: float) -> tuple:
         """Desired acceleration a_W [m/s^2] (world ENU, gravity not included) for state (p, v)."""
         g = self.gains
         kp = (g.pos_p_xy, g.pos_p_xy, g.pos_p_z)

@@ -15,7 +15,7 @@ from protocol.geometry import quat_from_yaw, wrap_angle
 from sim.autopilot import dynamics as dyn
 from sim.autopilot.battery import BatteryState, drain
 from sim.autopilot.config import AutopilotConfig
-from sim.autopilot.controller import AttitudeControl, MotionLimits, PositionControl, Setpoint
+from sim.autopilot.controller import AttitudeControl, MotionLimits, PositionControl, TrajectorySetpoint
 from sim.autopilot.dynamics import GRAVITY_M_S2, VehicleModel
 from sim.autopilot.modes import CommandResult, DemandKind, FlightModeMachine, LandedState, NavMode
 from sim.autopilot.params import ParamStore
@@ -65,7 +65,7 @@ class AutopilotCore:
         self._pm_yaw = cfg.yaw_rad
         self._limits_version = -1
         self._limits = MotionLimits()
-        self.last_setpoint: Setpoint | None = None  # what the controller tracked last step
+        self.last_setpoint: TrajectorySetpoint | None = None  # what the controller tracked last step
         self._demand = None  # held between outer-loop ticks; None = recompute next step
         self._acc = (0.0, 0.0, 0.0)
 
@@ -106,10 +106,10 @@ class AutopilotCore:
         self._demand = None
         return self.modes.set_mode(self.t_s, self.x, main, sub)
 
-    def offboard_setpoint(self, sp: Setpoint) -> None:
+    def offboard_setpoint(self, sp: TrajectorySetpoint) -> None:
         """Record an external setpoint; its t_s is replaced by the core's current time."""
         if sp.t_s != self.t_s:
-            sp = Setpoint(t_s=self.t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, yaw_rad=sp.yaw_rad,
+            sp = TrajectorySetpoint(t_s=self.t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, yaw_rad=sp.yaw_rad,
                           yaw_rate_rad_s=sp.yaw_rate_rad_s)
         self.modes.offboard_setpoint(self.t_s, sp, self.x)
         if self.modes.mode is NavMode.OFFBOARD:
@@ -174,7 +174,7 @@ class AutopilotCore:
         self.a_W = ((new[3] - v_old[0]) / dt, (new[4] - v_old[1]) / dt, (new[5] - v_old[2]) / dt)
         self._k += 1
 
-    def _point_mass_yaw(self, sp: Setpoint, dt: float) -> float:
+    def _point_mass_yaw(self, sp: TrajectorySetpoint, dt: float) -> float:
         g = self.cfg.gains
         yaw_sp = self._pm_yaw if math.isnan(sp.yaw_rad) else sp.yaw_rad
         ff = 0.0 if math.isnan(sp.yaw_rate_rad_s) else sp.yaw_rate_rad_s

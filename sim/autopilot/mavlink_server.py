@@ -25,7 +25,7 @@ import time
 from protocol import frames
 from protocol.geometry import euler_zyx_of_quat, yaw_of_quat
 from sim.autopilot.config import AutopilotConfig
-from sim.autopilot.controller import Setpoint
+from sim.autopilot.controller import TrajectorySetpoint
 from sim.autopilot.core import AutopilotCore
 from sim.autopilot.mavlink_link import MavlinkLink, mavlink
 from sim.autopilot.modes import CommandResult
@@ -256,7 +256,7 @@ class MavlinkServer:
             a_ned = (pick(msg.afx, _IGN_AX), pick(msg.afy, _IGN_AY), pick(msg.afz, _IGN_AZ))
         yaw_ned = pick(msg.yaw, _IGN_YAW)
         rate_ned = pick(msg.yaw_rate, _IGN_YAW_RATE)
-        sp = Setpoint(
+        sp = TrajectorySetpoint(
             t_s=self.core.t_s,
             p_W=tuple(frames.ned_to_enu(p_ned).tolist()),
             v_W=tuple(frames.ned_to_enu(v_ned).tolist()),

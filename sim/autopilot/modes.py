@@ -27,7 +27,7 @@ from enum import Enum
 
 from protocol.errors import ConfigError
 from protocol.geometry import wrap_angle, yaw_of_quat
-from sim.autopilot.controller import NAN, Setpoint, carry_forward, estimate_jerk
+from sim.autopilot.controller import NAN, TrajectorySetpoint, carry_forward, estimate_jerk
 from sim.autopilot.dynamics import GROUND_Z_M, at_rest_on_ground
 from sim.autopilot.params import ParamStore
 
@@ -85,7 +85,7 @@ class DemandKind(Enum):
 @dataclass(frozen=True, slots=True)
 class Demand:
     kind: DemandKind
-    setpoint: Setpoint | None = None
+    setpoint: TrajectorySetpoint | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -136,7 +136,7 @@ class FlightModeMachine:
         self._rtl_phase = 0  # 0 climb, 1 return, 2 descend
         # Offboard: motion (p, v, a) and heading are tracked separately so that a repeated
         # sample refreshes freshness without restarting the propagation.
-        self._motion: Setpoint | None = None  # origin + p/v/a of the latest distinct sample
+        self._motion: TrajectorySetpoint | None = None  # origin + p/v/a of the latest distinct sample
         self._yaw_cmd: tuple | None = None  # (t_origin, yaw_rad, yaw_rate_rad_s or NaN)
         self._yaw_in: tuple | None = None  # the heading fields as last received
         self._sp_rx_t: float | None = None  # arrival time of the newest setpoint message
@@ -224,7 +224,7 @@ class FlightModeMachine:
             self._set_mode(t_s, mode)
         return CommandResult.ACCEPTED, ""
 
-    def offboard_setpoint(self, t_s: float, sp: Setpoint, x) -> None:
+    def offboard_setpoint(self, t_s: float, sp: TrajectorySetpoint, x) -> None:
         """Record an external setpoint that arrived at `t_s` (in any mode, as PX4 does)."""
         self._sp_rx_t = t_s
         if self._yaw_cmd is not None and not math.isnan(self._yaw_cmd[2]):
@@ -232,7 +232,7 @@ class FlightModeMachine:
             # the propagation horizon counts from the newest message, not from the rate command.
             self._yaw_cmd = (t_s, self._yaw_at(t_s), self._yaw_cmd[2])
         if self._motion is None or not sp.same_motion(self._motion):
-            new = Setpoint(t_s=t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W)
+            new = TrajectorySetpoint(t_s=t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W)
             # A sample at rest (zero velocity and acceleration) means "stop there": no jerk is
             # extrapolated from the step down to zero acceleration, or the hold would drift away.
             if self._motion is not None and not _at_rest(new):
@@ -240,7 +240,7 @@ class FlightModeMachine:
                                      self.timings.jerk_max_m_s3)
                 # Extrapolate the jerk for 1.5 sample intervals: one late sample is covered, a
                 # lost stream soon continues at constant acceleration only.
-                new = Setpoint(t_s=t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, j_W=jerk,
+                new = TrajectorySetpoint(t_s=t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, j_W=jerk,
                                j_horizon_s=1.5 * (t_s - self._motion.t_s))
             self._motion = new
         yaw_in = (sp.yaw_rad, sp.yaw_rate_rad_s)
@@ -284,7 +284,7 @@ class FlightModeMachine:
             return Demand(DemandKind.IDLE)
         if mode is NavMode.AUTO_LAND:
             return Demand(DemandKind.TRACK, self._descend_setpoint(t_s, float(x[2])))
-        return Demand(DemandKind.TRACK, Setpoint(t_s=t_s, p_W=self._hold, v_W=(0.0, 0.0, 0.0),
+        return Demand(DemandKind.TRACK, TrajectorySetpoint(t_s=t_s, p_W=self._hold, v_W=(0.0, 0.0, 0.0),
                                                  yaw_rad=self._hold_yaw))
 
     # ---- internals -----------------------------------------------------------------------
@@ -333,7 +333,7 @@ class FlightModeMachine:
         dt = min(max(t_s - t0, 0.0), self.timings.propagation_horizon_s)
         return yaw + rate * dt
 
-    def _offboard_setpoint(self, t_s: float, x) -> Setpoint:
+    def _offboard_setpoint(self, t_s: float, x) -> TrajectorySetpoint:
         tm = self.timings
         sp = carry_forward(self._motion, t_s, tm.stale_carry_s, tm.propagation_horizon_s, tm.stale_brake_m_s2)
         t0, yaw, rate = self._yaw_cmd
@@ -345,7 +345,7 @@ class FlightModeMachine:
                 yaw_t = vehicle_yaw + math.copysign(1.0, err)
                 self._yaw_cmd = (t_s, yaw_t, rate)
             yaw = yaw_t
-        return Setpoint(t_s=t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, yaw_rad=yaw,
+        return TrajectorySetpoint(t_s=t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, yaw_rad=yaw,
                         yaw_rate_rad_s=0.0 if math.isnan(rate) else rate, j_W=sp.j_W)
 
     def _takeoff_demand(self, t_s: float, x) -> Demand:
@@ -353,20 +353,20 @@ class FlightModeMachine:
         z_ref, vz_ref, az_ref = _climb_profile(t_s - t0, z1 - z0, self.params.get("MPC_TKO_SPEED"),
                                                self.timings.takeoff_acc_m_s2)
         if z_ref < z1 - z0:
-            return Demand(DemandKind.TRACK, Setpoint(t_s=t_s, p_W=(tx, ty, z0 + z_ref),
+            return Demand(DemandKind.TRACK, TrajectorySetpoint(t_s=t_s, p_W=(tx, ty, z0 + z_ref),
                                                      v_W=(0.0, 0.0, vz_ref), a_W=(0.0, 0.0, az_ref),
                                                      yaw_rad=yaw))
         if abs(float(x[2]) - z1) <= self.timings.takeoff_done_m and abs(float(x[5])) < 0.3:
             self._hold = (tx, ty, z1)
             self._hold_yaw = yaw
             self._set_mode(t_s, NavMode.AUTO_LOITER, "take-off complete")
-        return Demand(DemandKind.TRACK, Setpoint(t_s=t_s, p_W=(tx, ty, z1), v_W=(0.0, 0.0, 0.0),
+        return Demand(DemandKind.TRACK, TrajectorySetpoint(t_s=t_s, p_W=(tx, ty, z1), v_W=(0.0, 0.0, 0.0),
                                                  yaw_rad=yaw))
 
-    def _descend_setpoint(self, t_s: float, z: float) -> Setpoint:
+    def _descend_setpoint(self, t_s: float, z: float) -> TrajectorySetpoint:
         fast = z - GROUND_Z_M > self.params.get("MPC_LAND_ALT1")
         vz = -(self.params.get("MPC_Z_V_AUTO_DN") if fast else self.params.get("MPC_LAND_SPEED"))
-        return Setpoint(t_s=t_s, p_W=(self._land_xy[0], self._land_xy[1], NAN),
+        return TrajectorySetpoint(t_s=t_s, p_W=(self._land_xy[0], self._land_xy[1], NAN),
                         v_W=(0.0, 0.0, vz), yaw_rad=self._land_yaw)
 
     def _rtl_demand(self, t_s: float, x) -> Demand:
@@ -378,14 +378,14 @@ class FlightModeMachine:
             if pz >= alt - 0.3:
                 self._rtl_phase = 1
             else:
-                return Demand(DemandKind.TRACK, Setpoint(t_s=t_s, p_W=(px, py, alt), yaw_rad=yaw))
+                return Demand(DemandKind.TRACK, TrajectorySetpoint(t_s=t_s, p_W=(px, py, alt), yaw_rad=yaw))
         if self._rtl_phase == 1:
             if math.hypot(px - hx, py - hy) <= self.timings.rtl_arrive_m:
                 self._rtl_phase = 2
                 self._land_xy = (hx, hy)
                 self._land_yaw = yaw
             else:
-                return Demand(DemandKind.TRACK, Setpoint(t_s=t_s, p_W=(hx, hy, max(alt, pz)),
+                return Demand(DemandKind.TRACK, TrajectorySetpoint(t_s=t_s, p_W=(hx, hy, max(alt, pz)),
                                                          yaw_rad=yaw))
         if self.landed:
             return Demand(DemandKind.IDLE)
@@ -415,7 +415,7 @@ def _same(a: tuple, b: tuple) -> bool:
     return all(x == y or (math.isnan(x) and math.isnan(y)) for x, y in zip(a, b))
 
 
-def _at_rest(sp: Setpoint) -> bool:
+def _at_rest(sp: TrajectorySetpoint) -> bool:
     """Every given velocity and acceleration component is zero (and at least one is given)."""
     given = [c for c in (*sp.v_W, *sp.a_W) if not math.isnan(c)]
     return bool(given) and all(c == 0.0 for c in given)

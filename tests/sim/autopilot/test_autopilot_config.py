@@ -6,7 +6,7 @@ import pytest
 
 from protocol.errors import ConfigError
 from sim.autopilot.config import AutopilotConfig
-from sim.autopilot.controller import Setpoint
+from sim.autopilot.controller import TrajectorySetpoint as Setpoint
 from sim.autopilot.core import AutopilotCore
 from sim.autopilot.dynamics import GustParams, VehicleModel, VehicleParams
 

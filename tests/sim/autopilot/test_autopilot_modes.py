@@ -7,7 +7,8 @@ import pytest
 from protocol.geometry import quat_from_yaw
 from sim.autopilot import dynamics as dyn
 from sim.autopilot.config import AutopilotConfig
-from sim.autopilot.controller import NAN, NAN3, Setpoint, carry_forward, estimate_jerk, propagate
+from sim.autopilot.controller import NAN, NAN3, carry_forward, estimate_jerk, propagate
+from sim.autopilot.controller import TrajectorySetpoint as Setpoint
 from sim.autopilot.core import AutopilotCore
 from sim.autopilot.dynamics import VehicleModel
 from sim.autopilot.modes import CommandResult, DemandKind, FlightModeMachine, LandedState, NavMode

@@ -7,7 +7,7 @@ import pytest
 
 import autopilot_figure8 as figure8
 from sim.autopilot.config import AutopilotConfig
-from sim.autopilot.controller import Setpoint
+from sim.autopilot.controller import TrajectorySetpoint as Setpoint
 from sim.autopilot.core import AutopilotCore
 from sim.autopilot.dynamics import VehicleModel
 from sim.autopilot.modes import CommandResult, NavMode

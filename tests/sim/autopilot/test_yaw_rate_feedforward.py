@@ -43,11 +43,11 @@ def test_the_autopilot_decodes_heading_and_rate_and_flies_the_rate_forward():
     x = dyn.make_state(p_W=(9.0, 0.0, 5.0), q_BW=quat_from_yaw(0.45))
     m = FlightModeMachine(ParamStore({}), (0.0, 0.0, 0.0), 0.0, x)
     m.landed, m.armed = False, True
-    m.offboard_setpoint(0.0, ctl.Setpoint(0.0, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, yaw_rad=0.45,
+    m.offboard_setpoint(0.0, ctl.TrajectorySetpoint(0.0, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, yaw_rad=0.45,
                                           yaw_rate_rad_s=0.1), x)
     m.set_mode(0.0, x, 6, 0)
     # MAVSDK's own repeat of the same p/v/a with no heading (yaw NaN, rate ignored) keeps it going
-    m.offboard_setpoint(0.1, ctl.Setpoint(0.1, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W), x)
+    m.offboard_setpoint(0.1, ctl.TrajectorySetpoint(0.1, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W), x)
     out = m.tick(0.2, x).setpoint
     assert out.yaw_rate_rad_s == pytest.approx(0.1)
     assert out.yaw_rad == pytest.approx(0.45 + 0.1 * 0.2)  # propagated by the rate
@@ -73,13 +73,13 @@ def heading_lag_rad(model, with_rate: bool, omega_rad_s: float = 0.6, spacing_s:
     core.advance_to(core.t_s + 6.0)
     p = tuple(float(c) for c in core.x[0:3])
     zero = (0.0, 0.0, 0.0)
-    core.offboard_setpoint(ctl.Setpoint(0.0, p_W=p, v_W=zero, a_W=zero, yaw_rad=0.0))
+    core.offboard_setpoint(ctl.TrajectorySetpoint(0.0, p_W=p, v_W=zero, a_W=zero, yaw_rad=0.0))
     assert core.set_mode(6, 0)[0] is CommandResult.ACCEPTED
     t0, next_sp, errs = core.t_s, core.t_s, []
     while core.t_s < t0 + 6.0:
         t = core.t_s - t0
         if core.t_s >= next_sp:
-            core.offboard_setpoint(ctl.Setpoint(0.0, p_W=p, v_W=zero, a_W=zero, yaw_rad=wrap_angle(omega_rad_s * t),
+            core.offboard_setpoint(ctl.TrajectorySetpoint(0.0, p_W=p, v_W=zero, a_W=zero, yaw_rad=wrap_angle(omega_rad_s * t),
                                                 yaw_rate_rad_s=omega_rad_s if with_rate else math.nan))
             next_sp += spacing_s
         core.step()
