@@ -22,7 +22,6 @@ from __future__ import annotations
 import json
 import math
 
-import numpy as np
 from mavsdk.plugins.mavlink_direct.mavlink_direct import MavlinkDirect, MavlinkMessage
 from mavsdk.plugins.offboard.offboard import (AccelerationNed, Offboard, PositionNedYaw,
                                               VelocityNedYaw)
