@@ -27,7 +27,7 @@ from agents.traffic_flight import TrafficAwareFlight
 from agents.vehicle import Setpoint
 from protocol import keys
 from protocol.camera import EXPLORER_CAMERA
-from protocol.runtime import Stopped
+from protocol.transport.runtime import Stopped
 from protocol.geometry import yaw_of_quat
 from protocol.messages import DetectedPoi, PoiDetections
 from protocol.scenario import home_slots, parking_boxes, role_of

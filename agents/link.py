@@ -15,10 +15,10 @@ import threading
 from typing import Any, Callable
 
 from protocol import keys
-from protocol.bus import Bus
+from protocol.transport.bus import Bus
 from protocol.clock import SimClock
 from protocol.messages import Ack, Assignment, Command, DroneStatus, Traffic, TrafficEntry
-from protocol.outbox import Outbox
+from protocol.transport.outbox import Outbox
 
 log = logging.getLogger(__name__)
 

@@ -30,7 +30,7 @@ from agents.planners.viewpoints import Viewpoint, viewpoint_for
 from agents.trajectory import BrakeAlong, Hold, Sampled
 from agents.traffic_flight import TrafficAwareFlight
 from agents.vehicle import Setpoint
-from protocol.runtime import Stopped
+from protocol.transport.runtime import Stopped
 from protocol.geometry import yaw_of_quat
 from protocol.messages import BATCH_CLUSTER_POIS, GOOD_PHOTO_Q, Assignment, Command
 from protocol.scenario import Scenario, home_slots, parking_boxes

@@ -19,7 +19,7 @@ from agents.trajectory import Hold, Run
 from agents.vehicle import FlightMode, Setpoint
 from protocol.clock import SimClock
 from protocol.geometry import wrap_angle
-from protocol.runtime import Stopped
+from protocol.transport.runtime import Stopped
 
 log = logging.getLogger(__name__)
 

@@ -15,7 +15,7 @@ from typing import Sequence
 
 from agents.node import PLANNERS
 from protocol.errors import ConfigError
-from protocol.runtime import EXIT_USAGE, OneLineArgumentParser, positive_float_arg
+from protocol.transport.runtime import EXIT_USAGE, OneLineArgumentParser, positive_float_arg
 from protocol.scenario import Scenario, load_scenario
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"

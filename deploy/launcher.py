@@ -7,7 +7,7 @@ the terminal reaches only the launcher, which then stops the children in reverse
 then SIGKILL after a grace period), by the PIDs it started. If a child dies before the mission
 ends, or the router, the agents or the mission take longer than their timeouts, the launcher names
 it, tears everything down and fails. Every child carries the run id in its environment
-(`protocol.runtime.RUN_ENV`), and so do the processes it starts in turn.
+(`protocol.transport.runtime.RUN_ENV`), and so do the processes it starts in turn.
 """
 from __future__ import annotations
 
@@ -25,13 +25,13 @@ from pathlib import Path
 from typing import IO
 
 from protocol import keys
-from protocol.bus import BusConfig, open_bus
+from protocol.transport.bus import BusConfig, open_bus
 from protocol.errors import ConfigError, FlockSightError
 from protocol.keys import RunNamespace
 from protocol.messages import AgentReady, MissionStatus
 from protocol.scenario import Scenario, poi_id, role_of
-from protocol.ports import udp_endpoint_port
-from protocol.runtime import RUN_ENV, write_json_atomic
+from protocol.transport.ports import udp_endpoint_port
+from protocol.transport.runtime import RUN_ENV, write_json_atomic
 from deploy.plots import write_plots
 from deploy.stats import median
 

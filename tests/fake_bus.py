@@ -1,4 +1,4 @@
-"""An in-memory stand-in for `protocol.bus.Bus`, for unit tests of a node's bus side without Zenoh.
+"""An in-memory stand-in for `protocol.transport.bus.Bus`, for unit tests of a node's bus side without Zenoh.
 
 Every message is encoded on the way in and decoded by each subscription whose key expression
 matches, as over Zenoh, so a test's message must be a valid one; rejects go through the real
@@ -21,7 +21,7 @@ from typing import Any, Callable
 
 import zenoh
 
-from protocol.bus import Bus
+from protocol.transport.bus import Bus
 from protocol.codec import decode, encode
 from protocol.errors import DecodeError
 from protocol.keys import RunNamespace

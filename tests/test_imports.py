@@ -2,6 +2,7 @@
 radio must be able to replace it)."""
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -26,10 +27,30 @@ def test_agents_and_gcs_never_import_sim():
 
 def test_protocol_imports_no_other_package():
     code = ("import importlib, pkgutil, sys, protocol\n"
-            "for m in pkgutil.iter_modules(protocol.__path__): importlib.import_module('protocol.' + m.name)\n"
+            "for m in pkgutil.walk_packages(protocol.__path__, 'protocol.'): importlib.import_module(m.name)\n"
             "print(sorted({m.split('.')[0] for m in sys.modules} & {'sim', 'agents', 'gcs', 'deploy'}))")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_protocol_imports_zenoh_only_inside_its_transport_subpackage():
+    # The contract (messages, codec, keys, geometry, scenario ...) must not know how messages travel:
+    # import each of its modules alone and zenoh must stay unloaded; the transport does load it.
+    code = ("import importlib, pkgutil, sys, protocol\n"
+            "contract = [m.name for m in pkgutil.walk_packages(protocol.__path__, 'protocol.')\n"
+            "            if not m.name.startswith('protocol.transport')]\n"
+            "for name in contract: importlib.import_module(name)\n"
+            "print(len(contract), 'zenoh' in sys.modules)\n"
+            "importlib.import_module('protocol.transport.bus')\n"
+            "print('zenoh' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    contract_line, transport_line = out.stdout.split("\n")[:2]
+    count, loaded = contract_line.split()
+    assert int(count) >= 8 and loaded == "False", f"a contract module loads zenoh: {out.stdout}"
+    assert transport_line == "True"
+    offenders = [str(p.relative_to(ROOT)) for p in (ROOT / "protocol").rglob("*.py")
+                 if "transport" not in p.parts and re.search(r"^\s*(import|from)\s+zenoh\b", p.read_text(), re.M)]
+    assert offenders == []
 
 
 @pytest.mark.parametrize("package", ["protocol", "sim", "agents", "gcs", "deploy"])

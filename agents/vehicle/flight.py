@@ -14,7 +14,7 @@ from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk
 from mavsdk.plugins.action.action import Action
 
 from agents.vehicle import _mavsdk
-from protocol.ports import udp_port_is_free
+from protocol.transport.ports import udp_port_is_free
 from agents.vehicle.errors import FlightError, FlightResult
 from agents.vehicle.telemetry import FlightMode, VehicleTelemetry
 

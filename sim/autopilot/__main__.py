@@ -20,7 +20,7 @@ import threading
 
 from protocol.clock import SimClock
 from protocol.errors import ConfigError
-from protocol.ports import ready_line
+from protocol.transport.ports import ready_line
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.dynamics import VehicleModel
 from sim.autopilot.main import LinkError, open_link, run

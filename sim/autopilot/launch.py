@@ -14,7 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from protocol.ports import udp_endpoint_port, udp_port_is_free  # noqa: F401  (re-exported for tests and tools)
+from protocol.transport.ports import udp_endpoint_port, udp_port_is_free  # noqa: F401  (re-exported for tests and tools)
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 READY_TIMEOUT_S = 20.0  # [wall s] for a listening autopilot to report its port

@@ -19,11 +19,11 @@ import sys
 from typing import Sequence
 
 from protocol import keys
-from protocol.bus import BusConfig, open_bus
+from protocol.transport.bus import BusConfig, open_bus
 from protocol.keys import RunNamespace
 from protocol.messages import VehicleState
-from protocol.ports import ready_line
-from protocol.runtime import (OneLineArgumentParser, add_common_args, mark_run, run_main, setup_logging,
+from protocol.transport.ports import ready_line
+from protocol.transport.runtime import (OneLineArgumentParser, add_common_args, mark_run, run_main, setup_logging,
                               stop_on_signals, vec3_arg, wait_for_clock)
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.core import AutopilotState

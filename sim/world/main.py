@@ -18,13 +18,13 @@ from typing import Sequence
 import numpy as np
 
 from protocol import keys
-from protocol.bus import Bus, BusConfig, open_bus
+from protocol.transport.bus import Bus, BusConfig, open_bus
 from protocol.camera import EXPLORER_CAMERA, PHOTOGRAPHER_CAMERA
 from protocol.clock import SimClock
 from protocol.errors import DecodeError
 from protocol.keys import RunNamespace
 from protocol.messages import CaptureRequest, ClockInfo, DetectedPoi, PhotoPoi, PhotoRecord, PoiDetections, VehicleState
-from protocol.runtime import (CLOCK, OneLineArgumentParser, add_common_args, mark_run, positive_float_arg,
+from protocol.transport.runtime import (CLOCK, OneLineArgumentParser, add_common_args, mark_run, positive_float_arg,
                               run_main, setup_logging, stop_on_signals, write_json_atomic)
 from protocol.scenario import Scenario, load_scenario, role_of
 from sim.world.detection import DetectionConfig, detect_pois

@@ -22,7 +22,7 @@ from agents.planners.viewpoints import viewpoint_for
 from agents.traffic_flight import TrafficAwareFlight
 from protocol import keys
 from protocol.messages import AssignedPoi, Assignment, AssignmentProgress, PhotoRecord
-from protocol.runtime import Stopped
+from protocol.transport.runtime import Stopped
 from protocol.scenario import home_slots, load_scenario
 from tests.agents.fakes import agent_context, answer_photos
 

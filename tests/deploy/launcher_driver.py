@@ -23,7 +23,7 @@ MISSION_ENV = "FLOCKSIGHT_TEST_MISSION"
 
 
 def _fake(kind: str, argv: list[str]) -> int:
-    from protocol.runtime import stop_on_signals
+    from protocol.transport.runtime import stop_on_signals
 
     stop = stop_on_signals()
     if kind == "silent":
@@ -32,7 +32,7 @@ def _fake(kind: str, argv: list[str]) -> int:
     if kind != "ready_idle":
         raise SystemExit(f"launcher_driver: unknown fake {kind!r}")
     from protocol import keys
-    from protocol.bus import BusConfig, open_bus
+    from protocol.transport.bus import BusConfig, open_bus
     from protocol.keys import RunNamespace
     from protocol.messages import AgentReady
 

@@ -4,7 +4,7 @@
   session; at teardown each is stopped by PID, then whatever it started itself (its process group).
 - `mission`: whole missions, `python -m deploy run ...`; see `Mission` for the API.
 - `run_processes(run)`: every live process of a run, found by the run id in its environment
-  (`protocol.runtime.RUN_ENV`, which the launcher and every entry point set and every child
+  (`protocol.transport.runtime.RUN_ENV`, which the launcher and every entry point set and every child
   inherits) or on its command line. `end_run(run)` ends them all.
 """
 from __future__ import annotations
@@ -23,8 +23,8 @@ from typing import Callable
 
 import pytest
 
-from protocol.ports import udp_endpoint_port
-from protocol.runtime import RUN_ENV
+from protocol.transport.ports import udp_endpoint_port
+from protocol.transport.runtime import RUN_ENV
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "deploy" / "scenarios"

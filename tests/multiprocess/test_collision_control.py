@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from protocol import keys
-from protocol.bus import BusConfig, open_bus
+from protocol.transport.bus import BusConfig, open_bus
 from protocol.keys import RunNamespace
 from protocol.messages import AgentReady
 from protocol.scenario import load_scenario

@@ -8,7 +8,7 @@ import signal
 
 import pytest
 
-from protocol.runtime import RUN_ENV
+from protocol.transport.runtime import RUN_ENV
 from tests.multiprocess.conftest import SCENARIOS, assert_nothing_left, run_processes, wait_for
 
 MISSION = ("--scenario", "small", "--speed", "4", "--timeout", "200")

@@ -7,7 +7,7 @@ import pytest
 import zenoh
 
 from protocol import keys
-from protocol.bus import BusConfig, client_config, open_bus
+from protocol.transport.bus import BusConfig, client_config, open_bus
 from protocol.keys import RunNamespace
 from protocol.messages import DroneStatus, VehicleState
 from tests.multiprocess.conftest import SCENARIOS

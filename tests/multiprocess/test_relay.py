@@ -17,7 +17,7 @@ from typing import Callable
 import pytest
 
 from protocol import keys
-from protocol.bus import Bus, BusConfig, open_bus
+from protocol.transport.bus import Bus, BusConfig, open_bus
 from protocol.keys import RunNamespace
 from protocol.messages import Ack, LinkCount, RelayStats, VehicleState
 

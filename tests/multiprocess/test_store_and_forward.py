@@ -1,7 +1,7 @@
 """Store-and-forward delivers everything through a lossy, slow radio, and the GCS counts it once.
 
 Real router (30 % loss each way, 0.1 s latency, seeded), real world (the clock) and real GCS
-processes; the drones' side is the real `agents.link.GcsLink` (and its `protocol.outbox.Outbox`)
+processes; the drones' side is the real `agents.link.GcsLink` (and its `protocol.transport.outbox.Outbox`)
 in this process. An explorer queues detection reports and a photographer queues photos; each must
 reach the GCS, be acknowledged and leave the outbox, and the copies that the lost acks cause must
 not be counted twice (one detection event per POI, one entry per photo).
@@ -20,10 +20,10 @@ import pytest
 
 from agents.link import GcsLink
 from protocol import keys
-from protocol.bus import BusConfig, open_bus
+from protocol.transport.bus import BusConfig, open_bus
 from protocol.keys import RunNamespace
 from protocol.messages import Ack, DetectedPoi, PhotoPoi, PhotoRecord, PoiDetections, RelayStats, VehicleState
-from protocol.runtime import wait_for_clock
+from protocol.transport.runtime import wait_for_clock
 from tests.multiprocess.conftest import SCENARIOS
 
 N_REPORTS = 30  # explorer-1's detection reports, one POI each

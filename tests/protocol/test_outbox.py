@@ -1,5 +1,5 @@
 """Store-and-forward: nothing leaves but by acknowledgement."""
-from protocol.outbox import Outbox
+from protocol.transport.outbox import Outbox
 
 
 def test_resend_until_acked():

@@ -17,10 +17,10 @@ import pytest
 
 from autopilot_rawlink import RawLink
 from protocol import keys
-from protocol.bus import BusConfig, open_bus
+from protocol.transport.bus import BusConfig, open_bus
 from protocol.keys import RunNamespace
 from protocol.messages import ClockInfo, VehicleState
-from protocol.ports import udp_endpoint_port
+from protocol.transport.ports import udp_endpoint_port
 from sim.autopilot.launch import REPO_ROOT
 from tests.multiprocess.conftest import read_ready
 

@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from autopilot_rawlink import RawLink
-from protocol.ports import ready_line, udp_endpoint_port, udp_port_is_free
+from protocol.transport.ports import ready_line, udp_endpoint_port, udp_port_is_free
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.launch import REPO_ROOT, StandaloneAutopilot
 from sim.autopilot.main import LinkError, open_link

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Callable, NoReturn
 
 from protocol import keys
-from protocol.bus import Bus
+from protocol.transport.bus import Bus
 from protocol.clock import SimClock
 from protocol.errors import ConfigError, FlockSightError
 from protocol.messages import ClockInfo
