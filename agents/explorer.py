@@ -8,13 +8,15 @@ comm (and its reports through) soon after.
 
 Detections from its camera (`sim/sensors/<id>/detections`) are batched into reports that stay in
 the GCS link's outbox until acknowledged. When its pattern is flown it returns to its waiting slot
-near the GCS and lands there, in comm, so every report gets through.
+near the GCS and lands there, in comm, so every report gets through. A `land` order from the GCS
+(the mission is winding up, e.g. at its timeout) ends the pattern where it is: it stops, flies home
+and lands the same way.
 """
 from __future__ import annotations
 
 import logging
 import sys
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -29,7 +31,7 @@ from protocol import keys
 from protocol.camera import EXPLORER_CAMERA
 from protocol.transport.runtime import Stopped
 from protocol.geometry import yaw_of_quat
-from protocol.messages import DetectedPoi, PoiDetections
+from protocol.messages import Command, DetectedPoi, PoiDetections
 from protocol.scenario import home_slots, parking_boxes, role_of
 
 log = logging.getLogger(__name__)
@@ -41,6 +43,23 @@ ACCEL_M_S2 = 4.0  # [m/s^2]
 RING_PATIENCE_S = 4.0  # [s] waiting for a drone in the way on a ring before flying round it
 TAKEOFF_ALT_M = 3.0  # [m]
 REPORT_PERIOD_S = 1.0  # [s] sim time between detection reports
+
+
+class LandOrdered(Exception):
+    """The GCS told this explorer to land: its coverage ends where it is."""
+
+
+def land_order_watch(ctx: AgentContext, on_tick: Callable[[], None]) -> Callable[[], None]:
+    """`on_tick`, then a look at the GCS's orders: raises LandOrdered on a `land` (the link has
+    acknowledged it already); anything else is not for an explorer and is logged and dropped."""
+    def tick() -> None:
+        on_tick()
+        order = ctx.link.next_order()
+        if isinstance(order, Command) and order.command == "land":
+            raise LandOrdered(order.command_id)
+        if order is not None:
+            log.warning("ignoring %s: not an order an explorer carries out", type(order).__name__)
+    return tick
 
 
 class DetectionReporter:
@@ -105,21 +124,27 @@ def fly_coverage(ctx: AgentContext) -> int:
         ctx.activity = "exploring"
         coverage = f"{ctx.drone_id}-coverage"
         ctx.report(coverage, "exploring")
-        transit(flight, here, layers[0].points_W[0], yaw, float(layers[0].yaws_rad[0]), reporter.poll)
-        for k, layer in enumerate(layers):
-            rings.fly_run(layer.points_W, layer.yaws_rad, CRUISE_M_S, reporter.poll)
-            if k + 1 < len(layers):
-                nxt = layers[k + 1]
-                rings.fly_run(np.array([layer.points_W[-1], nxt.points_W[0]]),
-                              np.array([layer.yaws_rad[-1], nxt.yaws_rad[0]]), CLIMB_M_S, reporter.poll)
-        ctx.coverage_done = True
-        log.info("coverage flown: %d POIs seen; returning", reporter.seen)
+        exploring = land_order_watch(ctx, reporter.poll)
+        last = layers[-1]
+        where, heading = last.points_W[-1], float(last.yaws_rad[-1])
+        try:
+            transit(flight, here, layers[0].points_W[0], yaw, float(layers[0].yaws_rad[0]), exploring)
+            for k, layer in enumerate(layers):
+                rings.fly_run(layer.points_W, layer.yaws_rad, CRUISE_M_S, exploring)
+                if k + 1 < len(layers):
+                    nxt = layers[k + 1]
+                    rings.fly_run(np.array([layer.points_W[-1], nxt.points_W[0]]),
+                                  np.array([layer.yaws_rad[-1], nxt.yaws_rad[0]]), CLIMB_M_S, exploring)
+            ctx.coverage_done = True
+            log.info("coverage flown: %d POIs seen; returning", reporter.seen)
+        except LandOrdered:
+            where, heading = rings.stop_ahead()
+            log.warning("told to land while exploring (%d POIs seen); stopping and going home", reporter.seen)
+            pilot.hold_until(where, heading, lambda: pilot.settled_at(where, 0.5, 0.3), 10.0, reporter.poll)
         ctx.activity = "returning"
         ctx.report(coverage, "returning")
-        last = layers[-1]
-        transit(flight, last.points_W[-1], home, float(last.yaws_rad[-1]), float(last.yaws_rad[-1]), reporter.poll)
-        pilot.hold_until(home, float(last.yaws_rad[-1]), lambda: pilot.settled_at(home, 0.5, 0.3), 10.0,
-                         reporter.poll)
+        transit(flight, where, home, heading, heading, reporter.poll)
+        pilot.hold_until(home, heading, lambda: pilot.settled_at(home, 0.5, 0.3), 10.0, reporter.poll)
         ctx.activity = "landing"
         pilot.halt()
         ctx.vehicle.offboard_stop()

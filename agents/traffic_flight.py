@@ -243,13 +243,23 @@ class TrafficAwareFlight:
                 entries = self._in_way_along(ahead(here)) if ahead is not None else self.in_way(here, leg.end_W)
                 if entries:
                     log.info("stopping for %s", ", ".join(e.drone_id for e in entries))
-                    # Brake to a stop just ahead (v^2 / 2a at BRAKE_M_S2) rather than jump back.
-                    v = last.v_W if last is not None else np.zeros(3)
-                    stop = here + v * float(np.linalg.norm(v)) / (2.0 * BRAKE_M_S2)
-                    self.pilot.hover(stop, last.yaw_rad if last is not None else 0.0)
+                    self.stop_ahead()
                     raise _InTheWay(entries)
 
         self.pilot.fly(leg, tick)
+
+    def stop_ahead(self) -> tuple[np.ndarray, float]:
+        """Brake to a stop just ahead of where the stream is (v^2 / 2a at BRAKE_M_S2) rather than
+        jump back; returns that point and the heading (hover there until settled)."""
+        last = self.pilot.last
+        if last is None:
+            here, yaw = np.asarray(self.ctx.vehicle.position_W, float), 0.0
+            self.pilot.hover(here, yaw)
+            return here, yaw
+        v = np.asarray(last.v_W, float)
+        stop = np.asarray(last.p_W, float) + v * float(np.linalg.norm(v)) / (2.0 * BRAKE_M_S2)
+        self.pilot.hover(stop, last.yaw_rad)
+        return stop, last.yaw_rad
 
     def wait_for_way(self, a: np.ndarray, b: np.ndarray, yaw_rad: float,
                      on_tick: Callable[[], None] | None = None, may_go_first: bool = False) -> list[TrafficEntry]:

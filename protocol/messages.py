@@ -27,7 +27,7 @@ ACTIVITIES = ("boot", "on_ground", "taking_off", "idle", "exploring", "to_cluste
 # landed at home).
 PHASES = ("accepted", "to_cluster", "in_cluster", "returning", "completed", "failed", "exploring", "takeoff")
 ACK_KINDS = ("detections", "progress", "photo", "assignment", "command")
-COMMANDS = ("land", "hold", "resume")
+COMMANDS = ("land",)  # the GCS winds a mission up with it; both roles carry it out
 MISSION_STATES = ("waiting", "running", "ending", "ended")
 
 _POS_M = (-1.0e5, 1.0e5)  # sanity bound on any coordinate [m]

@@ -16,7 +16,7 @@ import pytest
 from agents import explorer as ex
 from agents.planners.deconflict import DeconflictConfig
 from protocol import keys
-from protocol.messages import Ack, AssignmentProgress, DetectedPoi, PoiDetections, Traffic, TrafficEntry
+from protocol.messages import Ack, AssignmentProgress, Command, DetectedPoi, PoiDetections, Traffic, TrafficEntry
 from protocol.scenario import home_slots
 from tests.agents.fakes import DT_S, agent_context
 
@@ -150,3 +150,37 @@ def test_on_its_ring_it_keeps_clear_of_a_drone_the_traffic_shows_there(monkeypat
     nearest_m = float(np.linalg.norm(pts - spot, axis=1).min())
     assert nearest_m >= DeconflictConfig().radius_m, f"came within {nearest_m:.1f} m of it"
     assert sectors_visited(pts) == set(range(36))  # and still flew the whole ring
+
+
+def test_a_land_order_mid_ring_ends_the_coverage_and_it_lands_at_its_slot(monkeypatch, plain):
+    # The GCS winds the mission up (e.g. its timeout) while the explorer is a quarter round its ring.
+    ring = track(plain)
+    t_order = 0.25 * len(ring) * DT_S  # [s] sim time: the plain flight is one setpoint per DT_S
+    command_key = keys.down(keys.RunNamespace("t0"), ME, keys.COMMAND)
+
+    def gcs(ctx):
+        ctx.bus.at(t_order, command_key, Command(t_s=t_order, drone_id=ME, command_id=f"c-{ME}/land", command="land"))
+
+        def link() -> None:  # the link's own thread, stepped with the flight
+            ctx.link._poll(ctx.clock.now_s())
+
+        ctx.vehicle.pilot.on_step = link
+
+    ctx = fly(monkeypatch, gcs)
+    pts = track(ctx)
+    # It did not finish the ring: far fewer bearings than the whole way round, and no coverage_done.
+    assert len(sectors_visited(pts)) < 30 and not ctx.coverage_done
+    assert len(pts) < 0.75 * len(ring)
+    # It stopped, flew home and landed there, reporting as a finished coverage does.
+    slot = np.asarray(home_slots(ctx.scenario, ctx.cfg.team)[ME])
+    assert np.allclose(pts[-1], slot, atol=1e-6)
+    assert ctx.vehicle.calls[-3:] == ["offboard_stop", "land", "wait_landed"] and not ctx.vehicle.in_air
+    # (each report resent until acknowledged, and no GCS acknowledges here: once each, in order)
+    assert list(dict.fromkeys(phases(ctx))) == [(f"{ME}-flight", "takeoff"), (f"{ME}-coverage", "exploring"),
+                                                (f"{ME}-coverage", "returning"), (f"{ME}-coverage", "completed")]
+    # The order was acknowledged, so the GCS knows it was heard.
+    acks = [m for m in ctx.bus.sent(keys.up(ctx.bus.ns, ME, keys.ACK)) if isinstance(m, Ack)]
+    assert any(a.kind == "command" and a.ids == (f"c-{ME}/land",) for a in acks)
+    # Outside the block's margin all the way (stopping and going home are planned flights too).
+    outside = np.max(np.abs(pts[:, :2]), axis=1) - BLOCK_HALF_M
+    assert np.all((outside >= 2.0) | (pts[:, 2] >= 12.0 + 2.0))

@@ -44,7 +44,7 @@ def _photo(drone: str) -> PhotoRecord:
 
 
 def _ack(drone: str) -> Ack:
-    return Ack(t_s=4.0, drone_id=drone, kind="command", ids=("c-photographer-1/hold",))
+    return Ack(t_s=4.0, drone_id=drone, kind="command", ids=("c-photographer-1/land",))
 
 
 # (topic, message for a drone, the key's drone, the drone a forger claims to be)
@@ -63,8 +63,8 @@ def node() -> GcsNode:
     bus = FakeBus()
     node = GcsNode(bus, GcsCore(GcsConfig(), site_from_scenario(SMALL, team)), out_dir=None)
     # A command waiting in the outbox for photographer-1's ack, sent once before the test's step.
-    node.outbox.put("command", "c-photographer-1/hold", keys.gcs_out(bus.ns, "photographer-1", keys.COMMAND),
-                    Command(t_s=1.0, drone_id="photographer-1", command_id="c-photographer-1/hold", command="hold"))
+    node.outbox.put("command", "c-photographer-1/land", keys.gcs_out(bus.ns, "photographer-1", keys.COMMAND),
+                    Command(t_s=1.0, drone_id="photographer-1", command_id="c-photographer-1/land", command="land"))
     node.step(NOW_S)
     bus.take()
     return node
