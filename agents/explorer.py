@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import logging
 import sys
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -29,10 +29,10 @@ from agents.traffic_flight import TrafficAwareFlight
 from agents.vehicle import Setpoint
 from protocol import keys
 from protocol.camera import EXPLORER_CAMERA
-from protocol.transport.runtime import Stopped
 from protocol.geometry import yaw_of_quat
 from protocol.messages import Command, DetectedPoi, PoiDetections
 from protocol.scenario import home_slots, parking_boxes, role_of
+from protocol.transport.runtime import Stopped
 
 log = logging.getLogger(__name__)
 

@@ -12,12 +12,13 @@ from __future__ import annotations
 import logging
 import queue
 import threading
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from protocol import keys
-from protocol.transport.bus import Bus
 from protocol.clock import SimClock
 from protocol.messages import Ack, Assignment, Command, DroneStatus, Traffic, TrafficEntry
+from protocol.transport.bus import Bus
 from protocol.transport.outbox import Outbox
 
 log = logging.getLogger(__name__)
@@ -42,7 +43,7 @@ class GcsLink:
         self._thread = threading.Thread(target=self._loop, name=f"link-{drone_id}", daemon=True)
         self.acked = 0
 
-    def start(self) -> "GcsLink":
+    def start(self) -> GcsLink:
         self._thread.start()
         return self
 

@@ -10,22 +10,29 @@ import logging
 import re
 import threading
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 
-from protocol.transport.bus import Bus, BusConfig, open_bus
+from agents.link import GcsLink
+from protocol import keys
 from protocol.clock import SimClock
 from protocol.errors import ConfigError
 from protocol.geometry import OrientedBox, yaw_of_quat
 from protocol.keys import RunNamespace
-from protocol import keys
 from protocol.messages import DRONE_ID_PATTERN, NO_PLAN, AgentReady, AssignmentProgress, DroneStatus, PlannedPath
-from protocol.transport.runtime import OneLineArgumentParser, add_common_args, mark_run, run_main, setup_logging, \
-    stop_on_signals, wait_for_clock
 from protocol.scenario import Scenario, load_scenario, role_of
-from agents.link import GcsLink
+from protocol.transport.bus import Bus, BusConfig, open_bus
+from protocol.transport.runtime import (
+    OneLineArgumentParser,
+    add_common_args,
+    mark_run,
+    run_main,
+    setup_logging,
+    stop_on_signals,
+    wait_for_clock,
+)
 
 log = logging.getLogger(__name__)
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import logging
 import sys
 import time
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -25,15 +25,15 @@ from agents.node import AgentConfig, AgentContext, agent_main, known_boxes, plan
 from agents.pilot import Pilot, legs_along
 from agents.planners.astar import PathPlanner, PlanningError
 from agents.planners.scp import TRACKABLE, PoiRequest, ScpPlan
-from agents.planning_process import PlanningProcess
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
-from agents.trajectory import BrakeAlong, Hold, Sampled
+from agents.planning_process import PlanningProcess
 from agents.traffic_flight import TrafficAwareFlight
+from agents.trajectory import BrakeAlong, Hold, Sampled
 from agents.vehicle import Setpoint
-from protocol.transport.runtime import Stopped
 from protocol.geometry import yaw_of_quat
 from protocol.messages import BATCH_CLUSTER_POIS, GOOD_PHOTO_Q, Assignment, Command
 from protocol.scenario import Scenario, home_slots, parking_boxes
+from protocol.transport.runtime import Stopped
 
 log = logging.getLogger(__name__)
 
@@ -177,7 +177,7 @@ class Photographer:
             run.report("completed")
         ctx.assignment_id = ""
 
-    def fly_scp(self, run: "_AssignmentRun", views: list[PoiRequest]
+    def fly_scp(self, run: _AssignmentRun, views: list[PoiRequest]
                 ) -> tuple[list[PoiRequest], bool]:
         """Fly the POIs on SCP trajectories and home. Returns the POIs still to photograph and
         whether to plan again from here (the flight stopped short for another drone, or phases 2-3
@@ -230,7 +230,7 @@ class Photographer:
         run.completed = True
         return [], False
 
-    def _still_to_shoot(self, run: "_AssignmentRun", views: list[PoiRequest]
+    def _still_to_shoot(self, run: _AssignmentRun, views: list[PoiRequest]
                         ) -> list[PoiRequest]:
         self.camera.settle()
         run.captured = sorted(set(run.captured) | {pid for pid, _p, _v in views if self.camera.shows(pid)})
@@ -243,7 +243,7 @@ class Photographer:
         return Sampled(plan.t_s, plan.p_W, plan.v_W, plan.a_W, plan.yaw_rad, plan.yaw_rate_rad_s,
                        holds=[(c.t_s, SCP_CAPTURE_HOLD_S) for c in plan.captures])
 
-    def _fly_plan(self, run: "_AssignmentRun", plan: ScpPlan, leg: Sampled,
+    def _fly_plan(self, run: _AssignmentRun, plan: ScpPlan, leg: Sampled,
                   views: list[PoiRequest], last: bool) -> bool:
         """Fly one SCP plan (as `leg`), shooting at its captures; the `last` one reports the way
         home. Returns whether it stopped short for another drone (at rest there, on its path)."""
@@ -317,7 +317,7 @@ class Photographer:
         self._still_to_shoot(run, views)
         return False
 
-    def fly_stop_and_go(self, run: "_AssignmentRun", views: list[PoiRequest]) -> None:
+    def fly_stop_and_go(self, run: _AssignmentRun, views: list[PoiRequest]) -> None:
         """A* paths between the viewpoints, a stop at each to photograph, then home."""
         ctx, a = self.ctx, run.assignment
         here = np.asarray(ctx.vehicle.position_W)

@@ -19,8 +19,8 @@ import multiprocessing
 import os
 import threading
 import time
+from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
-from typing import Callable, Sequence
 
 import numpy as np
 

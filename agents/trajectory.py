@@ -7,6 +7,7 @@ stays at a point. Pure: `sample(t)` returns the setpoint t seconds into the leg.
 from __future__ import annotations
 
 import math
+
 import numpy as np
 
 from agents.vehicle.setpoint import Setpoint

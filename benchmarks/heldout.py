@@ -11,8 +11,8 @@ distance to its own box's surface is exactly `d`, through the face it was drawn 
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 

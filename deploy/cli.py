@@ -10,13 +10,13 @@ router somewhere else (`--router tcp/HOST:PORT`), e.g. a new photographer joinin
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from agents.node import PLANNERS
 from protocol.errors import ConfigError
-from protocol.transport.runtime import EXIT_USAGE, OneLineArgumentParser, positive_float_arg
 from protocol.scenario import Scenario, load_scenario
+from protocol.transport.runtime import EXIT_USAGE, OneLineArgumentParser, positive_float_arg
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 

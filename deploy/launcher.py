@@ -24,16 +24,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
+from deploy.plots import write_plots
+from deploy.stats import median
 from protocol import keys
-from protocol.transport.bus import BusConfig, open_bus
 from protocol.errors import ConfigError, FlockSightError
 from protocol.keys import RunNamespace
 from protocol.messages import AgentReady, MissionStatus
 from protocol.scenario import Scenario, poi_id, role_of
+from protocol.transport.bus import BusConfig, open_bus
 from protocol.transport.ports import udp_endpoint_port
 from protocol.transport.runtime import RUN_ENV, write_json_atomic
-from deploy.plots import write_plots
-from deploy.stats import median
 
 log = logging.getLogger(__name__)
 
@@ -339,7 +339,8 @@ def print_summary(summary: dict) -> None:
         return "n/a" if v is None else (f"{v:.2f}{unit}" if isinstance(v, float) else f"{v}{unit}")
 
     print(f"\nFlockSight mission {summary['run']} — {summary['scenario']} ({summary['pois_total']} POIs)")
-    print(f"  score               {summary['score']:.3f}  ({summary['pois_credited']}/{summary['pois_total']} POIs credited)")
+    credited = f"{summary['pois_credited']}/{summary['pois_total']} POIs credited"
+    print(f"  score               {summary['score']:.3f}  ({credited})")
     print(f"  scoring duration    {fmt(summary['scoring_duration_s'], ' s')}")
     print(f"  mission duration    {fmt(summary['mission_duration_s'], ' s')}")
     print(f"  collisions          {'unknown' if summary['collisions'] is None else summary['collisions']}")

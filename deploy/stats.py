@@ -8,7 +8,7 @@ a whole run). No values is an error, not a number: the caller says what "none" m
 from __future__ import annotations
 
 import math
-from typing import Iterable
+from collections.abc import Iterable
 
 
 def _values(xs: Iterable[float], what: str) -> list[float]:

@@ -10,8 +10,7 @@ enumeration for small clusters, nearest neighbour plus 2-opt beyond that.
 from __future__ import annotations
 
 import itertools
-
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -32,9 +32,23 @@ import numpy as np
 from gcs.clustering import centroid, compact_clusters, merge_neighbours, nearest, open_tsp_order
 from protocol import keys
 from protocol.errors import ConfigError
-from protocol.messages import (BATCH_CLUSTER_POIS, GOOD_PHOTO_Q, Ack, AssignedPoi, Assignment, AssignmentProgress,
-                               Command, DetectedPoi, DroneStatus, MissionStatus, PhotoRecord, PoiDetections, Traffic, TrafficEntry,
-                               Vec3)
+from protocol.messages import (
+    BATCH_CLUSTER_POIS,
+    GOOD_PHOTO_Q,
+    Ack,
+    AssignedPoi,
+    Assignment,
+    AssignmentProgress,
+    Command,
+    DetectedPoi,
+    DroneStatus,
+    MissionStatus,
+    PhotoRecord,
+    PoiDetections,
+    Traffic,
+    TrafficEntry,
+    Vec3,
+)
 from protocol.scenario import role_of
 
 

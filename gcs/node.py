@@ -12,19 +12,27 @@ import logging
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from gcs.core import GcsConfig, GcsCore, Outgoing, Site
 from protocol import keys
-from protocol.transport.bus import Bus, BusConfig, open_bus
 from protocol.errors import ConfigError, DecodeError
 from protocol.keys import RunNamespace
 from protocol.messages import Ack, AssignmentProgress, DroneStatus, PhotoRecord, PoiDetections
-from protocol.transport.outbox import Outbox
-from protocol.transport.runtime import (OneLineArgumentParser, add_common_args, mark_run, run_main, setup_logging,
-                              stop_on_signals, wait_for_clock, write_json_atomic)
 from protocol.scenario import Scenario, home_slots, load_scenario
+from protocol.transport.bus import Bus, BusConfig, open_bus
+from protocol.transport.outbox import Outbox
+from protocol.transport.runtime import (
+    OneLineArgumentParser,
+    add_common_args,
+    mark_run,
+    run_main,
+    setup_logging,
+    stop_on_signals,
+    wait_for_clock,
+    write_json_atomic,
+)
 
 log = logging.getLogger(__name__)
 

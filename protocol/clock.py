@@ -39,6 +39,6 @@ class SimClock:
         self.sleep_sim(t_s - self.now_s())
 
     @staticmethod
-    def starting_now(speed: float = 1.0, delay_wall_s: float = 0.0) -> "SimClock":
+    def starting_now(speed: float = 1.0, delay_wall_s: float = 0.0) -> SimClock:
         """A clock whose sim t = 0 is `delay_wall_s` wall seconds from now."""
         return SimClock(epoch_wall_s=time.time() + delay_wall_s, speed=speed)

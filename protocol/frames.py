@@ -18,7 +18,7 @@ Hand-checkable anchors (tested in tests/protocol/test_frames.py):
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -7,8 +7,8 @@ test is a handful of numpy operations. Quaternions are scalar-first [w, x, y, z]
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -96,10 +96,10 @@ class OrientedBox:
 
     @staticmethod
     def from_size(center_W: Sequence[float], size_m: Sequence[float], yaw_rad: float = 0.0,
-                  name: str = "") -> "OrientedBox":
+                  name: str = "") -> OrientedBox:
         return OrientedBox(np.asarray(center_W, float), np.asarray(size_m, float) / 2.0, yaw_rad, name)
 
-    def inflated(self, margin_m: float) -> "OrientedBox":
+    def inflated(self, margin_m: float) -> OrientedBox:
         """The same box grown by `margin_m` on every face."""
         return OrientedBox(self.center_W, self.half_m + margin_m, self.yaw_rad, self.name)
 

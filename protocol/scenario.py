@@ -27,9 +27,10 @@ from __future__ import annotations
 import json
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -290,7 +291,7 @@ PARKING_WIDTH_M = 5.0  # [m] square footprint
 PARKING_HEADROOM_M = 2.5  # [m] above the slot's altitude
 
 
-def parking_boxes(scenario: "Scenario", team: Sequence[str], me: str) -> list[OrientedBox]:
+def parking_boxes(scenario: Scenario, team: Sequence[str], me: str) -> list[OrientedBox]:
     """Columns (ground to just above the slot) round every other drone's waiting slot: drones wait
     or land there, so paths home keep off them instead of stopping for whoever is parked."""
     boxes = []
@@ -303,7 +304,7 @@ def parking_boxes(scenario: "Scenario", team: Sequence[str], me: str) -> list[Or
     return boxes
 
 
-def home_slots(scenario: "Scenario", team: Sequence[str], hover_alt_m: float = HOME_ALT_M,
+def home_slots(scenario: Scenario, team: Sequence[str], hover_alt_m: float = HOME_ALT_M,
                spacing_m: float = HOME_SPACING_M) -> dict[str, Vec3]:
     """Where each drone waits near the GCS: one slot each, on arcs round the antenna.
 

@@ -17,17 +17,24 @@ import sys
 import threading
 import time
 from collections import defaultdict
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from protocol import keys
-from protocol.transport.bus import Bus, open_router_bus, router_locators
 from protocol.keys import RunNamespace
 from protocol.messages import DRONE_ID_PATTERN, LinkCount, RelayStats, VehicleState
-from protocol.transport.runtime import (CLOCK, OneLineArgumentParser, mark_run, run_main, setup_logging, stop_on_signals,
-                              wait_for_clock)
 from protocol.scenario import Scenario, load_scenario
+from protocol.transport.bus import Bus, open_router_bus, router_locators
+from protocol.transport.runtime import (
+    CLOCK,
+    OneLineArgumentParser,
+    mark_run,
+    run_main,
+    setup_logging,
+    stop_on_signals,
+    wait_for_clock,
+)
 from sim.relay import LinkGate, RelayConfig
 
 log = logging.getLogger(__name__)

@@ -17,18 +17,19 @@ from __future__ import annotations
 
 import collections
 import threading
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import zenoh
 
-from protocol.transport.bus import Bus
 from protocol.codec import decode, encode
 from protocol.errors import DecodeError
 from protocol.keys import RunNamespace
+from protocol.transport.bus import Bus
 
 
 class FakeInbox:
-    def __init__(self, bus: "FakeBus", key_expr: str, expected: type | tuple[type, ...] | None) -> None:
+    def __init__(self, bus: FakeBus, key_expr: str, expected: type | tuple[type, ...] | None) -> None:
         self.key_expr = zenoh.KeyExpr(key_expr)
         self._bus = bus
         self._expected = expected  # None: raw bytes, as subscribe_raw

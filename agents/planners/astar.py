@@ -35,7 +35,7 @@ class VoxelGrid:
 
     @staticmethod
     def build(boxes: list[OrientedBox], lo_W: np.ndarray, hi_W: np.ndarray, resolution_m: float,
-              margin_m: float) -> "VoxelGrid":
+              margin_m: float) -> VoxelGrid:
         lo = np.asarray(lo_W, float)
         shape = np.maximum(np.ceil((np.asarray(hi_W, float) - lo) / resolution_m).astype(int) + 1, 1)
         axes = [lo[k] + resolution_m * np.arange(shape[k]) for k in range(3)]

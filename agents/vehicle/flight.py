@@ -9,14 +9,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
 from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk
 from mavsdk.plugins.action.action import Action
 
 from agents.vehicle import _mavsdk
-from protocol.transport.ports import udp_port_is_free
 from agents.vehicle.errors import FlightError, FlightResult
 from agents.vehicle.telemetry import FlightMode, VehicleTelemetry
+from protocol.transport.ports import udp_port_is_free
 
 
 @dataclass(slots=True)

@@ -23,14 +23,12 @@ import json
 import math
 
 from mavsdk.plugins.mavlink_direct.mavlink_direct import MavlinkDirect, MavlinkMessage
-from mavsdk.plugins.offboard.offboard import (AccelerationNed, Offboard, PositionNedYaw,
-                                              VelocityNedYaw)
+from mavsdk.plugins.offboard.offboard import AccelerationNed, Offboard, PositionNedYaw, VelocityNedYaw
 
 from agents.vehicle import _mavsdk
 from agents.vehicle.errors import FlightError, FlightResult
 from agents.vehicle.setpoint import Setpoint, SetpointKind
 from protocol import frames
-
 
 # Type masks of the raw yaw-rate variant (yaw rate used): what the kind ignores of p, v, a, and
 # the yaw too when only its rate is given.
@@ -38,7 +36,7 @@ _KIND_MASK = {SetpointKind.POSITION: 0x01F8, SetpointKind.VELOCITY: 0x01C7, Setp
 _IGNORE_YAW = 0x0400
 
 
-def rate_type_mask(sp: "Setpoint") -> int:
+def rate_type_mask(sp: Setpoint) -> int:
     """SET_POSITION_TARGET_LOCAL_NED type mask of `sp`'s raw yaw-rate message."""
     return _KIND_MASK[sp.kind] | (_IGNORE_YAW if sp.yaw_rad is None else 0)
 

@@ -64,19 +64,19 @@ class Setpoint:
 
     @classmethod
     def position(cls, p_W, yaw_rad: float | None = None,
-                 yaw_rate_rad_s: float | None = None) -> "Setpoint":
+                 yaw_rate_rad_s: float | None = None) -> Setpoint:
         y, r = cls._yaw(yaw_rad, yaw_rate_rad_s)
         return cls(p_W=_vec3("p_W", p_W), yaw_rad=y, yaw_rate_rad_s=r)
 
     @classmethod
     def velocity(cls, v_W, yaw_rad: float | None = None,
-                 yaw_rate_rad_s: float | None = None) -> "Setpoint":
+                 yaw_rate_rad_s: float | None = None) -> Setpoint:
         y, r = cls._yaw(yaw_rad, yaw_rate_rad_s)
         return cls(v_W=_vec3("v_W", v_W), yaw_rad=y, yaw_rate_rad_s=r)
 
     @classmethod
     def pva(cls, p_W, v_W, a_W, yaw_rad: float | None = None,
-            yaw_rate_rad_s: float | None = None) -> "Setpoint":
+            yaw_rate_rad_s: float | None = None) -> Setpoint:
         """A trajectory sample: with both a heading and a yaw rate, the rate is its feed-forward."""
         y, r = cls._yaw(yaw_rad, yaw_rate_rad_s, both=True)
         return cls(_vec3("p_W", p_W), _vec3("v_W", v_W), _vec3("a_W", a_W), y, r)

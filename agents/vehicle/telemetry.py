@@ -15,9 +15,9 @@ import math
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
-from typing import Callable
 
 import numpy as np
 from mavsdk.plugins.telemetry.telemetry import FlightMode as _MavFlightMode
@@ -235,7 +235,7 @@ class VehicleTelemetry:
         rec = self._recording
         return list(rec) if rec is not None else []
 
-    def wait_for(self, predicate: Callable[["VehicleTelemetry"], bool], timeout_s: float) -> bool:
+    def wait_for(self, predicate: Callable[[VehicleTelemetry], bool], timeout_s: float) -> bool:
         """Block until `predicate(self)` holds (re-checked on every sample) or `timeout_s` wall
         seconds pass; returns whether it held."""
         deadline = time.monotonic() + timeout_s

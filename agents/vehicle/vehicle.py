@@ -40,7 +40,7 @@ class Vehicle:
 
     @classmethod
     def connect(cls, port: int | None = None, timeout_s: float = 10.0, host: str = "127.0.0.1", *,
-                autopilot_port: int | None = None) -> "Vehicle":
+                autopilot_port: int | None = None) -> Vehicle:
         """Reach an autopilot within `timeout_s` wall seconds: listen on udp `host:port` (MAVSDK
         ``udpin://``, the PX4 convention), or send to the autopilot listening on udp
         `host:autopilot_port` (``udpout://``, how the launcher connects its agents).
@@ -171,7 +171,7 @@ class Vehicle:
         finally:
             self._link.close()
 
-    def __enter__(self) -> "Vehicle":
+    def __enter__(self) -> Vehicle:
         return self
 
     def __exit__(self, *exc) -> None:

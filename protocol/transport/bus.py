@@ -15,8 +15,9 @@ import json
 import logging
 import re
 import threading
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Any, Iterator
+from typing import Any
 
 import zenoh
 
@@ -84,7 +85,7 @@ def router_locators(session: zenoh.Session) -> list[str]:
 class RawInbox:
     """A subscription that hands over payload bytes undecoded (the relay forwards, never parses)."""
 
-    def __init__(self, bus: "Bus", key_expr: str, capacity: int) -> None:
+    def __init__(self, bus: Bus, key_expr: str, capacity: int) -> None:
         self.key_expr = key_expr
         self._sub = bus.session.declare_subscriber(key_expr, zenoh.handlers.RingChannel(capacity))
 
@@ -106,7 +107,7 @@ class RawInbox:
 class Inbox(RawInbox):
     """A subscription that decodes on the receiver's own thread and counts what it rejects."""
 
-    def __init__(self, bus: "Bus", key_expr: str, expected: type | tuple[type, ...], capacity: int) -> None:
+    def __init__(self, bus: Bus, key_expr: str, expected: type | tuple[type, ...], capacity: int) -> None:
         super().__init__(bus, key_expr, capacity)
         self._bus = bus
         self._expected = expected

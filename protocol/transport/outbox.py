@@ -6,8 +6,9 @@ so a lost link or a dropped sample costs a retry, never a message.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import Any
 
 
 @dataclass

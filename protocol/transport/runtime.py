@@ -14,14 +14,15 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable, NoReturn
+from typing import NoReturn
 
 from protocol import keys
-from protocol.transport.bus import Bus
 from protocol.clock import SimClock
 from protocol.errors import ConfigError, FlockSightError
 from protocol.messages import ClockInfo
+from protocol.transport.bus import Bus
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -61,7 +62,7 @@ def positive_float_arg(text: str) -> float:
 
 
 class _SimTimeFilter(logging.Filter):
-    def __init__(self, tag: str, clock_ref: "ClockRef") -> None:
+    def __init__(self, tag: str, clock_ref: ClockRef) -> None:
         super().__init__()
         self._tag = tag
         self._clock_ref = clock_ref

@@ -158,8 +158,10 @@ def main(argv: list[str] | None = None) -> int:
         out.write("t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,qw,qx,qy,qz,armed,mode\n")
 
         def on_state(t_s, s) -> None:
-            out.write("%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.7f,%.7f,%.7f,%.7f,%d,%s\n" % (
-                t_s, *s.p_W, *s.v_W, *s.q_BW, s.armed, s.mode.name))
+            out.write(
+                "%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.7f,%.7f,%.7f,%.7f,%d,%s\n"  # noqa: UP031 (reads as the header)
+                % (t_s, *s.p_W, *s.v_W, *s.q_BW, s.armed, s.mode.name)
+            )
 
         return run(cfg, clock, on_state=on_state, stop=stop, link=link)
 

@@ -94,13 +94,13 @@ class AutopilotConfig:
             raise ConfigError(f"autopilot.params: {exc}") from None
 
     @classmethod
-    def from_dict(cls, data: typing.Mapping[str, typing.Any]) -> "AutopilotConfig":
+    def from_dict(cls, data: typing.Mapping[str, typing.Any]) -> AutopilotConfig:
         """Build from plain data (nested tables for vehicle/gains/timings/battery/gusts; `params`
         as a table {NAME: value}). Unknown keys and wrong types raise ConfigError naming them."""
         return _build(cls, data, "autopilot")
 
     @classmethod
-    def from_file(cls, path: str | Path) -> "AutopilotConfig":
+    def from_file(cls, path: str | Path) -> AutopilotConfig:
         """Load a .json or .toml file (see `from_dict`)."""
         path = Path(path)
         try:

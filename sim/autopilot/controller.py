@@ -18,8 +18,14 @@ from dataclasses import dataclass, field
 
 from protocol.errors import ConfigError
 from protocol.geometry import yaw_of_quat
-from sim.autopilot.dynamics import (GRAVITY_M_S2, VehicleParams, _quat_from_b3_yaw, body_z, rotate,
-                                    shortest_rotation_vector)
+from sim.autopilot.dynamics import (
+    GRAVITY_M_S2,
+    VehicleParams,
+    _quat_from_b3_yaw,
+    body_z,
+    rotate,
+    shortest_rotation_vector,
+)
 
 NAN = float("nan")
 NAN3 = (NAN, NAN, NAN)
@@ -47,7 +53,7 @@ class TrajectorySetpoint:
     j_W: tuple[float, float, float] = NAN3  # [m/s^3] jerk, estimated by the receiver (not sent)
     j_horizon_s: float = 0.0  # [s] how long the jerk is extrapolated (then a stays constant)
 
-    def same_motion(self, other: "TrajectorySetpoint") -> bool:
+    def same_motion(self, other: TrajectorySetpoint) -> bool:
         """True if p, v and a are identical (NaN equals NaN): a repeat of the same sample."""
         for a, b in ((self.p_W, other.p_W), (self.v_W, other.v_W), (self.a_W, other.a_W)):
             for x, y in zip(a, b):

@@ -58,14 +58,14 @@ class StandaloneAutopilot:
         assert self.proc is not None
         return self.proc.pid
 
-    def start(self) -> "StandaloneAutopilot":
+    def start(self) -> StandaloneAutopilot:
         """Start the process; a listening one is waited for until it reports its port."""
         self.spawn()
         if self.listens:
             self.wait_port()
         return self
 
-    def spawn(self) -> "StandaloneAutopilot":
+    def spawn(self) -> StandaloneAutopilot:
         """Start the process and return at once (`wait_port` then reads a listening one's port)."""
         env = dict(os.environ)
         env["PYTHONPATH"] = str(REPO_ROOT) + os.pathsep + env.get("PYTHONPATH", "")
@@ -137,7 +137,7 @@ class StandaloneAutopilot:
                 found.append(float(m.group(1)))
         return found
 
-    def __enter__(self) -> "StandaloneAutopilot":
+    def __enter__(self) -> StandaloneAutopilot:
         return self.start()
 
     def __exit__(self, *exc) -> None:

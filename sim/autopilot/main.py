@@ -15,7 +15,7 @@ import logging
 import select
 import threading
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from protocol.clock import SimClock
 from protocol.errors import FlockSightError

@@ -25,7 +25,7 @@ import logging
 import os
 import socket
 import time
-from typing import Callable
+from collections.abc import Callable
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402  (needs MAVLINK20 first)
@@ -41,7 +41,7 @@ _MAX_DATAGRAM = 65535
 class _Fanout:
     """File-like sink pymavlink writes packed messages to; sends each to every peer."""
 
-    def __init__(self, link: "MavlinkLink") -> None:
+    def __init__(self, link: MavlinkLink) -> None:
         self._link = link
 
     def write(self, buf: bytes) -> None:

@@ -9,8 +9,9 @@ States and what they command (``tick`` returns a `Demand` for the controller eac
 - AUTO_LOITER (hold) / POSCTL: hold the stopping point reached when the mode began.
 - OFFBOARD: track the latest external setpoint, propagated with its own velocity and
   acceleration for up to `stale_carry_s` (0.4 s), then brought to rest along its velocity at
-  `stale_brake_m_s2` (8 m/s^2) if no newer one came. Entry is denied unless a setpoint arrived within `offboard_start_age_s` (0.5 s);
-  after COM_OF_LOSS_T (1 s) without setpoints the vehicle falls back to AUTO_LOITER.
+  `stale_brake_m_s2` (8 m/s^2) if no newer one came. Entry is denied unless a setpoint arrived
+  within `offboard_start_age_s` (0.5 s); after COM_OF_LOSS_T (1 s) without setpoints the vehicle
+  falls back to AUTO_LOITER.
 - AUTO_LAND: hold x/y, descend (MPC_Z_V_AUTO_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below),
   detect touchdown, disarm COM_DISARM_LAND seconds later.
 - AUTO_RTL: climb to RTL_RETURN_ALT, fly to home at the position-feedback speed, then land.
@@ -49,7 +50,7 @@ class NavMode(Enum):
         return (main << 16) | (sub << 24)
 
     @classmethod
-    def from_main_sub(cls, main: int, sub: int) -> "NavMode | None":
+    def from_main_sub(cls, main: int, sub: int) -> NavMode | None:
         for mode in cls:
             if mode.value == (main, sub):
                 return mode

@@ -16,15 +16,23 @@ use `--standalone` (sim/autopilot/__main__.py).
 from __future__ import annotations
 
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 from protocol import keys
-from protocol.transport.bus import BusConfig, open_bus
 from protocol.keys import RunNamespace
 from protocol.messages import VehicleState
+from protocol.transport.bus import BusConfig, open_bus
 from protocol.transport.ports import ready_line
-from protocol.transport.runtime import (OneLineArgumentParser, add_common_args, mark_run, run_main, setup_logging,
-                              stop_on_signals, vec3_arg, wait_for_clock)
+from protocol.transport.runtime import (
+    OneLineArgumentParser,
+    add_common_args,
+    mark_run,
+    run_main,
+    setup_logging,
+    stop_on_signals,
+    vec3_arg,
+    wait_for_clock,
+)
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.core import AutopilotState
 from sim.autopilot.dynamics import VehicleModel

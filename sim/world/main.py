@@ -12,21 +12,30 @@ import logging
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
 from protocol import keys
-from protocol.transport.bus import Bus, BusConfig, open_bus
 from protocol.camera import EXPLORER_CAMERA, PHOTOGRAPHER_CAMERA
 from protocol.clock import SimClock
 from protocol.errors import DecodeError
 from protocol.keys import RunNamespace
 from protocol.messages import CaptureRequest, ClockInfo, DetectedPoi, PhotoPoi, PhotoRecord, PoiDetections, VehicleState
-from protocol.transport.runtime import (CLOCK, OneLineArgumentParser, add_common_args, mark_run, positive_float_arg,
-                              run_main, setup_logging, stop_on_signals, write_json_atomic)
 from protocol.scenario import Scenario, load_scenario, role_of
+from protocol.transport.bus import Bus, BusConfig, open_bus
+from protocol.transport.runtime import (
+    CLOCK,
+    OneLineArgumentParser,
+    add_common_args,
+    mark_run,
+    positive_float_arg,
+    run_main,
+    setup_logging,
+    stop_on_signals,
+    write_json_atomic,
+)
 from sim.world.detection import DetectionConfig, detect_pois
 from sim.world.recorder import FlightTimes, Recorder
 from sim.world.safety import SafetyMonitor

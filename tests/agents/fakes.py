@@ -5,7 +5,7 @@ answering on that bus, and an AgentContext built of them."""
 from __future__ import annotations
 
 import threading
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

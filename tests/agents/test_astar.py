@@ -1,4 +1,6 @@
 """Grid A* and its path: every leg clear of the inflated boxes, even from points next to a face."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -6,7 +8,6 @@ from agents.node import known_boxes
 from agents.planners.astar import PathPlanner, VoxelGrid, astar, grid_distance, shortcut
 from protocol.geometry import OrientedBox, segment_blocked
 from protocol.scenario import load_scenario
-from pathlib import Path
 
 SCENARIOS = Path(__file__).parents[2] / "deploy" / "scenarios"
 WALL = OrientedBox.from_size((0, 0, 10), (2, 20, 20))  # x in [-1, 1], y in [-10, 10], z up to 20

@@ -5,9 +5,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.planners.coverage import (CoverageConfig, assign_arcs, convex_hull_2d, coverage_layers, first_seen,
-                                      ground_distance, offset_ring, structure_surface, survey_options,
-                                      survey_rings)
+from agents.planners.coverage import (
+    CoverageConfig,
+    assign_arcs,
+    convex_hull_2d,
+    coverage_layers,
+    first_seen,
+    ground_distance,
+    offset_ring,
+    structure_surface,
+    survey_options,
+    survey_rings,
+)
 from protocol.camera import EXPLORER_CAMERA as CAMERA
 from protocol.geometry import OrientedBox, link_open
 

@@ -3,9 +3,20 @@ import dataclasses
 
 import numpy as np
 
-from agents.planners.deconflict import (DeconflictConfig, blockers, conflicts_in_time, current, goes_first, owes_way,
-                                       patience_for, plan_at, plan_lateness, plan_times, point_segment_distance,
-                                       predicted)
+from agents.planners.deconflict import (
+    DeconflictConfig,
+    blockers,
+    conflicts_in_time,
+    current,
+    goes_first,
+    owes_way,
+    patience_for,
+    plan_at,
+    plan_lateness,
+    plan_times,
+    point_segment_distance,
+    predicted,
+)
 from protocol.messages import PlannedPath, TrafficEntry
 
 A, B = np.array([0.0, 0.0, 5.0]), np.array([20.0, 0.0, 5.0])

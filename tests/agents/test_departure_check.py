@@ -7,8 +7,8 @@ from types import SimpleNamespace
 import numpy as np
 
 from agents.planners.astar import PathPlanner
-from agents.trajectory import Run, planned_path
 from agents.traffic_flight import DEPARTURE_LATE_S, TrafficAwareFlight
+from agents.trajectory import Run, planned_path
 from protocol.messages import TrafficEntry
 from tests.agents.fakes import FakeClock, FakePilot
 

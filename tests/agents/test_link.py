@@ -11,8 +11,18 @@ import pytest
 
 from agents.link import GcsLink
 from protocol import keys
-from protocol.messages import (Ack, AssignedPoi, Assignment, Command, DetectedPoi, DroneStatus,
-                               PlannedPath, PoiDetections, Traffic, TrafficEntry)
+from protocol.messages import (
+    Ack,
+    AssignedPoi,
+    Assignment,
+    Command,
+    DetectedPoi,
+    DroneStatus,
+    PlannedPath,
+    PoiDetections,
+    Traffic,
+    TrafficEntry,
+)
 from tests.agents.fakes import FakeBus, FakeClock
 
 ME = "photographer-1"

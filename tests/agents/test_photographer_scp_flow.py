@@ -1,6 +1,7 @@
 """How a photographer flies an assignment on SCP plans (agents.photographer.Photographer.execute):
 phase 1 and phases 2-3 planned apart, a failed plan onward planned afresh, a way home cut short
-for another drone flown home on a phase-3 plan, and the end of phase 1 held for a sharp photo. The planning process, pilot, camera and traffic are faked; sim time is the fake clock's."""
+for another drone flown home on a phase-3 plan, and the end of phase 1 held for a sharp photo.
+The planning process, pilot, camera and traffic are faked; sim time is the fake clock's."""
 import math
 import threading
 

@@ -12,6 +12,7 @@ from agents.traffic_flight import TrafficAwareFlight
 from protocol.messages import TrafficEntry
 from tests.agents.fakes import FakeClock, FakePilot
 
+
 class FakeLink:
     def __init__(self, clock: FakeClock, blocker_W: np.ndarray, gone_at_s: float,
                  blocker_id: str = "photographer-1", giving_way_to: tuple[str, ...] = ()) -> None:

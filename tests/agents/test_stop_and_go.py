@@ -17,13 +17,13 @@ import pytest
 from agents import photographer as ph
 from agents.node import known_boxes
 from agents.planners.scp import ScpPlan, ScpStatus
-from agents.planning_process import result_of
 from agents.planners.viewpoints import viewpoint_for
+from agents.planning_process import result_of
 from agents.traffic_flight import TrafficAwareFlight
 from protocol import keys
 from protocol.messages import AssignedPoi, Assignment, AssignmentProgress, PhotoRecord
-from protocol.transport.runtime import Stopped
 from protocol.scenario import home_slots, load_scenario
+from protocol.transport.runtime import Stopped
 from tests.agents.fakes import agent_context, answer_photos
 
 SCENARIOS = Path(__file__).parents[2] / "deploy" / "scenarios"

@@ -32,9 +32,9 @@ def _fake(kind: str, argv: list[str]) -> int:
     if kind != "ready_idle":
         raise SystemExit(f"launcher_driver: unknown fake {kind!r}")
     from protocol import keys
-    from protocol.transport.bus import BusConfig, open_bus
     from protocol.keys import RunNamespace
     from protocol.messages import AgentReady
+    from protocol.transport.bus import BusConfig, open_bus
 
     p = argparse.ArgumentParser()
     p.add_argument("--run", required=True)

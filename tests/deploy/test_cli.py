@@ -18,7 +18,7 @@ def flocksight(*args: str) -> subprocess.CompletedProcess:
 
 def one_line_error(proc: subprocess.CompletedProcess) -> str:
     assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
-    lines = [l for l in proc.stderr.splitlines() if l.strip()]
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, proc.stderr
     assert "Traceback" not in proc.stderr
     return lines[0]
@@ -54,4 +54,4 @@ def test_bad_scenario_file_names_the_field(tmp_path):
 def test_scenarios_lists_the_bundled_ones():
     proc = flocksight("scenarios")
     assert proc.returncode == 0
-    assert {l.split()[0] for l in proc.stdout.splitlines()} >= {"mbs", "powerline", "small"}
+    assert {line.split()[0] for line in proc.stdout.splitlines()} >= {"mbs", "powerline", "small"}

@@ -10,11 +10,11 @@ import signal
 
 import pytest
 
+from deploy.cli import resolve_scenario
 from deploy.launcher import MissionConfig
 from protocol.errors import ConfigError
 from tests.deploy.launcher_driver import FAKES_ENV, MISSION_ENV
 from tests.multiprocess.conftest import assert_nothing_left, mission, run_processes  # noqa: F401 (fixture)
-from deploy.cli import resolve_scenario
 
 ERROR = "flocksight run: error: "
 

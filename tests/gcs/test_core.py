@@ -4,8 +4,16 @@ import dataclasses
 import pytest
 
 from gcs.core import GcsConfig, GcsCore, Site
-from protocol.messages import (Ack, AssignmentProgress, DetectedPoi, DroneStatus, PhotoPoi, PhotoRecord,
-                               PlannedPath, PoiDetections)
+from protocol.messages import (
+    Ack,
+    AssignmentProgress,
+    DetectedPoi,
+    DroneStatus,
+    PhotoPoi,
+    PhotoRecord,
+    PlannedPath,
+    PoiDetections,
+)
 
 TEAM = ("explorer-1", "photographer-1", "photographer-2")
 SITE = Site(antenna_W=(0.0, 0.0, 5.0), d_comm_m=15.0,

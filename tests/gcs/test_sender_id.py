@@ -13,8 +13,16 @@ import pytest
 from gcs.core import GcsConfig, GcsCore
 from gcs.node import GcsNode, site_from_scenario
 from protocol import keys
-from protocol.messages import (Ack, AssignmentProgress, Command, DetectedPoi, DroneStatus, PhotoPoi, PhotoRecord,
-                               PoiDetections)
+from protocol.messages import (
+    Ack,
+    AssignmentProgress,
+    Command,
+    DetectedPoi,
+    DroneStatus,
+    PhotoPoi,
+    PhotoRecord,
+    PoiDetections,
+)
 from protocol.scenario import load_scenario
 from tests.fake_bus import FakeBus
 

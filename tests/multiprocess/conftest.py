@@ -18,8 +18,8 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import pytest
 
@@ -262,7 +262,7 @@ class Mission:
         for t in self._readers:
             t.start()
 
-    def __enter__(self) -> "Mission":
+    def __enter__(self) -> Mission:
         try:
             self.wait_for_run_id()
         except BaseException:

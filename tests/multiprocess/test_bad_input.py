@@ -10,10 +10,10 @@ import msgpack
 import pytest
 
 from protocol import keys
-from protocol.transport.bus import BusConfig, open_bus
 from protocol.codec import MAX_MESSAGE_BYTES, encode
 from protocol.keys import RunNamespace
 from protocol.messages import Ack, DetectedPoi, PoiDetections
+from protocol.transport.bus import BusConfig, open_bus
 from tests.multiprocess.conftest import SCENARIOS
 
 

@@ -18,10 +18,10 @@ from pathlib import Path
 import pytest
 
 from protocol import keys
-from protocol.transport.bus import BusConfig, open_bus
 from protocol.keys import RunNamespace
 from protocol.messages import AgentReady
 from protocol.scenario import load_scenario
+from protocol.transport.bus import BusConfig, open_bus
 from tests.multiprocess.conftest import SCENARIOS
 
 DRONE = "explorer-1"

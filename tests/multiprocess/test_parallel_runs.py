@@ -7,9 +7,9 @@ import pytest
 import zenoh
 
 from protocol import keys
-from protocol.transport.bus import BusConfig, client_config, open_bus
 from protocol.keys import RunNamespace
 from protocol.messages import DroneStatus, VehicleState
+from protocol.transport.bus import BusConfig, client_config, open_bus
 from tests.multiprocess.conftest import SCENARIOS
 
 _RELAYED_ENOUGH = 20  # own relayed status samples each listener hears before the check

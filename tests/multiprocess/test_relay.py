@@ -12,14 +12,14 @@ observable conditions, each with a deadline.
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import pytest
 
 from protocol import keys
-from protocol.transport.bus import Bus, BusConfig, open_bus
 from protocol.keys import RunNamespace
 from protocol.messages import Ack, LinkCount, RelayStats, VehicleState
+from protocol.transport.bus import Bus, BusConfig, open_bus
 
 IN_COMM = (0.0, -10.0, 5.0)
 IN_COMM_2 = (6.0, -12.0, 5.0)

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol.scenario import load_scenario
 from protocol.geometry import link_open
+from protocol.scenario import load_scenario
 from tests.multiprocess.conftest import SCENARIOS, Mission, assert_nothing_left
 
 

@@ -13,16 +13,16 @@ import json
 import signal
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import pytest
 
 from agents.link import GcsLink
 from protocol import keys
-from protocol.transport.bus import BusConfig, open_bus
 from protocol.keys import RunNamespace
 from protocol.messages import Ack, DetectedPoi, PhotoPoi, PhotoRecord, PoiDetections, RelayStats, VehicleState
+from protocol.transport.bus import BusConfig, open_bus
 from protocol.transport.runtime import wait_for_clock
 from tests.multiprocess.conftest import SCENARIOS
 

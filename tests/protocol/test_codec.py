@@ -6,10 +6,29 @@ import pytest
 
 from protocol.codec import MAX_MESSAGE_BYTES, decode, encode
 from protocol.errors import DecodeError
-from protocol.messages import (MESSAGE_TYPES, Ack, AgentReady, AssignedPoi, Assignment, AssignmentProgress, CaptureRequest,
-                               ClockInfo, Command, DetectedPoi, DroneStatus, LinkCount, MissionStatus, PhotoPoi,
-                               PhotoRecord, PlannedPath, PoiDetections, RelayStats, Traffic, TrafficEntry,
-                               VehicleState)
+from protocol.messages import (
+    MESSAGE_TYPES,
+    Ack,
+    AgentReady,
+    AssignedPoi,
+    Assignment,
+    AssignmentProgress,
+    CaptureRequest,
+    ClockInfo,
+    Command,
+    DetectedPoi,
+    DroneStatus,
+    LinkCount,
+    MissionStatus,
+    PhotoPoi,
+    PhotoRecord,
+    PlannedPath,
+    PoiDetections,
+    RelayStats,
+    Traffic,
+    TrafficEntry,
+    VehicleState,
+)
 
 SAMPLES = [
     ClockInfo(t_s=1.0, run="r1", epoch_wall_s=1.7e9, speed=4.0),

@@ -4,9 +4,20 @@ import math
 import numpy as np
 import pytest
 
-from protocol.geometry import (OrientedBox, enclosing_faces, preferred_view_face, quat_from_yaw, quat_to_rot,
-                               segment_blocked, segment_crosses_polygon_2d, segments_blocked, visible_from,
-                               euler_zyx_of_quat, wrap_angle, yaw_of_quat)
+from protocol.geometry import (
+    OrientedBox,
+    enclosing_faces,
+    euler_zyx_of_quat,
+    preferred_view_face,
+    quat_from_yaw,
+    quat_to_rot,
+    segment_blocked,
+    segment_crosses_polygon_2d,
+    segments_blocked,
+    visible_from,
+    wrap_angle,
+    yaw_of_quat,
+)
 
 UNIT = OrientedBox.from_size((0, 0, 0), (2, 2, 2))  # the cube [-1, 1]^3
 

@@ -3,11 +3,10 @@ import copy
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from protocol.errors import ConfigError
-import numpy as np
-
 from protocol.scenario import home_slots, load_scenario, parking_boxes, scenario_from_dict
 
 BUNDLED = Path(__file__).parents[2] / "deploy" / "scenarios"

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from agents.planners.coverage import coverage_layers
+from protocol.camera import EXPLORER_CAMERA
 from protocol.geometry import quat_from_yaw
 from protocol.scenario import load_scenario
-from protocol.camera import EXPLORER_CAMERA
 from sim.world.detection import detect_pois
 from sim.world.scene import Scene
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field, fields, replace
-
 from pathlib import Path
 
 from agents.planners.scp.model import VehicleParams
@@ -113,7 +112,7 @@ class ScpConfig:
         if self.tr_growth < 1.0 or self.tr_max_growth < 1.0:
             raise ConfigError("scp.tr_growth/tr_max_growth: must be >= 1")
 
-    def precise(self) -> "ScpConfig":
+    def precise(self) -> ScpConfig:
         """The same configuration iterated closer to the minimum time: a slower-growing trust-region
         weight and a tighter stopping rule (about twice the iterations; 1-2 % closer to t*)."""
         return replace(self, tr_growth=1.1, tol_time_rel=1.0e-3, max_iter=max(self.max_iter, 40))
@@ -123,7 +122,7 @@ class ScpConfig:
         return [f.name for f in fields(ScpConfig)]
 
     @staticmethod
-    def from_dict(raw: dict) -> "ScpConfig":
+    def from_dict(raw: dict) -> ScpConfig:
         """From a mapping of field names (the vehicle as a nested mapping); unknown keys are refused."""
         if not isinstance(raw, dict):
             raise ConfigError("scp: expected a mapping of settings")
@@ -148,7 +147,7 @@ class ScpConfig:
             raise ConfigError(f"scp: {exc}") from None
 
     @staticmethod
-    def from_file(path: str | Path) -> "ScpConfig":
+    def from_file(path: str | Path) -> ScpConfig:
         """From a JSON file holding the mapping `from_dict` takes."""
         p = Path(path)
         try:

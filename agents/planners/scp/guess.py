@@ -149,7 +149,7 @@ def build_guess(legs: list[np.ndarray], yaws: list[float], yaw0: float, n_nodes:
     per = (N - 1) // n_legs
     counts = [per] * n_legs
     counts[-1] += (N - 1) - per * n_legs
-    legs = [smooth_polyline(l) for l in legs]
+    legs = [smooth_polyline(leg) for leg in legs]
     profiles = []
     for leg in legs:
         v_leg, a_leg = leg_limits(leg, cfg, speed_frac, acc_frac)

@@ -17,8 +17,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Callable, NamedTuple, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -27,8 +28,7 @@ from agents.planners.scp.config import ScpConfig
 from agents.planners.scp.guess import build_guess
 from agents.planners.scp.loop import PhaseSolution, ScpStatus, SubproblemCache, fov_violation, solve_phase
 from agents.planners.scp.model import IP, IQ, IQ_TILT, IT, IV, IW, yaw_rate
-from agents.planners.scp.problem import (Capture, PhaseProblem, ball_region, cube_region, prune_boxes,
-                                         rest_state)
+from agents.planners.scp.problem import Capture, PhaseProblem, ball_region, cube_region, prune_boxes, rest_state
 from agents.planners.scp.verify import CollisionChecker, Dense, hermite_positions, min_clearance_m, reintegrate
 from agents.planners.viewpoints import Viewpoint
 from protocol.geometry import OrientedBox, min_signed_distance, yaw_of_quat
@@ -374,7 +374,7 @@ class ScpPlanner:
                         return self._assemble(solved)
                     x_end = self._rest_from(solved[-1])
             else:
-                longest = max(float(np.sum(np.linalg.norm(np.diff(l, axis=0), axis=1))) for l in legs)
+                longest = max(float(np.sum(np.linalg.norm(np.diff(leg, axis=0), axis=1))) for leg in legs)
                 n_per = cfg.nodes_per_long_visit if longest > cfg.long_visit_m else cfg.nodes_per_visit
                 solved.append(self.solve_phase(phase2(n_per), legs, [p.view.yaw_rad for p in rest],
                                                yaw_of_quat(x_end[IQ]), deadline, phase2_nodes))

@@ -117,7 +117,7 @@ class BoxSet:
     boxes: tuple[OrientedBox, ...] = field(default=())
 
     @staticmethod
-    def of(boxes: tuple[OrientedBox, ...] | list[OrientedBox]) -> "BoxSet":
+    def of(boxes: tuple[OrientedBox, ...] | list[OrientedBox]) -> BoxSet:
         boxes = tuple(boxes)
         if not boxes:
             return BoxSet(np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros((0, 3)), ())

@@ -2,8 +2,19 @@
 import numpy as np
 import pytest
 
-from agents.planners.scp.model import (NU, NX, VehicleParams, continuous_quaternions, d_rot_times, dynamics,
-                                       jacobians, physical_rates, rot, rot_t_times, yaw_rate)
+from agents.planners.scp.model import (
+    NU,
+    NX,
+    VehicleParams,
+    continuous_quaternions,
+    d_rot_times,
+    dynamics,
+    jacobians,
+    physical_rates,
+    rot,
+    rot_t_times,
+    yaw_rate,
+)
 from protocol.geometry import quat_from_yaw, quat_to_rot, rot_z
 
 VP = VehicleParams()

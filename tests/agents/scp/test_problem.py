@@ -4,8 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from agents.planners.scp.problem import (BoxSet, ball_region, cube_region, fov_rows, fov_violation_rad,
-                                         prune_boxes)
+from agents.planners.scp.problem import BoxSet, ball_region, cube_region, fov_rows, fov_violation_rad, prune_boxes
 from protocol.camera import PHOTOGRAPHER_CAMERA, in_fov, to_camera
 from protocol.geometry import OrientedBox, quat_from_yaw
 

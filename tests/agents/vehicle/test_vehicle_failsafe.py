@@ -10,8 +10,9 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402
 
 from agents.vehicle import FlightError, FlightMode, FlightResult, Setpoint, Vehicle  # noqa: E402
-from px4_port import unused_udp_port  # noqa: E402
 from sim.autopilot.launch import StandaloneAutopilot  # noqa: E402
+
+from px4_port import unused_udp_port  # noqa: E402
 
 pytestmark = pytest.mark.timeout(60)
 

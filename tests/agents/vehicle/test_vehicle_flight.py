@@ -16,8 +16,9 @@ import pytest
 
 from agents.vehicle import FlightError, FlightMode, FlightResult, Setpoint, Vehicle
 from protocol.clock import SimClock
-from px4_port import unused_udp_port
 from sim.autopilot.launch import StandaloneAutopilot
+
+from px4_port import unused_udp_port
 
 pytestmark = pytest.mark.timeout(60)
 

@@ -6,8 +6,9 @@ import sys
 
 import pytest
 
-from autopilot_rawlink import RawLink
 from sim.autopilot.launch import REPO_ROOT, StandaloneAutopilot
+
+from autopilot_rawlink import RawLink
 
 pytestmark = pytest.mark.timeout(60)
 

@@ -6,7 +6,8 @@ import pytest
 
 from protocol.geometry import quat_from_yaw, yaw_of_quat
 from sim.autopilot import dynamics as dyn
-from sim.autopilot.dynamics import GRAVITY_M_S2 as G, VehicleParams
+from sim.autopilot.dynamics import GRAVITY_M_S2 as G
+from sim.autopilot.dynamics import VehicleParams
 
 PARAMS = VehicleParams()
 DT = 1.0 / 200.0  # the slowest physics rate the autopilot allows

@@ -10,12 +10,13 @@ import time
 import numpy as np
 import pytest
 
-from autopilot_rawlink import RawLink
 from protocol.clock import SimClock
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.core import AutopilotState
 from sim.autopilot.main import open_link, run
 from sim.autopilot.modes import NavMode
+
+from autopilot_rawlink import RawLink
 
 pytestmark = pytest.mark.timeout(30)
 

@@ -11,9 +11,10 @@ import time
 import numpy as np
 import pytest
 
-from autopilot_rawlink import PX4_LOITER, PX4_OFFBOARD, RawLink, custom_mode, mavlink
 from protocol.clock import SimClock
 from sim.autopilot.launch import StandaloneAutopilot
+
+from autopilot_rawlink import PX4_LOITER, PX4_OFFBOARD, RawLink, custom_mode, mavlink
 
 pytestmark = pytest.mark.timeout(60)
 

@@ -15,14 +15,15 @@ from pathlib import Path
 
 import pytest
 
-from autopilot_rawlink import RawLink
 from protocol import keys
-from protocol.transport.bus import BusConfig, open_bus
 from protocol.keys import RunNamespace
 from protocol.messages import ClockInfo, VehicleState
+from protocol.transport.bus import BusConfig, open_bus
 from protocol.transport.ports import udp_endpoint_port
 from sim.autopilot.launch import REPO_ROOT
 from tests.multiprocess.conftest import read_ready
+
+from autopilot_rawlink import RawLink
 
 pytestmark = pytest.mark.timeout(90)
 

@@ -7,11 +7,12 @@ import sys
 
 import pytest
 
-from autopilot_rawlink import RawLink
 from protocol.transport.ports import ready_line, udp_endpoint_port, udp_port_is_free
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.launch import REPO_ROOT, StandaloneAutopilot
 from sim.autopilot.main import LinkError, open_link
+
+from autopilot_rawlink import RawLink
 
 pytestmark = pytest.mark.timeout(60)
 

@@ -5,12 +5,13 @@ import math
 import numpy as np
 import pytest
 
-import autopilot_figure8 as figure8
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.controller import TrajectorySetpoint as Setpoint
 from sim.autopilot.core import AutopilotCore
 from sim.autopilot.dynamics import VehicleModel
 from sim.autopilot.modes import CommandResult, NavMode
+
+import autopilot_figure8 as figure8
 
 CENTRE = (2.0, -1.0, 3.0)
 

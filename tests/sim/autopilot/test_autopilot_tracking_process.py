@@ -14,10 +14,11 @@ import time
 import numpy as np
 import pytest
 
-import autopilot_figure8 as figure8
 from agents.vehicle import FlightMode, Setpoint, Vehicle
 from protocol.clock import SimClock
 from sim.autopilot.launch import StandaloneAutopilot
+
+import autopilot_figure8 as figure8
 
 pytestmark = pytest.mark.timeout(90)
 
