@@ -12,6 +12,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,7 +22,15 @@ from protocol.clock import SimClock
 from protocol.errors import ConfigError
 from protocol.geometry import OrientedBox, yaw_of_quat
 from protocol.keys import RunNamespace
-from protocol.messages import DRONE_ID_PATTERN, NO_PLAN, AgentReady, AssignmentProgress, DroneStatus, PlannedPath
+from protocol.messages import (
+    DRONE_ID_PATTERN,
+    NO_PLAN,
+    AgentReady,
+    AssignmentProgress,
+    DroneStatus,
+    PlannedPath,
+    vec3,
+)
 from protocol.scenario import Scenario, load_scenario, role_of
 from protocol.transport.bus import Bus, BusConfig, open_bus
 from protocol.transport.runtime import (
@@ -39,6 +48,9 @@ log = logging.getLogger(__name__)
 # Photographer planners: minimum-time SCP trajectories (falling back to A* per cluster), or A*
 # paths flown stop-and-go (the paper's baseline).
 PLANNERS = ("scp", "astar")
+
+if TYPE_CHECKING:  # MAVSDK loads only once the arguments are known good (see main)
+    from agents.vehicle import Vehicle
 
 
 @dataclass(frozen=True)
@@ -69,7 +81,7 @@ class AgentContext:
     scenario: Scenario
     bus: Bus
     clock: SimClock
-    vehicle: object
+    vehicle: Vehicle
     link: GcsLink
     stop: threading.Event
     activity: str = "boot"
@@ -109,7 +121,7 @@ class AgentContext:
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(vel)) and np.all(np.isfinite(q))):
             return None
         return DroneStatus(t_s=self.clock.now_s(), drone_id=self.drone_id, role=role_of(self.drone_id),
-                           p_W=tuple(float(x) for x in p), v_W=tuple(float(x) for x in vel),
+                           p_W=vec3(p), v_W=vec3(vel),
                            yaw_rad=yaw_of_quat(q), activity=self.activity, assignment_id=self.assignment_id,
                            coverage_done=self.coverage_done, outbox_pending=self.link.pending(),
                            in_air=bool(v.in_air), plan=self.plan, giving_way_to=self.giving_way_to)
@@ -172,8 +184,10 @@ def agent_main(role: str, doc: str, argv: Sequence[str] | None, body: Callable[[
                 ready = AgentReady(t_s=0.0, drone_id=cfg.drone_id, prepare_s=time.perf_counter() - t0)
                 clock = wait_for_clock(bus, stop,
                                        while_waiting=lambda: bus.publish(keys.ready(bus.ns, cfg.drone_id), ready))
-                port = {"autopilot_port" if cfg.autopilot_listens else "port": cfg.mavlink_port}
-                vehicle = Vehicle.connect(**port, timeout_s=cfg.connect_timeout_s)
+                if cfg.autopilot_listens:
+                    vehicle = Vehicle.connect(autopilot_port=cfg.mavlink_port, timeout_s=cfg.connect_timeout_s)
+                else:
+                    vehicle = Vehicle.connect(port=cfg.mavlink_port, timeout_s=cfg.connect_timeout_s)
                 ctx: AgentContext | None = None
                 try:
                     ctx = AgentContext(cfg, scenario, bus, clock, vehicle, link=None, stop=stop,  # type: ignore[arg-type]

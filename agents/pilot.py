@@ -94,7 +94,8 @@ class Pilot:
                     if gap > _STALL_S:
                         self.stalls += 1
                         log.warning("setpoint stream stalled %.0f ms of wall time (%.2f s of sim time) at %.1f m/s",
-                                    1e3 * gap, gap * self.clock.speed, float(np.linalg.norm(sp.v_W)))
+                                    1e3 * gap, gap * self.clock.speed,
+                                    0.0 if sp.v_W is None else float(np.linalg.norm(sp.v_W)))
                 last_sent = now
             except Exception as exc:  # a transient MAVSDK failure must not end the stream
                 self.send_errors += 1

@@ -12,7 +12,7 @@ import numpy as np
 
 from agents.vehicle.setpoint import Setpoint
 from protocol.geometry import wrap_angle
-from protocol.messages import PLAN_MAX_POINTS, PlannedPath
+from protocol.messages import PLAN_MAX_POINTS, PlannedPath, vec3
 
 PLAN_STEP_S = 0.25  # [s] between the points of a published plan (interpolation error ~ a dt^2 / 8: cm)
 
@@ -165,7 +165,9 @@ class BrakeAlong:
     def __init__(self, plan: Sampled, t_stop_s: float, decel_m_s2: float) -> None:
         self.plan = plan
         self.t0 = t_stop_s
-        speed = float(np.linalg.norm(plan.sample(t_stop_s).v_W))
+        v_W = plan.sample(t_stop_s).v_W
+        assert v_W is not None  # a plan samples as p, v, a
+        speed = float(np.linalg.norm(v_W))
         self.ramp_s = max(speed / decel_m_s2, 1e-3)
         self.duration_s = self.ramp_s
 
@@ -176,13 +178,16 @@ class BrakeAlong:
 
     @property
     def end_W(self) -> np.ndarray:
-        return self.plan.sample(self._tau(self.ramp_s)[0]).p_W
+        p_W = self.plan.sample(self._tau(self.ramp_s)[0]).p_W
+        assert p_W is not None  # a plan samples as p, v, a
+        return p_W
 
     def sample(self, t: float) -> Setpoint:
         tau, k = self._tau(t)
         sp = self.plan.sample(tau)
         if t >= self.ramp_s:
             return Setpoint(sp.p_W, np.zeros(3), np.zeros(3), sp.yaw_rad, 0.0)
+        assert sp.v_W is not None and sp.a_W is not None and sp.yaw_rate_rad_s is not None  # a plan sample
         return Setpoint(sp.p_W, k * sp.v_W, k * k * sp.a_W - sp.v_W / self.ramp_s, sp.yaw_rad, k * sp.yaw_rate_rad_s)
 
 
@@ -200,5 +205,5 @@ def planned_path(legs: list, t0_s: float, step_s: float = PLAN_STEP_S) -> Planne
     for t in np.linspace(0.0, total, intervals + 1):
         i = min(int(np.searchsorted(ends, t, side="right")), len(legs) - 1)
         local = min(t - (ends[i] - legs[i].duration_s), legs[i].duration_s)
-        points.append(tuple(float(x) for x in legs[i].sample(local).p_W))
+        points.append(vec3(legs[i].sample(local).p_W))
     return PlannedPath(t0_s=float(t0_s), dt_s=float(total / intervals), points_W=tuple(points))

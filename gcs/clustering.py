@@ -10,7 +10,7 @@ enumeration for small clusters, nearest neighbour plus 2-opt beyond that.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -64,7 +64,7 @@ def compact_clusters(ids: Sequence[str], points: np.ndarray, ages: Sequence[floa
     return [[ids[i] for i in c] for c in clusters]
 
 
-def path_length(start: np.ndarray, points: np.ndarray, order: Sequence[int]) -> float:
+def path_length(start: np.ndarray, points: np.ndarray, order: Iterable[int]) -> float:
     total, here = 0.0, np.asarray(start, float)
     for i in order:
         total += float(np.linalg.norm(points[i] - here))

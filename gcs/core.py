@@ -236,9 +236,9 @@ class GcsCore:
                     rec.state, rec.acked_s, rec.last_progress_s = "active", now_s, now_s
                     self._event(now_s, "assignment_acked", assignment_id=aid, drone_id=msg.drone_id)
         elif msg.kind == "command":
-            rec = self.drones.get(msg.drone_id)
-            if rec is not None and any(i.endswith("/land") for i in msg.ids):
-                rec.landed_ack = True
+            drone = self.drones.get(msg.drone_id)
+            if drone is not None and any(i.endswith("/land") for i in msg.ids):
+                drone.landed_ack = True
 
     # ---- decisions ----------------------------------------------------------------------------
     def tick(self, now_s: float) -> list[Outgoing]:
@@ -281,7 +281,8 @@ class GcsCore:
         first_s = min(p.registered_s for p in pending)
         if now_s - newest_s < self.cfg.batch_settle_s and now_s - first_s < self.cfg.batch_settle_max_s:
             return []
-        free = {d: np.asarray(r.status.p_W) for d, r in self.drones.items() if self._available(r, now_s)}
+        free = {d: np.asarray(r.status.p_W) for d, r in self.drones.items()
+                if r.status is not None and self._available(r, now_s)}  # available implies a status
         if not free:
             return []
         points = np.array([p.p_W for p in pending])
@@ -299,6 +300,7 @@ class GcsCore:
             if self._too_close(members, busy):
                 continue  # another photographer works there now: this cluster waits its turn
             drone_id = nearest(centroid(np.array([m.p_W for m in members])), free)
+            assert drone_id is not None  # `free` is not empty
             start = free.pop(drone_id)
             order = open_tsp_order(start, np.array([m.p_W for m in members]))
             out.append(self._make_assignment(drone_id, [members[i] for i in order], now_s))
@@ -402,13 +404,12 @@ class GcsCore:
         they will be."""
         heard = {d: r for d, r in self.drones.items() if r.status is not None and r.status.in_air
                  and self.in_comm(r, now_s)}
-        known = {d: r for d, r in self.drones.items() if r.status is not None and r.status.in_air
+        known = {d: r.status for d, r in self.drones.items() if r.status is not None and r.status.in_air
                  and (d in heard or r.status.plan.points_W)}
         out = []
         for d in heard:
-            others = tuple(TrafficEntry(o, r.status.p_W, r.status.v_W, r.status.t_s, r.status.plan,
-                                        r.status.giving_way_to)
-                           for o, r in sorted(known.items()) if o != d)
+            others = tuple(TrafficEntry(o, s.p_W, s.v_W, s.t_s, s.plan, s.giving_way_to)
+                           for o, s in sorted(known.items()) if o != d)
             out.append(Outgoing(d, keys.TRAFFIC, Traffic(t_s=now_s, drone_id=d, others=others)))
         return out
 
@@ -427,8 +428,8 @@ class GcsCore:
     def ledger(self) -> dict:
         """Everything the GCS knows, for the results folder."""
         first_detection = min((p.detected_s for p in self.pois.values()), default=None)
-        takeoffs = [r.takeoff_s if r.takeoff_s is not None else r.first_in_air_s for r in self.drones.values()
-                    if r.takeoff_s is not None or r.first_in_air_s is not None]
+        takeoffs = [t for r in self.drones.values()
+                    if (t := r.takeoff_s if r.takeoff_s is not None else r.first_in_air_s) is not None]
         # Photographers return home at the end of each assignment (the paper's phase 3); the score
         # is final at their last return. Explorers return after their coverage.
         photo_returns = [a.phases["completed"] for a in self.assignments.values() if "completed" in a.phases]

@@ -27,7 +27,7 @@ _UNIT_NORM_TOL = 1e-3
 
 T = TypeVar("T")
 
-_BY_NAME: dict[str, type] = {cls.__name__: cls for cls in MESSAGE_TYPES}
+_BY_NAME: dict[str, type[Any]] = {cls.__name__: cls for cls in MESSAGE_TYPES}
 
 
 def encode(msg: Any) -> bytes:
@@ -147,7 +147,7 @@ def _check(hint: Any, value: Any, meta: typing.Mapping[str, Any], where: str) ->
         if meta.get("unit_norm") and abs(math.sqrt(sum(x * x for x in out)) - 1.0) > _UNIT_NORM_TOL:
             raise DecodeError("bad_field", f"{where}: not a unit vector")
         return out
-    if dataclasses.is_dataclass(hint):
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         return _build(hint, value, where)
     raise TypeError(f"codec cannot check {hint!r} at {where}")  # a programming error, not bad input
 

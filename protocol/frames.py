@@ -18,11 +18,10 @@ Hand-checkable anchors (tested in tests/protocol/test_frames.py):
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
 
-from protocol.geometry import wrap_angle
+from protocol.geometry import FloatVector, wrap_angle
 
 _H = math.sqrt(0.5)
 # q_NE = [0, h, h, 0]: rotation taking ENU vectors into NED (180 deg about (1, 1, 0)/sqrt 2).
@@ -31,22 +30,22 @@ _H = math.sqrt(0.5)
 EARTH_RADIUS_M = 6378137.0  # [m] WGS-84 equatorial radius, used for the local tangent plane
 
 
-def enu_to_ned(v_enu: Sequence[float]) -> np.ndarray:
+def enu_to_ned(v_enu: FloatVector) -> np.ndarray:
     """Vector in ENU -> the same vector in NED: (e, n, u) -> (n, e, -u)."""
     return np.array([float(v_enu[1]), float(v_enu[0]), -float(v_enu[2])])
 
 
-def ned_to_enu(v_ned: Sequence[float]) -> np.ndarray:
+def ned_to_enu(v_ned: FloatVector) -> np.ndarray:
     """Vector in NED -> the same vector in ENU: (n, e, d) -> (e, n, -d)."""
     return np.array([float(v_ned[1]), float(v_ned[0]), -float(v_ned[2])])
 
 
-def flu_to_frd(v_flu: Sequence[float]) -> np.ndarray:
+def flu_to_frd(v_flu: FloatVector) -> np.ndarray:
     """Body vector in FLU -> FRD (also angular velocity): (x, y, z) -> (x, -y, -z)."""
     return np.array([float(v_flu[0]), -float(v_flu[1]), -float(v_flu[2])])
 
 
-def frd_to_flu(v_frd: Sequence[float]) -> np.ndarray:
+def frd_to_flu(v_frd: FloatVector) -> np.ndarray:
     """Body vector in FRD -> FLU: (x, y, z) -> (x, -y, -z)."""
     return np.array([float(v_frd[0]), -float(v_frd[1]), -float(v_frd[2])])
 
@@ -60,7 +59,7 @@ def _qmul(a, b) -> tuple[float, float, float, float]:
             aw * bz + ax * by - ay * bx + az * bw)
 
 
-def quat_multiply(a: Sequence[float], b: Sequence[float]) -> np.ndarray:
+def quat_multiply(a: FloatVector, b: FloatVector) -> np.ndarray:
     """Hamilton product a * b of scalar-first quaternions."""
     return np.array(_qmul([float(c) for c in a], [float(c) for c in b]))
 
@@ -81,12 +80,12 @@ def _fixed_rotations(q) -> np.ndarray:
     return _canonical(_qmul(t, (0.0, 1.0, 0.0, 0.0)))
 
 
-def quat_enu_flu_to_ned_frd(q_BW_enu: Sequence[float]) -> np.ndarray:
+def quat_enu_flu_to_ned_frd(q_BW_enu: FloatVector) -> np.ndarray:
     """Attitude body(FLU)->world(ENU) -> attitude body(FRD)->world(NED), normalised, w >= 0."""
     return _fixed_rotations(q_BW_enu)
 
 
-def quat_ned_frd_to_enu_flu(q_BW_ned: Sequence[float]) -> np.ndarray:
+def quat_ned_frd_to_enu_flu(q_BW_ned: FloatVector) -> np.ndarray:
     """Attitude body(FRD)->world(NED) -> attitude body(FLU)->world(ENU), normalised, w >= 0."""
     return _fixed_rotations(q_BW_ned)
 
@@ -111,7 +110,7 @@ def yaw_rate_ned_to_enu(yaw_rate_ned_rad_s: float) -> float:
     return -float(yaw_rate_ned_rad_s)
 
 
-def enu_to_geodetic(p_W: Sequence[float], home_lat_deg: float, home_lon_deg: float,
+def enu_to_geodetic(p_W: FloatVector, home_lat_deg: float, home_lon_deg: float,
                     home_alt_m: float) -> tuple[float, float, float]:
     """Local ENU offset from home -> (lat_deg, lon_deg, alt_m AMSL) on the local tangent plane.
 

@@ -15,6 +15,9 @@ import numpy as np
 # Segments shorter than this are treated as points by the slab test [m].
 _EPS_LEN_M = 1e-9
 
+# A small vector (a point, direction or quaternion) as a tuple, list or numpy array.
+FloatVector = Sequence[float] | np.ndarray
+
 
 def rot_z(yaw_rad: float) -> np.ndarray:
     """Rotation matrix of a yaw about +z (takes local vectors into the parent frame)."""
@@ -22,7 +25,7 @@ def rot_z(yaw_rad: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def quat_to_rot(q: Sequence[float]) -> np.ndarray:
+def quat_to_rot(q: FloatVector) -> np.ndarray:
     """Rotation matrix of a unit quaternion [w, x, y, z] (body -> world for q_BW)."""
     w, x, y, z = q
     return np.array(
@@ -95,7 +98,7 @@ class OrientedBox:
         object.__setattr__(self, "R_LW", rot_z(self.yaw_rad))
 
     @staticmethod
-    def from_size(center_W: Sequence[float], size_m: Sequence[float], yaw_rad: float = 0.0,
+    def from_size(center_W: FloatVector, size_m: FloatVector, yaw_rad: float = 0.0,
                   name: str = "") -> OrientedBox:
         return OrientedBox(np.asarray(center_W, float), np.asarray(size_m, float) / 2.0, yaw_rad, name)
 
@@ -110,7 +113,7 @@ class OrientedBox:
     def to_world(self, p_L: np.ndarray) -> np.ndarray:
         return np.asarray(p_L, float) @ self.R_LW.T + self.center_W
 
-    def contains(self, p_W: np.ndarray, margin_m: float = 0.0) -> bool | np.ndarray:
+    def contains(self, p_W: np.ndarray, margin_m: float = 0.0) -> np.bool_ | np.ndarray:
         """Whether points lie inside the box grown by `margin_m` (boundary counts as inside)."""
         local = np.abs(self.to_local(p_W))
         return np.all(local <= self.half_m + margin_m, axis=-1)
@@ -227,7 +230,7 @@ class BoxFace:
         return self.axis != 2
 
 
-def enclosing_faces(p_W: Sequence[float], boxes: Sequence[OrientedBox]) -> list[BoxFace]:
+def enclosing_faces(p_W: FloatVector, boxes: Sequence[OrientedBox]) -> list[BoxFace]:
     """Faces of the boxes containing `p_W` that open to free space, nearest first.
 
     A face is closed when its projection of the point lies inside a box that does not contain the
@@ -257,7 +260,7 @@ def enclosing_faces(p_W: Sequence[float], boxes: Sequence[OrientedBox]) -> list[
     return sorted(faces, key=lambda f: f.depth_m)
 
 
-def preferred_view_face(p_W: Sequence[float], boxes: Sequence[OrientedBox],
+def preferred_view_face(p_W: FloatVector, boxes: Sequence[OrientedBox],
                         slack_m: float) -> BoxFace | None:
     """The face to see an enclosed point through: the nearest side face within `slack_m` of the
     nearest open face (cameras look horizontally), else the nearest face. None if not enclosed."""
@@ -269,7 +272,7 @@ def preferred_view_face(p_W: Sequence[float], boxes: Sequence[OrientedBox],
     return sides[0] if sides else faces[0]
 
 
-def visible_from(p_W: Sequence[float], normal_W: Sequence[float] | None, viewer_W: Sequence[float],
+def visible_from(p_W: FloatVector, normal_W: FloatVector | None, viewer_W: FloatVector,
                  boxes: Sequence[OrientedBox], max_angle_deg: float) -> bool:
     """Whether a viewer sees a point of the structure that faces `normal_W`.
 

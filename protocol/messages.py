@@ -8,11 +8,18 @@ turns these into bytes and back.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import ClassVar
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
+
+
+def vec3(v: Iterable[float]) -> Vec3:
+    """A Vec3 field's value from any 3-vector (tuple, list, numpy array)."""
+    x, y, z = v
+    return (float(x), float(y), float(z))
 
 DRONE_ID_PATTERN = r"^(explorer|photographer)-[0-9]{1,3}$"
 RUN_PATTERN = r"^[A-Za-z0-9_-]{1,48}$"
@@ -43,8 +50,9 @@ def _m(**kw) -> dict:
     return dict(kw)
 
 
-def _drone_id() -> object:
-    return field(metadata=_m(pattern=DRONE_ID_PATTERN))
+# A drone id field is `field(metadata=_DRONE_ID)`: the field() call stays at the use site, where type
+# checkers' dataclass support recognises it as a field without a default.
+_DRONE_ID = _m(pattern=DRONE_ID_PATTERN)
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,7 +72,7 @@ class VehicleState:
 
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s] sim time of the sample
-    drone_id: str = _drone_id()  # [-] stable id, e.g. "photographer-2"
+    drone_id: str = field(metadata=_DRONE_ID)  # [-] stable id, e.g. "photographer-2"
     p_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] position
     v_W: Vec3 = field(metadata=_m(rng=_VEL_M_S))  # [m/s] [frame ENU] velocity
     q_BW: Quat = field(metadata=_m(rng=(-1.0, 1.0), unit_norm=True))  # [-] [w,x,y,z] body -> world
@@ -94,7 +102,7 @@ class DroneStatus:
 
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s]
-    drone_id: str = _drone_id()  # [-]
+    drone_id: str = field(metadata=_DRONE_ID)  # [-]
     role: str = field(metadata=_m(choices=ROLES))  # [-]
     p_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] position the drone believes
     v_W: Vec3 = field(metadata=_m(rng=_VEL_M_S))  # [m/s] [frame ENU]
@@ -127,7 +135,7 @@ class PoiDetections:
 
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s]
-    drone_id: str = _drone_id()  # [-] the explorer
+    drone_id: str = field(metadata=_DRONE_ID)  # [-] the explorer
     report_id: str = field(metadata=_m(max_len=96))  # [-] acknowledged by id; "" from the sensor
     pois: tuple[DetectedPoi, ...] = field(metadata=_m(max_len=512))
 
@@ -153,7 +161,7 @@ class Assignment:
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s]
     assignment_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
-    drone_id: str = _drone_id()  # [-] the photographer
+    drone_id: str = field(metadata=_DRONE_ID)  # [-] the photographer
     pois: tuple[AssignedPoi, ...] = field(metadata=_m(max_len=64))  # [-] in visiting order
     home_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] where to wait afterwards
     return_radius_m: float = field(metadata=_m(rng=(0.1, 1.0e4)))  # [m] d_COMM around the GCS antenna
@@ -167,7 +175,7 @@ class AssignmentProgress:
 
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s] when the phase began
-    drone_id: str = _drone_id()  # [-]
+    drone_id: str = field(metadata=_DRONE_ID)  # [-]
     report_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
     assignment_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
     phase: str = field(metadata=_m(choices=PHASES))  # [-]
@@ -182,7 +190,7 @@ class CaptureRequest:
 
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s]
-    drone_id: str = _drone_id()  # [-]
+    drone_id: str = field(metadata=_DRONE_ID)  # [-]
     photo_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
 
 
@@ -210,7 +218,7 @@ class PhotoRecord:
 
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s] capture time
-    drone_id: str = _drone_id()  # [-]
+    drone_id: str = field(metadata=_DRONE_ID)  # [-]
     photo_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
     p_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] vehicle position at capture
     v_W: Vec3 = field(metadata=_m(rng=_VEL_M_S))  # [m/s] [frame ENU]
@@ -224,7 +232,7 @@ class Ack:
 
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s]
-    drone_id: str = _drone_id()  # [-] the drone whose link this ack travels
+    drone_id: str = field(metadata=_DRONE_ID)  # [-] the drone whose link this ack travels
     kind: str = field(metadata=_m(choices=ACK_KINDS))  # [-] what is acknowledged
     ids: tuple[str, ...] = field(metadata=_m(max_len=1024))  # [-] report / photo / assignment ids
 
@@ -235,7 +243,7 @@ class Command:
 
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s]
-    drone_id: str = _drone_id()  # [-]
+    drone_id: str = field(metadata=_DRONE_ID)  # [-]
     command_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
     command: str = field(metadata=_m(choices=COMMANDS))  # [-]
 
@@ -244,7 +252,7 @@ class Command:
 class TrafficEntry:
     """Where another drone was when the GCS last heard from it."""
 
-    drone_id: str = _drone_id()  # [-]
+    drone_id: str = field(metadata=_DRONE_ID)  # [-]
     p_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU]
     v_W: Vec3 = field(metadata=_m(rng=_VEL_M_S))  # [m/s] [frame ENU]
     t_s: float = field(metadata=_m(rng=_T_S))  # [s] time of that status
@@ -259,7 +267,7 @@ class Traffic:
 
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s]
-    drone_id: str = _drone_id()  # [-] the recipient
+    drone_id: str = field(metadata=_DRONE_ID)  # [-] the recipient
     others: tuple[TrafficEntry, ...] = field(metadata=_m(max_len=256))  # [-]
 
 
@@ -286,7 +294,7 @@ class AgentReady:
 
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s] sim time, 0 while no clock runs yet
-    drone_id: str = _drone_id()  # [-]
+    drone_id: str = field(metadata=_DRONE_ID)  # [-]
     prepare_s: float = field(default=0.0, metadata=_m(rng=(0.0, 1.0e4)))  # [s] wall time it took
 
 
@@ -294,7 +302,7 @@ class AgentReady:
 class LinkCount:
     """Relay counters for one drone's link."""
 
-    drone_id: str = _drone_id()  # [-]
+    drone_id: str = field(metadata=_DRONE_ID)  # [-]
     up_forwarded: int = field(metadata=_m(rng=_COUNT))  # [-] drone -> GCS messages passed
     up_dropped: int = field(metadata=_m(rng=_COUNT))  # [-] drone -> GCS messages withheld
     down_forwarded: int = field(metadata=_m(rng=_COUNT))  # [-]

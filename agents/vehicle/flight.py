@@ -9,7 +9,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk
+from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk, System
 from mavsdk.plugins.action.action import Action
 
 from agents.vehicle import _mavsdk
@@ -24,7 +24,7 @@ class Link:
 
     mavsdk: Mavsdk
     config: Configuration
-    system: object  # mavsdk.System
+    system: System
     port: int
 
     def close(self) -> None:

@@ -63,12 +63,15 @@ class OffboardControl:
             yaw_deg = math.degrees(frames.yaw_enu_to_ned(sp.yaw_rad))
         ob = self._offboard
         if sp.kind is SetpointKind.POSITION:
+            assert sp.p_W is not None  # a kind's fields are set (Setpoint checks)
             n, e, d = frames.enu_to_ned(sp.p_W).tolist()
             _mavsdk.call("set_position()", ob.set_position_ned, PositionNedYaw(n, e, d, yaw_deg))
         elif sp.kind is SetpointKind.VELOCITY:
+            assert sp.v_W is not None
             n, e, d = frames.enu_to_ned(sp.v_W).tolist()
             _mavsdk.call("set_velocity()", ob.set_velocity_ned, VelocityNedYaw(n, e, d, yaw_deg))
         else:
+            assert sp.p_W is not None and sp.v_W is not None and sp.a_W is not None
             n, e, d = frames.enu_to_ned(sp.p_W).tolist()
             vn, ve, vd = frames.enu_to_ned(sp.v_W).tolist()
             an, ae, ad = frames.enu_to_ned(sp.a_W).tolist()
@@ -80,6 +83,7 @@ class OffboardControl:
             self._send_yaw_rate(sp)
 
     def _send_yaw_rate(self, sp: Setpoint) -> None:
+        assert sp.yaw_rate_rad_s is not None  # sent only with a yaw rate
         if self._direct is None:
             self._direct = MavlinkDirect(self._system)
         z3 = (0.0, 0.0, 0.0)

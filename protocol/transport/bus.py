@@ -112,7 +112,7 @@ class Inbox(RawInbox):
         self._bus = bus
         self._expected = expected
 
-    def drain(self, max_items: int = 10_000) -> list[tuple[str, Any]]:  # type: ignore[override]
+    def drain(self, max_items: int = 10_000) -> list[tuple[str, Any]]:
         """Every (key, message) waiting now, oldest first; rejected samples are counted and skipped."""
         out: list[tuple[str, Any]] = []
         for key, payload in super().drain(max_items):

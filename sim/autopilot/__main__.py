@@ -17,6 +17,7 @@ import math
 import signal
 import sys
 import threading
+from typing import NoReturn
 
 from protocol.clock import SimClock
 from protocol.errors import ConfigError
@@ -29,7 +30,7 @@ PROG = "sim.autopilot"
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, no usage block
+    def error(self, message: str) -> NoReturn:  # one line, no usage block
         sys.stderr.write(f"{PROG}: error: {message}\n")
         raise SystemExit(2)
 

@@ -120,12 +120,13 @@ def carry_forward(sp: TrajectorySetpoint, t_s: float, carry_s: float, horizon_s:
     if u < 1e-9:
         return TrajectorySetpoint(t_s=t_s, p_W=c.p_W, v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0), yaw_rad=c.yaw_rad,
                         yaw_rate_rad_s=c.yaw_rate_rad_s)
-    n = tuple(x / u for x in c.v_W)
+    nx, ny, nz = (x / u for x in c.v_W)
     moving = dt - carry_s < u / brake_m_s2
     s = u * e - 0.5 * brake_m_s2 * e * e
-    return TrajectorySetpoint(t_s=t_s, p_W=tuple(c.p_W[i] + n[i] * s for i in range(3)),
-                    v_W=tuple(n[i] * (u - brake_m_s2 * e) for i in range(3)),
-                    a_W=tuple(-brake_m_s2 * n[i] if moving else 0.0 for i in range(3)),
+    v = u - brake_m_s2 * e
+    a_W = (-brake_m_s2 * nx, -brake_m_s2 * ny, -brake_m_s2 * nz) if moving else (0.0, 0.0, 0.0)
+    return TrajectorySetpoint(t_s=t_s, p_W=(c.p_W[0] + nx * s, c.p_W[1] + ny * s, c.p_W[2] + nz * s),
+                    v_W=(nx * v, ny * v, nz * v), a_W=a_W,
                     yaw_rad=c.yaw_rad, yaw_rate_rad_s=c.yaw_rate_rad_s)
 
 

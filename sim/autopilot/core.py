@@ -17,7 +17,7 @@ from sim.autopilot.battery import BatteryState, drain
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.controller import AttitudeControl, MotionLimits, PositionControl, TrajectorySetpoint
 from sim.autopilot.dynamics import GRAVITY_M_S2, VehicleModel
-from sim.autopilot.modes import CommandResult, DemandKind, FlightModeMachine, LandedState, NavMode
+from sim.autopilot.modes import CommandResult, Demand, DemandKind, FlightModeMachine, LandedState, NavMode
 from sim.autopilot.params import ParamStore
 
 _IDLE_THRUST_FRAC = 0.05  # [-] of thrust_max: spinning props on the ground, well below weight
@@ -66,7 +66,7 @@ class AutopilotCore:
         self._limits_version = -1
         self._limits = MotionLimits()
         self.last_setpoint: TrajectorySetpoint | None = None  # what the controller tracked last step
-        self._demand = None  # held between outer-loop ticks; None = recompute next step
+        self._demand: Demand | None = None  # held between outer-loop ticks; None = recompute next step
         self._acc = (0.0, 0.0, 0.0)
 
     # ---- time ----------------------------------------------------------------------------
@@ -134,10 +134,12 @@ class AutopilotCore:
         x = self.x
         veh = self.vehicle
         div = self.cfg.outer_loop_divisor
-        if self._demand is None or self._k % div == 0:
+        demand = self._demand
+        if demand is None or self._k % div == 0:
             demand = self.modes.tick(t, x)
             self._demand = demand
             if demand.kind is DemandKind.TRACK:
+                assert demand.setpoint is not None, "a TRACK demand carries its setpoint"
                 self.last_setpoint = demand.setpoint
                 self._acc = self.pos_ctl.update(x[0:3], x[3:6], demand.setpoint,
                                                 self._motion_limits(), dt * div)
@@ -146,13 +148,13 @@ class AutopilotCore:
                 self.last_setpoint = None
             self.battery = drain(self.battery, self.thrust_n, veh.hover_thrust_n, dt * div,
                                  self.cfg.battery)
-        demand = self._demand
         if self._gusty:
             self.wind_W = dyn.step_wind(self.wind_W, dt, self.cfg.gusts, self._rng)
             self._wind = tuple(self.wind_W.tolist())
         v_old = (x[3], x[4], x[5])
         if demand.kind is DemandKind.TRACK:
             sp = demand.setpoint
+            assert sp is not None, "a TRACK demand carries its setpoint"
             acc = self._acc
             if self.cfg.model is VehicleModel.RIGID_BODY_6DOF:
                 thrust, moment = self.att_ctl.update((x[6], x[7], x[8], x[9]), (x[10], x[11], x[12]),

@@ -43,7 +43,7 @@ def open_link(cfg: AutopilotConfig) -> MavlinkLink:
 
     Raises LinkError (one line naming the address) if the socket cannot be bound."""
     listen = cfg.mavlink_listen_port is not None
-    port = cfg.mavlink_listen_port if listen else cfg.mavlink_port
+    port = cfg.mavlink_port if cfg.mavlink_listen_port is None else cfg.mavlink_listen_port
     try:
         return MavlinkLink(port, cfg.sysid, cfg.host, log_prefix=f"[{cfg.drone_id}] ", listen=listen)
     except OSError as exc:

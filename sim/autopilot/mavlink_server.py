@@ -28,7 +28,7 @@ from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.controller import TrajectorySetpoint
 from sim.autopilot.core import AutopilotCore
 from sim.autopilot.mavlink_link import MavlinkLink, mavlink
-from sim.autopilot.modes import CommandResult
+from sim.autopilot.modes import CommandResult, LandedState, NavMode
 from sim.autopilot.params import PARAM_SPECS, ParamType
 
 log = logging.getLogger(__name__)
@@ -111,10 +111,10 @@ class MavlinkServer:
             mavlink.MAVLINK_MSG_ID_HOME_POSITION: self._send_home_position,
             mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._send_autopilot_version,
         }
-        self._last_hb_key = None
+        self._last_hb_key: tuple[bool, NavMode] | None = None
         self._q_ned_at = None
         self._q_ned_cache = None
-        self._last_landed_state = None
+        self._last_landed_state: LandedState | None = None
         self._handlers = {
             "COMMAND_LONG": self._on_command_long,
             "COMMAND_INT": self._on_command_int,
@@ -273,6 +273,7 @@ class MavlinkServer:
     def _send_param(self, name: str) -> None:
         store = self.core.params
         spec = store.spec(name)
+        assert spec is not None, f"{name} is a known parameter"  # callers pass names they looked up
         value = store.get(name)
         wire = _bytewise_from_int(int(value)) if spec.type is ParamType.INT32 else value
         self.mav.param_value_send(name.encode("ascii"), wire, spec.type.value, len(store),

@@ -131,14 +131,15 @@ class FlightModeMachine:
         self.events: list[tuple[float, str, bool]] = []  # (t_s, transition, failsafe?), drained by the caller
         self._hold = (float(x0[0]), float(x0[1]), max(float(x0[2]), GROUND_Z_M))
         self._hold_yaw = yaw_of_quat(x0[6:10])
-        self._takeoff = None  # (t_start, x, y, z_start, z_target, yaw)
+        # (t_start, x, y, z_start, z_target, yaw)
+        self._takeoff: tuple[float, float, float, float, float, float] | None = None
         self._land_xy = (float(x0[0]), float(x0[1]))
         self._land_yaw = self._hold_yaw
         self._rtl_phase = 0  # 0 climb, 1 return, 2 descend
         # Offboard: motion (p, v, a) and heading are tracked separately so that a repeated
         # sample refreshes freshness without restarting the propagation.
         self._motion: TrajectorySetpoint | None = None  # origin + p/v/a of the latest distinct sample
-        self._yaw_cmd: tuple | None = None  # (t_origin, yaw_rad, yaw_rate_rad_s or NaN)
+        self._yaw_cmd: tuple[float, float, float] | None = None  # (t_origin, yaw_rad, yaw_rate_rad_s or NaN)
         self._yaw_in: tuple | None = None  # the heading fields as last received
         self._sp_rx_t: float | None = None  # arrival time of the newest setpoint message
 
@@ -328,6 +329,7 @@ class FlightModeMachine:
         self._hold_yaw = yaw_of_quat(x[6:10])
 
     def _yaw_at(self, t_s: float) -> float:
+        assert self._yaw_cmd is not None, "offboard is entered only with a setpoint"
         t0, yaw, rate = self._yaw_cmd
         if math.isnan(rate):
             return yaw
@@ -336,6 +338,7 @@ class FlightModeMachine:
 
     def _offboard_setpoint(self, t_s: float, x) -> TrajectorySetpoint:
         tm = self.timings
+        assert self._motion is not None and self._yaw_cmd is not None, "offboard is entered only with a setpoint"
         sp = carry_forward(self._motion, t_s, tm.stale_carry_s, tm.propagation_horizon_s, tm.stale_brake_m_s2)
         t0, yaw, rate = self._yaw_cmd
         if not math.isnan(rate):
@@ -350,6 +353,7 @@ class FlightModeMachine:
                         yaw_rate_rad_s=0.0 if math.isnan(rate) else rate, j_W=sp.j_W)
 
     def _takeoff_demand(self, t_s: float, x) -> Demand:
+        assert self._takeoff is not None, "AUTO_TAKEOFF is entered only through takeoff()"
         t0, tx, ty, z0, z1, yaw = self._takeoff
         z_ref, vz_ref, az_ref = _climb_profile(t_s - t0, z1 - z0, self.params.get("MPC_TKO_SPEED"),
                                                self.timings.takeoff_acc_m_s2)

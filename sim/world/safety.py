@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from protocol.geometry import OrientedBox
+from protocol.messages import vec3
 from protocol.scenario import role_of
 
 
@@ -60,7 +61,7 @@ class SafetyMonitor:
                 photo_dists.append(d)
             if d < 2.0 * self.vehicle_radius_m:
                 contact_now.add((a, b))
-        new = [CollisionEvent(t_s, a, b, tuple(float(x) for x in positions[a]))
+        new = [CollisionEvent(t_s, a, b, vec3(positions[a]))
                for a, b in sorted(contact_now - self._in_contact)]
         self._in_contact = contact_now
         self.collisions.extend(new)

@@ -181,7 +181,7 @@ def build_guess(legs: list[np.ndarray], yaws: list[float], yaw0: float, n_nodes:
         yaw[a:b + 1] = yaw_prev + turn * _min_jerk(sig)[0]
         yaw_prev += turn
     # attitude from differential flatness (body z along a - g), tilt capped
-    acc = np.gradient(v, t, axis=0)
+    acc = np.asarray(np.gradient(v, t, axis=0))  # one axis: one array (asarray: for the type checker)
     acc[0] = acc[-1] = 0.0
     thrust = vp.mass_kg * (acc - vp.g_W)
     # Ramps peaking above the limit ask a steep descent for more than free fall: keep the guess's

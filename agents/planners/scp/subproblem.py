@@ -286,6 +286,7 @@ class ScpSubproblem:
         X = self.X.value * X_SCALE
         U = np.zeros((self.dims.n_nodes, NU))
         U[:, self.free] = self.U.value * self.u_scale
+        assert self.vp_.value is not None and self.vn_.value is not None  # solved along with X
         vc = float(np.sum(self.vp_.value + self.vn_.value))
         sl = float(np.sum(self.sl.value)) if self.sl.value is not None else 0.0
         st = QpStatus.OPTIMAL if status == cp.OPTIMAL else QpStatus.INACCURATE
