@@ -190,8 +190,16 @@ def agent_main(role: str, doc: str, argv: Sequence[str] | None, body: Callable[[
                     vehicle = Vehicle.connect(port=cfg.mavlink_port, timeout_s=cfg.connect_timeout_s)
                 ctx: AgentContext | None = None
                 try:
-                    ctx = AgentContext(cfg, scenario, bus, clock, vehicle, link=None, stop=stop,  # type: ignore[arg-type]
-                                       prepared=prepared)
+                    ctx = AgentContext(
+                        cfg,
+                        scenario,
+                        bus,
+                        clock,
+                        vehicle,
+                        link=None,  # type: ignore[arg-type]  # set just below: the link reads ctx.status
+                        stop=stop,
+                        prepared=prepared,
+                    )
                     ctx.link = GcsLink(bus, cfg.drone_id, clock, ctx.status).start()
                     return body(ctx)
                 finally:
