@@ -5,6 +5,7 @@ PhotoRecord on `sim/camera/<id>/photo`; a real camera driver would fill the same
 never block, so shots can be taken while the drone flies through a capture window. Every photo
 that shows a POI goes into the GCS link's outbox and stays there until the GCS acknowledges it.
 """
+
 from __future__ import annotations
 
 import logging
@@ -15,6 +16,7 @@ from protocol import keys
 from protocol.messages import GOOD_PHOTO_Q, CaptureRequest, PhotoRecord
 
 log = logging.getLogger(__name__)
+
 
 class Camera:
     def __init__(self, ctx: AgentContext) -> None:
@@ -28,8 +30,10 @@ class Camera:
         ctx = self.ctx
         self._seq += 1
         pid = f"{ctx.drone_id}/p{self._seq:04d}"
-        ctx.bus.publish(keys.camera_capture(ctx.bus.ns, ctx.drone_id),
-                        CaptureRequest(t_s=ctx.clock.now_s(), drone_id=ctx.drone_id, photo_id=pid))
+        ctx.bus.publish(
+            keys.camera_capture(ctx.bus.ns, ctx.drone_id),
+            CaptureRequest(t_s=ctx.clock.now_s(), drone_id=ctx.drone_id, photo_id=pid),
+        )
         self.waiting.add(pid)
         return pid
 

@@ -12,6 +12,7 @@ near the GCS and lands there, in comm, so every report gets through. A `land` or
 (the mission is winding up, e.g. at its timeout) ends the pattern where it is: it stops, flies home
 and lands the same way.
 """
+
 from __future__ import annotations
 
 import logging
@@ -52,6 +53,7 @@ class LandOrdered(Exception):
 def land_order_watch(ctx: AgentContext, on_tick: Callable[[], None]) -> Callable[[], None]:
     """`on_tick`, then a look at the GCS's orders: raises LandOrdered on a `land` (the link has
     acknowledged it already); anything else is not for an explorer and is logged and dropped."""
+
     def tick() -> None:
         on_tick()
         order = ctx.link.next_order()
@@ -59,6 +61,7 @@ def land_order_watch(ctx: AgentContext, on_tick: Callable[[], None]) -> Callable
             raise LandOrdered(order.command_id)
         if order is not None:
             log.warning("ignoring %s: not an order an explorer carries out", type(order).__name__)
+
     return tick
 
 
@@ -84,8 +87,7 @@ class DetectionReporter:
             self._next_report_s = now + REPORT_PERIOD_S
             self._seq += 1
             rid = f"{self.ctx.drone_id}/d{self._seq:04d}"
-            report = PoiDetections(t_s=now, drone_id=self.ctx.drone_id, report_id=rid,
-                                   pois=tuple(self._batch.values()))
+            report = PoiDetections(t_s=now, drone_id=self.ctx.drone_id, report_id=rid, pois=tuple(self._batch.values()))
             self.ctx.link.queue("detections", rid, keys.DETECTIONS, report)
             log.info("report %s: %d new POIs (%d seen so far)", rid, len(self._batch), len(self._known))
             self._batch = {}
@@ -102,19 +104,29 @@ def fly_coverage(ctx: AgentContext) -> int:
     boxes = known_boxes(scenario)
     starts = [np.asarray(scenario.drone(d).start_W) for d in explorers]
     structure, antenna = scenario.structure_boxes(), np.asarray(scenario.antenna_W)
-    layers = coverage_layers(structure, antenna, starts, index, EXPLORER_CAMERA, scenario.comm.d_max_m, CoverageConfig(survey_m_s=CRUISE_M_S, transit_m_s=TRANSIT_M_S))
+    layers = coverage_layers(
+        structure,
+        antenna,
+        starts,
+        index,
+        EXPLORER_CAMERA,
+        scenario.comm.d_max_m,
+        CoverageConfig(survey_m_s=CRUISE_M_S, transit_m_s=TRANSIT_M_S),
+    )
     home = np.asarray(home_slots(scenario, ctx.cfg.team)[ctx.drone_id])
     lo = np.minimum(np.asarray(scenario.workspace_min_W), np.min([L.points_W.min(axis=0) for L in layers], axis=0)) - 10
     hi = np.maximum(np.asarray(scenario.workspace_max_W), np.max([L.points_W.max(axis=0) for L in layers], axis=0)) + 10
-    planner = PathPlanner(boxes + parking_boxes(scenario, ctx.cfg.team, ctx.drone_id), lo, hi, margin_m=2.0,
-                          resolution_m=2.0)
+    planner = PathPlanner(
+        boxes + parking_boxes(scenario, ctx.cfg.team, ctx.drone_id), lo, hi, margin_m=2.0, resolution_m=2.0
+    )
     reporter = DetectionReporter(ctx)
     pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
     flight = TrafficAwareFlight(ctx, pilot, planner, TRANSIT_M_S, ACCEL_M_S2)
     # On the rings it gives way like any drone, but a photographer hovering on the ring (waiting at
     # home, or done) will not move off it: fly round soon rather than wait long.
-    rings = TrafficAwareFlight(ctx, pilot, planner, TRANSIT_M_S, ACCEL_M_S2,
-                               DeconflictConfig(patience_s=RING_PATIENCE_S, patience_step_s=1.0))
+    rings = TrafficAwareFlight(
+        ctx, pilot, planner, TRANSIT_M_S, ACCEL_M_S2, DeconflictConfig(patience_s=RING_PATIENCE_S, patience_step_s=1.0)
+    )
     try:
         ctx.take_off(TAKEOFF_ALT_M)
         here = np.asarray(ctx.vehicle.position_W)
@@ -133,8 +145,12 @@ def fly_coverage(ctx: AgentContext) -> int:
                 rings.fly_run(layer.points_W, layer.yaws_rad, CRUISE_M_S, exploring)
                 if k + 1 < len(layers):
                     nxt = layers[k + 1]
-                    rings.fly_run(np.array([layer.points_W[-1], nxt.points_W[0]]),
-                                  np.array([layer.yaws_rad[-1], nxt.yaws_rad[0]]), CLIMB_M_S, exploring)
+                    rings.fly_run(
+                        np.array([layer.points_W[-1], nxt.points_W[0]]),
+                        np.array([layer.yaws_rad[-1], nxt.yaws_rad[0]]),
+                        CLIMB_M_S,
+                        exploring,
+                    )
             ctx.coverage_done = True
             log.info("coverage flown: %d POIs seen; returning", reporter.seen)
         except LandOrdered:
@@ -160,8 +176,7 @@ def fly_coverage(ctx: AgentContext) -> int:
     return 0
 
 
-def transit(flight: TrafficAwareFlight, a: np.ndarray, b: np.ndarray, yaw_a: float, yaw_b: float,
-            on_tick) -> None:
+def transit(flight: TrafficAwareFlight, a: np.ndarray, b: np.ndarray, yaw_a: float, yaw_b: float, on_tick) -> None:
     path = flight.planner.plan(np.asarray(a), np.asarray(b))
     if path is None:
         raise PlanningError(f"no collision-free path from {np.round(a, 1)} to {np.round(b, 1)}")

@@ -7,6 +7,7 @@ out of comm the relay drops the copies and nothing is lost. Downlink orders (ass
 commands) are acknowledged on receipt, every time they arrive (an ack can be lost too), and handed
 to the agent once each.
 """
+
 from __future__ import annotations
 
 import logging
@@ -25,8 +26,15 @@ log = logging.getLogger(__name__)
 
 
 class GcsLink:
-    def __init__(self, bus: Bus, drone_id: str, clock: SimClock, status_fn: Callable[[], DroneStatus | None],
-                 status_period_s: float = 0.5, resend_interval_s: float = 1.0) -> None:
+    def __init__(
+        self,
+        bus: Bus,
+        drone_id: str,
+        clock: SimClock,
+        status_fn: Callable[[], DroneStatus | None],
+        status_period_s: float = 0.5,
+        resend_interval_s: float = 1.0,
+    ) -> None:
         self.bus = bus
         self.drone_id = drone_id
         self.clock = clock
@@ -36,8 +44,9 @@ class GcsLink:
         self._lock = threading.Lock()
         self._orders: queue.Queue[Assignment | Command] = queue.Queue()
         self._seen_orders: set[str] = set()
-        self._inbox = bus.subscribe(f"{keys.down(bus.ns, drone_id, '*')}", (Ack, Assignment, Command, Traffic),
-                                    capacity=256)
+        self._inbox = bus.subscribe(
+            f"{keys.down(bus.ns, drone_id, '*')}", (Ack, Assignment, Command, Traffic), capacity=256
+        )
         self._traffic: Traffic | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name=f"link-{drone_id}", daemon=True)
@@ -98,8 +107,10 @@ class GcsLink:
                 continue
             order_id = msg.assignment_id if isinstance(msg, Assignment) else msg.command_id
             kind = "assignment" if isinstance(msg, Assignment) else "command"
-            self.bus.publish(keys.up(self.bus.ns, self.drone_id, keys.ACK),
-                             Ack(t_s=now_s, drone_id=self.drone_id, kind=kind, ids=(order_id,)))
+            self.bus.publish(
+                keys.up(self.bus.ns, self.drone_id, keys.ACK),
+                Ack(t_s=now_s, drone_id=self.drone_id, kind=kind, ids=(order_id,)),
+            )
             if order_id not in self._seen_orders:
                 self._seen_orders.add(order_id)
                 self._orders.put(msg)

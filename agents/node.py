@@ -3,6 +3,7 @@
 An agent's `run` gets an `AgentContext` with all of these open, and closes nothing itself:
 `agent_main` closes the link, the vehicle and the bus on every path out.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -96,14 +97,33 @@ class AgentContext:
     def drone_id(self) -> str:
         return self.cfg.drone_id
 
-    def report(self, assignment_id: str, phase: str, captured: tuple[str, ...] = (), compute_s: float = 0.0,
-               t_s: float | None = None, detail: str = "") -> None:
+    def report(
+        self,
+        assignment_id: str,
+        phase: str,
+        captured: tuple[str, ...] = (),
+        compute_s: float = 0.0,
+        t_s: float | None = None,
+        detail: str = "",
+    ) -> None:
         """Queue a phase change (that began at `t_s`, default now) for the GCS, kept until acknowledged."""
         self.reports += 1
         rid = f"{assignment_id}/{self.reports:03d}-{phase}"
-        self.link.queue("progress", rid, keys.PROGRESS, AssignmentProgress(
-            t_s=self.clock.now_s() if t_s is None else t_s, drone_id=self.drone_id, report_id=rid,
-            assignment_id=assignment_id, phase=phase, pois_captured=captured, compute_s=compute_s, detail=detail))
+        self.link.queue(
+            "progress",
+            rid,
+            keys.PROGRESS,
+            AssignmentProgress(
+                t_s=self.clock.now_s() if t_s is None else t_s,
+                drone_id=self.drone_id,
+                report_id=rid,
+                assignment_id=assignment_id,
+                phase=phase,
+                pois_captured=captured,
+                compute_s=compute_s,
+                detail=detail,
+            ),
+        )
 
     def take_off(self, altitude_m: float) -> None:
         """Arm and take off; tells the GCS when (the mission duration starts at the first take-off)."""
@@ -120,11 +140,21 @@ class AgentContext:
         p, vel, q = np.asarray(v.position_W), np.asarray(v.velocity_W), np.asarray(v.q_BW)
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(vel)) and np.all(np.isfinite(q))):
             return None
-        return DroneStatus(t_s=self.clock.now_s(), drone_id=self.drone_id, role=role_of(self.drone_id),
-                           p_W=vec3(p), v_W=vec3(vel),
-                           yaw_rad=yaw_of_quat(q), activity=self.activity, assignment_id=self.assignment_id,
-                           coverage_done=self.coverage_done, outbox_pending=self.link.pending(),
-                           in_air=bool(v.in_air), plan=self.plan, giving_way_to=self.giving_way_to)
+        return DroneStatus(
+            t_s=self.clock.now_s(),
+            drone_id=self.drone_id,
+            role=role_of(self.drone_id),
+            p_W=vec3(p),
+            v_W=vec3(vel),
+            yaw_rad=yaw_of_quat(q),
+            activity=self.activity,
+            assignment_id=self.assignment_id,
+            coverage_done=self.coverage_done,
+            outbox_pending=self.link.pending(),
+            in_air=bool(v.in_air),
+            plan=self.plan,
+            giving_way_to=self.giving_way_to,
+        )
 
 
 def known_boxes(scenario: Scenario) -> list[OrientedBox]:
@@ -146,17 +176,25 @@ def build_parser(role: str, doc: str) -> argparse.ArgumentParser:
     parser.add_argument("--id", required=True, help=f"drone id, e.g. {role}-1")
     port = parser.add_mutually_exclusive_group(required=True)
     port.add_argument("--mavlink-port", type=int, help="UDP port to listen on, where its autopilot sends to")
-    port.add_argument("--autopilot-port", type=int,
-                      help="UDP port its autopilot listens on (autopilot --mavlink-listen): send to it")
+    port.add_argument(
+        "--autopilot-port", type=int, help="UDP port its autopilot listens on (autopilot --mavlink-listen): send to it"
+    )
     parser.add_argument("--scenario", required=True, help="site description (structure boxes, GCS, comm)")
-    parser.add_argument("--team", default=None, help="comma-separated drone ids of the mission (default: the scenario's)")
+    parser.add_argument(
+        "--team", default=None, help="comma-separated drone ids of the mission (default: the scenario's)"
+    )
     if role == "photographer":
         parser.add_argument("--planner", choices=PLANNERS, default="scp", help="trajectory planner")
     return parser
 
 
-def agent_main(role: str, doc: str, argv: Sequence[str] | None, body: Callable[[AgentContext], int],
-               prepare: Callable[[AgentConfig, Scenario], object] | None = None) -> int:
+def agent_main(
+    role: str,
+    doc: str,
+    argv: Sequence[str] | None,
+    body: Callable[[AgentContext], int],
+    prepare: Callable[[AgentConfig, Scenario], object] | None = None,
+) -> int:
     """Run an agent: `prepare` (slow set-up, e.g. compiling a planner) runs before the mission
     clock starts and announces the agent ready; `body` then flies the mission."""
     args = build_parser(role, doc).parse_args(argv)
@@ -165,25 +203,37 @@ def agent_main(role: str, doc: str, argv: Sequence[str] | None, body: Callable[[
     def run() -> int:
         setup_logging(args.log_level, args.id)
         scenario = load_scenario(args.scenario)
-        team = tuple(d.drone_id for d in scenario.drones) if args.team is None else \
-            tuple(t for t in args.team.split(",") if t)
+        team = (
+            tuple(d.drone_id for d in scenario.drones)
+            if args.team is None
+            else tuple(t for t in args.team.split(",") if t)
+        )
         listens = args.autopilot_port is not None
-        cfg = AgentConfig(run=args.run, router=args.router, drone_id=args.id,
-                          mavlink_port=args.autopilot_port if listens else args.mavlink_port, autopilot_listens=listens,
-                          scenario_path=args.scenario, team=team, planner=getattr(args, "planner", "scp"))
+        cfg = AgentConfig(
+            run=args.run,
+            router=args.router,
+            drone_id=args.id,
+            mavlink_port=args.autopilot_port if listens else args.mavlink_port,
+            autopilot_listens=listens,
+            scenario_path=args.scenario,
+            team=team,
+            planner=getattr(args, "planner", "scp"),
+        )
         if role_of(cfg.drone_id) != role:
             raise ConfigError(f"--id: {cfg.drone_id} is not a {role}")
         if cfg.drone_id not in team:
             raise ConfigError(f"--id: {cfg.drone_id} is not in the team {','.join(team)}")
         stop = stop_on_signals()
         from agents.vehicle import Vehicle  # MAVSDK loads only once the arguments are known good
+
         with open_bus(BusConfig(router_endpoint=cfg.router), RunNamespace(cfg.run)) as bus:
             t0 = time.perf_counter()
             prepared = prepare(cfg, scenario) if prepare is not None else None
             try:
                 ready = AgentReady(t_s=0.0, drone_id=cfg.drone_id, prepare_s=time.perf_counter() - t0)
-                clock = wait_for_clock(bus, stop,
-                                       while_waiting=lambda: bus.publish(keys.ready(bus.ns, cfg.drone_id), ready))
+                clock = wait_for_clock(
+                    bus, stop, while_waiting=lambda: bus.publish(keys.ready(bus.ns, cfg.drone_id), ready)
+                )
                 if cfg.autopilot_listens:
                     vehicle = Vehicle.connect(autopilot_port=cfg.mavlink_port, timeout_s=cfg.connect_timeout_s)
                 else:

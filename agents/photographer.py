@@ -11,6 +11,7 @@ within eps_pos and slower than eps_vel before shooting (`--planner astar` always
 Photos showing any POI stay in the GCS link's outbox until acknowledged, so photos taken out of
 comm are delivered once back in range. Every phase change is reported (queued the same way).
 """
+
 from __future__ import annotations
 
 import logging
@@ -67,8 +68,9 @@ class Photographer:
         self.boxes = known_boxes(s)  # the structure: viewpoints keep clear of it
         lo, hi = planning_bounds(s)
         # Paths also keep off the other drones' waiting slots.
-        self.planner = PathPlanner(self.boxes + parking_boxes(s, ctx.cfg.team, ctx.drone_id), lo, hi, margin_m=2.0,
-                                   resolution_m=2.0)
+        self.planner = PathPlanner(
+            self.boxes + parking_boxes(s, ctx.cfg.team, ctx.drone_id), lo, hi, margin_m=2.0, resolution_m=2.0
+        )
         self.pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
         self.flight = TrafficAwareFlight(ctx, self.pilot, self.planner, CRUISE_M_S, ACCEL_M_S2)
         self.camera = Camera(ctx)
@@ -156,16 +158,21 @@ class Photographer:
             # The drone we stopped for may be stopping for us too: let the traffic show it at rest
             # before judging the way, or we would set off on its plan while it no longer flies it.
             self.pilot.hold_until(here, self.yaw, lambda: False, TRAFFIC_SETTLE_S)
-            if self.flight.wait_for_way(here, remaining[0][2].p_W if remaining else self.home, self.yaw,
-                                        may_go_first=True):
+            if self.flight.wait_for_way(
+                here, remaining[0][2].p_W if remaining else self.home, self.yaw, may_go_first=True
+            ):
                 log.warning("%s: still in the way after the patience; going on stop-and-go", a.assignment_id)
                 break
             # A drone still this near (beside our way, so not in it) would stop a new SCP flight at
             # its first check: each try would cost a plan's compute, hovering, for nothing.
             near = self.flight.conflicts_on_plan(here[None, :], SCP_CHECK_STEP_S, SCP_CONFLICT_RADIUS_M)
             if near:
-                log.warning("%s: %s within %.0f m; going on stop-and-go", a.assignment_id,
-                            ", ".join(e.drone_id for e in near), SCP_CONFLICT_RADIUS_M)
+                log.warning(
+                    "%s: %s within %.0f m; going on stop-and-go",
+                    a.assignment_id,
+                    ", ".join(e.drone_id for e in near),
+                    SCP_CONFLICT_RADIUS_M,
+                )
                 break
         if remaining:
             self.fly_stop_and_go(run, remaining)
@@ -177,8 +184,7 @@ class Photographer:
             run.report("completed")
         ctx.assignment_id = ""
 
-    def fly_scp(self, run: _AssignmentRun, views: list[PoiRequest]
-                ) -> tuple[list[PoiRequest], bool]:
+    def fly_scp(self, run: _AssignmentRun, views: list[PoiRequest]) -> tuple[list[PoiRequest], bool]:
         """Fly the POIs on SCP trajectories and home. Returns the POIs still to photograph and
         whether to plan again from here (the flight stopped short for another drone, or phases 2-3
         failed: a new phase 1 to the next POI is an easier problem). With no plan at all, every
@@ -196,29 +202,40 @@ class Photographer:
             head = self.scp.plan_cluster(start, yaw, views[:1], None)
             run.compute_s += head.compute_s
             if not head.ok:
-                log.warning("%s: SCP plan %s (%s); flying stop-and-go instead", a.assignment_id,
-                            head.status.name, head.reason)
+                log.warning(
+                    "%s: SCP plan %s (%s); flying stop-and-go instead", a.assignment_id, head.status.name, head.reason
+                )
                 return views, False
             start, yaw = head.p_W[-1], float(head.yaw_rad[-1])
         # Phase 3 ends at rest at our own waiting slot (inside the return sphere): a free end point
         # in the sphere may be another photographer's way home, and both would wait for the other.
         tail = self.scp.plan_onward(start, yaw, views[1:], self.home)
         run.compute_s += tail.compute_s
-        log.info("%s: SCP plan %.1f s of flight in %.2f + %.2f s of compute", a.assignment_id,
-                 (head.flight_time_s if head else 0.0) + tail.flight_time_s, head.compute_s if head else 0.0,
-                 tail.compute_s)
+        log.info(
+            "%s: SCP plan %.1f s of flight in %.2f + %.2f s of compute",
+            a.assignment_id,
+            (head.flight_time_s if head else 0.0) + tail.flight_time_s,
+            head.compute_s if head else 0.0,
+            tail.compute_s,
+        )
         head_leg = self._leg(head) if head is not None else None
         tail_leg = self._leg(tail) if tail.ok else None
         # Out of comm we hear nobody: set off only once that part of the flight meets no other
         # plan, then tell the others the whole flight.
-        self.flight.set_off([leg for leg in (head_leg, tail_leg) if leg is not None], SCP_CONFLICT_RADIUS_M,
-                            self.camera.poll)
+        self.flight.set_off(
+            [leg for leg in (head_leg, tail_leg) if leg is not None], SCP_CONFLICT_RADIUS_M, self.camera.poll
+        )
         try:
             if head_leg is not None and self._fly_plan(run, head, head_leg, views, last=False):
                 return self._still_to_shoot(run, views), True
             if tail_leg is None:
-                log.warning("%s: SCP plan onward %s (%s); %s", a.assignment_id, tail.status.name, tail.reason,
-                            "planning again from the first POI" if head else "flying home stop-and-go")
+                log.warning(
+                    "%s: SCP plan onward %s (%s); %s",
+                    a.assignment_id,
+                    tail.status.name,
+                    tail.reason,
+                    "planning again from the first POI" if head else "flying home stop-and-go",
+                )
                 return self._still_to_shoot(run, views), head is not None
             if head_leg is not None:
                 self.flight.publish([tail_leg])  # the rest, timed from now (phase 1 may have run late)
@@ -230,8 +247,7 @@ class Photographer:
         run.completed = True
         return [], False
 
-    def _still_to_shoot(self, run: _AssignmentRun, views: list[PoiRequest]
-                        ) -> list[PoiRequest]:
+    def _still_to_shoot(self, run: _AssignmentRun, views: list[PoiRequest]) -> list[PoiRequest]:
         self.camera.settle()
         run.captured = sorted(set(run.captured) | {pid for pid, _p, _v in views if self.camera.shows(pid)})
         return [v for v in views if v[0] not in run.captured]
@@ -240,11 +256,17 @@ class Photographer:
     def _leg(plan: ScpPlan) -> Sampled:
         # The plan slows to eps_vel at each capture; a short pause there lets the real vehicle,
         # a little behind its setpoints, come to rest before the shots (sharp photos).
-        return Sampled(plan.t_s, plan.p_W, plan.v_W, plan.a_W, plan.yaw_rad, plan.yaw_rate_rad_s,
-                       holds=[(c.t_s, SCP_CAPTURE_HOLD_S) for c in plan.captures])
+        return Sampled(
+            plan.t_s,
+            plan.p_W,
+            plan.v_W,
+            plan.a_W,
+            plan.yaw_rad,
+            plan.yaw_rate_rad_s,
+            holds=[(c.t_s, SCP_CAPTURE_HOLD_S) for c in plan.captures],
+        )
 
-    def _fly_plan(self, run: _AssignmentRun, plan: ScpPlan, leg: Sampled,
-                  views: list[PoiRequest], last: bool) -> bool:
+    def _fly_plan(self, run: _AssignmentRun, plan: ScpPlan, leg: Sampled, views: list[PoiRequest], last: bool) -> bool:
         """Fly one SCP plan (as `leg`), shooting at its captures; the `last` one reports the way
         home. Returns whether it stopped short for another drone (at rest there, on its path)."""
         ctx, a = self.ctx, run.assignment
@@ -265,8 +287,11 @@ class Photographer:
             # At the end of a capture pause with no good photo yet (the vehicle, behind its
             # setpoints, may still be settling or turning): stay a little longer, shooting.
             for end, pid in pause_ends:
-                if (end <= t < end + SCP_STAY_STEP_S and stayed[pid] < SCP_STAY_MAX_S
-                        and self.camera.best_q.get(pid, 0.0) < GOOD_PHOTO_Q):
+                if (
+                    end <= t < end + SCP_STAY_STEP_S
+                    and stayed[pid] < SCP_STAY_MAX_S
+                    and self.camera.best_q.get(pid, 0.0) < GOOD_PHOTO_Q
+                ):
                     self.pilot.pause_leg(SCP_STAY_STEP_S)
                     state["t0"] += SCP_STAY_STEP_S
                     stayed[pid] += SCP_STAY_STEP_S
@@ -296,10 +321,15 @@ class Photographer:
             self.pilot.fly(brake, self.camera.poll)
             sp = brake.sample(brake.duration_s)
             self.yaw = sp.yaw_rad
-            log.info("%s: stopped the SCP flight for %s", a.assignment_id,
-                     ", ".join(f"{e.drone_id} (heard {ctx.clock.now_s() - e.t_s:.1f} s ago at {np.round(e.p_W, 1)}, "
-                               f"{np.linalg.norm(e.v_W):.1f} m/s{', on a plan' if e.plan.points_W else ''})"
-                               for e in stop.entries))
+            log.info(
+                "%s: stopped the SCP flight for %s",
+                a.assignment_id,
+                ", ".join(
+                    f"{e.drone_id} (heard {ctx.clock.now_s() - e.t_s:.1f} s ago at {np.round(e.p_W, 1)}, "
+                    f"{np.linalg.norm(e.v_W):.1f} m/s{', on a plan' if e.plan.points_W else ''})"
+                    for e in stop.entries
+                ),
+            )
             self._still_to_shoot(run, views)
             self.pilot.hold_until(sp.p_W, sp.yaw_rad, lambda: self.pilot.settled_at(sp.p_W, 0.5, 0.2), 5.0)
             return True
@@ -379,8 +409,9 @@ class Photographer:
 
     def photograph(self, poi_id: str, view: Viewpoint) -> bool:
         """Settle at the viewpoint, take a few shots; True if one shows `poi_id`."""
-        self.pilot.hold_until(view.p_W, view.yaw_rad,
-                              lambda: self.pilot.settled_at(view.p_W, EPS_POS_M, EPS_VEL_M_S), SETTLE_TIMEOUT_S)
+        self.pilot.hold_until(
+            view.p_W, view.yaw_rad, lambda: self.pilot.settled_at(view.p_W, EPS_POS_M, EPS_VEL_M_S), SETTLE_TIMEOUT_S
+        )
         for _ in range(CAPTURES_PER_POI):
             self.camera.trigger()
             self.pilot.hold_until(view.p_W, view.yaw_rad, lambda: False, CAPTURE_SPACING_S, self.camera.poll)

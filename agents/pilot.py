@@ -6,6 +6,7 @@ pauses while the agent plans, waits for a photo or talks to the GCS: an autopilo
 setpoints carries the last one forward and then falls back to hold, which is not what we want in
 the middle of a manoeuvre. The only module of the agents that commands the vehicle in flight.
 """
+
 from __future__ import annotations
 
 import logging
@@ -93,9 +94,12 @@ class Pilot:
                     self.max_gap_s = max(self.max_gap_s, gap)
                     if gap > _STALL_S:
                         self.stalls += 1
-                        log.warning("setpoint stream stalled %.0f ms of wall time (%.2f s of sim time) at %.1f m/s",
-                                    1e3 * gap, gap * self.clock.speed,
-                                    0.0 if sp.v_W is None else float(np.linalg.norm(sp.v_W)))
+                        log.warning(
+                            "setpoint stream stalled %.0f ms of wall time (%.2f s of sim time) at %.1f m/s",
+                            1e3 * gap,
+                            gap * self.clock.speed,
+                            0.0 if sp.v_W is None else float(np.linalg.norm(sp.v_W)),
+                        )
                 last_sent = now
             except Exception as exc:  # a transient MAVSDK failure must not end the stream
                 self.send_errors += 1
@@ -136,8 +140,14 @@ class Pilot:
         """Hold a point from now on (returns at once)."""
         self.set_leg(Hold(p_W, yaw_rad, 0.0))
 
-    def hold_until(self, p_W: np.ndarray, yaw_rad: float, done: Callable[[], bool], timeout_s: float,
-                   on_tick: Callable[[], None] | None = None) -> bool:
+    def hold_until(
+        self,
+        p_W: np.ndarray,
+        yaw_rad: float,
+        done: Callable[[], bool],
+        timeout_s: float,
+        on_tick: Callable[[], None] | None = None,
+    ) -> bool:
         """Hover at a point until `done()` or `timeout_s` of sim time; returns whether done."""
         self.hover(p_W, yaw_rad)
         t_end = self.clock.now_s() + timeout_s
@@ -160,8 +170,9 @@ class Pilot:
         return float(np.linalg.norm(p - p_W)) <= pos_tol_m and float(np.linalg.norm(v)) <= speed_tol_m_s
 
 
-def legs_along(path_W: list[np.ndarray], yaw_start: float, yaw_end: float, v_max_m_s: float,
-               a_max_m_s2: float) -> list[Run]:
+def legs_along(
+    path_W: list[np.ndarray], yaw_start: float, yaw_end: float, v_max_m_s: float, a_max_m_s2: float
+) -> list[Run]:
     """Stop-and-go legs along a waypoint path, turning from yaw_start to yaw_end over the way."""
     if len(path_W) < 2:
         return []

@@ -12,6 +12,7 @@ photographer down: a dead child or a plan that takes far longer than its budget 
 failed plan (`ScpStatus.SOLVER_ERROR`), and the photographer flies stop-and-go. The child ends
 with the photographer: `close()`, or on its own within a second of its parent's death.
 """
+
 from __future__ import annotations
 
 import logging
@@ -40,11 +41,14 @@ _planner: ScpPlanner | None = None  # the child's own planner (set by _start)
 class PlanningProcess:
     """An `ScpPlanner` of the site's boxes and the other drones' waiting slots, in a child process."""
 
-    def __init__(self, scenario_path: str, team: Sequence[str], drone_id: str, cfg: ScpConfig,
-                 warm_pois: int) -> None:
+    def __init__(self, scenario_path: str, team: Sequence[str], drone_id: str, cfg: ScpConfig, warm_pois: int) -> None:
         self.cfg = cfg
-        self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=_start,
-                                         initargs=(scenario_path, tuple(team), drone_id, cfg, os.getpid()))
+        self._pool = ProcessPoolExecutor(
+            1,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_start,
+            initargs=(scenario_path, tuple(team), drone_id, cfg, os.getpid()),
+        )
         try:
             self.warm_up_s = self._pool.submit(_warm_up, warm_pois).result(timeout=START_TIMEOUT_S)
             self.child_pid: int = self._pool.submit(os.getpid).result(timeout=START_TIMEOUT_S)
@@ -52,15 +56,29 @@ class PlanningProcess:
             self.close()
             raise
 
-    def plan_cluster(self, start_W: np.ndarray, start_yaw_rad: float, pois: Sequence[PoiRequest],
-                     home_W: np.ndarray | None, antenna_W: np.ndarray | None = None,
-                     d_comm_m: float | None = None) -> ScpPlan:
+    def plan_cluster(
+        self,
+        start_W: np.ndarray,
+        start_yaw_rad: float,
+        pois: Sequence[PoiRequest],
+        home_W: np.ndarray | None,
+        antenna_W: np.ndarray | None = None,
+        d_comm_m: float | None = None,
+    ) -> ScpPlan:
         """`ScpPlanner.plan_cluster` in the child; waits for it."""
-        return result_of(self._submit(_plan_cluster, (start_W, start_yaw_rad, tuple(pois), home_W, antenna_W, d_comm_m)))
+        return result_of(
+            self._submit(_plan_cluster, (start_W, start_yaw_rad, tuple(pois), home_W, antenna_W, d_comm_m))
+        )
 
-    def plan_onward(self, start_W: np.ndarray, start_yaw_rad: float, pois: Sequence[PoiRequest],
-                    home_W: np.ndarray | None, antenna_W: np.ndarray | None = None,
-                    d_comm_m: float | None = None) -> ScpPlan:
+    def plan_onward(
+        self,
+        start_W: np.ndarray,
+        start_yaw_rad: float,
+        pois: Sequence[PoiRequest],
+        home_W: np.ndarray | None,
+        antenna_W: np.ndarray | None = None,
+        d_comm_m: float | None = None,
+    ) -> ScpPlan:
         """`ScpPlanner.plan_onward` in the child; waits for it."""
         return result_of(self._submit(_plan_onward, (start_W, start_yaw_rad, tuple(pois), home_W, antenna_W, d_comm_m)))
 

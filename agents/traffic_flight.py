@@ -11,6 +11,7 @@ so the others predict it from the plan, even once it is out of comm. Out of comm
 traffic and flies as planned: before setting off on a flight that leaves comm, it waits while
 that flight's stretches out of comm would meet another drone's plan (`wait_for_plan`).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -44,8 +45,16 @@ class _InTheWay(Exception):
 
 
 class TrafficAwareFlight:
-    def __init__(self, ctx: AgentContext, pilot: Pilot, planner: PathPlanner, cruise_m_s: float,
-                 accel_m_s2: float, cfg: DeconflictConfig = DeconflictConfig(), check_period_s: float = 0.25) -> None:
+    def __init__(
+        self,
+        ctx: AgentContext,
+        pilot: Pilot,
+        planner: PathPlanner,
+        cruise_m_s: float,
+        accel_m_s2: float,
+        cfg: DeconflictConfig = DeconflictConfig(),
+        check_period_s: float = 0.25,
+    ) -> None:
         self.ctx = ctx
         self.patience_s = patience_for(ctx.drone_id, ctx.cfg.team, cfg)
         self.pilot = pilot
@@ -61,16 +70,27 @@ class TrafficAwareFlight:
 
     def in_way(self, a: np.ndarray, b: np.ndarray, yield_to_all: bool = False) -> list[TrafficEntry]:
         now = self.ctx.clock.now_s()
-        return blockers(self.ctx.drone_id, a, b, self.ctx.link.traffic(now, self.cfg.max_age_s), now, self.cfg,
-                        yield_to_all)
+        return blockers(
+            self.ctx.drone_id, a, b, self.ctx.link.traffic(now, self.cfg.max_age_s), now, self.cfg, yield_to_all
+        )
 
-    def conflicts_on_plan(self, plan_W: np.ndarray, dt_s: float, radius_m: float,
-                          extra_late_s: float = 0.0, stale: bool = False) -> list[TrafficEntry]:
+    def conflicts_on_plan(
+        self, plan_W: np.ndarray, dt_s: float, radius_m: float, extra_late_s: float = 0.0, stale: bool = False
+    ) -> list[TrafficEntry]:
         """The drones within `radius_m` of us at the same moment along a timed plan (`plan_W[k]` is
         where we will be k * dt_s from now): every one of them, whoever owes the way."""
         now = self.ctx.clock.now_s()
-        return conflicts_in_time(self.ctx.drone_id, plan_W, dt_s, self.ctx.link.traffic(now, self.cfg.max_age_s), now,
-                                 radius_m, self.cfg, extra_late_s, stale)
+        return conflicts_in_time(
+            self.ctx.drone_id,
+            plan_W,
+            dt_s,
+            self.ctx.link.traffic(now, self.cfg.max_age_s),
+            now,
+            radius_m,
+            self.cfg,
+            extra_late_s,
+            stale,
+        )
 
     def set_off(self, legs: list, radius_m: float, on_tick: Callable[[], None] | None = None) -> list[TrafficEntry]:
         """Before flying `legs` from here: `wait_for_plan`, then tell the others the flight, timed
@@ -94,8 +114,9 @@ class TrafficAwareFlight:
         boxes, antenna, reach = s.boxes(), np.asarray(s.antenna_W), COMM_RANGE_USE * s.comm.d_max_m
         return np.array([not link_open(p, antenna, boxes, reach) for p in np.asarray(points_W, float)], bool)
 
-    def wait_for_plan(self, plan: PlannedPath, radius_m: float, on_tick: Callable[[], None] | None = None
-                      ) -> list[TrafficEntry]:
+    def wait_for_plan(
+        self, plan: PlannedPath, radius_m: float, on_tick: Callable[[], None] | None = None
+    ) -> list[TrafficEntry]:
         """Before a flight that leaves comm (out there we hear no traffic): hover where it starts
         while its stretches out of comm would come within `radius_m` of another drone's planned
         flight at the same moment, the others allowed to run up to DEPARTURE_LATE_S later on their
@@ -108,11 +129,19 @@ class TrafficAwareFlight:
             return []
         own = np.where(outside[:, None], pts, np.nan)
         yaw = self.pilot.last.yaw_rad if self.pilot.last is not None else 0.0
-        return self._wait_while(lambda: self.conflicts_on_plan(own, plan.dt_s, radius_m, DEPARTURE_LATE_S, stale=True),
-                                pts[0], yaw, on_tick)
+        return self._wait_while(
+            lambda: self.conflicts_on_plan(own, plan.dt_s, radius_m, DEPARTURE_LATE_S, stale=True), pts[0], yaw, on_tick
+        )
 
-    def fly_path(self, path: list[np.ndarray], yaw_start: float, yaw_end: float,
-                 on_tick: Callable[[], None] | None = None, detour: bool = True, publish: bool = True) -> None:
+    def fly_path(
+        self,
+        path: list[np.ndarray],
+        yaw_start: float,
+        yaw_end: float,
+        on_tick: Callable[[], None] | None = None,
+        detour: bool = True,
+        publish: bool = True,
+    ) -> None:
         """Fly `path` (a list of waypoints), turning from yaw_start to yaw_end over the way; with
         `publish`, tell the others it is our plan (else the caller has told them a longer one)."""
         legs = legs_along(path, yaw_start, yaw_end, self.cruise_m_s, self.accel_m_s2)
@@ -124,8 +153,15 @@ class TrafficAwareFlight:
             if publish:
                 self.clear_plan()
 
-    def _fly_legs(self, path: list[np.ndarray], legs: list[Run], yaw_end: float,
-                  on_tick: Callable[[], None] | None, detour: bool, publish: bool) -> None:
+    def _fly_legs(
+        self,
+        path: list[np.ndarray],
+        legs: list[Run],
+        yaw_end: float,
+        on_tick: Callable[[], None] | None,
+        detour: bool,
+        publish: bool,
+    ) -> None:
         i = 0
         while i < len(legs):
             leg = legs[i]
@@ -157,11 +193,16 @@ class TrafficAwareFlight:
                 here = self.pilot.last.p_W if self.pilot.last is not None else start.p_W
                 yaw_here = self.pilot.last.yaw_rad if self.pilot.last is not None else start.yaw_rad
                 self.pilot.hold_until(here, yaw_here, lambda: self.pilot.settled_at(here, 0.5, 0.2), 5.0, on_tick)
-                legs[i] = Run(np.array([here, leg.end_W]), np.array([yaw_here, leg.sample(leg.duration_s).yaw_rad]),
-                              self.cruise_m_s, self.accel_m_s2)
+                legs[i] = Run(
+                    np.array([here, leg.end_W]),
+                    np.array([yaw_here, leg.sample(leg.duration_s).yaw_rad]),
+                    self.cruise_m_s,
+                    self.accel_m_s2,
+                )
 
-    def fly_run(self, points_W: np.ndarray, yaws_rad: np.ndarray, v_max_m_s: float,
-                on_tick: Callable[[], None] | None = None) -> None:
+    def fly_run(
+        self, points_W: np.ndarray, yaws_rad: np.ndarray, v_max_m_s: float, on_tick: Callable[[], None] | None = None
+    ) -> None:
         """Fly a polyline (a coverage ring) rest to rest at `v_max_m_s`, stopping short for a drone
         we owe the way near the next stretch of it. Once the way is clear it goes on from where it
         stopped; a drone still there after the patience is flown round (a planned path to the first
@@ -177,19 +218,24 @@ class TrafficAwareFlight:
             run = Run(pts, yaws, v_max_m_s, self.accel_m_s2)
             self.publish([run])
             try:
-                self._fly_watching(run, on_tick, watch=True,
-                                   ahead=lambda here: self._stretch_ahead(pts, here, lookahead_m))
+                self._fly_watching(
+                    run, on_tick, watch=True, ahead=lambda here: self._stretch_ahead(pts, here, lookahead_m)
+                )
                 return
             except _InTheWay:
                 here, yaw_here = self.pilot.last.p_W, self.pilot.last.yaw_rad
                 self.pilot.hold_until(here, yaw_here, lambda: self.pilot.settled_at(here, 0.5, 0.2), 5.0, on_tick)
                 k = self._next_index(pts, here)
-                entries = self._wait_while(lambda: self._in_way_along(self._stretch_ahead(pts, here, lookahead_m)),
-                                           here, yaw_here, on_tick)
+                entries = self._wait_while(
+                    lambda: self._in_way_along(self._stretch_ahead(pts, here, lookahead_m)), here, yaw_here, on_tick
+                )
                 if entries:
                     # Rejoin the run at its first point past the last one near a blocker.
-                    near = [i for i in range(k, len(pts)) if any(
-                        np.linalg.norm(pts[i] - np.asarray(e.p_W)) <= 2.0 * self.cfg.radius_m for e in entries)]
+                    near = [
+                        i
+                        for i in range(k, len(pts))
+                        if any(np.linalg.norm(pts[i] - np.asarray(e.p_W)) <= 2.0 * self.cfg.radius_m for e in entries)
+                    ]
                     rejoin = near[-1] + 1 if near else k
                     around = self._path_around(here, pts[rejoin], entries) if rejoin < len(pts) else None
                     if around is not None:
@@ -198,8 +244,7 @@ class TrafficAwareFlight:
                         self.fly_path(around, yaw_here, float(yaws[rejoin]), on_tick, detour=False)
                         pts, yaws = pts[rejoin:], yaws[rejoin:]
                         continue
-                    log.warning("%s still in the way after %.0f s; going on", entries[0].drone_id,
-                                self.patience_s)
+                    log.warning("%s still in the way after %.0f s; going on", entries[0].drone_id, self.patience_s)
                 pts, yaws = np.vstack([here, pts[k:]]), np.concatenate([[yaw_here], yaws[k:]])
 
     @staticmethod
@@ -212,7 +257,7 @@ class TrafficAwareFlight:
 
     def _stretch_ahead(self, pts: np.ndarray, here: np.ndarray, length_m: float) -> list[np.ndarray]:
         out, left = [np.asarray(here, float)], length_m
-        for p in pts[self._next_index(pts, here):]:
+        for p in pts[self._next_index(pts, here) :]:
             left -= float(np.linalg.norm(p - out[-1]))
             out.append(p)
             if left <= 0.0:
@@ -226,8 +271,13 @@ class TrafficAwareFlight:
                 found[e.drone_id] = e
         return list(found.values())
 
-    def _fly_watching(self, leg: Run, on_tick: Callable[[], None] | None, watch: bool,
-                      ahead: Callable[[np.ndarray], list[np.ndarray]] | None = None) -> None:
+    def _fly_watching(
+        self,
+        leg: Run,
+        on_tick: Callable[[], None] | None,
+        watch: bool,
+        ahead: Callable[[np.ndarray], list[np.ndarray]] | None = None,
+    ) -> None:
         """Fly a leg, checking every `check_period_s` the way from here to its end (or along the
         stretch `ahead(here)` gives); raises _InTheWay after ordering a stop short of a blocker."""
         next_check = [self.ctx.clock.now_s() + self.check_period_s]
@@ -261,15 +311,27 @@ class TrafficAwareFlight:
         self.pilot.hover(stop, last.yaw_rad)
         return stop, last.yaw_rad
 
-    def wait_for_way(self, a: np.ndarray, b: np.ndarray, yaw_rad: float,
-                     on_tick: Callable[[], None] | None = None, may_go_first: bool = False) -> list[TrafficEntry]:
+    def wait_for_way(
+        self,
+        a: np.ndarray,
+        b: np.ndarray,
+        yaw_rad: float,
+        on_tick: Callable[[], None] | None = None,
+        may_go_first: bool = False,
+    ) -> list[TrafficEntry]:
         """Hover at a while someone we owe the way is near a -> b; the drones still there after the
         patience (empty if the way cleared). With `may_go_first` (the caller can fly round them),
         the wait ends early once they turn out to be waiting for us and we go first (`goes_first`)."""
         return self._wait_while(lambda: self.in_way(a, b), a, yaw_rad, on_tick, may_go_first)
 
-    def _wait_while(self, blocking: Callable[[], list[TrafficEntry]], at: np.ndarray, yaw_rad: float,
-                    on_tick: Callable[[], None] | None, may_go_first: bool = False) -> list[TrafficEntry]:
+    def _wait_while(
+        self,
+        blocking: Callable[[], list[TrafficEntry]],
+        at: np.ndarray,
+        yaw_rad: float,
+        on_tick: Callable[[], None] | None,
+        may_go_first: bool = False,
+    ) -> list[TrafficEntry]:
         """Hover at `at` while `blocking()` names drones, up to the patience; those still named.
         While it waits, the drone's status names the drones it waits for."""
         self._went_first = False
@@ -299,15 +361,16 @@ class TrafficAwareFlight:
             self._gave_up = (np.asarray(at, float).copy(), self.ctx.clock.now_s())
         return entries
 
-    def _step_aside(self, at: np.ndarray, yaw_rad: float, entries: list[TrafficEntry],
-                    on_tick: Callable[[], None] | None) -> np.ndarray | None:
+    def _step_aside(
+        self, at: np.ndarray, yaw_rad: float, entries: list[TrafficEntry], on_tick: Callable[[], None] | None
+    ) -> np.ndarray | None:
         """Climb (below a drone: descend) twice the keep-away radius, slowly, where that move is
         clear of the structure and ends clear of the drones in the way; where we end up, or None
         (no such move: we stay)."""
         r = self.cfg.radius_m
         others = [np.asarray(e.p_W, float) for e in entries]
         above_all = all(o[2] <= at[2] + 0.5 for o in others)
-        for dz in ((2 * r, -2 * r) if above_all else (-2 * r, 2 * r)):
+        for dz in (2 * r, -2 * r) if above_all else (-2 * r, 2 * r):
             to = np.asarray(at, float) + np.array([0.0, 0.0, dz])
             if to[2] < ASIDE_MIN_ALT_M or any(np.linalg.norm(to - o) < 2 * r for o in others):
                 continue
@@ -323,6 +386,11 @@ class TrafficAwareFlight:
         extra = [OrientedBox.from_size(e.p_W, (size, size, size), 0.0, e.drone_id) for e in entries]
         if any(box.contains(np.asarray(a)) or box.contains(np.asarray(b)) for box in extra):
             return None  # they sit on our start or goal: only waiting helps
-        planner = PathPlanner(self.planner.boxes + extra, self.planner.grid_lo, self.planner.grid_hi,
-                              margin_m=self.planner.margin_m, resolution_m=self.planner.grid.resolution_m)
+        planner = PathPlanner(
+            self.planner.boxes + extra,
+            self.planner.grid_lo,
+            self.planner.grid_hi,
+            margin_m=self.planner.margin_m,
+            resolution_m=self.planner.grid.resolution_m,
+        )
         return planner.plan(a, b)

@@ -4,6 +4,7 @@ A `Run` follows a polyline with one trapezoidal speed profile from rest to rest 
 stops at the polyline's inner vertices, and only gentle corners belong in one run); a `Hold`
 stays at a point. Pure: `sample(t)` returns the setpoint t seconds into the leg.
 """
+
 from __future__ import annotations
 
 import math
@@ -21,9 +22,9 @@ def trapezoid(length_m: float, v_max_m_s: float, a_max_m_s2: float) -> tuple[flo
     """(duration, time spent accelerating, peak speed) of a rest-to-rest move along `length_m`."""
     if length_m <= 0.0:
         return 0.0, 0.0, 0.0
-    if length_m >= v_max_m_s ** 2 / a_max_m_s2:
+    if length_m >= v_max_m_s**2 / a_max_m_s2:
         t_acc = v_max_m_s / a_max_m_s2
-        return 2 * t_acc + (length_m - v_max_m_s ** 2 / a_max_m_s2) / v_max_m_s, t_acc, v_max_m_s
+        return 2 * t_acc + (length_m - v_max_m_s**2 / a_max_m_s2) / v_max_m_s, t_acc, v_max_m_s
     v_peak = math.sqrt(length_m * a_max_m_s2)
     return 2 * v_peak / a_max_m_s2, v_peak / a_max_m_s2, v_peak
 
@@ -75,8 +76,11 @@ class Run:
     def sample(self, t: float) -> Setpoint:
         if self.length_m <= 1e-9:
             frac = 1.0 if self.duration_s <= 0 else min(max(t / self.duration_s, 0.0), 1.0)
-            rate = 0.0 if self.duration_s <= 0 or t >= self.duration_s else \
-                float(self.yaws[-1] - self.yaws[0]) / self.duration_s
+            rate = (
+                0.0
+                if self.duration_s <= 0 or t >= self.duration_s
+                else float(self.yaws[-1] - self.yaws[0]) / self.duration_s
+            )
             yaw = float(self.yaws[0] + frac * (self.yaws[-1] - self.yaws[0]))
             return Setpoint(self.points[0].copy(), np.zeros(3), np.zeros(3), wrap_angle(yaw), rate)
         s, sdot, sddot = _profile(t, self.duration_s, self._t_acc, self._v_peak, self.a_max)
@@ -109,8 +113,16 @@ class Hold:
 class Sampled:
     """A planned trajectory given as time-stamped samples (e.g. the SCP planner's), interpolated."""
 
-    def __init__(self, t_s: np.ndarray, p_W: np.ndarray, v_W: np.ndarray, a_W: np.ndarray, yaw_rad: np.ndarray,
-                 yaw_rate_rad_s: np.ndarray, holds: list[tuple[float, float]] | None = None) -> None:
+    def __init__(
+        self,
+        t_s: np.ndarray,
+        p_W: np.ndarray,
+        v_W: np.ndarray,
+        a_W: np.ndarray,
+        yaw_rad: np.ndarray,
+        yaw_rate_rad_s: np.ndarray,
+        holds: list[tuple[float, float]] | None = None,
+    ) -> None:
         """`holds`: (t_s of the plan, seconds) pauses spliced in: the setpoint stays at that point,
         at rest, for that long (to let the vehicle settle at a capture); later samples move on."""
         self.t = np.asarray(t_s, float) - float(t_s[0])
@@ -148,8 +160,9 @@ class Sampled:
         def lerp(x: np.ndarray):
             return x[k] + f * (x[k + 1] - x[k])
 
-        return Setpoint(lerp(self.p), lerp(self.v), lerp(self.a), wrap_angle(float(lerp(self.yaw))),
-                        float(lerp(self.yaw_rate)))
+        return Setpoint(
+            lerp(self.p), lerp(self.v), lerp(self.a), wrap_angle(float(lerp(self.yaw))), float(lerp(self.yaw_rate))
+        )
 
     def points_ahead(self, t: float, horizon_s: float, step_s: float = 1.0) -> np.ndarray:
         """Positions from t to t + horizon (for checking the way ahead)."""

@@ -8,6 +8,7 @@ setpoints at 20 Hz wall, as an agent would. After a warm-up, utime + stime of ea
 is read from /proc/<pid>/stat over the measuring window; the share is CPU seconds per wall
 second (100 % = one full core). Only processes started here are stopped, by PID.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,8 +41,7 @@ def fly(v: Vehicle, speed: float, stop: threading.Event, centre) -> None:
     while not stop.is_set():
         t = (time.monotonic() - t0) * speed
         c, s = math.cos(w * t), math.sin(w * t)
-        v.set_pva((centre[0] + 3 * c, centre[1] + 3 * s, centre[2]), (-s, c, 0.0),
-                  (-c * w, -s * w, 0.0), yaw_rad=0.0)
+        v.set_pva((centre[0] + 3 * c, centre[1] + 3 * s, centre[2]), (-s, c, 0.0), (-c * w, -s * w, 0.0), yaw_rad=0.0)
         stop.wait(0.05)
 
 
@@ -58,8 +58,13 @@ def main() -> int:
     threads = []
     try:
         for k, (model, speed) in enumerate(runs):
-            ap_ = StandaloneAutopilot(model=model, speed=speed, sysid=k + 1,  # binds a port, reports it
-                                      start=(10.0 * k, 0.0, 0.0), log_level="WARNING").start()
+            ap_ = StandaloneAutopilot(
+                model=model,
+                speed=speed,
+                sysid=k + 1,  # binds a port, reports it
+                start=(10.0 * k, 0.0, 0.0),
+                log_level="WARNING",
+            ).start()
             procs.append(ap_)
             vehicles.append(Vehicle.connect(autopilot_port=ap_.port, timeout_s=10.0))
         for k, v in enumerate(vehicles):
@@ -81,13 +86,16 @@ def main() -> int:
         wall = time.monotonic() - t0
         after = [cpu_seconds(p.pid) for p in procs]
         own = time.process_time() - own0
-        print(f"autopilot CPU share over {wall:.1f} s wall, side by side "
-              f"({len(procs)} autopilots + their MAVSDK clients, {os.cpu_count()} cores):")
+        print(
+            f"autopilot CPU share over {wall:.1f} s wall, side by side "
+            f"({len(procs)} autopilots + their MAVSDK clients, {os.cpu_count()} cores):"
+        )
         for (model, speed), p, b, a in zip(runs, procs, before, after):
-            print(f"  model {model:16s} speed {speed:4g}: {100.0 * (a - b) / wall:5.1f} % of one core"
-                  f" (pid {p.pid})")
-        print(f"  (this process: {len(vehicles)} MAVSDK clients streaming setpoints, "
-              f"{100.0 * own / wall:.1f} % of one core, {100.0 * own / wall / len(vehicles):.1f} % each)")
+            print(f"  model {model:16s} speed {speed:4g}: {100.0 * (a - b) / wall:5.1f} % of one core (pid {p.pid})")
+        print(
+            f"  (this process: {len(vehicles)} MAVSDK clients streaming setpoints, "
+            f"{100.0 * own / wall:.1f} % of one core, {100.0 * own / wall / len(vehicles):.1f} % each)"
+        )
         for v in vehicles:
             mode = v.flight_mode.value
             if mode != "offboard":

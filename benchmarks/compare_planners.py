@@ -19,6 +19,7 @@ the two cores plan, so each second of planning costs `speed` seconds of hovering
 assignment takes about 1 s of compute here: 4 s of hovering at speed 4). A mission of MBS-10
 takes a few minutes of wall time; the default 2 scenarios x 2 planners x 3 runs about 40 minutes.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -37,8 +38,23 @@ PLANNERS = ("scp", "astar")
 def run_mission(scenario: str, pois: str | None, planner: str, speed: float, seed: int, out: Path) -> dict:
     folder = out / f"{scenario}-{pois or 'default'}-{planner}-seed{seed}"
     t0 = time.time()
-    cmd = [sys.executable, "-m", "deploy", "run", "--scenario", scenario, "--planner", planner,
-           "--speed", str(speed), "--seed", str(seed), "--out", str(folder), "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "deploy",
+        "run",
+        "--scenario",
+        scenario,
+        "--planner",
+        planner,
+        "--speed",
+        str(speed),
+        "--seed",
+        str(seed),
+        "--out",
+        str(folder),
+        "--quiet",
+    ]
     if pois:
         cmd += ["--pois", pois]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
@@ -72,6 +88,7 @@ def failure_of(summary: dict) -> str | None:
 def cell_figures(runs: list[dict]) -> dict:
     """Median and (min, max) of score and scoring duration, and the rest of a cell's columns, over
     the runs that have each figure; `failures` lists why each failed run failed."""
+
     def over(key: str) -> tuple[float, float, float] | None:
         vals = [r[key] for r in runs if r.get(key) is not None]
         return (median(vals), *spread(vals)) if vals else None
@@ -79,12 +96,16 @@ def cell_figures(runs: list[dict]) -> dict:
     compute = [c for r in runs for c in r.get("compute_per_assignment_s") or []]
     seps = [r["min_photographer_separation_m"] for r in runs if r.get("min_photographer_separation_m") is not None]
     collisions = [r["collisions"] for r in runs if r.get("collisions") is not None]
-    return {"runs": len(runs),
-            "failures": [why for why in map(failure_of, runs) if why is not None],
-            "score": over("score"), "scoring_s": over("scoring_duration_s"), "mission_s": over("mission_duration_s"),
-            "compute_s": median(compute) if compute else None,
-            "collisions": sum(collisions) if collisions else None,
-            "min_sep_m": min(seps) if seps else None}
+    return {
+        "runs": len(runs),
+        "failures": [why for why in map(failure_of, runs) if why is not None],
+        "score": over("score"),
+        "scoring_s": over("scoring_duration_s"),
+        "mission_s": over("mission_duration_s"),
+        "compute_s": median(compute) if compute else None,
+        "collisions": sum(collisions) if collisions else None,
+        "min_sep_m": min(seps) if seps else None,
+    }
 
 
 def fmt(v, spec: str = ".3f") -> str:
@@ -99,34 +120,46 @@ def ratio_line(scenario: str, cells: dict[str, dict]) -> tuple[str, bool]:
     """The SCP / A* line of a scenario, from the cells' medians; refused (False) when a cell has a
     failed run or lacks a median."""
     a, b = cells["scp"], cells["astar"]
-    failed = [f"{p} {len(c['failures'])}/{c['runs']} failed ({'; '.join(c['failures'])})"
-              for p, c in cells.items() if c["failures"]]
+    failed = [
+        f"{p} {len(c['failures'])}/{c['runs']} failed ({'; '.join(c['failures'])})"
+        for p, c in cells.items()
+        if c["failures"]
+    ]
     if failed:
         return f"{scenario:10s} SCP/A*  no ratio: {', '.join(failed)}", False
     if not (a["scoring_s"] and b["scoring_s"] and b["scoring_s"][0] > 0):
         return f"{scenario:10s} SCP/A*  no ratio: no scoring duration to divide", False
     ratio = a["scoring_s"][0] / b["scoring_s"][0]
-    mratio = a["mission_s"][0] / b["mission_s"][0] if a["mission_s"] and b["mission_s"] and b["mission_s"][0] > 0 else None
-    return (f"{scenario:10s} SCP/A*  score {a['score'][0]:.3f} vs {b['score'][0]:.3f}; scoring duration ratio "
-            f"{ratio:.3f}; mission duration ratio {fmt(mratio)} (medians of {a['runs']} and {b['runs']} runs)"), True
+    mratio = (
+        a["mission_s"][0] / b["mission_s"][0] if a["mission_s"] and b["mission_s"] and b["mission_s"][0] > 0 else None
+    )
+    return (
+        f"{scenario:10s} SCP/A*  score {a['score'][0]:.3f} vs {b['score'][0]:.3f}; scoring duration ratio "
+        f"{ratio:.3f}; mission duration ratio {fmt(mratio)} (medians of {a['runs']} and {b['runs']} runs)"
+    ), True
 
 
 def report(rows: list[tuple[str, dict[str, list[dict]]]], header: str) -> tuple[list[str], int]:
     """The printed table for [(scenario, {planner: [summary per run]})] and the exit code:
     1 when any ratio was refused."""
-    lines = ["", header,
-             f"{'scenario':10s} {'planner':7s} {'runs':>4s} {'failed':>6s} {'score median [min-max]':>24s} "
-             f"{'scoring s median [min-max]':>28s} {'mission s':>9s} {'compute s':>9s} {'collisions':>10s} "
-             f"{'min sep m':>9s}"]
+    lines = [
+        "",
+        header,
+        f"{'scenario':10s} {'planner':7s} {'runs':>4s} {'failed':>6s} {'score median [min-max]':>24s} "
+        f"{'scoring s median [min-max]':>28s} {'mission s':>9s} {'compute s':>9s} {'collisions':>10s} "
+        f"{'min sep m':>9s}",
+    ]
     code = 0
     for scenario, results in rows:
         cells = {p: cell_figures(results[p]) for p in PLANNERS}
         for planner in PLANNERS:
             c = cells[planner]
-            lines.append(f"{scenario:10s} {planner:7s} {c['runs']:4d} {len(c['failures']):6d} "
-                         f"{fmt_spread(c['score'], '.3f'):>24s} {fmt_spread(c['scoring_s'], '.1f'):>28s} "
-                         f"{fmt(c['mission_s'] and c['mission_s'][0], '.1f'):>9s} {fmt(c['compute_s']):>9s} "
-                         f"{fmt(c['collisions'], 'd'):>10s} {fmt(c['min_sep_m'], '.2f'):>9s}")
+            lines.append(
+                f"{scenario:10s} {planner:7s} {c['runs']:4d} {len(c['failures']):6d} "
+                f"{fmt_spread(c['score'], '.3f'):>24s} {fmt_spread(c['scoring_s'], '.1f'):>28s} "
+                f"{fmt(c['mission_s'] and c['mission_s'][0], '.1f'):>9s} {fmt(c['compute_s']):>9s} "
+                f"{fmt(c['collisions'], 'd'):>10s} {fmt(c['min_sep_m'], '.2f'):>9s}"
+            )
         line, ok = ratio_line(scenario, cells)
         lines.append(line)
         code = code if ok else 1
@@ -153,8 +186,11 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"running {scenario} with {planner}, seed {seed} ...", flush=True)
                 results[planner].append(run_mission(scenario, args.pois, planner, args.speed, seed, out))
         rows.append((scenario, results))
-    lines, code = report(rows, f"SCP vs A* stop-and-go, POI set {args.pois or 'default'}, speed x{args.speed:g}, "
-                               f"{args.repeat} run(s) per cell (sim seconds)")
+    lines, code = report(
+        rows,
+        f"SCP vs A* stop-and-go, POI set {args.pois or 'default'}, speed x{args.speed:g}, "
+        f"{args.repeat} run(s) per cell (sim seconds)",
+    )
     print("\n".join(lines))
     return code
 

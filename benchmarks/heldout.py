@@ -9,6 +9,7 @@ smallest half extent, so thin boxes such as power-line wires get shallower POIs)
 uniformly on that face at least `d` from its edges, pushed `d` into the box. So the POI's
 distance to its own box's surface is exactly `d`, through the face it was drawn on.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -29,8 +30,9 @@ class SampledPoi:
     depth_m: float  # [m] distance below that face (= below its box's surface)
 
 
-def sample_box_pois(boxes: Sequence[OrientedBox], n: int, rng: np.random.Generator,
-                    depth_m: tuple[float, float] = DEPTH_M) -> list[SampledPoi]:
+def sample_box_pois(
+    boxes: Sequence[OrientedBox], n: int, rng: np.random.Generator, depth_m: tuple[float, float] = DEPTH_M
+) -> list[SampledPoi]:
     """`n` POIs on the side faces of `boxes` (see the module's docstring). Boxes thinner than
     twice the smallest depth cannot hold one and are skipped; none left is a ValueError."""
     lo_m, hi_m = depth_m

@@ -11,6 +11,7 @@ log(6)/beta. Compute is the wall time of `solve()`, after `initialize()` (JAX co
 apart). Written against OpenSCvx's symbolic API (0.5.x, January 2026); an error from it is
 reported per case, never raised.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -22,9 +23,11 @@ import numpy as np
 from agents.planners.scp import ScpConfig
 from protocol.geometry import rot_z
 
-RECORDED = ("OpenSCvx 0.5.2, 12 nodes (FOH): median 0.59-0.67 s per case, 20-22 iterations, t_f 4.0-8.7 s, "
-            "after 9-15 s of JIT start-up per problem; measured by the project on this machine class in "
-            "December 2026 and recorded in its FACTS.md")
+RECORDED = (
+    "OpenSCvx 0.5.2, 12 nodes (FOH): median 0.59-0.67 s per case, 20-22 iterations, t_f 4.0-8.7 s, "
+    "after 9-15 s of JIT start-up per problem; measured by the project on this machine class in "
+    "December 2026 and recorded in its FACTS.md"
+)
 NODES = 12  # as OpenSCvx was run for the recorded figures
 LSE_BETA = 20.0  # the paper's log-sum-exp sharpness
 R_SB = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])  # body -> camera (FACTS.md)
@@ -38,6 +41,7 @@ def load_openscvx():
         return None, f"{type(exc).__name__}: {exc}"
     try:
         from importlib.metadata import version
+
         return ox, version("openscvx")
     except Exception:
         return ox, "unknown version"
@@ -94,16 +98,28 @@ def solve_case(ox, case: dict, cfg: ScpConfig) -> dict:
         "angular_velocity": ox.linalg.Diag(1.0 / J) @ (torque - ox.spatial.SSM(rates) @ ox.linalg.Diag(J) @ rates),
     }
     t_guess = 2.0 * math.sqrt(float(np.linalg.norm(pv - p0)) / 3.0) + 1.0
-    problem = ox.Problem(dynamics=dynamics, states=states, controls=controls, constraints=constraints, N=NODES,
-                         time=ox.Time(initial=0.0, final=("minimize", t_guess), min=0.0, max=30.0))
+    problem = ox.Problem(
+        dynamics=dynamics,
+        states=states,
+        controls=controls,
+        constraints=constraints,
+        N=NODES,
+        time=ox.Time(initial=0.0, final=("minimize", t_guess), min=0.0, max=30.0),
+    )
     t0 = time.perf_counter()
     problem.initialize()
     init_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     result = problem.solve()
     compute_s = time.perf_counter() - t0
-    return {"name": case["name"], "converged": bool(result.converged), "compute_s": compute_s, "init_s": init_s,
-            "iterations": max(len(getattr(result, "X", [])) - 1, 0), "t_f_s": float(result.t_final)}
+    return {
+        "name": case["name"],
+        "converged": bool(result.converged),
+        "compute_s": compute_s,
+        "init_s": init_s,
+        "iterations": max(len(getattr(result, "X", [])) - 1, 0),
+        "t_f_s": float(result.t_final),
+    }
 
 
 def run_cases(ox, cases: list[dict], cfg: ScpConfig) -> list[dict]:

@@ -8,6 +8,7 @@
 Creates `.venv/` in the repository on first use and installs FlockSight into it (editable, with the
 test extras); reinstalls when pyproject.toml changes. Standard library only.
 """
+
 from __future__ import annotations
 
 import hashlib

@@ -7,6 +7,7 @@
 `run` starts a whole mission on this machine; the single-role forms attach one process to a
 router somewhere else (`--router tcp/HOST:PORT`), e.g. a new photographer joining a mission.
 """
+
 from __future__ import annotations
 
 import sys
@@ -47,8 +48,12 @@ def _run(argv: Sequence[str]) -> int:
     p = OneLineArgumentParser(prog="flocksight run", description="Run a whole mission on this machine.")
     p.add_argument("--scenario", default="mbs", help="bundled name (mbs, powerline, small) or a scenario file")
     p.add_argument("--pois", default=None, help="POI set of the scenario, e.g. 10 or 50")
-    p.add_argument("--planner", choices=PLANNERS, default="scp",
-                   help="photographer trajectory planner: scp (default) or astar (stop-and-go baseline)")
+    p.add_argument(
+        "--planner",
+        choices=PLANNERS,
+        default="scp",
+        help="photographer trajectory planner: scp (default) or astar (stop-and-go baseline)",
+    )
     p.add_argument("--speed", type=positive_float_arg, default=4.0, help="sim seconds per wall second (default 4)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random choice (relay loss)")
     p.add_argument("--out", default="results/latest", help="results folder (default results/latest)")
@@ -71,10 +76,19 @@ def _run(argv: Sequence[str]) -> int:
         if not ids:
             raise ConfigError(f"scenario {scenario.name!r} has no {role}")
         team += ids
-    cfg = MissionConfig(scenario=scenario, poi_set=args.pois, speed=args.speed, seed=args.seed,
-                        out_dir=Path(args.out), team=tuple(team), mission_timeout_s=args.mission_timeout,
-                        wall_timeout_s=args.timeout, log_level=args.log_level, progress=not args.quiet,
-                        planner=args.planner)
+    cfg = MissionConfig(
+        scenario=scenario,
+        poi_set=args.pois,
+        speed=args.speed,
+        seed=args.seed,
+        out_dir=Path(args.out),
+        team=tuple(team),
+        mission_timeout_s=args.mission_timeout,
+        wall_timeout_s=args.timeout,
+        log_level=args.log_level,
+        progress=not args.quiet,
+        planner=args.planner,
+    )
     return run_mission(cfg)
 
 
@@ -99,6 +113,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _scenarios()
         if command in _ROLES:
             import importlib
+
             return importlib.import_module(_ROLES[command]).main(rest)
     except ConfigError as exc:
         print(f"flocksight {command}: error: {exc}", file=sys.stderr)

@@ -9,6 +9,7 @@ ends, or the router, the agents or the mission take longer than their timeouts, 
 it, tears everything down and fails. Every child carries the run id in its environment
 (`protocol.transport.runtime.RUN_ENV`), and so do the processes it starts in turn.
 """
+
 from __future__ import annotations
 
 import json
@@ -69,8 +70,10 @@ class MissionConfig:
         if not self.mission_timeout_s > 0:
             raise ConfigError(f"--mission-timeout: must be > 0, got {self.mission_timeout_s}")
         if not (self.endpoint_timeout_s > 0 and self.agents_ready_timeout_s > 0):
-            raise ConfigError(f"ready timeouts must be > 0, got endpoint {self.endpoint_timeout_s}, "
-                              f"agents {self.agents_ready_timeout_s}")
+            raise ConfigError(
+                f"ready timeouts must be > 0, got endpoint {self.endpoint_timeout_s}, "
+                f"agents {self.agents_ready_timeout_s}"
+            )
 
 
 @dataclass
@@ -95,9 +98,14 @@ class Launcher:
         logs.mkdir(parents=True, exist_ok=True)
         log_file = open(logs / f"{name}.log", "wb")
         env = dict(os.environ, PYTHONUNBUFFERED="1", MAVLINK20="1", **{RUN_ENV: self.run_id})
-        popen = subprocess.Popen([sys.executable, "-m", module, *args], stdin=subprocess.DEVNULL,
-                                 stdout=subprocess.PIPE if capture_stdout else log_file, stderr=log_file,
-                                 env=env, start_new_session=True)
+        popen = subprocess.Popen(
+            [sys.executable, "-m", module, *args],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE if capture_stdout else log_file,
+            stderr=log_file,
+            env=env,
+            start_new_session=True,
+        )
         child = Child(name, popen, log_file)
         self.children.append(child)
         return child
@@ -109,41 +117,89 @@ class Launcher:
         scenario_path = cfg.scenario.path
         common = ["--run", self.run_id, "--log-level", cfg.log_level]
         self.started_wall_s = time.time()
-        router = self._spawn("router", "sim.router", ["--run", self.run_id, "--scenario", scenario_path,
-                                                      "--listen", "tcp/127.0.0.1:0", "--seed", str(cfg.seed),
-                                                      "--loss", str(cfg.relay_loss), "--log-level", cfg.log_level],
-                             capture_stdout=True)
+        router = self._spawn(
+            "router",
+            "sim.router",
+            [
+                "--run",
+                self.run_id,
+                "--scenario",
+                scenario_path,
+                "--listen",
+                "tcp/127.0.0.1:0",
+                "--seed",
+                str(cfg.seed),
+                "--loss",
+                str(cfg.relay_loss),
+                "--log-level",
+                cfg.log_level,
+            ],
+            capture_stdout=True,
+        )
         self.router_endpoint = self._read_ready(router)
         common += ["--router", self.router_endpoint]
         pois = ["--pois", cfg.poi_set] if cfg.poi_set else []
         team = ",".join(cfg.team)
-        self._spawn("gcs", "gcs", common + ["--scenario", scenario_path, "--team", team, "--out", str(cfg.out_dir),
-                                            "--mission-timeout", str(cfg.mission_timeout_s)])
+        self._spawn(
+            "gcs",
+            "gcs",
+            common
+            + [
+                "--scenario",
+                scenario_path,
+                "--team",
+                team,
+                "--out",
+                str(cfg.out_dir),
+                "--mission-timeout",
+                str(cfg.mission_timeout_s),
+            ],
+        )
         # Each autopilot binds a free MAVLink port itself, keeps it and reports it (READY), and its
         # agent sends to it: a port chosen by binding it cannot be taken before the agent comes.
         autopilots = []
         for index, drone_id in enumerate(cfg.team):
             spec = cfg.scenario.drone(drone_id)
             start = ",".join(f"{c:.3f}" for c in spec.start_W)
-            autopilots.append(self._spawn(
-                f"autopilot-{drone_id}", "sim.autopilot.node",
-                common + ["--drone-id", drone_id, "--mavlink-listen", "0", f"--start={start}",
-                          f"--yaw-rad={spec.yaw_rad:.6f}", f"--sysid={index + 1}"], capture_stdout=True))
+            autopilots.append(
+                self._spawn(
+                    f"autopilot-{drone_id}",
+                    "sim.autopilot.node",
+                    common
+                    + [
+                        "--drone-id",
+                        drone_id,
+                        "--mavlink-listen",
+                        "0",
+                        f"--start={start}",
+                        f"--yaw-rad={spec.yaw_rad:.6f}",
+                        f"--sysid={index + 1}",
+                    ],
+                    capture_stdout=True,
+                )
+            )
         for drone_id, autopilot in zip(cfg.team, autopilots):
             try:
                 port = udp_endpoint_port(self._read_ready(autopilot))
             except ValueError as exc:
                 raise LaunchError(f"{autopilot.name}: {exc}") from None
             planner = ["--planner", cfg.planner] if role_of(drone_id) == "photographer" else []
-            self._spawn(drone_id, f"agents.{role_of(drone_id)}",
-                        common + ["--id", drone_id, "--autopilot-port", str(port), "--scenario", scenario_path,
-                                  "--team", team] + planner)
+            self._spawn(
+                drone_id,
+                f"agents.{role_of(drone_id)}",
+                common
+                + ["--id", drone_id, "--autopilot-port", str(port), "--scenario", scenario_path, "--team", team]
+                + planner,
+            )
         # The clock starts with the world: only once every agent has prepared (e.g. compiled its
         # planner), so no drone spends mission time getting ready.
         if not self._wait_until_ready(stop):
             return
-        self._spawn("world", "sim.world", common + ["--scenario", scenario_path, "--speed", str(cfg.speed),
-                                                    "--out", str(cfg.out_dir)] + pois)
+        self._spawn(
+            "world",
+            "sim.world",
+            common + ["--scenario", scenario_path, "--speed", str(cfg.speed), "--out", str(cfg.out_dir)] + pois,
+        )
 
     def _wait_until_ready(self, stop: threading.Event) -> bool:
         """Wait for every agent's AgentReady; False if stopped first. The wall timeout counts too."""
@@ -160,8 +216,10 @@ class Launcher:
                 self._check_children()
                 self._check_wall_time(f"; {', '.join(sorted(waiting))} still preparing")
                 if time.time() - t0 > timeout_s:
-                    raise LaunchError(f"{', '.join(sorted(waiting))} not ready after {timeout_s:g} s "
-                                      f"(logs: {self.cfg.out_dir / 'logs'})")
+                    raise LaunchError(
+                        f"{', '.join(sorted(waiting))} not ready after {timeout_s:g} s "
+                        f"(logs: {self.cfg.out_dir / 'logs'})"
+                    )
                 time.sleep(0.1)
         if self.cfg.progress:
             print(f"  every agent ready after {time.time() - t0:.1f} s; starting the clock", flush=True)
@@ -184,8 +242,9 @@ class Launcher:
         t.join(self.cfg.endpoint_timeout_s)
         log_path = self.cfg.out_dir / "logs" / f"{child.name}.log"
         if not result:
-            raise LaunchError(f"{child.name} did not report its endpoint within {self.cfg.endpoint_timeout_s:g} s "
-                              f"(log: {log_path})")
+            raise LaunchError(
+                f"{child.name} did not report its endpoint within {self.cfg.endpoint_timeout_s:g} s (log: {log_path})"
+            )
         if not result[0].startswith("READY "):
             raise LaunchError(f"{child.name} did not start (see {log_path})")
         return result[0].split(" ", 1)[1]
@@ -194,8 +253,10 @@ class Launcher:
         for child in self.children:
             code = child.popen.poll()
             if code is not None and not child.expected_exit:
-                raise LaunchError(f"{child.name} exited with code {code} before the mission ended "
-                                  f"(log: {self.cfg.out_dir / 'logs' / (child.name + '.log')})")
+                raise LaunchError(
+                    f"{child.name} exited with code {code} before the mission ended "
+                    f"(log: {self.cfg.out_dir / 'logs' / (child.name + '.log')})"
+                )
 
     def watch(self, stop: threading.Event) -> MissionStatus | None:
         """Follow the GCS's status until the mission ends; raise LaunchError if a child dies."""
@@ -211,9 +272,12 @@ class Launcher:
                 now = time.time()
                 if cfg.progress and st is not None and now >= next_print:
                     next_print = now + 5.0
-                    print(f"  t={st.t_s:7.1f}s  {st.state:8s} detected {st.pois_detected:3d}  credited "
-                          f"{st.pois_credited:3d}  active assignments {st.assignments_active}  in comm "
-                          f"{len(st.drones_in_comm)}", flush=True)
+                    print(
+                        f"  t={st.t_s:7.1f}s  {st.state:8s} detected {st.pois_detected:3d}  credited "
+                        f"{st.pois_credited:3d}  active assignments {st.assignments_active}  in comm "
+                        f"{len(st.drones_in_comm)}",
+                        flush=True,
+                    )
                 if st is not None and st.state == "ended":
                     return st
                 self._check_wall_time()
@@ -268,8 +332,9 @@ def read_world_report(path: Path) -> tuple[dict | None, str]:
     return report, ""
 
 
-def summarize(cfg: MissionConfig, run_id: str, exit_codes: dict[str, int | None], wall_s: float,
-              error: str = "") -> dict:
+def summarize(
+    cfg: MissionConfig, run_id: str, exit_codes: dict[str, int | None], wall_s: float, error: str = ""
+) -> dict:
     """summary.json from the GCS ledger (what was delivered) and the world report (what happened).
 
     Without a usable world report nothing is known of collisions and separation: those figures are
@@ -285,11 +350,20 @@ def summarize(cfg: MissionConfig, run_id: str, exit_codes: dict[str, int | None]
     pois = []
     for i, p in enumerate(truth):
         rec = credited.get(poi_id(i), {})
-        pois.append({"id": poi_id(i), "position": list(p), "best_q": rec.get("best_q", 0.0),
-                     "credited_at": rec.get("credited_s")})
+        pois.append(
+            {
+                "id": poi_id(i),
+                "position": list(p),
+                "best_q": rec.get("best_q", 0.0),
+                "credited_at": rec.get("credited_s"),
+            }
+        )
     quality = sum(p["best_q"] for p in pois)
-    first_det, first_to, last_ret = (ledger.get("first_detection_s"), ledger.get("first_takeoff_s"),
-                                     ledger.get("last_return_s"))
+    first_det, first_to, last_ret = (
+        ledger.get("first_detection_s"),
+        ledger.get("first_takeoff_s"),
+        ledger.get("last_return_s"),
+    )
     last_photo = ledger.get("last_photographer_return_s")
     assignments = ledger.get("assignments", [])
     series = world.get("separation_series", [])
@@ -297,10 +371,13 @@ def summarize(cfg: MissionConfig, run_id: str, exit_codes: dict[str, int | None]
     per_drone = {}
     for drone in cfg.team:
         rec = ledger.get("drones", {}).get(drone, {})
-        per_drone[drone] = {"work_s": rec.get("work_s", {}), "assignments": rec.get("assignments", 0),
-                            "distance_m": world.get("distance_m", {}).get(drone),
-                            "takeoff_s": world.get("takeoff_s", {}).get(drone),
-                            "landing_s": world.get("landing_s", {}).get(drone)}
+        per_drone[drone] = {
+            "work_s": rec.get("work_s", {}),
+            "assignments": rec.get("assignments", 0),
+            "distance_m": world.get("distance_m", {}).get(drone),
+            "takeoff_s": world.get("takeoff_s", {}).get(drone),
+            "landing_s": world.get("landing_s", {}).get(drone),
+        }
     return {
         "run": run_id,
         "scenario": cfg.scenario.name,
@@ -344,26 +421,40 @@ def print_summary(summary: dict) -> None:
     print(f"  scoring duration    {fmt(summary['scoring_duration_s'], ' s')}")
     print(f"  mission duration    {fmt(summary['mission_duration_s'], ' s')}")
     print(f"  collisions          {'unknown' if summary['collisions'] is None else summary['collisions']}")
-    print(f"  min separation      {fmt(summary['min_separation_m'], ' m')} (photographers "
-          f"{fmt(summary['min_photographer_separation_m'], ' m')})")
+    print(
+        f"  min separation      {fmt(summary['min_separation_m'], ' m')} (photographers "
+        f"{fmt(summary['min_photographer_separation_m'], ' m')})"
+    )
     compute = summary["compute_per_assignment_s"]
-    print(f"  assignments         {summary['assignments']} ({summary['assignments_failed']} failed), planner "
-          f"{summary['planner']}, compute per assignment "
-          f"{'n/a' if not compute else f'median {median(compute):.3f} s'}")
+    print(
+        f"  assignments         {summary['assignments']} ({summary['assignments_failed']} failed), planner "
+        f"{summary['planner']}, compute per assignment "
+        f"{'n/a' if not compute else f'median {median(compute):.3f} s'}"
+    )
     print(f"  ended because       {summary['end_reason'] or 'n/a'}")
     if summary["error"]:
         print(f"  error               {summary['error']}")
     bad = {k: v for k, v in summary["exit_codes"].items() if v not in (0, None)}
-    print(f"  processes           {len(summary['exit_codes'])} started, "
-          f"{'all exited cleanly' if not bad else 'non-zero exits: ' + ', '.join(f'{k}={v}' for k, v in bad.items())}")
+    print(
+        f"  processes           {len(summary['exit_codes'])} started, "
+        f"{'all exited cleanly' if not bad else 'non-zero exits: ' + ', '.join(f'{k}={v}' for k, v in bad.items())}"
+    )
     print(f"  wall time           {summary['wall_time_s']} s")
 
 
 def run_mission(cfg: MissionConfig) -> int:
     """Run one mission end to end; writes summary.json and prints the summary. Returns an exit code."""
     cfg.out_dir.mkdir(parents=True, exist_ok=True)
-    for stale in ("gcs_ledger.json", "world_report.json", "recording.jsonl", "events.jsonl", "summary.json",
-                  "score.png", "utilization.png", "separation.png"):
+    for stale in (
+        "gcs_ledger.json",
+        "world_report.json",
+        "recording.jsonl",
+        "events.jsonl",
+        "summary.json",
+        "score.png",
+        "utilization.png",
+        "separation.png",
+    ):
         (cfg.out_dir / stale).unlink(missing_ok=True)
     launcher = Launcher(cfg)
     stop = threading.Event()
@@ -372,8 +463,11 @@ def run_mission(cfg: MissionConfig) -> int:
     error = ""
     t0 = time.time()
     try:
-        print(f"FlockSight run {launcher.run_id}: {cfg.scenario.name}, team {', '.join(cfg.team)}, speed x{cfg.speed:g}, "
-              f"results in {cfg.out_dir}", flush=True)
+        print(
+            f"FlockSight run {launcher.run_id}: {cfg.scenario.name}, team {', '.join(cfg.team)}, speed x{cfg.speed:g}, "
+            f"results in {cfg.out_dir}",
+            flush=True,
+        )
         launcher.start(stop)
         final = launcher.watch(stop)
         if stop.is_set():
@@ -389,9 +483,13 @@ def run_mission(cfg: MissionConfig) -> int:
     summary = summarize(cfg, launcher.run_id, codes, time.time() - t0, error)
     write_json_atomic(cfg.out_dir / "summary.json", summary)
     try:
-        write_plots(cfg.out_dir, read_json(cfg.out_dir / "gcs_ledger.json"),
-                    read_json(cfg.out_dir / "world_report.json"), summary["pois_total"],
-                    f"{cfg.scenario.name}-{summary['poi_set']} {cfg.planner}")
+        write_plots(
+            cfg.out_dir,
+            read_json(cfg.out_dir / "gcs_ledger.json"),
+            read_json(cfg.out_dir / "world_report.json"),
+            summary["pois_total"],
+            f"{cfg.scenario.name}-{summary['poi_set']} {cfg.planner}",
+        )
     except Exception as exc:  # plots are a convenience: a failure must not cost the summary
         print(f"flocksight run: warning: plots not written: {exc}", file=sys.stderr)
     print_summary(summary)

@@ -4,6 +4,7 @@
 - utilization.png: per drone, the time spent in each reported phase
 - separation.png: minimum and mean distance between airborne drones over time
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -13,8 +14,12 @@ import matplotlib
 matplotlib.use("Agg")  # files only: no display on CI or over ssh
 import matplotlib.pyplot as plt  # noqa: E402
 
-_PHASE_COLOURS = {"exploring": "tab:green", "to_cluster": "tab:blue", "in_cluster": "tab:orange",
-                  "returning": "tab:purple"}
+_PHASE_COLOURS = {
+    "exploring": "tab:green",
+    "to_cluster": "tab:blue",
+    "in_cluster": "tab:orange",
+    "returning": "tab:purple",
+}
 
 
 def score_over_time(ledger: dict, pois_total: int) -> tuple[list[float], list[float]]:

@@ -5,6 +5,7 @@ middle values for an even count (the upper middle value alone flatters or hurts 
 a whole run). No values is an error, not a number: the caller says what "none" means (n/a,
 "failed"), so an empty list can never pass for a measurement.
 """
+
 from __future__ import annotations
 
 import math

@@ -7,6 +7,7 @@ worked on at once are merged where the size limit allows (`merge_neighbours`). T
 order is an open-path travelling-salesman tour from the photographer's position: exact by
 enumeration for small clusters, nearest neighbour plus 2-opt beyond that.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -17,8 +18,9 @@ import numpy as np
 _EXACT_TSP_MAX = 7
 
 
-def compact_clusters(ids: Sequence[str], points: np.ndarray, ages: Sequence[float], max_size: int,
-                     rounds: int = 10) -> list[list[str]]:
+def compact_clusters(
+    ids: Sequence[str], points: np.ndarray, ages: Sequence[float], max_size: int, rounds: int = 10
+) -> list[list[str]]:
     """Partition `ids` (positions `points`, (n, 3)) into the fewest clusters of at most `max_size`,
     kept compact: capacitated k-means from farthest-point seeds (the oldest POI seeds first).
 
@@ -91,7 +93,7 @@ def open_tsp_order(start: np.ndarray, points: np.ndarray) -> list[int]:
         best = path_length(start, points, order)
         for i in range(n - 1):
             for j in range(i + 1, n):
-                cand = order[:i] + order[i:j + 1][::-1] + order[j + 1:]
+                cand = order[:i] + order[i : j + 1][::-1] + order[j + 1 :]
                 length = path_length(start, points, cand)
                 if length < best - 1e-9:
                     order, best, improved = cand, length, True
@@ -109,11 +111,9 @@ def centroid(points: np.ndarray) -> np.ndarray:
     return np.mean(np.asarray(points, float), axis=0) if len(points) else np.zeros(3)
 
 
-
-
-
-def merge_neighbours(clusters: list[list[str]], positions: dict[str, np.ndarray], radius_m: float,
-                     max_size: int) -> list[list[str]]:
+def merge_neighbours(
+    clusters: list[list[str]], positions: dict[str, np.ndarray], radius_m: float, max_size: int
+) -> list[list[str]]:
     """Merge clusters that come within `radius_m` of each other (two photographers may not work
     that close together, so the second would only wait for the first) while the merged cluster
     has at most `max_size` POIs; nearest pairs first. Order kept: a merged cluster takes the
@@ -124,8 +124,12 @@ def merge_neighbours(clusters: list[list[str]], positions: dict[str, np.ndarray]
         return min(float(np.linalg.norm(np.asarray(positions[i]) - np.asarray(positions[j]))) for i in a for j in b)
 
     while True:
-        pairs = [(gap(out[i], out[j]), i, j) for i in range(len(out)) for j in range(i + 1, len(out))
-                 if len(out[i]) + len(out[j]) <= max_size]
+        pairs = [
+            (gap(out[i], out[j]), i, j)
+            for i in range(len(out))
+            for j in range(i + 1, len(out))
+            if len(out[i]) + len(out[j]) <= max_size
+        ]
         pairs = [p for p in pairs if p[0] < radius_m]
         if not pairs:
             return out

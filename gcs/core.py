@@ -21,6 +21,7 @@ node (gcs/node.py) does the bus, the outbox and the ledger file. Rules, per the 
   or at `mission_timeout_s`; then every drone is told to land, and the mission has ended once
   all of them report landed (or `land_grace_s` passes).
 """
+
 from __future__ import annotations
 
 import math
@@ -55,7 +56,9 @@ from protocol.scenario import role_of
 @dataclass(frozen=True, slots=True)
 class GcsConfig:
     cluster_size: int = 3  # [-] N_C: POIs per cluster (and the pending count that triggers one)
-    max_cluster_size: int = BATCH_CLUSTER_POIS  # [-] a batch shared among the photographers may fill clusters up to this
+    max_cluster_size: int = (
+        BATCH_CLUSTER_POIS  # [-] a batch shared among the photographers may fill clusters up to this
+    )
     comm_timeout_s: float = 3.0  # [s] a drone unheard for this long is out of comm
     ack_timeout_s: float = 60.0  # [s] an assignment not acknowledged by then is failed
     assignment_timeout_s: float = 600.0  # [s] no progress report for this long fails it
@@ -75,8 +78,16 @@ class GcsConfig:
             raise ConfigError(f"gcs.max_cluster_size: must be in [cluster_size, 64], got {self.max_cluster_size}")
         if not 0 <= self.batch_settle_s <= self.batch_settle_max_s:
             raise ConfigError("gcs.batch_settle_s: must be in [0, batch_settle_max_s]")
-        for name in ("comm_timeout_s", "ack_timeout_s", "assignment_timeout_s", "photo_wait_s",
-                     "mission_timeout_s", "land_grace_s", "exclusion_radius_m", "max_wait_s"):
+        for name in (
+            "comm_timeout_s",
+            "ack_timeout_s",
+            "assignment_timeout_s",
+            "photo_wait_s",
+            "mission_timeout_s",
+            "land_grace_s",
+            "exclusion_radius_m",
+            "max_wait_s",
+        ):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"gcs.{name}: must be > 0, got {getattr(self, name)}")
         if self.max_attempts < 1:
@@ -173,8 +184,9 @@ class GcsCore:
     def on_detections(self, msg: PoiDetections, now_s: float) -> list[Outgoing]:
         for poi in msg.pois:
             if self._register(poi, msg.drone_id, now_s):
-                self._event(now_s, "poi_detected", poi_id=poi.poi_id, drone_id=msg.drone_id,
-                            t_detected_s=poi.t_detected_s)
+                self._event(
+                    now_s, "poi_detected", poi_id=poi.poi_id, drone_id=msg.drone_id, t_detected_s=poi.t_detected_s
+                )
         if self.state == "waiting" and self.pois:
             self.state = "running"
         return [self._ack(msg.drone_id, "detections", msg.report_id, now_s)]
@@ -185,8 +197,14 @@ class GcsCore:
         if entry not in drone.phases:  # a re-sent report is acknowledged again but counted once
             drone.phases.append(entry)
             drone.phases.sort()
-            self._event(now_s, "phase", drone_id=msg.drone_id, phase=msg.phase, assignment_id=msg.assignment_id,
-                        t_phase_s=msg.t_s)
+            self._event(
+                now_s,
+                "phase",
+                drone_id=msg.drone_id,
+                phase=msg.phase,
+                assignment_id=msg.assignment_id,
+                t_phase_s=msg.t_s,
+            )
         if role_of(msg.drone_id) == "explorer" and msg.phase == "completed" and drone.returned_s is None:
             drone.returned_s = msg.t_s
         if msg.phase == "takeoff":
@@ -212,15 +230,17 @@ class GcsCore:
             rec = self.pois.get(shown.poi_id)
             if rec is None:  # photographed before any explorer reported it: it counts, though its
                 # side is unknown until a report comes, so it cannot be sent out before that
-                rec = self.pois[shown.poi_id] = PoiRecord(shown.poi_id, msg.p_W, (0.0, 0.0, 1.0), msg.t_s,
-                                                          msg.drone_id, state="photographed", reported=False)
+                rec = self.pois[shown.poi_id] = PoiRecord(
+                    shown.poi_id, msg.p_W, (0.0, 0.0, 1.0), msg.t_s, msg.drone_id, state="photographed", reported=False
+                )
             if msg.photo_id not in rec.photos:
                 rec.photos.append(msg.photo_id)
             if shown.q > rec.best_q:
                 rec.best_q = shown.q
                 rec.history.append((now_s, shown.q))
-                self._event(now_s, "credited", poi_id=shown.poi_id, q=shown.q, photo_id=msg.photo_id,
-                            drone_id=msg.drone_id)
+                self._event(
+                    now_s, "credited", poi_id=shown.poi_id, q=shown.q, photo_id=msg.photo_id, drone_id=msg.drone_id
+                )
             if rec.credited_s is None:
                 rec.credited_s = now_s
             if rec.best_q >= GOOD_PHOTO_Q:
@@ -261,8 +281,13 @@ class GcsCore:
         return out
 
     def _assign(self, now_s: float) -> list[Outgoing]:
-        busy = [np.asarray(self.pois[pid].p_W) for a in self.assignments.values() if a.state in ("sent", "active")
-                for pid in a.poi_ids if pid in self.pois]
+        busy = [
+            np.asarray(self.pois[pid].p_W)
+            for a in self.assignments.values()
+            if a.state in ("sent", "active")
+            for pid in a.poi_ids
+            if pid in self.pois
+        ]
         # A POI next to one another photographer works on waits its turn alone: clustered with the
         # others it would hold them back too.
         pending = [p for p in self.pois.values() if p.state == "pending" and not self._too_close([p], busy)]
@@ -281,15 +306,26 @@ class GcsCore:
         first_s = min(p.registered_s for p in pending)
         if now_s - newest_s < self.cfg.batch_settle_s and now_s - first_s < self.cfg.batch_settle_max_s:
             return []
-        free = {d: np.asarray(r.status.p_W) for d, r in self.drones.items()
-                if r.status is not None and self._available(r, now_s)}  # available implies a status
+        free = {
+            d: np.asarray(r.status.p_W)
+            for d, r in self.drones.items()
+            if r.status is not None and self._available(r, now_s)
+        }  # available implies a status
         if not free:
             return []
         points = np.array([p.p_W for p in pending])
-        clusters = compact_clusters([p.poi_id for p in pending], points, [p.detected_s for p in pending],
-                                   self._batch_cluster_size(len(pending), now_s))
-        clusters = merge_neighbours(clusters, {p.poi_id: np.asarray(p.p_W) for p in pending},
-                                    self.cfg.exclusion_radius_m, self.cfg.max_cluster_size)
+        clusters = compact_clusters(
+            [p.poi_id for p in pending],
+            points,
+            [p.detected_s for p in pending],
+            self._batch_cluster_size(len(pending), now_s),
+        )
+        clusters = merge_neighbours(
+            clusters,
+            {p.poi_id: np.asarray(p.p_W) for p in pending},
+            self.cfg.exclusion_radius_m,
+            self.cfg.max_cluster_size,
+        )
         out = []
         # Once enough are pending, every cluster of the batch goes out (a partial one too) while
         # photographers are free: an idle photographer is the costliest thing in the mission.
@@ -326,13 +362,19 @@ class GcsCore:
         aid = f"a{self._seq:04d}-{drone_id}"
         for m in members:
             m.state, m.attempts = "assigned", m.attempts + 1
-        self.assignments[aid] = AssignmentRecord(aid, drone_id, [m.poi_id for m in members], now_s,
-                                                 last_progress_s=now_s)
+        self.assignments[aid] = AssignmentRecord(
+            aid, drone_id, [m.poi_id for m in members], now_s, last_progress_s=now_s
+        )
         self._event(now_s, "assigned", assignment_id=aid, drone_id=drone_id, pois=[m.poi_id for m in members])
-        msg = Assignment(t_s=now_s, assignment_id=aid, drone_id=drone_id,
-                         pois=tuple(AssignedPoi(m.poi_id, m.p_W, m.n_W) for m in members),
-                         home_W=self.site.homes_W.get(drone_id, self.site.antenna_W),
-                         return_radius_m=self.site.d_comm_m, antenna_W=self.site.antenna_W)
+        msg = Assignment(
+            t_s=now_s,
+            assignment_id=aid,
+            drone_id=drone_id,
+            pois=tuple(AssignedPoi(m.poi_id, m.p_W, m.n_W) for m in members),
+            home_W=self.site.homes_W.get(drone_id, self.site.antenna_W),
+            return_radius_m=self.site.d_comm_m,
+            antenna_W=self.site.antenna_W,
+        )
         return Outgoing(drone_id, keys.ASSIGNMENT, msg, ("assignment", aid))
 
     def _expire(self, now_s: float) -> None:
@@ -345,8 +387,11 @@ class GcsCore:
                 rec.state, rec.ended_s, rec.detail = "failed", now_s, "no progress"
                 self._event(now_s, "assignment_failed", assignment_id=rec.assignment_id, reason=rec.detail)
                 self._release(rec, keep_captured=True)
-            elif rec.state == "completed" and rec.ended_s is not None and \
-                    now_s - max(rec.ended_s, rec.last_progress_s) > self.cfg.photo_wait_s:
+            elif (
+                rec.state == "completed"
+                and rec.ended_s is not None
+                and now_s - max(rec.ended_s, rec.last_progress_s) > self.cfg.photo_wait_s
+            ):
                 self._release(rec, keep_captured=False)  # captured photos never arrived
 
     def _release(self, rec: AssignmentRecord, keep_captured: bool) -> None:
@@ -364,16 +409,14 @@ class GcsCore:
             return False
         if rec.status is None or rec.status.activity != "idle":
             return False
-        return not any(a.drone_id == rec.drone_id and a.state in ("sent", "active")
-                       for a in self.assignments.values())
+        return not any(a.drone_id == rec.drone_id and a.state in ("sent", "active") for a in self.assignments.values())
 
     def in_comm(self, rec: DroneRecord, now_s: float) -> bool:
         return now_s - rec.heard_s <= self.cfg.comm_timeout_s
 
     def exploration_done(self) -> bool:
         explorers = [r for r in self.drones.values() if role_of(r.drone_id) == "explorer"]
-        return all(r.status is not None and r.status.coverage_done and r.status.outbox_pending == 0
-                   for r in explorers)
+        return all(r.status is not None and r.status.coverage_done and r.status.outbox_pending == 0 for r in explorers)
 
     def _end_reason(self, now_s: float) -> str:
         if now_s >= self.cfg.mission_timeout_s:
@@ -381,13 +424,18 @@ class GcsCore:
         if not self.exploration_done():
             return ""
         busy = any(p.state in ("pending", "assigned") for p in self.pois.values())
-        photographers_idle = all(r.status is not None and r.status.activity in ("idle", "landed")
-                                 for r in self.drones.values() if role_of(r.drone_id) == "photographer")
+        photographers_idle = all(
+            r.status is not None and r.status.activity in ("idle", "landed")
+            for r in self.drones.values()
+            if role_of(r.drone_id) == "photographer"
+        )
         if busy or not photographers_idle:
             return ""
-        return "every detected POI is credited" if all(p.state in ("credited", "photographed")
-                                                       for p in self.pois.values()) \
+        return (
+            "every detected POI is credited"
+            if all(p.state in ("credited", "photographed") for p in self.pois.values())
             else "every detected POI is credited or given up"
+        )
 
     # ---- outputs ------------------------------------------------------------------------------
     def _ack(self, drone_id: str, kind: str, msg_id: str, now_s: float) -> Outgoing:
@@ -395,21 +443,32 @@ class GcsCore:
 
     def _command(self, drone_id: str, command: str, now_s: float) -> Outgoing:
         cid = f"c-{drone_id}/{command}"
-        return Outgoing(drone_id, keys.COMMAND, Command(t_s=now_s, drone_id=drone_id, command_id=cid,
-                                                        command=command), ("command", cid))
+        return Outgoing(
+            drone_id,
+            keys.COMMAND,
+            Command(t_s=now_s, drone_id=drone_id, command_id=cid, command=command),
+            ("command", cid),
+        )
 
     def traffic(self, now_s: float) -> list[Outgoing]:
         """For every drone in comm, where the other drones it might meet were last heard, and the
         flights they had planned: also for drones out of comm now, whose plans still say where
         they will be."""
-        heard = {d: r for d, r in self.drones.items() if r.status is not None and r.status.in_air
-                 and self.in_comm(r, now_s)}
-        known = {d: r.status for d, r in self.drones.items() if r.status is not None and r.status.in_air
-                 and (d in heard or r.status.plan.points_W)}
+        heard = {
+            d: r for d, r in self.drones.items() if r.status is not None and r.status.in_air and self.in_comm(r, now_s)
+        }
+        known = {
+            d: r.status
+            for d, r in self.drones.items()
+            if r.status is not None and r.status.in_air and (d in heard or r.status.plan.points_W)
+        }
         out = []
         for d in heard:
-            others = tuple(TrafficEntry(o, s.p_W, s.v_W, s.t_s, s.plan, s.giving_way_to)
-                           for o, s in sorted(known.items()) if o != d)
+            others = tuple(
+                TrafficEntry(o, s.p_W, s.v_W, s.t_s, s.plan, s.giving_way_to)
+                for o, s in sorted(known.items())
+                if o != d
+            )
             out.append(Outgoing(d, keys.TRAFFIC, Traffic(t_s=now_s, drone_id=d, others=others)))
         return out
 
@@ -419,17 +478,24 @@ class GcsCore:
     def status(self, now_s: float) -> MissionStatus:
         in_comm = tuple(sorted(d for d, r in self.drones.items() if self.in_comm(r, now_s)))
         return MissionStatus(
-            t_s=now_s, state=self.state, pois_detected=len(self.pois),
+            t_s=now_s,
+            state=self.state,
+            pois_detected=len(self.pois),
             pois_credited=sum(1 for p in self.pois.values() if p.best_q > 0.0),
             quality_sum=self.quality_sum(),
             assignments_active=sum(1 for a in self.assignments.values() if a.state in ("sent", "active")),
-            drones_in_comm=in_comm, detail=self.end_reason)
+            drones_in_comm=in_comm,
+            detail=self.end_reason,
+        )
 
     def ledger(self) -> dict:
         """Everything the GCS knows, for the results folder."""
         first_detection = min((p.detected_s for p in self.pois.values()), default=None)
-        takeoffs = [t for r in self.drones.values()
-                    if (t := r.takeoff_s if r.takeoff_s is not None else r.first_in_air_s) is not None]
+        takeoffs = [
+            t
+            for r in self.drones.values()
+            if (t := r.takeoff_s if r.takeoff_s is not None else r.first_in_air_s) is not None
+        ]
         # Photographers return home at the end of each assignment (the paper's phase 3); the score
         # is final at their last return. Explorers return after their coverage.
         photo_returns = [a.phases["completed"] for a in self.assignments.values() if "completed" in a.phases]
@@ -443,21 +509,48 @@ class GcsCore:
             "last_return_s": max(returns, default=None),
             "last_photographer_return_s": max(photo_returns, default=None),
             "quality_sum": self.quality_sum(),
-            "pois": [{"poi_id": p.poi_id, "p_W": list(p.p_W), "n_W": list(p.n_W), "state": p.state,
-                      "detected_s": p.detected_s, "reported_by": p.reported_by, "attempts": p.attempts,
-                      "best_q": p.best_q, "credited_s": p.credited_s, "photos": p.photos,
-                      "history": p.history}
-                     for p in sorted(self.pois.values(), key=lambda p: p.poi_id)],
-            "assignments": [{"assignment_id": a.assignment_id, "drone_id": a.drone_id, "pois": a.poi_ids,
-                             "state": a.state, "created_s": a.created_s, "acked_s": a.acked_s,
-                             "phases": a.phases, "captured": a.captured, "compute_s": a.compute_s,
-                             "ended_s": a.ended_s, "detail": a.detail}
-                            for a in self.assignments.values()],
-            "drones": {d: {"first_in_air_s": r.first_in_air_s, "returned_s": r.returned_s,
-                           "last_activity": r.status.activity if r.status else None,
-                           "work_s": self.work_by_phase(d, self.ended_s),
-                           "assignments": sum(1 for a in self.assignments.values() if a.drone_id == d)}
-                       for d, r in sorted(self.drones.items())},
+            "pois": [
+                {
+                    "poi_id": p.poi_id,
+                    "p_W": list(p.p_W),
+                    "n_W": list(p.n_W),
+                    "state": p.state,
+                    "detected_s": p.detected_s,
+                    "reported_by": p.reported_by,
+                    "attempts": p.attempts,
+                    "best_q": p.best_q,
+                    "credited_s": p.credited_s,
+                    "photos": p.photos,
+                    "history": p.history,
+                }
+                for p in sorted(self.pois.values(), key=lambda p: p.poi_id)
+            ],
+            "assignments": [
+                {
+                    "assignment_id": a.assignment_id,
+                    "drone_id": a.drone_id,
+                    "pois": a.poi_ids,
+                    "state": a.state,
+                    "created_s": a.created_s,
+                    "acked_s": a.acked_s,
+                    "phases": a.phases,
+                    "captured": a.captured,
+                    "compute_s": a.compute_s,
+                    "ended_s": a.ended_s,
+                    "detail": a.detail,
+                }
+                for a in self.assignments.values()
+            ],
+            "drones": {
+                d: {
+                    "first_in_air_s": r.first_in_air_s,
+                    "returned_s": r.returned_s,
+                    "last_activity": r.status.activity if r.status else None,
+                    "work_s": self.work_by_phase(d, self.ended_s),
+                    "assignments": sum(1 for a in self.assignments.values() if a.drone_id == d),
+                }
+                for d, r in sorted(self.drones.items())
+            },
         }
 
     def _register(self, poi: DetectedPoi, drone_id: str, now_s: float) -> bool:

@@ -5,6 +5,7 @@
 It hears drones only on `gcs/in/<id>/...` (what the relay lets through) and speaks only on
 `gcs/out/<id>/...`. Assignments and commands stay in its outbox until the drone acknowledges them.
 """
+
 from __future__ import annotations
 
 import json
@@ -43,8 +44,12 @@ TRAFFIC_PERIOD_S = 0.5  # [sim s] how often drones in comm hear where the others
 
 
 def site_from_scenario(scenario: Scenario, team: Sequence[str]) -> Site:
-    return Site(antenna_W=scenario.antenna_W, d_comm_m=scenario.comm.d_comm_m, homes_W=home_slots(scenario, team),
-                team=tuple(team))
+    return Site(
+        antenna_W=scenario.antenna_W,
+        d_comm_m=scenario.comm.d_comm_m,
+        homes_W=home_slots(scenario, team),
+        team=tuple(team),
+    )
 
 
 class GcsNode:
@@ -55,9 +60,11 @@ class GcsNode:
         self.outbox = Outbox(resend_interval_s=1.0)
         self._events_written = 0
         self._next_traffic_s = 0.0
-        self._inbox = bus.subscribe(keys.gcs_in(bus.ns, "*", "*"),
-                                    (DroneStatus, PoiDetections, AssignmentProgress, PhotoRecord, Ack),
-                                    capacity=4096)
+        self._inbox = bus.subscribe(
+            keys.gcs_in(bus.ns, "*", "*"),
+            (DroneStatus, PoiDetections, AssignmentProgress, PhotoRecord, Ack),
+            capacity=4096,
+        )
 
     def step(self, now_s: float) -> None:
         out: list[Outgoing] = []
@@ -65,8 +72,9 @@ class GcsNode:
             parts = keys.split_link_key(self.bus.ns, key)
             if parts is None or parts[1] != msg.drone_id:
                 # A drone speaks only for itself: the relay gated this key on that drone's link.
-                self.bus.note_reject(key, DecodeError(
-                    "sender_mismatch", f"{type(msg).__name__} claims drone {msg.drone_id!r}"))
+                self.bus.note_reject(
+                    key, DecodeError("sender_mismatch", f"{type(msg).__name__} claims drone {msg.drone_id!r}")
+                )
                 continue
             if isinstance(msg, DroneStatus):
                 self.core.on_status(msg, now_s)
@@ -96,7 +104,7 @@ class GcsNode:
         """Append the core's new events to events.jsonl."""
         if self.out_dir is None:
             return
-        new = self.core.events[self._events_written:]
+        new = self.core.events[self._events_written :]
         if new:
             with open(self.out_dir / "events.jsonl", "a", encoding="utf-8") as f:
                 for event in new:
@@ -110,8 +118,15 @@ class GcsNode:
             write_json_atomic(self.out_dir / "gcs_ledger.json", ledger)
 
 
-def run(run_id: str, router: str, scenario: Scenario, team: Sequence[str], cfg: GcsConfig,
-        out_dir: Path | None, stop: threading.Event) -> int:
+def run(
+    run_id: str,
+    router: str,
+    scenario: Scenario,
+    team: Sequence[str],
+    cfg: GcsConfig,
+    out_dir: Path | None,
+    stop: threading.Event,
+) -> int:
     ns = RunNamespace(run_id)
     core = GcsCore(cfg, site_from_scenario(scenario, team))
     if out_dir is not None:
@@ -158,15 +173,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     def body() -> int:
         setup_logging(args.log_level, "gcs")
         scenario = load_scenario(args.scenario)
-        team = [d.drone_id for d in scenario.drones] if args.team is None else \
-            [t for t in args.team.split(",") if t]
+        team = [d.drone_id for d in scenario.drones] if args.team is None else [t for t in args.team.split(",") if t]
         known = {d.drone_id for d in scenario.drones}
         for t in team:
             if t not in known:
                 raise ConfigError(f"--team: {t!r} is not a drone of scenario {scenario.name!r}")
         cfg = GcsConfig(cluster_size=args.cluster_size, mission_timeout_s=args.mission_timeout)
-        return run(args.run, args.router, scenario, team, cfg, Path(args.out) if args.out else None,
-                   stop_on_signals())
+        return run(args.run, args.router, scenario, team, cfg, Path(args.out) if args.out else None, stop_on_signals())
 
     return run_main(body, "gcs")
 

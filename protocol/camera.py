@@ -5,6 +5,7 @@ Cameras are fixed along body +x. `R_BS` takes body-frame vectors into camera coo
 R_S->B. The field of view is rectangular: a point is inside when |x_S| <= tan(a_x) z_S and
 |y_S| <= tan(a_y) z_S.
 """
+
 from __future__ import annotations
 
 import math

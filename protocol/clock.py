@@ -4,6 +4,7 @@ The world announces the epoch (wall time of sim t = 0) and the speed factor; eve
 own wall clock into sim time with them, so no process steps another's clock. With speed 1 and
 epoch 0 the clock is plain Unix time, which is what a real deployment uses.
 """
+
 from __future__ import annotations
 
 import time

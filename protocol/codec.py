@@ -6,6 +6,7 @@ expected type, version, then every field (presence, type, finite numbers, bounds
 metadata, unit quaternions/normals) and raises `DecodeError(reason)` on the first problem. It never
 raises anything else on bad bytes.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -35,8 +36,7 @@ def encode(msg: Any) -> bytes:
     cls = type(msg)
     if cls.__name__ not in _BY_NAME:
         raise TypeError(f"not a protocol message: {cls.__name__}")
-    return msgpack.packb({"type": cls.__name__, "v": cls.VERSION, "body": _to_plain(msg)},
-                         use_bin_type=True)
+    return msgpack.packb({"type": cls.__name__, "v": cls.VERSION, "body": _to_plain(msg)}, use_bin_type=True)
 
 
 def _to_plain(obj: Any) -> Any:

@@ -15,6 +15,7 @@ Hand-checkable anchors (tested in tests/protocol/test_frames.py):
 - Yaw: ENU yaw is measured from east counter-clockwise, NED yaw from north clockwise:
   ``yaw_NED = pi/2 - yaw_ENU`` (wrapped to (-pi, pi]).
 """
+
 from __future__ import annotations
 
 import math
@@ -53,10 +54,12 @@ def frd_to_flu(v_frd: FloatVector) -> np.ndarray:
 def _qmul(a, b) -> tuple[float, float, float, float]:
     aw, ax, ay, az = a
     bw, bx, by, bz = b
-    return (aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw)
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
 
 
 def quat_multiply(a: FloatVector, b: FloatVector) -> np.ndarray:
@@ -110,8 +113,9 @@ def yaw_rate_ned_to_enu(yaw_rate_ned_rad_s: float) -> float:
     return -float(yaw_rate_ned_rad_s)
 
 
-def enu_to_geodetic(p_W: FloatVector, home_lat_deg: float, home_lon_deg: float,
-                    home_alt_m: float) -> tuple[float, float, float]:
+def enu_to_geodetic(
+    p_W: FloatVector, home_lat_deg: float, home_lon_deg: float, home_alt_m: float
+) -> tuple[float, float, float]:
     """Local ENU offset from home -> (lat_deg, lon_deg, alt_m AMSL) on the local tangent plane.
 
     Flat-earth (equirectangular) approximation, good to millimetres over the few kilometres a
@@ -123,8 +127,9 @@ def enu_to_geodetic(p_W: FloatVector, home_lat_deg: float, home_lon_deg: float,
     return lat, lon, home_alt_m + float(p_W[2])
 
 
-def geodetic_to_enu(lat_deg: float, lon_deg: float, alt_m: float, home_lat_deg: float,
-                    home_lon_deg: float, home_alt_m: float) -> np.ndarray:
+def geodetic_to_enu(
+    lat_deg: float, lon_deg: float, alt_m: float, home_lat_deg: float, home_lon_deg: float, home_alt_m: float
+) -> np.ndarray:
     """(lat_deg, lon_deg, alt_m AMSL) -> local ENU offset from home; inverse of `enu_to_geodetic`."""
     lat0 = math.radians(home_lat_deg)
     north = math.radians(lat_deg - home_lat_deg) * EARTH_RADIUS_M

@@ -4,6 +4,7 @@ The one place this math lives; the relay, the world's sensors, the planners and 
 Boxes are yawed about world z (every scenario structure is upright), stored with their rotation so a
 test is a handful of numpy operations. Quaternions are scalar-first [w, x, y, z], body -> world.
 """
+
 from __future__ import annotations
 
 import math
@@ -98,8 +99,7 @@ class OrientedBox:
         object.__setattr__(self, "R_LW", rot_z(self.yaw_rad))
 
     @staticmethod
-    def from_size(center_W: FloatVector, size_m: FloatVector, yaw_rad: float = 0.0,
-                  name: str = "") -> OrientedBox:
+    def from_size(center_W: FloatVector, size_m: FloatVector, yaw_rad: float = 0.0, name: str = "") -> OrientedBox:
         return OrientedBox(np.asarray(center_W, float), np.asarray(size_m, float) / 2.0, yaw_rad, name)
 
     def inflated(self, margin_m: float) -> OrientedBox:
@@ -188,16 +188,16 @@ def segment_crosses_polygon_2d(a: np.ndarray, b: np.ndarray, poly_ccw: np.ndarra
     return True
 
 
-def segment_blocked(a_W: np.ndarray, b_W: np.ndarray, boxes: Iterable[OrientedBox],
-                    margin_m: float = 0.0) -> bool:
+def segment_blocked(a_W: np.ndarray, b_W: np.ndarray, boxes: Iterable[OrientedBox], margin_m: float = 0.0) -> bool:
     """Whether the segment a->b touches any of `boxes` (each grown by `margin_m`)."""
     a = np.asarray(a_W, float)
     b = np.asarray(b_W, float)
     return any(box.segment_intersects(a, b, margin_m) for box in boxes)
 
 
-def segments_blocked(a_W: np.ndarray, b_W: np.ndarray, boxes: Iterable[OrientedBox],
-                     margin_m: float = 0.0) -> np.ndarray:
+def segments_blocked(
+    a_W: np.ndarray, b_W: np.ndarray, boxes: Iterable[OrientedBox], margin_m: float = 0.0
+) -> np.ndarray:
     """`segment_blocked` for many segments (N, 3) at once -> (N,) bool."""
     a = np.atleast_2d(np.asarray(a_W, float))
     b = np.atleast_2d(np.asarray(b_W, float))
@@ -260,8 +260,7 @@ def enclosing_faces(p_W: FloatVector, boxes: Sequence[OrientedBox]) -> list[BoxF
     return sorted(faces, key=lambda f: f.depth_m)
 
 
-def preferred_view_face(p_W: FloatVector, boxes: Sequence[OrientedBox],
-                        slack_m: float) -> BoxFace | None:
+def preferred_view_face(p_W: FloatVector, boxes: Sequence[OrientedBox], slack_m: float) -> BoxFace | None:
     """The face to see an enclosed point through: the nearest side face within `slack_m` of the
     nearest open face (cameras look horizontally), else the nearest face. None if not enclosed."""
     faces = enclosing_faces(p_W, boxes)
@@ -272,8 +271,13 @@ def preferred_view_face(p_W: FloatVector, boxes: Sequence[OrientedBox],
     return sides[0] if sides else faces[0]
 
 
-def visible_from(p_W: FloatVector, normal_W: FloatVector | None, viewer_W: FloatVector,
-                 boxes: Sequence[OrientedBox], max_angle_deg: float) -> bool:
+def visible_from(
+    p_W: FloatVector,
+    normal_W: FloatVector | None,
+    viewer_W: FloatVector,
+    boxes: Sequence[OrientedBox],
+    max_angle_deg: float,
+) -> bool:
     """Whether a viewer sees a point of the structure that faces `normal_W`.
 
     The boxes are conservative hulls (a POI lies 1-8 m inside its box), so the hulls that contain

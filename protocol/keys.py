@@ -5,6 +5,7 @@ traffic is split into four sides that only the relay joins, under range and line
 drones publish on `up/<id>/<topic>` and listen on `down/<id>/<topic>`; the GCS listens on
 `gcs/in/<id>/<topic>` and publishes on `gcs/out/<id>/<topic>`.
 """
+
 from __future__ import annotations
 
 import re
@@ -93,10 +94,10 @@ def split_link_key(ns: RunNamespace, key: str) -> tuple[str, str, str] | None:
     prefix = ns.root + "/"
     if not key.startswith(prefix):
         return None
-    rest = key[len(prefix):]
+    rest = key[len(prefix) :]
     for side in ("gcs/in", "gcs/out", "up", "down"):
         if rest.startswith(side + "/"):
-            parts = rest[len(side) + 1:].split("/", 1)
+            parts = rest[len(side) + 1 :].split("/", 1)
             if len(parts) == 2 and parts[0] and parts[1]:
                 return side, parts[0], parts[1]
             return None

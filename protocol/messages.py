@@ -6,6 +6,7 @@ codec checks at decode: `rng` (closed numeric range), `choices` (allowed strings
 (strings and lists), `pattern` (regex a string must match). `protocol/codec.py` is the only code that
 turns these into bytes and back.
 """
+
 from __future__ import annotations
 
 from collections.abc import Iterable
@@ -21,14 +22,26 @@ def vec3(v: Iterable[float]) -> Vec3:
     x, y, z = v
     return (float(x), float(y), float(z))
 
+
 DRONE_ID_PATTERN = r"^(explorer|photographer)-[0-9]{1,3}$"
 RUN_PATTERN = r"^[A-Za-z0-9_-]{1,48}$"
 MSG_ID_PATTERN = r"^[A-Za-z0-9_./:-]{1,96}$"
 
 ROLES = ("explorer", "photographer")
 # What a drone is doing, as reported in its status (latest value wins).
-ACTIVITIES = ("boot", "on_ground", "taking_off", "idle", "exploring", "to_cluster", "in_cluster",
-              "returning", "landing", "landed", "fault")
+ACTIVITIES = (
+    "boot",
+    "on_ground",
+    "taking_off",
+    "idle",
+    "exploring",
+    "to_cluster",
+    "in_cluster",
+    "returning",
+    "landing",
+    "landed",
+    "fault",
+)
 # Phases a drone reports: "takeoff" once (assignment id "<id>-flight"); photographers per
 # assignment; explorers for their coverage ("exploring", "returning", then "completed" once
 # landed at home).
@@ -320,6 +333,18 @@ class RelayStats:
 
 
 MESSAGE_TYPES: tuple[type, ...] = (
-    ClockInfo, VehicleState, DroneStatus, PoiDetections, Assignment, AssignmentProgress,
-    CaptureRequest, PhotoRecord, Ack, Command, MissionStatus, RelayStats, Traffic, AgentReady,
+    ClockInfo,
+    VehicleState,
+    DroneStatus,
+    PoiDetections,
+    Assignment,
+    AssignmentProgress,
+    CaptureRequest,
+    PhotoRecord,
+    Ack,
+    Command,
+    MissionStatus,
+    RelayStats,
+    Traffic,
+    AgentReady,
 )

@@ -22,6 +22,7 @@ Format (JSON, `"format": "flocksight-scenario/1"`), every length in metres, worl
 collisions. A drone's role is the prefix of its id. Loading checks every field and raises
 `ConfigError` naming the first bad one.
 """
+
 from __future__ import annotations
 
 import json
@@ -39,8 +40,22 @@ from protocol.geometry import OrientedBox
 from protocol.messages import DRONE_ID_PATTERN, RUN_PATTERN, Vec3
 
 FORMAT = "flocksight-scenario/1"
-_TOP_KEYS = {"format", "name", "description", "source", "gcs_W", "antenna_W", "comm", "workspace",
-             "obstacles", "planner_obstacles", "drones", "poi_sets", "default_poi_set", "notes"}
+_TOP_KEYS = {
+    "format",
+    "name",
+    "description",
+    "source",
+    "gcs_W",
+    "antenna_W",
+    "comm",
+    "workspace",
+    "obstacles",
+    "planner_obstacles",
+    "drones",
+    "poi_sets",
+    "default_poi_set",
+    "notes",
+}
 _MAX_COORD_M = 1.0e4
 _DEFAULT_ANTENNA_HEIGHT_M = 5.0
 
@@ -106,8 +121,9 @@ class Scenario:
     def pois(self, poi_set: str | None = None) -> tuple[Vec3, ...]:
         name = poi_set or self.default_poi_set
         if name not in self.poi_sets:
-            raise ConfigError(f"pois: scenario {self.name!r} has no POI set {name!r} "
-                              f"(has {', '.join(sorted(self.poi_sets))})")
+            raise ConfigError(
+                f"pois: scenario {self.name!r} has no POI set {name!r} (has {', '.join(sorted(self.poi_sets))})"
+            )
         return self.poi_sets[name]
 
     def drones_of(self, role: str) -> tuple[DroneSpec, ...]:
@@ -161,12 +177,15 @@ def scenario_from_dict(raw: Any) -> Scenario:
     if not isinstance(name, str) or not re.fullmatch(RUN_PATTERN, name):
         raise ConfigError(f"name: must be 1-48 letters, digits, '_' or '-', got {name!r}")
     gcs = _vec3(_req(raw, "gcs_W", "gcs_W"), "gcs_W")
-    antenna = _vec3(raw["antenna_W"], "antenna_W") if "antenna_W" in raw else \
-        (gcs[0], gcs[1], gcs[2] + _DEFAULT_ANTENNA_HEIGHT_M)
+    antenna = (
+        _vec3(raw["antenna_W"], "antenna_W")
+        if "antenna_W" in raw
+        else (gcs[0], gcs[1], gcs[2] + _DEFAULT_ANTENNA_HEIGHT_M)
+    )
     comm = _comm(raw.get("comm", {}))
     ws = _req(raw, "workspace", "workspace")
     if not isinstance(ws, dict) or set(ws) != {"min_W", "max_W"}:
-        raise ConfigError("workspace: expected {\"min_W\": [x, y, z], \"max_W\": [x, y, z]}")
+        raise ConfigError('workspace: expected {"min_W": [x, y, z], "max_W": [x, y, z]}')
     ws_min = _vec3(ws["min_W"], "workspace.min_W")
     ws_max = _vec3(ws["max_W"], "workspace.max_W")
     for k, axis in enumerate("xyz"):
@@ -185,10 +204,21 @@ def scenario_from_dict(raw: Any) -> Scenario:
     for text_field in ("description", "source"):
         if not isinstance(raw.get(text_field, ""), str):
             raise ConfigError(f"{text_field}: must be a string")
-    return Scenario(name=name, gcs_W=gcs, antenna_W=antenna, comm=comm, workspace_min_W=ws_min,
-                    workspace_max_W=ws_max, obstacles=obstacles, planner_obstacles=planner,
-                    drones=drones, poi_sets=poi_sets, default_poi_set=default,
-                    description=raw.get("description", ""), source=raw.get("source", ""))
+    return Scenario(
+        name=name,
+        gcs_W=gcs,
+        antenna_W=antenna,
+        comm=comm,
+        workspace_min_W=ws_min,
+        workspace_max_W=ws_max,
+        obstacles=obstacles,
+        planner_obstacles=planner,
+        drones=drones,
+        poi_sets=poi_sets,
+        default_poi_set=default,
+        description=raw.get("description", ""),
+        source=raw.get("source", ""),
+    )
 
 
 def _req(d: dict, key: str, where: str) -> Any:
@@ -238,8 +268,14 @@ def _boxes(raw: Any, where: str) -> tuple[BoxSpec, ...]:
         size = _vec3(_req(b, "size_m", f"{w}.size_m"), f"{w}.size_m")
         if min(size) <= 0.0:
             raise ConfigError(f"{w}.size_m: every extent must be > 0")
-        out.append(BoxSpec(str(b.get("name", f"box{i}")), _vec3(_req(b, "center_W", f"{w}.center_W"),
-                           f"{w}.center_W"), size, _num(b.get("yaw_rad", 0.0), f"{w}.yaw_rad", -7.0, 7.0)))
+        out.append(
+            BoxSpec(
+                str(b.get("name", f"box{i}")),
+                _vec3(_req(b, "center_W", f"{w}.center_W"), f"{w}.center_W"),
+                size,
+                _num(b.get("yaw_rad", 0.0), f"{w}.yaw_rad", -7.0, 7.0),
+            )
+        )
     return tuple(out)
 
 
@@ -263,8 +299,11 @@ def _drones(raw: Any, obstacles: tuple[BoxSpec, ...]) -> tuple[DroneSpec, ...]:
         start = _vec3(_req(d, "start_W", f"{w}.start_W"), f"{w}.start_W")
         if any(b.contains(np.asarray(start)) for b in boxes):
             raise ConfigError(f"{w}.start_W: {drone_id} starts inside an obstacle")
-        out.append(DroneSpec(drone_id, start, _num(d.get("yaw_rad", 0.0), f"{w}.yaw_rad", -7.0, 7.0),
-                             str(d.get("callsign", ""))))
+        out.append(
+            DroneSpec(
+                drone_id, start, _num(d.get("yaw_rad", 0.0), f"{w}.yaw_rad", -7.0, 7.0), str(d.get("callsign", ""))
+            )
+        )
     return tuple(out)
 
 
@@ -277,7 +316,6 @@ def _poi_sets(raw: Any) -> dict[str, tuple[Vec3, ...]]:
             raise ConfigError(f"poi_sets.{name}: expected a non-empty list of [x, y, z]")
         out[str(name)] = tuple(_vec3(p, f"poi_sets.{name}[{i}]") for i, p in enumerate(pois))
     return out
-
 
 
 HOME_ALT_M = 6.0  # [m] height of the waiting slots near the GCS
@@ -299,13 +337,17 @@ def parking_boxes(scenario: Scenario, team: Sequence[str], me: str) -> list[Orie
         if drone == me:
             continue
         height = z + PARKING_HEADROOM_M
-        boxes.append(OrientedBox.from_size((x, y, height / 2.0), (PARKING_WIDTH_M, PARKING_WIDTH_M, height), 0.0,
-                                           f"parking-{drone}"))
+        boxes.append(
+            OrientedBox.from_size(
+                (x, y, height / 2.0), (PARKING_WIDTH_M, PARKING_WIDTH_M, height), 0.0, f"parking-{drone}"
+            )
+        )
     return boxes
 
 
-def home_slots(scenario: Scenario, team: Sequence[str], hover_alt_m: float = HOME_ALT_M,
-               spacing_m: float = HOME_SPACING_M) -> dict[str, Vec3]:
+def home_slots(
+    scenario: Scenario, team: Sequence[str], hover_alt_m: float = HOME_ALT_M, spacing_m: float = HOME_SPACING_M
+) -> dict[str, Vec3]:
     """Where each drone waits near the GCS: one slot each, on arcs round the antenna.
 
     The arcs face away from the structure, so drones waiting at home stay clear of the explorers'
@@ -323,14 +365,22 @@ def home_slots(scenario: Scenario, team: Sequence[str], hover_alt_m: float = HOM
     across = np.array([-math.sin(theta0), math.cos(theta0)])
     inner = 0.7 * scenario.comm.d_comm_m
     slots: dict[str, Vec3] = {}
-    for members, radius in (([d for d in team if role_of(d) != "explorer"], inner),
-                            ([d for d in team if role_of(d) == "explorer"], inner + spacing_m)):
+    for members, radius in (
+        ([d for d in team if role_of(d) != "explorer"], inner),
+        ([d for d in team if role_of(d) == "explorer"], inner + spacing_m),
+    ):
         n = len(members)
         step = min(2 * math.asin(min(1.0, spacing_m / (2 * radius))), 2 * math.pi / max(n, 1))  # chord = spacing
         angles = [theta0 + (k - (n - 1) / 2) * step for k in range(n)]
         # Order drones by where they start across the arc's axis: slot k lies that way too, so the
         # flights from the starts to the slots do not cross.
-        ordered = sorted(members, key=lambda d: (float(np.dot(np.asarray(scenario.drone(d).start_W)[:2] - a[:2], across)), d))
-        slots.update({d: (float(a[0] + radius * math.cos(t)), float(a[1] + radius * math.sin(t)), float(hover_alt_m))
-                      for d, t in zip(ordered, angles)})
+        ordered = sorted(
+            members, key=lambda d: (float(np.dot(np.asarray(scenario.drone(d).start_W)[:2] - a[:2], across)), d)
+        )
+        slots.update(
+            {
+                d: (float(a[0] + radius * math.cos(t)), float(a[1] + radius * math.sin(t)), float(hover_alt_m))
+                for d, t in zip(ordered, angles)
+            }
+        )
     return slots

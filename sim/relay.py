@@ -4,6 +4,7 @@ A link is open while the drone is within `d_max_m` of the GCS antenna and the st
 between them crosses no obstacle box (slab test), judged on ground-truth poses. A drone whose pose
 is unknown or stale is treated as out of comm: the relay cannot place it.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -8,6 +8,7 @@ port 0 learns the real one.
 
     python -m sim.router --run RUN --scenario FILE [--listen tcp/127.0.0.1:0]
 """
+
 from __future__ import annotations
 
 import heapq
@@ -79,8 +80,9 @@ class Relay:
         out_key = keys.gcs_in(ns, drone_id, topic) if upward else keys.down(ns, drone_id, topic)
         counts = self.counts[drone_id]
         base = 0 if upward else 2
-        if not self._gate.is_open(drone_id, wall_s) or \
-                (self._cfg.loss_prob > 0.0 and self._rng.random() < self._cfg.loss_prob):
+        if not self._gate.is_open(drone_id, wall_s) or (
+            self._cfg.loss_prob > 0.0 and self._rng.random() < self._cfg.loss_prob
+        ):
             counts[base + 1] += 1
             return
         counts[base] += 1
@@ -92,9 +94,17 @@ class Relay:
 
     def stats(self, t_s: float, wall_s: float) -> RelayStats:
         links = tuple(
-            LinkCount(drone_id=d, up_forwarded=c[0], up_dropped=c[1], down_forwarded=c[2], down_dropped=c[3],
-                      in_comm=self._gate.is_open(d, wall_s))
-            for d, c in sorted(self.counts.items()) if _valid_id(d))
+            LinkCount(
+                drone_id=d,
+                up_forwarded=c[0],
+                up_dropped=c[1],
+                down_forwarded=c[2],
+                down_dropped=c[3],
+                in_comm=self._gate.is_open(d, wall_s),
+            )
+            for d, c in sorted(self.counts.items())
+            if _valid_id(d)
+        )
         return RelayStats(t_s=t_s, links=links)
 
 
@@ -102,8 +112,7 @@ def _valid_id(drone_id: str) -> bool:
     return re.fullmatch(DRONE_ID_PATTERN, drone_id) is not None
 
 
-def run(run_id: str, scenario: Scenario, listen: str, cfg: RelayConfig, seed: int,
-        stop: threading.Event) -> int:
+def run(run_id: str, scenario: Scenario, listen: str, cfg: RelayConfig, seed: int, stop: threading.Event) -> int:
     ns = RunNamespace(run_id)
     gate = LinkGate(np.asarray(scenario.antenna_W), scenario.boxes(), cfg)
     with open_router_bus(listen, ns) as bus:
@@ -152,8 +161,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     def body() -> int:
         setup_logging(args.log_level, "router")
         scenario = load_scenario(args.scenario)
-        cfg = RelayConfig(d_max_m=args.d_max if args.d_max is not None else scenario.comm.d_max_m,
-                          loss_prob=args.loss, latency_s=args.latency)
+        cfg = RelayConfig(
+            d_max_m=args.d_max if args.d_max is not None else scenario.comm.d_max_m,
+            loss_prob=args.loss,
+            latency_s=args.latency,
+        )
         return run(args.run, scenario, args.listen, cfg, args.seed, stop_on_signals())
 
     return run_main(body, "router")

@@ -13,6 +13,7 @@ matches, as over Zenoh, so a test's message must be a valid one; rejects go thro
   fn(key, msg)'s messages in reply to each message sent on matching keys.
 - `take()` / `sent(key)`: what was published.
 """
+
 from __future__ import annotations
 
 import collections

@@ -5,6 +5,7 @@ a box, so any path through free cell centres keeps at least `margin_m` from ever
 path is then shortened by line-of-sight shortcuts (checked exactly against the inflated boxes) so
 the vehicle flies few, long, straight legs.
 """
+
 from __future__ import annotations
 
 import heapq
@@ -34,8 +35,9 @@ class VoxelGrid:
     occupied: np.ndarray  # bool (nx, ny, nz)
 
     @staticmethod
-    def build(boxes: list[OrientedBox], lo_W: np.ndarray, hi_W: np.ndarray, resolution_m: float,
-              margin_m: float) -> VoxelGrid:
+    def build(
+        boxes: list[OrientedBox], lo_W: np.ndarray, hi_W: np.ndarray, resolution_m: float, margin_m: float
+    ) -> VoxelGrid:
         lo = np.asarray(lo_W, float)
         shape = np.maximum(np.ceil((np.asarray(hi_W, float) - lo) / resolution_m).astype(int) + 1, 1)
         axes = [lo[k] + resolution_m * np.arange(shape[k]) for k in range(3)]
@@ -55,8 +57,14 @@ class VoxelGrid:
     def centre_of(self, idx: tuple[int, int, int]) -> np.ndarray:
         return self.origin_W + self.resolution_m * np.asarray(idx, float)
 
-    def nearest_free(self, idx: tuple[int, int, int], p_W: np.ndarray, boxes: list[OrientedBox],
-                     link_margin_m: float, max_radius: int = 6) -> tuple[int, int, int] | None:
+    def nearest_free(
+        self,
+        idx: tuple[int, int, int],
+        p_W: np.ndarray,
+        boxes: list[OrientedBox],
+        link_margin_m: float,
+        max_radius: int = 6,
+    ) -> tuple[int, int, int] | None:
         """The nearest free cell whose centre a straight, `link_margin_m`-clear segment joins to
         p_W (which may lie in an occupied cell: a viewpoint close to a face), or None."""
         if not self.occupied[idx]:
@@ -86,8 +94,9 @@ def grid_distance(a: tuple[int, int, int], b: tuple[int, int, int]) -> float:
     return (_SQRT3 - _SQRT2) * lo + (_SQRT2 - 1.0) * mid + hi
 
 
-def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, int],
-          max_expansions: int = 400_000) -> list[tuple[int, int, int]] | None:
+def astar(
+    grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, int], max_expansions: int = 400_000
+) -> list[tuple[int, int, int]] | None:
     """Shortest 26-connected cell path from start to goal through free cells, or None.
 
     The search runs on flat indices into the grid padded with one occupied cell all round (no
@@ -166,8 +175,14 @@ def shortcut(points: list[np.ndarray], boxes: list[OrientedBox], margin_m: float
 class PathPlanner:
     """Paths among one set of known boxes, keeping `margin_m` clear of them."""
 
-    def __init__(self, boxes: list[OrientedBox], lo_W: np.ndarray, hi_W: np.ndarray, margin_m: float = 1.5,
-                 resolution_m: float = 1.0) -> None:
+    def __init__(
+        self,
+        boxes: list[OrientedBox],
+        lo_W: np.ndarray,
+        hi_W: np.ndarray,
+        margin_m: float = 1.5,
+        resolution_m: float = 1.0,
+    ) -> None:
         self.boxes = boxes
         self.margin_m = margin_m
         self.grid_lo, self.grid_hi = np.asarray(lo_W, float), np.asarray(hi_W, float)

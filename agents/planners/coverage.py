@@ -11,6 +11,7 @@ together stay apart. Which explorer flies which arc, and which way, is chosen so
 soonest of what they see of the structure (`survey_options`): a report goes out as soon as the
 explorer is in comm, so an arc flown from the GCS end reports what its first stretch sees at once.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -79,8 +80,9 @@ def convex_hull_2d(points: np.ndarray) -> np.ndarray:
     return np.array(lower[:-1] + upper[:-1])
 
 
-def offset_ring(hull_ccw: np.ndarray, standoff_m: float, step_m: float, arc_step_deg: float
-                ) -> tuple[np.ndarray, np.ndarray]:
+def offset_ring(
+    hull_ccw: np.ndarray, standoff_m: float, step_m: float, arc_step_deg: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Points (n, 2) of the closed ring `standoff_m` outside a convex polygon, and outward normals."""
     pts, normals = [], []
     n = len(hull_ccw)
@@ -115,16 +117,18 @@ def survey_rings(top_m: float, tan_half_v: float, range_m: float, cfg: CoverageC
         band = top_m / n
         for frac in cfg.band_heights:
             altitudes = np.maximum(cfg.min_altitude_m, (np.arange(n) + frac) * band)
-            reach = max(float(np.max(altitudes - np.arange(n) * band)),
-                        float(np.max((np.arange(n) + 1) * band - altitudes)))
+            reach = max(
+                float(np.max(altitudes - np.arange(n) * band)), float(np.max((np.arange(n) + 1) * band - altitudes))
+            )
             standoff = max(cfg.min_standoff_m, reach / (tan_half_v * cfg.fov_use))
             if math.hypot(standoff, reach) <= cfg.range_use * range_m or n >= 16:
                 return altitudes, standoff
         n += 1
 
 
-def ring_arcs(boxes: list[OrientedBox], antenna_W: np.ndarray, n_explorers: int, standoff_m: float,
-              cfg: CoverageConfig) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray]:
+def ring_arcs(
+    boxes: list[OrientedBox], antenna_W: np.ndarray, n_explorers: int, standoff_m: float, cfg: CoverageConfig
+) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray]:
     """The ring `standoff_m` outside the footprint cut into one arc per explorer, each (points (k, 2),
     outward normals (k, 2)) from its end nearer the GCS; and the footprint's hull."""
     hull = convex_hull_2d(np.vstack([b.corners_W() for b in boxes]))
@@ -185,8 +189,15 @@ def structure_surface(boxes: list[OrientedBox], step_m: float) -> tuple[np.ndarr
     return pts[open_], nrm[open_]
 
 
-def first_seen(path_W: np.ndarray, yaws_rad: np.ndarray, surface_W: np.ndarray, normals_W: np.ndarray,
-               boxes: list[OrientedBox], camera: CameraModel, max_view_angle_deg: float) -> np.ndarray:
+def first_seen(
+    path_W: np.ndarray,
+    yaws_rad: np.ndarray,
+    surface_W: np.ndarray,
+    normals_W: np.ndarray,
+    boxes: list[OrientedBox],
+    camera: CameraModel,
+    max_view_angle_deg: float,
+) -> np.ndarray:
     """For each surface point, the index of the first pose along the path (level camera at
     `path_W` facing `yaws_rad`) that sees it: in the camera's view and range, within the view angle
     of its normal, no box in between; len(path) where none does."""
@@ -222,8 +233,14 @@ class SurveyOptions:
         return float(np.max(times) + np.mean(times)) if len(times) else 0.0
 
 
-def survey_options(boxes: list[OrientedBox], antenna_W: np.ndarray, starts_W: list[np.ndarray], camera: CameraModel,
-                   comm_range_m: float, cfg: CoverageConfig = CoverageConfig()) -> SurveyOptions:
+def survey_options(
+    boxes: list[OrientedBox],
+    antenna_W: np.ndarray,
+    starts_W: list[np.ndarray],
+    camera: CameraModel,
+    comm_range_m: float,
+    cfg: CoverageConfig = CoverageConfig(),
+) -> SurveyOptions:
     """Every assignment of the ring's arcs to the explorers and way round each is flown, with the
     time [s] from the start at which the GCS hears of each point of the structure's surface
     (`structure_surface`): at the first ring point from which it is seen, if that has the GCS link
@@ -281,9 +298,15 @@ def survey_options(boxes: list[OrientedBox], antenna_W: np.ndarray, starts_W: li
     return options
 
 
-def coverage_layers(boxes: list[OrientedBox], antenna_W: np.ndarray, starts_W: list[np.ndarray], index: int,
-                    camera: CameraModel, comm_range_m: float,
-                    cfg: CoverageConfig = CoverageConfig()) -> list[CoverageLayer]:
+def coverage_layers(
+    boxes: list[OrientedBox],
+    antenna_W: np.ndarray,
+    starts_W: list[np.ndarray],
+    index: int,
+    camera: CameraModel,
+    comm_range_m: float,
+    cfg: CoverageConfig = CoverageConfig(),
+) -> list[CoverageLayer]:
     """The rings explorer `index` flies, in flight order, given every explorer's start position
     (the same list, in the same order, for every explorer, so they agree without talking): the
     choice of `survey_options` whose reports reach the GCS soonest (`SurveyOptions.cost`)."""

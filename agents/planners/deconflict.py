@@ -17,6 +17,7 @@ setting off on a flight out of comm (`stale=True`) also uses plans heard before 
 comm, hovering or not: out there nobody hears anybody, so that is the last moment to keep two
 plans apart.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -79,8 +80,15 @@ def owes_way(me: str, other: TrafficEntry, cfg: DeconflictConfig) -> bool:
     return hovering(other, cfg) or other.drone_id < me
 
 
-def blockers(me: str, a_W: np.ndarray, b_W: np.ndarray, others: list[TrafficEntry], now_s: float,
-             cfg: DeconflictConfig = DeconflictConfig(), yield_to_all: bool = False) -> list[TrafficEntry]:
+def blockers(
+    me: str,
+    a_W: np.ndarray,
+    b_W: np.ndarray,
+    others: list[TrafficEntry],
+    now_s: float,
+    cfg: DeconflictConfig = DeconflictConfig(),
+    yield_to_all: bool = False,
+) -> list[TrafficEntry]:
     """The drones that a leg a -> b would pass too close to and that `me` owes the way (every one
     of them with `yield_to_all`: a fast flight cannot count on the others to stop in time)."""
     out = []
@@ -91,15 +99,28 @@ def blockers(me: str, a_W: np.ndarray, b_W: np.ndarray, others: list[TrafficEntr
             continue
         if not yield_to_all and not owes_way(me, o, cfg):
             continue
-        if min(point_segment_distance(q, a, b) for q in predicted(o, ts, now_s, cfg, hovering_stays=True)
-               .reshape(-1, 3)) < cfg.radius_m:
+        if (
+            min(
+                point_segment_distance(q, a, b)
+                for q in predicted(o, ts, now_s, cfg, hovering_stays=True).reshape(-1, 3)
+            )
+            < cfg.radius_m
+        ):
             out.append(o)
     return out
 
 
-def conflicts_in_time(me: str, own_W: np.ndarray, dt_s: float, others: list[TrafficEntry], now_s: float,
-                      radius_m: float, cfg: DeconflictConfig = DeconflictConfig(),
-                      extra_late_s: float = 0.0, stale: bool = False) -> list[TrafficEntry]:
+def conflicts_in_time(
+    me: str,
+    own_W: np.ndarray,
+    dt_s: float,
+    others: list[TrafficEntry],
+    now_s: float,
+    radius_m: float,
+    cfg: DeconflictConfig = DeconflictConfig(),
+    extra_late_s: float = 0.0,
+    stale: bool = False,
+) -> list[TrafficEntry]:
     """The drones that come within `radius_m` of us at the same moment over our planned next
     seconds, `own_W[k]` being where we will be k * dt_s from now, each other drone predicted (by
     its plan, or its last velocity: `predicted`). For a flight whose timing is known (SCP): a drone
@@ -161,8 +182,14 @@ def current(o: TrafficEntry, now_s: float, cfg: DeconflictConfig = DeconflictCon
     return lateness is not None and now_s <= plan_times(o.plan)[-1] + lateness + cfg.max_late_s
 
 
-def predicted(o: TrafficEntry, t_s: np.ndarray, now_s: float, cfg: DeconflictConfig = DeconflictConfig(),
-              extra_late_s: float = 0.0, hovering_stays: bool = False) -> np.ndarray:
+def predicted(
+    o: TrafficEntry,
+    t_s: np.ndarray,
+    now_s: float,
+    cfg: DeconflictConfig = DeconflictConfig(),
+    extra_late_s: float = 0.0,
+    hovering_stays: bool = False,
+) -> np.ndarray:
     """Where `o`'s drone may be at sim times `t_s`: (hypotheses, len(t_s), 3). On its plan: one row
     per lateness from its lateness when last heard to that plus the time since (at most
     `max_late_s`) plus `extra_late_s`, in `late_step_s` steps; otherwise (or hovering, with

@@ -7,6 +7,7 @@ from its own side (protocol.geometry.visible_from, a little stricter than the wo
 inside the level camera's vertical field of view wins, the straightest, nearest one first. The
 camera looks along body +x, so the yaw faces the POI.
 """
+
 from __future__ import annotations
 
 import math
@@ -38,9 +39,13 @@ class Viewpoint:
     depth_m: float  # [m] distance to the POI
 
 
-def viewpoint_for(poi_W: np.ndarray, n_W: np.ndarray, boxes: list[OrientedBox],
-                  cfg: ViewpointConfig = ViewpointConfig(), camera: CameraModel = PHOTOGRAPHER_CAMERA
-                  ) -> Viewpoint | None:
+def viewpoint_for(
+    poi_W: np.ndarray,
+    n_W: np.ndarray,
+    boxes: list[OrientedBox],
+    cfg: ViewpointConfig = ViewpointConfig(),
+    camera: CameraModel = PHOTOGRAPHER_CAMERA,
+) -> Viewpoint | None:
     """The best viewpoint for a POI facing `n_W`, or None if no candidate works."""
     poi = np.asarray(poi_W, float)
     n = np.asarray(n_W, float)
@@ -70,8 +75,9 @@ def viewpoint_for(poi_W: np.ndarray, n_W: np.ndarray, boxes: list[OrientedBox],
     return Viewpoint(p, math.atan2(poi[1] - p[1], poi[0] - p[0]), float(np.linalg.norm(poi - p)))
 
 
-def _nearest_standoff(poi: np.ndarray, n: np.ndarray, direction: np.ndarray, boxes: list[OrientedBox],
-                      cfg: ViewpointConfig) -> float | None:
+def _nearest_standoff(
+    poi: np.ndarray, n: np.ndarray, direction: np.ndarray, boxes: list[OrientedBox], cfg: ViewpointConfig
+) -> float | None:
     """The smallest depth along `direction` that is clear of the boxes, if it sees the POI."""
     depths = np.arange(cfg.min_depth_m, cfg.max_depth_m + 1e-9, cfg.step_m)
     points = poi + depths[:, None] * direction

@@ -9,10 +9,10 @@ Public surface:
     Setpoint.position / .velocity / .pva
     FlightMode, Health, Battery, FlightResult, FlightError
 """
+
 from agents.vehicle.errors import FlightError, FlightResult
 from agents.vehicle.offboard import Setpoint, SetpointKind
 from agents.vehicle.telemetry import Battery, FlightMode, Health
 from agents.vehicle.vehicle import Vehicle
 
-__all__ = ["Battery", "FlightError", "FlightMode", "FlightResult", "Health", "Setpoint",
-           "SetpointKind", "Vehicle"]
+__all__ = ["Battery", "FlightError", "FlightMode", "FlightResult", "Health", "Setpoint", "SetpointKind", "Vehicle"]

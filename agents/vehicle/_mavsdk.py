@@ -2,6 +2,7 @@
 
 The only module that maps MAVSDK result codes onto `FlightResult` (translate once, here).
 """
+
 from __future__ import annotations
 
 import logging

@@ -1,4 +1,5 @@
 """Typed failures of the vehicle client: a result enum inside an exception naming its origin."""
+
 from __future__ import annotations
 
 from enum import Enum

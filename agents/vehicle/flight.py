@@ -3,6 +3,7 @@
 Blocking calls. `timeout_s` arguments are WALL seconds (the client runs on the wall clock; with a
 sim speed factor > 1 the vehicle gets there sooner).
 """
+
 from __future__ import annotations
 
 import math
@@ -32,8 +33,9 @@ class Link:
         self.config.destroy()
 
 
-def connect(port: int | None = None, timeout_s: float = 10.0, host: str = "127.0.0.1", *,
-            autopilot_port: int | None = None) -> Link:
+def connect(
+    port: int | None = None, timeout_s: float = 10.0, host: str = "127.0.0.1", *, autopilot_port: int | None = None
+) -> Link:
     """Reach an autopilot within `timeout_s` wall seconds, in one of two ways (give one port):
 
     - `port` (the PX4 convention): listen on ``udpin://host:port``, where the autopilot sends to;
@@ -45,8 +47,11 @@ def connect(port: int | None = None, timeout_s: float = 10.0, host: str = "127.0
     PORT_IN_USE (udpin: another socket is bound to the port), NO_LINK (no autopilot heard in time).
     """
     if (port is None) == (autopilot_port is None):
-        raise FlightError(FlightResult.INVALID_ARGUMENT, "connect()",
-                          f"give port or autopilot_port, not {'both' if port is not None else 'neither'}")
+        raise FlightError(
+            FlightResult.INVALID_ARGUMENT,
+            "connect()",
+            f"give port or autopilot_port, not {'both' if port is not None else 'neither'}",
+        )
     given = port if port is not None else autopilot_port
     if isinstance(given, bool) or not isinstance(given, int) or not 1 <= given <= 65535:
         raise FlightError(FlightResult.INVALID_ARGUMENT, "connect()", f"port {given!r}")
@@ -61,8 +66,7 @@ def connect(port: int | None = None, timeout_s: float = 10.0, host: str = "127.0
     try:
         result = instance.add_any_connection(url)
         if result != ConnectionResult.SUCCESS:
-            kind = (FlightResult.PORT_IN_USE if result == ConnectionResult.BIND_ERROR
-                    else FlightResult.NO_LINK)
+            kind = FlightResult.PORT_IN_USE if result == ConnectionResult.BIND_ERROR else FlightResult.NO_LINK
             raise FlightError(kind, "connect()", f"{url}: {result.name}")
         system = instance.first_autopilot(float(timeout_s))
         if system is None:
@@ -73,6 +77,7 @@ def connect(port: int | None = None, timeout_s: float = 10.0, host: str = "127.0
         config.destroy()
         raise
     return Link(instance, config, system, given)
+
 
 TAKEOFF_ALT_RANGE_M = (0.5, 100.0)  # [m] what the autopilot's MIS_TAKEOFF_ALT accepts
 TAKEOFF_TOLERANCE_M = 0.3  # [m] take_off(wait=True) returns within this of the target height
@@ -88,10 +93,16 @@ class FlightControl:
     def wait_healthy(self, timeout_s: float = 10.0) -> None:
         """Block until every health flag is ok and position, attitude, battery and home have arrived
         (the finite values, not just a first message); FlightError(TIMEOUT)."""
+
         def ready(t: VehicleTelemetry) -> bool:
-            return (t.health.all_ok and t.position_age_s < 1.0 and not math.isnan(t.yaw_rad)
-                    and not math.isnan(t.battery.remaining) and bool(np.all(np.isfinite(t.position_W)))
-                    and bool(np.all(np.isfinite(t.home_W))))
+            return (
+                t.health.all_ok
+                and t.position_age_s < 1.0
+                and not math.isnan(t.yaw_rad)
+                and not math.isnan(t.battery.remaining)
+                and bool(np.all(np.isfinite(t.position_W)))
+                and bool(np.all(np.isfinite(t.home_W)))
+            )
 
         ok = self._tel.wait_for(ready, timeout_s)
         if not ok:
@@ -118,8 +129,9 @@ class FlightControl:
         """
         lo, hi = TAKEOFF_ALT_RANGE_M
         if not (math.isfinite(altitude_m) and lo <= altitude_m <= hi):
-            raise FlightError(FlightResult.INVALID_ARGUMENT, "take_off()",
-                              f"altitude_m must be in [{lo}, {hi}], got {altitude_m}")
+            raise FlightError(
+                FlightResult.INVALID_ARGUMENT, "take_off()", f"altitude_m must be in [{lo}, {hi}], got {altitude_m}"
+            )
         z0 = float(self._tel.position_W[2])
         _mavsdk.call("take_off()", self._action.set_takeoff_altitude, float(altitude_m))
         _mavsdk.call("take_off()", self._action.takeoff)
@@ -128,13 +140,19 @@ class FlightControl:
         target = (0.0 if math.isnan(z0) else max(z0, 0.0)) + altitude_m
 
         def done(t: VehicleTelemetry) -> bool:
-            return (t.flight_mode is FlightMode.HOLD and t.in_air
-                    and abs(float(t.position_W[2]) - target) <= TAKEOFF_TOLERANCE_M)
+            return (
+                t.flight_mode is FlightMode.HOLD
+                and t.in_air
+                and abs(float(t.position_W[2]) - target) <= TAKEOFF_TOLERANCE_M
+            )
 
         if not self._tel.wait_for(done, timeout_s):
-            raise FlightError(FlightResult.TIMEOUT, "take_off()",
-                              f"not at {target:.2f} m in {timeout_s} s (z={self._tel.position_W[2]:.2f},"
-                              f" mode {self._tel.flight_mode.value})")
+            raise FlightError(
+                FlightResult.TIMEOUT,
+                "take_off()",
+                f"not at {target:.2f} m in {timeout_s} s (z={self._tel.position_W[2]:.2f},"
+                f" mode {self._tel.flight_mode.value})",
+            )
 
     def land(self) -> None:
         """Switch to landing (returns at once; see `wait_landed`)."""
@@ -142,11 +160,11 @@ class FlightControl:
 
     def wait_landed(self, timeout_s: float = 60.0, disarmed: bool = False) -> None:
         """Block until the vehicle is on the ground (and, with `disarmed`, auto-disarmed)."""
-        ok = self._tel.wait_for(lambda t: not t.in_air and (t.armed is False or not disarmed),
-                                timeout_s)
+        ok = self._tel.wait_for(lambda t: not t.in_air and (t.armed is False or not disarmed), timeout_s)
         if not ok:
-            raise FlightError(FlightResult.TIMEOUT, "wait_landed()",
-                              f"in_air={self._tel.in_air} armed={self._tel.armed}")
+            raise FlightError(
+                FlightResult.TIMEOUT, "wait_landed()", f"in_air={self._tel.in_air} armed={self._tel.armed}"
+            )
 
     def hold(self) -> None:
         """Hold the current position (PX4 AUTO_LOITER)."""

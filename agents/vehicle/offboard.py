@@ -17,6 +17,7 @@ heading command": its repeats neither override the rate nor drop it) and the sam
 heading and rate go out once per call as a raw SET_POSITION_TARGET_LOCAL_NED through MAVSDK's
 MavlinkDirect.
 """
+
 from __future__ import annotations
 
 import json
@@ -75,9 +76,13 @@ class OffboardControl:
             n, e, d = frames.enu_to_ned(sp.p_W).tolist()
             vn, ve, vd = frames.enu_to_ned(sp.v_W).tolist()
             an, ae, ad = frames.enu_to_ned(sp.a_W).tolist()
-            _mavsdk.call("set_pva()", ob.set_position_velocity_acceleration_ned,
-                         PositionNedYaw(n, e, d, yaw_deg), VelocityNedYaw(vn, ve, vd, yaw_deg),
-                         AccelerationNed(an, ae, ad))
+            _mavsdk.call(
+                "set_pva()",
+                ob.set_position_velocity_acceleration_ned,
+                PositionNedYaw(n, e, d, yaw_deg),
+                VelocityNedYaw(vn, ve, vd, yaw_deg),
+                AccelerationNed(an, ae, ad),
+            )
         self._has_setpoint = True
         if sp.yaw_rate_rad_s is not None:
             self._send_yaw_rate(sp)
@@ -91,16 +96,29 @@ class OffboardControl:
         v = frames.enu_to_ned(sp.v_W if sp.v_W is not None else z3).tolist()
         a = frames.enu_to_ned(sp.a_W if sp.a_W is not None else z3).tolist()
         fields = {
-            "time_boot_ms": 0, "target_system": self._sysid, "target_component": 1,
-            "coordinate_frame": 1, "type_mask": rate_type_mask(sp),
-            "x": p[0], "y": p[1], "z": p[2], "vx": v[0], "vy": v[1], "vz": v[2],
-            "afx": a[0], "afy": a[1], "afz": a[2],
+            "time_boot_ms": 0,
+            "target_system": self._sysid,
+            "target_component": 1,
+            "coordinate_frame": 1,
+            "type_mask": rate_type_mask(sp),
+            "x": p[0],
+            "y": p[1],
+            "z": p[2],
+            "vx": v[0],
+            "vy": v[1],
+            "vz": v[2],
+            "afx": a[0],
+            "afy": a[1],
+            "afz": a[2],
             "yaw": 0.0 if sp.yaw_rad is None else frames.yaw_enu_to_ned(sp.yaw_rad),
             "yaw_rate": frames.yaw_rate_enu_to_ned(sp.yaw_rate_rad_s),
         }
-        msg = MavlinkMessage(message_name="SET_POSITION_TARGET_LOCAL_NED",
-                             target_system_id=self._sysid, target_component_id=1,
-                             fields_json=json.dumps(fields))
+        msg = MavlinkMessage(
+            message_name="SET_POSITION_TARGET_LOCAL_NED",
+            target_system_id=self._sysid,
+            target_component_id=1,
+            fields_json=json.dumps(fields),
+        )
         try:
             self._direct.send_message(msg)
         except Exception as exc:  # MavlinkDirectError

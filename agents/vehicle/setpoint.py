@@ -8,6 +8,7 @@ The kind follows from what is given. The autopilot has its own setpoint on the f
 MAVLink (sim/autopilot/controller.py: NaN for "not given", a time stamp and a jerk estimate),
 which agents never import.
 """
+
 from __future__ import annotations
 
 import math
@@ -54,29 +55,26 @@ class Setpoint:
     @staticmethod
     def _yaw(yaw_rad, yaw_rate_rad_s, both: bool = False):
         if yaw_rad is not None and yaw_rate_rad_s is not None and not both:
-            raise FlightError(FlightResult.INVALID_ARGUMENT, "setpoint",
-                              "give yaw_rad or yaw_rate_rad_s, not both (both: pva only)")
+            raise FlightError(
+                FlightResult.INVALID_ARGUMENT, "setpoint", "give yaw_rad or yaw_rate_rad_s, not both (both: pva only)"
+            )
         for name, v in (("yaw_rad", yaw_rad), ("yaw_rate_rad_s", yaw_rate_rad_s)):
             if v is not None and not math.isfinite(v):
                 raise FlightError(FlightResult.INVALID_ARGUMENT, "setpoint", f"{name} must be finite")
-        return (None if yaw_rad is None else float(yaw_rad),
-                None if yaw_rate_rad_s is None else float(yaw_rate_rad_s))
+        return (None if yaw_rad is None else float(yaw_rad), None if yaw_rate_rad_s is None else float(yaw_rate_rad_s))
 
     @classmethod
-    def position(cls, p_W, yaw_rad: float | None = None,
-                 yaw_rate_rad_s: float | None = None) -> Setpoint:
+    def position(cls, p_W, yaw_rad: float | None = None, yaw_rate_rad_s: float | None = None) -> Setpoint:
         y, r = cls._yaw(yaw_rad, yaw_rate_rad_s)
         return cls(p_W=_vec3("p_W", p_W), yaw_rad=y, yaw_rate_rad_s=r)
 
     @classmethod
-    def velocity(cls, v_W, yaw_rad: float | None = None,
-                 yaw_rate_rad_s: float | None = None) -> Setpoint:
+    def velocity(cls, v_W, yaw_rad: float | None = None, yaw_rate_rad_s: float | None = None) -> Setpoint:
         y, r = cls._yaw(yaw_rad, yaw_rate_rad_s)
         return cls(v_W=_vec3("v_W", v_W), yaw_rad=y, yaw_rate_rad_s=r)
 
     @classmethod
-    def pva(cls, p_W, v_W, a_W, yaw_rad: float | None = None,
-            yaw_rate_rad_s: float | None = None) -> Setpoint:
+    def pva(cls, p_W, v_W, a_W, yaw_rad: float | None = None, yaw_rate_rad_s: float | None = None) -> Setpoint:
         """A trajectory sample: with both a heading and a yaw rate, the rate is its feed-forward."""
         y, r = cls._yaw(yaw_rad, yaw_rate_rad_s, both=True)
         return cls(_vec3("p_W", p_W), _vec3("v_W", v_W), _vec3("a_W", a_W), y, r)

@@ -9,6 +9,7 @@ frame), attitude from ATTITUDE_QUATERNION, rates from ATTITUDE, armed and flight
 HEARTBEAT, in-air from EXTENDED_SYS_STATE, battery from BATTERY_STATUS/SYS_STATUS, health from
 SYS_STATUS and HOME_POSITION.
 """
+
 from __future__ import annotations
 
 import math
@@ -66,8 +67,15 @@ class Health:
 
     @property
     def all_ok(self) -> bool:
-        return (self.gyro_ok and self.accel_ok and self.mag_ok and self.local_position_ok
-                and self.global_position_ok and self.home_position_ok and self.armable)
+        return (
+            self.gyro_ok
+            and self.accel_ok
+            and self.mag_ok
+            and self.local_position_ok
+            and self.global_position_ok
+            and self.home_position_ok
+            and self.armable
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -152,19 +160,29 @@ class VehicleTelemetry:
 
     def _on_battery(self, b, _ud) -> None:
         rem = b.remaining_percent / 100.0 if math.isfinite(b.remaining_percent) else math.nan
-        self._store(_battery=Battery(voltage_v=b.voltage_v, current_a=b.current_battery_a,
-                                     remaining=rem, consumed_ah=b.capacity_consumed_ah))
+        self._store(
+            _battery=Battery(
+                voltage_v=b.voltage_v, current_a=b.current_battery_a, remaining=rem, consumed_ah=b.capacity_consumed_ah
+            )
+        )
 
     def _on_health(self, h, _ud) -> None:
-        self._store(_health=Health(
-            gyro_ok=bool(h.is_gyrometer_calibration_ok), accel_ok=bool(h.is_accelerometer_calibration_ok),
-            mag_ok=bool(h.is_magnetometer_calibration_ok), local_position_ok=bool(h.is_local_position_ok),
-            global_position_ok=bool(h.is_global_position_ok),
-            home_position_ok=bool(h.is_home_position_ok), armable=bool(h.is_armable)))
+        self._store(
+            _health=Health(
+                gyro_ok=bool(h.is_gyrometer_calibration_ok),
+                accel_ok=bool(h.is_accelerometer_calibration_ok),
+                mag_ok=bool(h.is_magnetometer_calibration_ok),
+                local_position_ok=bool(h.is_local_position_ok),
+                global_position_ok=bool(h.is_global_position_ok),
+                home_position_ok=bool(h.is_home_position_ok),
+                armable=bool(h.is_armable),
+            )
+        )
 
     def _on_home(self, home, _ud) -> None:
-        self._store(_home_W=tuple(frames.ned_to_enu(
-            (home.local_north_m, home.local_east_m, home.local_down_m)).tolist()))
+        self._store(
+            _home_W=tuple(frames.ned_to_enu((home.local_north_m, home.local_east_m, home.local_down_m)).tolist())
+        )
 
     # ---- readers -------------------------------------------------------------------------
     @property
@@ -250,10 +268,19 @@ class VehicleTelemetry:
     def close(self) -> None:
         """Stop the subscriptions (the plugin itself goes with its MAVSDK instance)."""
         t = self._tel
-        for handle, unsub in zip(self._subs, (
-                t.unsubscribe_position_velocity_ned, t.unsubscribe_attitude_quaternion,
-                t.unsubscribe_attitude_angular_velocity_body, t.unsubscribe_armed,
-                t.unsubscribe_in_air, t.unsubscribe_flight_mode, t.unsubscribe_battery,
-                t.unsubscribe_health, t.unsubscribe_home)):
+        for handle, unsub in zip(
+            self._subs,
+            (
+                t.unsubscribe_position_velocity_ned,
+                t.unsubscribe_attitude_quaternion,
+                t.unsubscribe_attitude_angular_velocity_body,
+                t.unsubscribe_armed,
+                t.unsubscribe_in_air,
+                t.unsubscribe_flight_mode,
+                t.unsubscribe_battery,
+                t.unsubscribe_health,
+                t.unsubscribe_home,
+            ),
+        ):
             unsub(handle)
         self._subs.clear()

@@ -12,6 +12,7 @@
 Everything is blocking and thread-safe enough for one agent thread plus MAVSDK's callback
 thread. Agent code never sees NED, MAVSDK types or MAVLink numbers.
 """
+
 from __future__ import annotations
 
 import logging
@@ -39,8 +40,14 @@ class Vehicle:
         self._closed = False
 
     @classmethod
-    def connect(cls, port: int | None = None, timeout_s: float = 10.0, host: str = "127.0.0.1", *,
-                autopilot_port: int | None = None) -> Vehicle:
+    def connect(
+        cls,
+        port: int | None = None,
+        timeout_s: float = 10.0,
+        host: str = "127.0.0.1",
+        *,
+        autopilot_port: int | None = None,
+    ) -> Vehicle:
         """Reach an autopilot within `timeout_s` wall seconds: listen on udp `host:port` (MAVSDK
         ``udpin://``, the PX4 convention), or send to the autopilot listening on udp
         `host:autopilot_port` (``udpout://``, how the launcher connects its agents).
@@ -145,18 +152,15 @@ class Vehicle:
     def offboard_active(self) -> bool:
         return self.offboard.is_active
 
-    def set_position(self, p_W, yaw_rad: float | None = None,
-                     yaw_rate_rad_s: float | None = None) -> None:
+    def set_position(self, p_W, yaw_rad: float | None = None, yaw_rate_rad_s: float | None = None) -> None:
         """Position setpoint [m] world ENU, with a heading or a heading rate (or neither)."""
         self.offboard.set(Setpoint.position(p_W, yaw_rad, yaw_rate_rad_s))
 
-    def set_velocity(self, v_W, yaw_rad: float | None = None,
-                     yaw_rate_rad_s: float | None = None) -> None:
+    def set_velocity(self, v_W, yaw_rad: float | None = None, yaw_rate_rad_s: float | None = None) -> None:
         """Velocity setpoint [m/s] world ENU."""
         self.offboard.set(Setpoint.velocity(v_W, yaw_rad, yaw_rate_rad_s))
 
-    def set_pva(self, p_W, v_W, a_W, yaw_rad: float | None = None,
-                yaw_rate_rad_s: float | None = None) -> None:
+    def set_pva(self, p_W, v_W, a_W, yaw_rad: float | None = None, yaw_rate_rad_s: float | None = None) -> None:
         """Position [m] + velocity [m/s] + acceleration [m/s^2] setpoint, world ENU."""
         self.offboard.set(Setpoint.pva(p_W, v_W, a_W, yaw_rad, yaw_rate_rad_s))
 

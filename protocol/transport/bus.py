@@ -7,6 +7,7 @@ other. Subscriptions use ring channels (a full FIFO would block the session's ot
 latest-value keys need only the newest sample, must-deliver keys are re-sent by the sender's
 outbox until acknowledged, so a ring drop costs a retry, never a loss.
 """
+
 from __future__ import annotations
 
 import collections
@@ -191,8 +192,9 @@ def open_bus(cfg: BusConfig, ns: RunNamespace) -> contextlib.AbstractContextMana
     return _bus_over(session, ns)
 
 
-def open_router_bus(listen_endpoint: str, ns: RunNamespace, lease_ms: int = 2000
-                    ) -> contextlib.AbstractContextManager[Bus]:
+def open_router_bus(
+    listen_endpoint: str, ns: RunNamespace, lease_ms: int = 2000
+) -> contextlib.AbstractContextManager[Bus]:
     """A router session (the run's hub) wrapped as a Bus; closed on every path out."""
     zenoh.init_log_from_env_or("error")
     return _bus_over(zenoh.open(router_config(listen_endpoint, lease_ms)), ns)

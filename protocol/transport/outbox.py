@@ -4,6 +4,7 @@ Pure bookkeeping (no I/O, no clock): the owner asks `due(now_s)` what to (re)sen
 calls `ack(kind, ids)` when an Ack arrives. Nothing leaves the outbox except by acknowledgement,
 so a lost link or a dropped sample costs a retry, never a message.
 """
+
 from __future__ import annotations
 
 from collections.abc import Iterable
@@ -34,8 +35,11 @@ class Outbox:
         """(key, msg) of every entry never sent or not sent for a resend interval; marks them sent."""
         out = []
         for entry in self._entries.values():
-            if entry.last_sent_s is None or now_s - entry.last_sent_s >= self.resend_interval_s \
-                    or now_s < entry.last_sent_s:
+            if (
+                entry.last_sent_s is None
+                or now_s - entry.last_sent_s >= self.resend_interval_s
+                or now_s < entry.last_sent_s
+            ):
                 entry.last_sent_s = now_s
                 entry.sends += 1
                 out.append((entry.key, entry.msg))

@@ -10,6 +10,7 @@ ephemeral socket of its own, so no port of the agent's can be taken).
 `udp_port_is_free` binds *without* SO_REUSEADDR, so it fails next to a leftover MAVSDK that
 MAVSDK itself would not notice: that is what makes the check worth having before MAVSDK binds.
 """
+
 from __future__ import annotations
 
 import socket

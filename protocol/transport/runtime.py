@@ -3,6 +3,7 @@
 Entry points stay thin (parse, load, log, open the bus, call `run`); this module holds the pieces
 they share so no process re-derives them.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -108,8 +109,9 @@ def stop_on_signals() -> threading.Event:
     return stop
 
 
-def wait_for_clock(bus: Bus, stop: threading.Event, timeout_s: float = 600.0,
-                   while_waiting: Callable[[], None] | None = None) -> SimClock:
+def wait_for_clock(
+    bus: Bus, stop: threading.Event, timeout_s: float = 600.0, while_waiting: Callable[[], None] | None = None
+) -> SimClock:
     """The run's sim clock, from the world's ClockInfo announcements on the bus (the launcher
     starts the world once every agent is ready, so this can take a while)."""
     inbox = bus.subscribe(keys.clock(bus.ns), ClockInfo, capacity=4)
@@ -162,7 +164,6 @@ def add_common_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--run", required=True, help="run namespace (keys live under flocksight/<run>/)")
     parser.add_argument("--router", default="tcp/127.0.0.1:7447", help="router endpoint, e.g. tcp/127.0.0.1:7447")
     parser.add_argument("--log-level", default="warning", help="debug, info, warning or error")
-
 
 
 def write_json_atomic(path: Path, obj: object) -> None:

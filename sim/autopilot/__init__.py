@@ -12,6 +12,7 @@ Public surface (see docs/autopilot.md):
 `run` and `AutopilotConfig` are also importable from here; `run` is loaded lazily so that the
 pure cores (dynamics, controller, modes, core) import without pymavlink.
 """
+
 from __future__ import annotations
 
 __all__ = ["AutopilotConfig", "AutopilotState", "VehicleModel", "run"]
@@ -20,14 +21,18 @@ __all__ = ["AutopilotConfig", "AutopilotState", "VehicleModel", "run"]
 def __getattr__(name: str):
     if name == "run":
         from sim.autopilot.main import run
+
         return run
     if name == "AutopilotConfig":
         from sim.autopilot.config import AutopilotConfig
+
         return AutopilotConfig
     if name == "AutopilotState":
         from sim.autopilot.core import AutopilotState
+
         return AutopilotState
     if name == "VehicleModel":
         from sim.autopilot.dynamics import VehicleModel
+
         return VehicleModel
     raise AttributeError(f"module 'sim.autopilot' has no attribute {name!r}")

@@ -8,6 +8,7 @@
 Bad arguments print one line naming the argument and exit with code 2. SIGTERM and Ctrl-C stop
 the vehicle cleanly (exit code 0).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,6 +45,7 @@ def _int_in(lo: int, hi: int):
         if not lo <= value <= hi:
             raise argparse.ArgumentTypeError(f"must be in [{lo}, {hi}], got {value}")
         return value
+
     return parse
 
 
@@ -76,45 +78,73 @@ def _xyz(text: str) -> tuple[float, float, float]:
 
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog=f"python -m {PROG}", description="PX4-like software autopilot (MAVLink 2/UDP)")
-    p.add_argument("--standalone", action="store_true",
-                   help="run one vehicle without a world or Zenoh (required for this entry point)")
+    p.add_argument(
+        "--standalone",
+        action="store_true",
+        help="run one vehicle without a world or Zenoh (required for this entry point)",
+    )
     port = p.add_mutually_exclusive_group(required=True)
-    port.add_argument("--mavlink-port", type=_int_in(1, 65535),
-                      help="UDP port the client listens on (udpin://127.0.0.1:PORT)")
-    port.add_argument("--mavlink-listen", type=_int_in(0, 65535), metavar="PORT",
-                      help="bind this UDP port (0: any free one), print 'READY udp://127.0.0.1:<port>' "
-                           "and answer whoever talks to it (udpout://127.0.0.1:<port>)")
-    p.add_argument("--config", default=None,
-                   help="AutopilotConfig as .json/.toml; the options below override it")
+    port.add_argument(
+        "--mavlink-port", type=_int_in(1, 65535), help="UDP port the client listens on (udpin://127.0.0.1:PORT)"
+    )
+    port.add_argument(
+        "--mavlink-listen",
+        type=_int_in(0, 65535),
+        metavar="PORT",
+        help="bind this UDP port (0: any free one), print 'READY udp://127.0.0.1:<port>' "
+        "and answer whoever talks to it (udpout://127.0.0.1:<port>)",
+    )
+    p.add_argument("--config", default=None, help="AutopilotConfig as .json/.toml; the options below override it")
     p.add_argument("--start", type=_xyz, default=None, help="start x,y,z [m] world ENU (0,0,0)")
     p.add_argument("--yaw-deg", type=_finite, default=None, help="start heading [deg] ENU (0 = east)")
     p.add_argument("--speed", type=_speed, default=1.0, help="sim speed factor (0, 100]")
-    p.add_argument("--epoch-wall-s", type=_finite, default=None,
-                   help="wall time (Unix s) of sim t = 0, to share a clock (default: now)")
+    p.add_argument(
+        "--epoch-wall-s",
+        type=_finite,
+        default=None,
+        help="wall time (Unix s) of sim t = 0, to share a clock (default: now)",
+    )
     p.add_argument("--sysid", type=_int_in(1, 254), default=None, help="MAVLink system id (1)")
     p.add_argument("--drone-id", default=None, help="drone id for log lines (default drone-<sysid>)")
-    p.add_argument("--model", choices=[m.value for m in VehicleModel], default=None,
-                   help=f"vehicle physics (default {VehicleModel.RIGID_BODY_6DOF.value})")
-    p.add_argument("--truth-csv", default=None,
-                   help="write the ground truth (t_s, p_W, v_W, q_BW, armed, mode) to this CSV "
-                        "at the state rate")
-    p.add_argument("--log-level", type=str.upper, default="WARNING",
-                   choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="log level (default WARNING)")
+    p.add_argument(
+        "--model",
+        choices=[m.value for m in VehicleModel],
+        default=None,
+        help=f"vehicle physics (default {VehicleModel.RIGID_BODY_6DOF.value})",
+    )
+    p.add_argument(
+        "--truth-csv",
+        default=None,
+        help="write the ground truth (t_s, p_W, v_W, q_BW, armed, mode) to this CSV at the state rate",
+    )
+    p.add_argument(
+        "--log-level",
+        type=str.upper,
+        default="WARNING",
+        choices=["DEBUG", "INFO", "WARNING", "ERROR"],
+        help="log level (default WARNING)",
+    )
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if not args.standalone:
-        sys.stderr.write(f"{PROG}: error: argument --standalone: required (to attach a vehicle to a "
-                         "run, use python -m sim.autopilot.node or flocksight autopilot --run ...)\n")
+        sys.stderr.write(
+            f"{PROG}: error: argument --standalone: required (to attach a vehicle to a "
+            "run, use python -m sim.autopilot.node or flocksight autopilot --run ...)\n"
+        )
         return 2
-    logging.basicConfig(level=args.log_level, stream=sys.stderr,
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=args.log_level, stream=sys.stderr, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
+    )
     try:
         base = AutopilotConfig.from_file(args.config) if args.config else AutopilotConfig()
-        overrides = ({"mavlink_listen_port": args.mavlink_listen} if args.mavlink_listen is not None
-                     else {"mavlink_port": args.mavlink_port, "mavlink_listen_port": None})
+        overrides = (
+            {"mavlink_listen_port": args.mavlink_listen}
+            if args.mavlink_listen is not None
+            else {"mavlink_port": args.mavlink_port, "mavlink_listen_port": None}
+        )
         if args.sysid is not None:
             overrides["sysid"] = args.sysid
         if args.model is not None:
@@ -128,8 +158,11 @@ def main(argv: list[str] | None = None) -> int:
         elif not args.config:
             overrides["drone_id"] = f"drone-{overrides.get('sysid', base.sysid)}"
         cfg = dataclasses.replace(base, **overrides)
-        clock = (SimClock.starting_now(speed=args.speed) if args.epoch_wall_s is None
-                 else SimClock(epoch_wall_s=args.epoch_wall_s, speed=args.speed))
+        clock = (
+            SimClock.starting_now(speed=args.speed)
+            if args.epoch_wall_s is None
+            else SimClock(epoch_wall_s=args.epoch_wall_s, speed=args.speed)
+        )
     except ConfigError as exc:
         sys.stderr.write(f"{PROG}: error: {exc}\n")
         return 2

@@ -4,6 +4,7 @@ Current is idle draw plus a term that grows with thrust^1.5 (rotor power ~ T^1.5
 x500 class hovers at about `hover_current_a`. Voltage falls linearly with the charge used.
 Good enough for plausible telemetry and a "remaining" that moves; not a cell model.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -45,9 +46,10 @@ class BatteryState:
         return params.cells * (params.cell_empty_v + r * (params.cell_full_v - params.cell_empty_v))
 
 
-def drain(state: BatteryState, thrust_n: float, hover_thrust_n: float, dt_s: float,
-          params: BatteryParams) -> BatteryState:
+def drain(
+    state: BatteryState, thrust_n: float, hover_thrust_n: float, dt_s: float, params: BatteryParams
+) -> BatteryState:
     """Battery state after `dt_s` seconds at `thrust_n` of collective thrust."""
     ratio = max(thrust_n, 0.0) / hover_thrust_n
-    current = params.idle_current_a + params.hover_current_a * ratio ** 1.5
+    current = params.idle_current_a + params.hover_current_a * ratio**1.5
     return BatteryState(consumed_mah=state.consumed_mah + current * dt_s / 3.6, current_a=current)

@@ -1,4 +1,5 @@
 """Typed configuration of one autopilot process, loadable from a JSON or TOML file."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -57,10 +58,13 @@ class AutopilotConfig:
         if not 1 <= self.mavlink_port <= 65535:
             raise ConfigError(f"autopilot.mavlink_port: must be in [1, 65535], got {self.mavlink_port}")
         if self.mavlink_listen_port is not None and (
-                isinstance(self.mavlink_listen_port, bool) or not isinstance(self.mavlink_listen_port, int)
-                or not 0 <= self.mavlink_listen_port <= 65535):
-            raise ConfigError(f"autopilot.mavlink_listen_port: must be an integer in [0, 65535], "
-                              f"got {self.mavlink_listen_port!r}")
+            isinstance(self.mavlink_listen_port, bool)
+            or not isinstance(self.mavlink_listen_port, int)
+            or not 0 <= self.mavlink_listen_port <= 65535
+        ):
+            raise ConfigError(
+                f"autopilot.mavlink_listen_port: must be an integer in [0, 65535], got {self.mavlink_listen_port!r}"
+            )
         if not 1 <= self.sysid <= 254:
             raise ConfigError(f"autopilot.sysid: must be in [1, 254], got {self.sysid}")
         if not self.drone_id or len(self.drone_id) > 64:
@@ -83,7 +87,8 @@ class AutopilotConfig:
             raise ConfigError(f"autopilot.physics_rate_hz: must be in [200, 2000], got {self.physics_rate_hz}")
         if not (isinstance(self.outer_loop_divisor, int) and 1 <= self.outer_loop_divisor <= 10):
             raise ConfigError(
-                f"autopilot.outer_loop_divisor: must be an integer in [1, 10], got {self.outer_loop_divisor}")
+                f"autopilot.outer_loop_divisor: must be an integer in [1, 10], got {self.outer_loop_divisor}"
+            )
         if not 1.0 <= self.telemetry_rate_hz <= 200.0:
             raise ConfigError(f"autopilot.telemetry_rate_hz: must be in [1, 200], got {self.telemetry_rate_hz}")
         if not 1.0 <= self.state_rate_hz <= 500.0:

@@ -11,6 +11,7 @@ Setpoints are per axis: a NaN component is "not given" (a MAVLink type-mask igno
 Between setpoints the caller propagates the last one forward with its velocity and acceleration
 (`propagate`), so tracking does not depend on how often setpoints arrive.
 """
+
 from __future__ import annotations
 
 import math
@@ -95,12 +96,21 @@ def propagate(sp: TrajectorySetpoint, t_s: float, horizon_s: float) -> Trajector
     if not _isnan(yaw) and not _isnan(sp.yaw_rate_rad_s):
         yaw = yaw + sp.yaw_rate_rad_s * dt
     jerk_left = sp.j_horizon_s - tj
-    return TrajectorySetpoint(t_s=t_s, p_W=(np_[0], np_[1], np_[2]), v_W=(nv[0], nv[1], nv[2]),
-                    a_W=(na[0], na[1], na[2]), yaw_rad=yaw, yaw_rate_rad_s=sp.yaw_rate_rad_s,
-                    j_W=j if jerk_left > 0.0 else NAN3, j_horizon_s=max(jerk_left, 0.0))
+    return TrajectorySetpoint(
+        t_s=t_s,
+        p_W=(np_[0], np_[1], np_[2]),
+        v_W=(nv[0], nv[1], nv[2]),
+        a_W=(na[0], na[1], na[2]),
+        yaw_rad=yaw,
+        yaw_rate_rad_s=sp.yaw_rate_rad_s,
+        j_W=j if jerk_left > 0.0 else NAN3,
+        j_horizon_s=max(jerk_left, 0.0),
+    )
 
 
-def carry_forward(sp: TrajectorySetpoint, t_s: float, carry_s: float, horizon_s: float, brake_m_s2: float) -> TrajectorySetpoint:
+def carry_forward(
+    sp: TrajectorySetpoint, t_s: float, carry_s: float, horizon_s: float, brake_m_s2: float
+) -> TrajectorySetpoint:
     """The setpoint as tracked `t_s - sp.t_s` after it arrived with no newer one: `propagate`d for
     up to `carry_s` (a late sample, or a sparse stream), then brought to rest along its velocity
     at `brake_m_s2`: a stream that stalls in a manoeuvre (its sender starved of CPU) must not send
@@ -118,16 +128,27 @@ def carry_forward(sp: TrajectorySetpoint, t_s: float, carry_s: float, horizon_s:
     u = math.sqrt(sum(x * x for x in c.v_W))
     e = min(dt - carry_s, u / brake_m_s2)
     if u < 1e-9:
-        return TrajectorySetpoint(t_s=t_s, p_W=c.p_W, v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0), yaw_rad=c.yaw_rad,
-                        yaw_rate_rad_s=c.yaw_rate_rad_s)
+        return TrajectorySetpoint(
+            t_s=t_s,
+            p_W=c.p_W,
+            v_W=(0.0, 0.0, 0.0),
+            a_W=(0.0, 0.0, 0.0),
+            yaw_rad=c.yaw_rad,
+            yaw_rate_rad_s=c.yaw_rate_rad_s,
+        )
     nx, ny, nz = (x / u for x in c.v_W)
     moving = dt - carry_s < u / brake_m_s2
     s = u * e - 0.5 * brake_m_s2 * e * e
     v = u - brake_m_s2 * e
     a_W = (-brake_m_s2 * nx, -brake_m_s2 * ny, -brake_m_s2 * nz) if moving else (0.0, 0.0, 0.0)
-    return TrajectorySetpoint(t_s=t_s, p_W=(c.p_W[0] + nx * s, c.p_W[1] + ny * s, c.p_W[2] + nz * s),
-                    v_W=(nx * v, ny * v, nz * v), a_W=a_W,
-                    yaw_rad=c.yaw_rad, yaw_rate_rad_s=c.yaw_rate_rad_s)
+    return TrajectorySetpoint(
+        t_s=t_s,
+        p_W=(c.p_W[0] + nx * s, c.p_W[1] + ny * s, c.p_W[2] + nz * s),
+        v_W=(nx * v, ny * v, nz * v),
+        a_W=a_W,
+        yaw_rad=c.yaw_rad,
+        yaw_rate_rad_s=c.yaw_rate_rad_s,
+    )
 
 
 def estimate_jerk(prev: TrajectorySetpoint, new: TrajectorySetpoint, window_s: float, limit_m_s3: float) -> tuple:
@@ -166,8 +187,18 @@ class ControllerGains:
     thrust_min_frac: float = 0.05  # [-] of thrust_max, keeps attitude authority in flight
 
     def __post_init__(self) -> None:
-        for name in ("pos_p_xy", "pos_p_z", "vel_p_xy", "vel_p_z", "att_p_rp", "att_p_yaw",
-                     "rate_p_rp", "rate_p_yaw", "yaw_rate_max_rad_s", "speed_hard_max_m_s"):
+        for name in (
+            "pos_p_xy",
+            "pos_p_z",
+            "vel_p_xy",
+            "vel_p_z",
+            "att_p_rp",
+            "att_p_yaw",
+            "rate_p_rp",
+            "rate_p_yaw",
+            "yaw_rate_max_rad_s",
+            "speed_hard_max_m_s",
+        ):
             value = getattr(self, name)
             if not (value > 0.0 and math.isfinite(value)):
                 raise ConfigError(f"controller.{name}: must be > 0, got {value}")
@@ -176,8 +207,7 @@ class ControllerGains:
             if not (value >= 0.0 and math.isfinite(value)):
                 raise ConfigError(f"controller.{name}: must be >= 0, got {value}")
         if not 0.0 <= self.thrust_min_frac < 0.5:
-            raise ConfigError(
-                f"controller.thrust_min_frac: must be in [0, 0.5), got {self.thrust_min_frac}")
+            raise ConfigError(f"controller.thrust_min_frac: must be in [0, 0.5), got {self.thrust_min_frac}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -277,8 +307,7 @@ class AttitudeControl:
     gains: ControllerGains
     vehicle: VehicleParams
 
-    def update(self, q, w, acc_W, yaw_sp_rad: float, yaw_rate_ff_rad_s: float,
-               jerk_W=None) -> tuple:
+    def update(self, q, w, acc_W, yaw_sp_rad: float, yaw_rate_ff_rad_s: float, jerk_W=None) -> tuple:
         """Return (thrust_n, (Mx, My, Mz)) for attitude q (body->world) and body rates w.
 
         `jerk_W` [m/s^3] (optional, NaN = none) feeds forward the body rate that turns the thrust

@@ -4,6 +4,7 @@
 core's current time. The MAVLink server and the in-process tests drive the same object, so what
 the tests measure is what the process flies.
 """
+
 from __future__ import annotations
 
 import math
@@ -109,8 +110,9 @@ class AutopilotCore:
     def offboard_setpoint(self, sp: TrajectorySetpoint) -> None:
         """Record an external setpoint; its t_s is replaced by the core's current time."""
         if sp.t_s != self.t_s:
-            sp = TrajectorySetpoint(t_s=self.t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, yaw_rad=sp.yaw_rad,
-                          yaw_rate_rad_s=sp.yaw_rate_rad_s)
+            sp = TrajectorySetpoint(
+                t_s=self.t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, yaw_rad=sp.yaw_rad, yaw_rate_rad_s=sp.yaw_rate_rad_s
+            )
         self.modes.offboard_setpoint(self.t_s, sp, self.x)
         if self.modes.mode is NavMode.OFFBOARD:
             self._demand = None
@@ -120,9 +122,11 @@ class AutopilotCore:
         if self.params.version != self._limits_version:
             p = self.params
             self._limits = MotionLimits(
-                vel_max_xy_m_s=p.get("MPC_XY_VEL_MAX"), vel_max_up_m_s=p.get("MPC_Z_VEL_MAX_UP"),
+                vel_max_xy_m_s=p.get("MPC_XY_VEL_MAX"),
+                vel_max_up_m_s=p.get("MPC_Z_VEL_MAX_UP"),
                 vel_max_dn_m_s=p.get("MPC_Z_VEL_MAX_DN"),
-                tilt_max_rad=math.radians(p.get("MPC_TILTMAX_AIR")))
+                tilt_max_rad=math.radians(p.get("MPC_TILTMAX_AIR")),
+            )
             self._limits_version = self.params.version
         return self._limits
 
@@ -141,13 +145,11 @@ class AutopilotCore:
             if demand.kind is DemandKind.TRACK:
                 assert demand.setpoint is not None, "a TRACK demand carries its setpoint"
                 self.last_setpoint = demand.setpoint
-                self._acc = self.pos_ctl.update(x[0:3], x[3:6], demand.setpoint,
-                                                self._motion_limits(), dt * div)
+                self._acc = self.pos_ctl.update(x[0:3], x[3:6], demand.setpoint, self._motion_limits(), dt * div)
             else:
                 self.pos_ctl.reset()
                 self.last_setpoint = None
-            self.battery = drain(self.battery, self.thrust_n, veh.hover_thrust_n, dt * div,
-                                 self.cfg.battery)
+            self.battery = drain(self.battery, self.thrust_n, veh.hover_thrust_n, dt * div, self.cfg.battery)
         if self._gusty:
             self.wind_W = dyn.step_wind(self.wind_W, dt, self.cfg.gusts, self._rng)
             self._wind = tuple(self.wind_W.tolist())
@@ -157,8 +159,9 @@ class AutopilotCore:
             assert sp is not None, "a TRACK demand carries its setpoint"
             acc = self._acc
             if self.cfg.model is VehicleModel.RIGID_BODY_6DOF:
-                thrust, moment = self.att_ctl.update((x[6], x[7], x[8], x[9]), (x[10], x[11], x[12]),
-                                                     acc, sp.yaw_rad, sp.yaw_rate_rad_s, sp.j_W)
+                thrust, moment = self.att_ctl.update(
+                    (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12]), acc, sp.yaw_rad, sp.yaw_rate_rad_s, sp.j_W
+                )
                 new = dyn._rk4_list(x, thrust, moment, dt, veh, self._wind)
             else:
                 self._pm_yaw = self._point_mass_yaw(sp, dt)
@@ -191,7 +194,16 @@ class AutopilotCore:
         x = self.x
         m = self.modes
         return AutopilotState(
-            t_s=self.t_s, p_W=(x[0], x[1], x[2]), v_W=(x[3], x[4], x[5]), a_W=self.a_W,
-            q_BW=(x[6], x[7], x[8], x[9]), w_B=(x[10], x[11], x[12]), armed=m.armed, mode=m.mode,
-            landed=m.landed, landed_state=m.landed_state, thrust_n=self.thrust_n,
-            battery_remaining=self.battery.remaining(self.cfg.battery))
+            t_s=self.t_s,
+            p_W=(x[0], x[1], x[2]),
+            v_W=(x[3], x[4], x[5]),
+            a_W=self.a_W,
+            q_BW=(x[6], x[7], x[8], x[9]),
+            w_B=(x[10], x[11], x[12]),
+            armed=m.armed,
+            mode=m.mode,
+            landed=m.landed,
+            landed_state=m.landed_state,
+            thrust_n=self.thrust_n,
+            battery_remaining=self.battery.remaining(self.cfg.battery),
+        )

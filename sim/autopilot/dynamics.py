@@ -24,6 +24,7 @@ the arithmetic it wraps (measured on this 2-core machine: one RK4 step ~10 us sc
 written with numpy arrays).
 Integration functions take a state and return a new state; they never modify their input.
 """
+
 from __future__ import annotations
 
 import math
@@ -74,7 +75,8 @@ class VehicleParams:
         if not self.thrust_max_n > self.mass_kg * GRAVITY_M_S2:
             raise ConfigError(
                 f"vehicle.thrust_max_n: must exceed the weight {self.mass_kg * GRAVITY_M_S2:.2f} N,"
-                f" got {self.thrust_max_n}")
+                f" got {self.thrust_max_n}"
+            )
         if len(self.moment_max_n_m) != 3 or not all(m > 0.0 for m in self.moment_max_n_m):
             raise ConfigError(f"vehicle.moment_max_n_m: three values > 0, got {self.moment_max_n_m}")
         if not 0.0 < self.rate_max_rad_s <= 50.0:
@@ -92,8 +94,7 @@ class VehicleParams:
         return self.mass_kg * GRAVITY_M_S2
 
 
-def make_state(p_W=(0.0, 0.0, 0.0), v_W=(0.0, 0.0, 0.0), q_BW=(1.0, 0.0, 0.0, 0.0),
-               w_B=(0.0, 0.0, 0.0)) -> np.ndarray:
+def make_state(p_W=(0.0, 0.0, 0.0), v_W=(0.0, 0.0, 0.0), q_BW=(1.0, 0.0, 0.0, 0.0), w_B=(0.0, 0.0, 0.0)) -> np.ndarray:
     """A state vector from its parts (the quaternion is normalised)."""
     x = np.empty(STATE_SIZE)
     x[P] = p_W
@@ -112,9 +113,7 @@ def rotate(q, v) -> tuple[float, float, float]:
     tx = 2.0 * (y * vz - z * vy)
     ty = 2.0 * (z * vx - x * vz)
     tz = 2.0 * (x * vy - y * vx)
-    return (vx + w * tx + (y * tz - z * ty),
-            vy + w * ty + (z * tx - x * tz),
-            vz + w * tz + (x * ty - y * tx))
+    return (vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz), vz + w * tz + (x * ty - y * tx))
 
 
 def shortest_rotation_vector(q_from, q_to) -> tuple[float, float, float]:
@@ -176,8 +175,9 @@ def _ground_contact(out: list, thrust_up_n: float, weight_n: float) -> None:
         out[10] = out[11] = out[12] = 0.0
 
 
-def step_rigid_body(x: np.ndarray, thrust_n: float, moment_B, dt_s: float,
-                    params: VehicleParams, wind_W=(0.0, 0.0, 0.0)) -> np.ndarray:
+def step_rigid_body(
+    x: np.ndarray, thrust_n: float, moment_B, dt_s: float, params: VehicleParams, wind_W=(0.0, 0.0, 0.0)
+) -> np.ndarray:
     """One RK4 step of the 6-DoF rigid body; returns the new state.
 
     `thrust_n` is clipped to [0, thrust_max_n] and `moment_B` per axis to moment_max_n_m (the
@@ -187,8 +187,7 @@ def step_rigid_body(x: np.ndarray, thrust_n: float, moment_B, dt_s: float,
     return np.array(_rk4_list(s, thrust_n, moment_B, dt_s, params, wind_W))
 
 
-def _rk4_list(s, thrust_n: float, moment_B, dt_s: float, params: VehicleParams,
-              wind_W) -> list:
+def _rk4_list(s, thrust_n: float, moment_B, dt_s: float, params: VehicleParams, wind_W) -> list:
     """RK4 on a 13-sequence; returns the new state as a list (floor applied, q renormalised)."""
     T = min(max(float(thrust_n), 0.0), params.thrust_max_n)
     mmx, mmy, mmz = params.moment_max_n_m
@@ -266,8 +265,9 @@ def quat_from_rotation(c1, c2, c3) -> tuple[float, float, float, float]:
     return (w / n, x / n, y / n, z / n)
 
 
-def step_point_mass(x: np.ndarray, a_cmd_W, yaw_rad: float, dt_s: float,
-                    params: VehicleParams, wind_W=(0.0, 0.0, 0.0)) -> np.ndarray:
+def step_point_mass(
+    x: np.ndarray, a_cmd_W, yaw_rad: float, dt_s: float, params: VehicleParams, wind_W=(0.0, 0.0, 0.0)
+) -> np.ndarray:
     """One step of the point-mass model; returns the new state.
 
     The commanded acceleration is clipped to accel_max_m_s2 (and to the thrust limit), drag acts
@@ -278,8 +278,7 @@ def step_point_mass(x: np.ndarray, a_cmd_W, yaw_rad: float, dt_s: float,
     return np.array(_point_mass_list(s, a_cmd_W, yaw_rad, dt_s, params, wind_W))
 
 
-def _point_mass_list(s: list, a_cmd_W, yaw_rad: float, dt_s: float, params: VehicleParams,
-                     wind_W) -> list:
+def _point_mass_list(s: list, a_cmd_W, yaw_rad: float, dt_s: float, params: VehicleParams, wind_W) -> list:
     ax, ay, az = float(a_cmd_W[0]), float(a_cmd_W[1]), float(a_cmd_W[2])
     amax = params.accel_max_m_s2
     n = math.sqrt(ax * ax + ay * ay + az * az)
@@ -298,8 +297,7 @@ def _point_mass_list(s: list, a_cmd_W, yaw_rad: float, dt_s: float, params: Vehi
     if sp > params.speed_max_m_s:
         k = params.speed_max_m_s / sp
         nvx, nvy, nvz = nvx * k, nvy * k, nvz * k
-    out = [s[0] + 0.5 * (vx + nvx) * h, s[1] + 0.5 * (vy + nvy) * h, s[2] + 0.5 * (vz + nvz) * h,
-           nvx, nvy, nvz]
+    out = [s[0] + 0.5 * (vx + nvx) * h, s[1] + 0.5 * (vy + nvy) * h, s[2] + 0.5 * (vz + nvz) * h, nvx, nvy, nvz]
     q_old = (s[6], s[7], s[8], s[9])
     q_new = attitude_from_accel((ax, ay, az), yaw_rad)
     out.extend(q_new)
@@ -313,8 +311,7 @@ def _point_mass_list(s: list, a_cmd_W, yaw_rad: float, dt_s: float, params: Vehi
 
 def at_rest_on_ground(x) -> bool:
     """True when the vehicle sits on the floor without moving (the floor model's rest state)."""
-    return (float(x[2]) <= GROUND_Z_M + 1e-9 and float(x[3]) == 0.0 and float(x[4]) == 0.0
-            and float(x[5]) == 0.0)
+    return float(x[2]) <= GROUND_Z_M + 1e-9 and float(x[3]) == 0.0 and float(x[4]) == 0.0 and float(x[5]) == 0.0
 
 
 @dataclass(frozen=True, slots=True)

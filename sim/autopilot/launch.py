@@ -2,6 +2,7 @@
 
 Processes are started with `subprocess` (never fork) and stopped by their own PID only.
 """
+
 from __future__ import annotations
 
 import os
@@ -29,16 +30,36 @@ class StandaloneAutopilot:
     convention, the client listens on P and the autopilot sends there.
     """
 
-    def __init__(self, port: int | None = None, *, speed: float = 1.0, model: str | None = None,
-                 start: tuple[float, float, float] | None = None, yaw_deg: float | None = None,
-                 sysid: int = 1, drone_id: str | None = None, log_level: str = "INFO",
-                 epoch_wall_s: float | None = None,
-                 extra_args: tuple[str, ...] = ()) -> None:
+    def __init__(
+        self,
+        port: int | None = None,
+        *,
+        speed: float = 1.0,
+        model: str | None = None,
+        start: tuple[float, float, float] | None = None,
+        yaw_deg: float | None = None,
+        sysid: int = 1,
+        drone_id: str | None = None,
+        log_level: str = "INFO",
+        epoch_wall_s: float | None = None,
+        extra_args: tuple[str, ...] = (),
+    ) -> None:
         self.listens = port is None
         self.port: int | None = port
         where = ["--mavlink-listen", "0"] if self.listens else ["--mavlink-port", str(port)]
-        args = [sys.executable, "-m", "sim.autopilot", "--standalone", *where,
-                "--speed", repr(float(speed)), "--sysid", str(sysid), "--log-level", log_level]
+        args = [
+            sys.executable,
+            "-m",
+            "sim.autopilot",
+            "--standalone",
+            *where,
+            "--speed",
+            repr(float(speed)),
+            "--sysid",
+            str(sysid),
+            "--log-level",
+            log_level,
+        ]
         if model:
             args += ["--model", model]
         if start is not None:
@@ -70,10 +91,14 @@ class StandaloneAutopilot:
         env = dict(os.environ)
         env["PYTHONPATH"] = str(REPO_ROOT) + os.pathsep + env.get("PYTHONPATH", "")
         env["MAVLINK20"] = "1"
-        self.proc = subprocess.Popen(self.args, cwd=str(REPO_ROOT), env=env,
-                                     stdin=subprocess.DEVNULL,
-                                     stdout=subprocess.PIPE if self.listens else subprocess.DEVNULL,
-                                     stderr=self._err)
+        self.proc = subprocess.Popen(
+            self.args,
+            cwd=str(REPO_ROOT),
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE if self.listens else subprocess.DEVNULL,
+            stderr=self._err,
+        )
         return self
 
     def wait_port(self, timeout_s: float = READY_TIMEOUT_S) -> int:

@@ -9,6 +9,7 @@ One thread, no fork. Each loop iteration:
 3. send the telemetry that is due (wall-time schedule) and, if due, call ``on_state``;
 4. sleep in ``select`` until the next deadline or the next packet (at most 20 ms).
 """
+
 from __future__ import annotations
 
 import logging
@@ -63,8 +64,13 @@ class _SimTimeLog(logging.LoggerAdapter):
         return f"[{self._id} t={self._core.t_s:.2f}] {msg}", kwargs
 
 
-def run(cfg: AutopilotConfig, clock: SimClock, on_state: OnState | None = None,
-        stop: threading.Event | None = None, link: MavlinkLink | None = None) -> int:
+def run(
+    cfg: AutopilotConfig,
+    clock: SimClock,
+    on_state: OnState | None = None,
+    stop: threading.Event | None = None,
+    link: MavlinkLink | None = None,
+) -> int:
     """Fly one vehicle until `stop` is set; returns the exit code (0 = clean stop).
 
     Args:
@@ -90,8 +96,11 @@ def run(cfg: AutopilotConfig, clock: SimClock, on_state: OnState | None = None,
             return 1
     link.set_log_prefix(lambda: f"[{cfg.drone_id} t={core.t_s:.2f}] ")
     server = MavlinkServer(core, link, cfg, alog)
-    where = (f"listening on udp {cfg.host}:{link.local_port}" if link.target is None else
-             f"sending to udp {cfg.host}:{link.target[1]} from port {link.local_port}")
+    where = (
+        f"listening on udp {cfg.host}:{link.local_port}"
+        if link.target is None
+        else f"sending to udp {cfg.host}:{link.target[1]} from port {link.local_port}"
+    )
     alog.info("autopilot up: sysid %d, model %s, %s, speed %g", cfg.sysid, cfg.model.value, where, clock.speed)
     max_steps = max(1, int(_MAX_CATCH_UP_SIM_S / core.dt_s))
     state_interval = 1.0 / cfg.state_rate_hz
@@ -136,9 +145,14 @@ def run(cfg: AutopilotConfig, clock: SimClock, on_state: OnState | None = None,
     finally:
         link.close()
         c = link.counters
-        alog.info("autopilot stopped: rx %d tx %d bad %d send errors %d; counters %s",
-                  c["rx"], c["tx"], c["bad"], c["send_errors"],
-                  {k: v for k, v in c.items() if k not in ("rx", "tx", "bad", "send_errors")})
+        alog.info(
+            "autopilot stopped: rx %d tx %d bad %d send errors %d; counters %s",
+            c["rx"],
+            c["tx"],
+            c["bad"],
+            c["send_errors"],
+            {k: v for k, v in c.items() if k not in ("rx", "tx", "bad", "send_errors")},
+        )
     return 0
 
 

@@ -19,6 +19,7 @@ datagrams as fit `MAX_BATCH_BYTES` when the loop calls `flush()` (MAVLink over U
 several packets per datagram; MAVSDK and pymavlink parse them all). One sendto per iteration
 instead of one per message cuts the kernel cost, the main CPU cost of telemetry.
 """
+
 from __future__ import annotations
 
 import logging
@@ -51,8 +52,15 @@ class _Fanout:
 class MavlinkLink:
     """One UDP endpoint speaking MAVLink 2 as (sysid, compid 1)."""
 
-    def __init__(self, port: int, sysid: int, host: str = "127.0.0.1",
-                 log_prefix: Callable[[], str] | str = "", *, listen: bool = False) -> None:
+    def __init__(
+        self,
+        port: int,
+        sysid: int,
+        host: str = "127.0.0.1",
+        log_prefix: Callable[[], str] | str = "",
+        *,
+        listen: bool = False,
+    ) -> None:
         """Bind the socket now (OSError if it cannot be bound); see the module doc for `listen`."""
         self.host = host
         self.target: tuple[str, int] | None = None if listen else (host, int(port))
@@ -145,8 +153,7 @@ class MavlinkLink:
                 if msg.get_type() == "BAD_DATA":
                     self.counters["bad"] += 1
                     reason = getattr(msg, "reason", "bad data")
-                    self.log_once(f"bad_data:{reason}", logging.WARNING,
-                                  f"malformed MAVLink from {addr}: {reason}")
+                    self.log_once(f"bad_data:{reason}", logging.WARNING, f"malformed MAVLink from {addr}: {reason}")
                     continue
                 self.counters["rx"] += 1
                 out.append(msg)

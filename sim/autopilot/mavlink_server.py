@@ -15,6 +15,7 @@ Exactly what the real MAVSDK client needs from a PX4 (see FACTS.md, shared with 
 
 All MAVLink time fields carry SIM time. NED/FRD conversion goes through protocol.frames only.
 """
+
 from __future__ import annotations
 
 import logging
@@ -33,20 +34,30 @@ from sim.autopilot.params import PARAM_SPECS, ParamType
 
 log = logging.getLogger(__name__)
 
-_SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-            | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-            | mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-            | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-            | mavlink.MAV_SYS_STATUS_SENSOR_YAW_POSITION | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-            | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-            | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mavlink.MAV_SYS_STATUS_AHRS
-            | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
+_SENSORS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+    | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | mavlink.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+    | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | mavlink.MAV_SYS_STATUS_AHRS
+    | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+    | mavlink.MAV_SYS_STATUS_PREARM_CHECK
+)
 
-_CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-                 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE)
+_CAPABILITIES = (
+    mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+)
 
 _FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255  # reports as PX4 v1.15.0 release
 
@@ -85,16 +96,20 @@ def _int_from_bytewise(value: float) -> int:
 class MavlinkServer:
     """Speaks for one `AutopilotCore` over one `MavlinkLink`. Call `handle` and `send_due`."""
 
-    def __init__(self, core: AutopilotCore, link: MavlinkLink, cfg: AutopilotConfig,
-                 logger: logging.LoggerAdapter | logging.Logger | None = None) -> None:
+    def __init__(
+        self,
+        core: AutopilotCore,
+        link: MavlinkLink,
+        cfg: AutopilotConfig,
+        logger: logging.LoggerAdapter | logging.Logger | None = None,
+    ) -> None:
         self.core = core
         self.link = link
         self.cfg = cfg
         self.mav = link.mav
         self.log = logger or log
         fast = 1.0 / cfg.telemetry_rate_hz
-        self._default_interval = {mid: (fast if iv is None else iv)
-                                  for mid, iv in _STREAM_DEFAULTS.items()}
+        self._default_interval = {mid: (fast if iv is None else iv) for mid, iv in _STREAM_DEFAULTS.items()}
         self._interval = dict(self._default_interval)  # msg id -> [s] or None (disabled)
         now = time.monotonic()
         self._due = {mid: now for mid in self._interval}
@@ -127,8 +142,7 @@ class MavlinkServer:
             "HEARTBEAT": None,  # only marks the peer alive (done by the link)
         }
         home = cfg.start_W
-        self._home_geo = frames.enu_to_geodetic(home, cfg.origin_lat_deg, cfg.origin_lon_deg,
-                                                cfg.origin_alt_m)
+        self._home_geo = frames.enu_to_geodetic(home, cfg.origin_lat_deg, cfg.origin_lon_deg, cfg.origin_alt_m)
         self._home_ned = frames.enu_to_ned(home)
 
     # ---- time ----------------------------------------------------------------------------
@@ -152,8 +166,7 @@ class MavlinkServer:
             try:
                 handler(msg)
             except Exception as exc:  # a malformed field must never stop the autopilot
-                self.link.log_once(f"handler_error:{kind}", logging.WARNING,
-                                   f"could not handle {kind}: {exc!r}")
+                self.link.log_once(f"handler_error:{kind}", logging.WARNING, f"could not handle {kind}: {exc!r}")
         self.notify_changes()
 
     def _for_us(self, msg) -> bool:
@@ -164,8 +177,7 @@ class MavlinkServer:
     def _ack(self, msg, command: int, result: CommandResult, reason: str = "") -> None:
         if result is not CommandResult.ACCEPTED or reason:
             self.log.info("command %d -> %s%s", command, result.name, f" ({reason})" if reason else "")
-        self.mav.command_ack_send(command, result.value, 0, 0, msg.get_srcSystem(),
-                                  msg.get_srcComponent())
+        self.mav.command_ack_send(command, result.value, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
 
     def _on_command_long(self, msg) -> None:
         if not self._for_us(msg):
@@ -216,10 +228,8 @@ class MavlinkServer:
             result, why = self._set_interval(_as_int(p[0], -1), interval)
         else:
             result, why = CommandResult.UNSUPPORTED, "command not supported"
-            self.link.log_once(f"unsupported_cmd:{command}", logging.INFO,
-                               f"command {command} unsupported")
-            self.mav.command_ack_send(command, result.value, 0, 0, msg.get_srcSystem(),
-                                      msg.get_srcComponent())
+            self.link.log_once(f"unsupported_cmd:{command}", logging.INFO, f"command {command} unsupported")
+            self.mav.command_ack_send(command, result.value, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
             return
         self._ack(msg, command, result, why)
 
@@ -239,8 +249,11 @@ class MavlinkServer:
         if not self._for_us(msg):
             return
         if msg.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED:
-            self.link.log_once(f"bad_frame:{msg.coordinate_frame}", logging.WARNING,
-                               f"setpoint frame {msg.coordinate_frame} unsupported (use LOCAL_NED)")
+            self.link.log_once(
+                f"bad_frame:{msg.coordinate_frame}",
+                logging.WARNING,
+                f"setpoint frame {msg.coordinate_frame} unsupported (use LOCAL_NED)",
+            )
             return
         m = msg.type_mask
 
@@ -262,7 +275,8 @@ class MavlinkServer:
             v_W=tuple(frames.ned_to_enu(v_ned).tolist()),
             a_W=tuple(frames.ned_to_enu(a_ned).tolist()),
             yaw_rad=NAN if math.isnan(yaw_ned) else frames.yaw_ned_to_enu(yaw_ned),
-            yaw_rate_rad_s=frames.yaw_rate_ned_to_enu(rate_ned))
+            yaw_rate_rad_s=frames.yaw_rate_ned_to_enu(rate_ned),
+        )
         for values in (sp.p_W, sp.v_W, sp.a_W, (sp.yaw_rad, sp.yaw_rate_rad_s)):
             if any(math.isinf(v) for v in values):
                 self.link.log_once("inf_setpoint", logging.WARNING, "setpoint with inf rejected")
@@ -276,8 +290,7 @@ class MavlinkServer:
         assert spec is not None, f"{name} is a known parameter"  # callers pass names they looked up
         value = store.get(name)
         wire = _bytewise_from_int(int(value)) if spec.type is ParamType.INT32 else value
-        self.mav.param_value_send(name.encode("ascii"), wire, spec.type.value, len(store),
-                                  store.index(name))
+        self.mav.param_value_send(name.encode("ascii"), wire, spec.type.value, len(store), store.index(name))
 
     def _on_param_request_read(self, msg) -> None:
         if not self._for_us(msg):
@@ -288,8 +301,11 @@ class MavlinkServer:
             spec = store.by_index(msg.param_index)
             name = spec.name if spec else None
         if not name or store.spec(name) is None:
-            self.link.log_once(f"unknown_param:{msg.param_id}", logging.DEBUG,
-                               f"unknown parameter {msg.param_id!r} / index {msg.param_index}")
+            self.link.log_once(
+                f"unknown_param:{msg.param_id}",
+                logging.DEBUG,
+                f"unknown parameter {msg.param_id!r} / index {msg.param_index}",
+            )
             return
         self._send_param(name)
 
@@ -305,16 +321,15 @@ class MavlinkServer:
         store = self.core.params
         spec = store.spec(msg.param_id)
         if spec is None:
-            self.link.log_once(f"unknown_param:{msg.param_id}", logging.INFO,
-                               f"PARAM_SET of unknown parameter {msg.param_id!r}")
+            self.link.log_once(
+                f"unknown_param:{msg.param_id}", logging.INFO, f"PARAM_SET of unknown parameter {msg.param_id!r}"
+            )
             return
-        value = (float(_int_from_bytewise(msg.param_value)) if spec.type is ParamType.INT32
-                 else float(msg.param_value))
+        value = float(_int_from_bytewise(msg.param_value)) if spec.type is ParamType.INT32 else float(msg.param_value)
         if store.set(spec.name, value):
             self.log.info("param %s = %g", spec.name, value)
         else:
-            self.log.warning("param %s: %g refused (range [%g, %g])", spec.name, value, spec.min,
-                             spec.max)
+            self.log.warning("param %s: %g refused (range [%g, %g])", spec.name, value, spec.min, spec.max)
         self._send_param(spec.name)  # the current value either way
 
     def _on_ping(self, msg) -> None:
@@ -328,8 +343,9 @@ class MavlinkServer:
     # ---- sending -------------------------------------------------------------------------
     def next_due(self) -> float:
         """Wall time (time.monotonic) of the next scheduled message."""
-        return min((d for mid, d in self._due.items() if self._interval[mid] is not None),
-                   default=time.monotonic() + 1.0)
+        return min(
+            (d for mid, d in self._due.items() if self._interval[mid] is not None), default=time.monotonic() + 1.0
+        )
 
     def send_due(self, now_wall: float) -> None:
         for mid, due in self._due.items():
@@ -339,8 +355,7 @@ class MavlinkServer:
             try:
                 self._senders[mid]()
             except Exception as exc:  # a bad value must not stop the telemetry or the vehicle
-                self.link.log_once(f"send_error:{mid}", logging.ERROR,
-                                   f"could not send message {mid}: {exc!r}")
+                self.link.log_once(f"send_error:{mid}", logging.ERROR, f"could not send message {mid}: {exc!r}")
             nxt = due + interval
             self._due[mid] = nxt if nxt > now_wall else now_wall + interval
 
@@ -359,15 +374,13 @@ class MavlinkServer:
         if m.armed:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
         status = mavlink.MAV_STATE_ACTIVE if m.armed else mavlink.MAV_STATE_STANDBY
-        self.mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base,
-                                m.mode.custom_mode, status)
+        self.mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, m.mode.custom_mode, status)
         self._last_hb_key = (m.armed, m.mode)
         self._due[mavlink.MAVLINK_MSG_ID_HEARTBEAT] = time.monotonic() + 1.0
 
     def _geo(self):
         cfg = self.cfg
-        return frames.enu_to_geodetic(self.core.x[0:3], cfg.origin_lat_deg, cfg.origin_lon_deg,
-                                      cfg.origin_alt_m)
+        return frames.enu_to_geodetic(self.core.x[0:3], cfg.origin_lat_deg, cfg.origin_lon_deg, cfg.origin_alt_m)
 
     def _send_local_position(self) -> None:
         x = self.core.x
@@ -383,8 +396,16 @@ class MavlinkServer:
         rel = alt - self._home_geo[2]
         vn, ve, vd = frames.enu_to_ned(x[3:6]).tolist()
         self.mav.global_position_int_send(
-            self._ms(), int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
-            int(round(rel * 1000.0)), _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0), hdg)
+            self._ms(),
+            int(round(lat * 1e7)),
+            int(round(lon * 1e7)),
+            int(round(alt * 1000.0)),
+            int(round(rel * 1000.0)),
+            _i16(vn * 100.0),
+            _i16(ve * 100.0),
+            _i16(vd * 100.0),
+            hdg,
+        )
 
     def _q_ned(self):
         # ATTITUDE and ATTITUDE_QUATERNION go out together: convert once per physics step.
@@ -414,9 +435,21 @@ class MavlinkServer:
     def _send_sys_status(self) -> None:
         b = self.core.battery
         bp = self.cfg.battery
-        self.mav.sys_status_send(_SENSORS, _SENSORS, _SENSORS, 100,
-                                 int(b.voltage_v(bp) * 1000.0), int(b.current_a * 100.0),
-                                 int(round(b.remaining(bp) * 100.0)), 0, 0, 0, 0, 0, 0)
+        self.mav.sys_status_send(
+            _SENSORS,
+            _SENSORS,
+            _SENSORS,
+            100,
+            int(b.voltage_v(bp) * 1000.0),
+            int(b.current_a * 100.0),
+            int(round(b.remaining(bp) * 100.0)),
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
 
     def _send_battery_status(self) -> None:
         b = self.core.battery
@@ -425,9 +458,21 @@ class MavlinkServer:
         n = min(bp.cells, 10)
         voltages = [cell_mv] * n + [65535] * (10 - n)
         self.mav.battery_status_send(
-            0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, voltages,
-            int(b.current_a * 100.0), int(b.consumed_mah), -1, int(round(b.remaining(bp) * 100.0)),
-            0, mavlink.MAV_BATTERY_CHARGE_STATE_OK, [0, 0, 0, 0], 0, 0)
+            0,
+            mavlink.MAV_BATTERY_FUNCTION_ALL,
+            mavlink.MAV_BATTERY_TYPE_LIPO,
+            32767,
+            voltages,
+            int(b.current_a * 100.0),
+            int(b.consumed_mah),
+            -1,
+            int(round(b.remaining(bp) * 100.0)),
+            0,
+            mavlink.MAV_BATTERY_CHARGE_STATE_OK,
+            [0, 0, 0, 0],
+            0,
+            0,
+        )
 
     def _send_gps_raw(self) -> None:
         x = self.core.x
@@ -437,22 +482,47 @@ class MavlinkServer:
         cog = 65535
         if ground_speed > 0.2:
             cog = int(round(math.degrees(math.atan2(ve, vn)) * 100.0)) % 36000
-        self.mav.gps_raw_int_send(self._us(), mavlink.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)),
-                                  int(round(lon * 1e7)), int(round(alt * 1000.0)), 80, 120,
-                                  int(ground_speed * 100.0), cog, 12, int(round(alt * 1000.0)),
-                                  500, 800, 200, 0, 0)
+        self.mav.gps_raw_int_send(
+            self._us(),
+            mavlink.GPS_FIX_TYPE_3D_FIX,
+            int(round(lat * 1e7)),
+            int(round(lon * 1e7)),
+            int(round(alt * 1000.0)),
+            80,
+            120,
+            int(ground_speed * 100.0),
+            cog,
+            12,
+            int(round(alt * 1000.0)),
+            500,
+            800,
+            200,
+            0,
+            0,
+        )
 
     def _send_home_position(self) -> None:
         lat, lon, alt = self._home_geo
         n, e, d = self._home_ned
-        self.mav.home_position_send(int(round(lat * 1e7)), int(round(lon * 1e7)),
-                                    int(round(alt * 1000.0)), n, e, d, [1.0, 0.0, 0.0, 0.0],
-                                    0.0, 0.0, 0.0, self._us())
+        self.mav.home_position_send(
+            int(round(lat * 1e7)),
+            int(round(lon * 1e7)),
+            int(round(alt * 1000.0)),
+            n,
+            e,
+            d,
+            [1.0, 0.0, 0.0, 0.0],
+            0.0,
+            0.0,
+            0.0,
+            self._us(),
+        )
 
     def _send_autopilot_version(self) -> None:
         uid = 0x4653000000000000 | self.link.sysid  # "FS" + sysid: stable per vehicle
-        self.mav.autopilot_version_send(_CAPABILITIES, _FLIGHT_SW_VERSION, 0, 0, 0,
-                                        b"\0" * 8, b"\0" * 8, b"\0" * 8, 0, 0, uid, [0] * 18)
+        self.mav.autopilot_version_send(
+            _CAPABILITIES, _FLIGHT_SW_VERSION, 0, 0, 0, b"\0" * 8, b"\0" * 8, b"\0" * 8, 0, 0, uid, [0] * 18
+        )
 
 
 def _as_int(value: float, default: int = 0) -> int:

@@ -20,6 +20,7 @@ Touchdown detection: the vehicle rests on the floor (the physics' rest state) fo
 `land_detect_s`. After having flown, any mode auto-disarms COM_DISARM_LAND seconds after touchdown.
 Times are sim seconds. `x` is the 13-element physics state (see dynamics.py), as a sequence.
 """
+
 from __future__ import annotations
 
 import math
@@ -106,9 +107,19 @@ class ModeTimings:
     jerk_max_m_s3: float = 30.0  # [m/s^3] clip of the estimated jerk
 
     def __post_init__(self) -> None:
-        for name in ("offboard_start_age_s", "land_detect_s", "hold_brake_m_s2", "takeoff_done_m",
-                     "takeoff_acc_m_s2", "rtl_arrive_m", "propagation_horizon_s",
-                     "stale_carry_s", "stale_brake_m_s2", "jerk_window_s", "jerk_max_m_s3"):
+        for name in (
+            "offboard_start_age_s",
+            "land_detect_s",
+            "hold_brake_m_s2",
+            "takeoff_done_m",
+            "takeoff_acc_m_s2",
+            "rtl_arrive_m",
+            "propagation_horizon_s",
+            "stale_carry_s",
+            "stale_brake_m_s2",
+            "jerk_window_s",
+            "jerk_max_m_s3",
+        ):
             value = getattr(self, name)
             if not (value > 0.0 and math.isfinite(value)):
                 raise ConfigError(f"modes.{name}: must be > 0, got {value}")
@@ -117,8 +128,7 @@ class ModeTimings:
 class FlightModeMachine:
     """Arming, modes, take-off, landing, offboard rules. Commands return (result, reason)."""
 
-    def __init__(self, params: ParamStore, home_W, t0_s: float, x0,
-                 timings: ModeTimings = ModeTimings()) -> None:
+    def __init__(self, params: ParamStore, home_W, t0_s: float, x0, timings: ModeTimings = ModeTimings()) -> None:
         self.params = params
         self.timings = timings
         self.home_W = (float(home_W[0]), float(home_W[1]), float(home_W[2]))
@@ -204,8 +214,8 @@ class FlightModeMachine:
             age = self.setpoint_age_s(t_s)
             if age > self.timings.offboard_start_age_s:
                 return CommandResult.DENIED, (
-                    "no offboard setpoint" if self._sp_rx_t is None else
-                    f"newest offboard setpoint is {age:.2f} s old")
+                    "no offboard setpoint" if self._sp_rx_t is None else f"newest offboard setpoint is {age:.2f} s old"
+                )
             if self.mode is not NavMode.OFFBOARD:
                 self._set_mode(t_s, NavMode.OFFBOARD)
             return CommandResult.ACCEPTED, ""
@@ -238,12 +248,12 @@ class FlightModeMachine:
             # A sample at rest (zero velocity and acceleration) means "stop there": no jerk is
             # extrapolated from the step down to zero acceleration, or the hold would drift away.
             if self._motion is not None and not _at_rest(new):
-                jerk = estimate_jerk(self._motion, new, self.timings.jerk_window_s,
-                                     self.timings.jerk_max_m_s3)
+                jerk = estimate_jerk(self._motion, new, self.timings.jerk_window_s, self.timings.jerk_max_m_s3)
                 # Extrapolate the jerk for 1.5 sample intervals: one late sample is covered, a
                 # lost stream soon continues at constant acceleration only.
-                new = TrajectorySetpoint(t_s=t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, j_W=jerk,
-                               j_horizon_s=1.5 * (t_s - self._motion.t_s))
+                new = TrajectorySetpoint(
+                    t_s=t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, j_W=jerk, j_horizon_s=1.5 * (t_s - self._motion.t_s)
+                )
             self._motion = new
         yaw_in = (sp.yaw_rad, sp.yaw_rate_rad_s)
         yaw_given = not math.isnan(sp.yaw_rad)
@@ -269,8 +279,7 @@ class FlightModeMachine:
             delay = self.params.get("COM_DISARM_LAND")
             if delay >= 0.0 and self._landed_since is not None and t_s - self._landed_since >= delay:
                 self._do_disarm(t_s, "auto-disarmed after landing")
-        if (self.mode is NavMode.OFFBOARD
-                and self.setpoint_age_s(t_s) > self.params.get("COM_OF_LOSS_T")):
+        if self.mode is NavMode.OFFBOARD and self.setpoint_age_s(t_s) > self.params.get("COM_OF_LOSS_T"):
             self._begin_hold(x)
             self._set_mode(t_s, NavMode.AUTO_LOITER, "offboard setpoints lost: hold", failsafe=True)
         if not self.armed:
@@ -286,8 +295,9 @@ class FlightModeMachine:
             return Demand(DemandKind.IDLE)
         if mode is NavMode.AUTO_LAND:
             return Demand(DemandKind.TRACK, self._descend_setpoint(t_s, float(x[2])))
-        return Demand(DemandKind.TRACK, TrajectorySetpoint(t_s=t_s, p_W=self._hold, v_W=(0.0, 0.0, 0.0),
-                                                 yaw_rad=self._hold_yaw))
+        return Demand(
+            DemandKind.TRACK, TrajectorySetpoint(t_s=t_s, p_W=self._hold, v_W=(0.0, 0.0, 0.0), yaw_rad=self._hold_yaw)
+        )
 
     # ---- internals -----------------------------------------------------------------------
     def _event(self, t_s: float, text: str, failsafe: bool = False) -> None:
@@ -349,30 +359,41 @@ class FlightModeMachine:
                 yaw_t = vehicle_yaw + math.copysign(1.0, err)
                 self._yaw_cmd = (t_s, yaw_t, rate)
             yaw = yaw_t
-        return TrajectorySetpoint(t_s=t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, yaw_rad=yaw,
-                        yaw_rate_rad_s=0.0 if math.isnan(rate) else rate, j_W=sp.j_W)
+        return TrajectorySetpoint(
+            t_s=t_s,
+            p_W=sp.p_W,
+            v_W=sp.v_W,
+            a_W=sp.a_W,
+            yaw_rad=yaw,
+            yaw_rate_rad_s=0.0 if math.isnan(rate) else rate,
+            j_W=sp.j_W,
+        )
 
     def _takeoff_demand(self, t_s: float, x) -> Demand:
         assert self._takeoff is not None, "AUTO_TAKEOFF is entered only through takeoff()"
         t0, tx, ty, z0, z1, yaw = self._takeoff
-        z_ref, vz_ref, az_ref = _climb_profile(t_s - t0, z1 - z0, self.params.get("MPC_TKO_SPEED"),
-                                               self.timings.takeoff_acc_m_s2)
+        z_ref, vz_ref, az_ref = _climb_profile(
+            t_s - t0, z1 - z0, self.params.get("MPC_TKO_SPEED"), self.timings.takeoff_acc_m_s2
+        )
         if z_ref < z1 - z0:
-            return Demand(DemandKind.TRACK, TrajectorySetpoint(t_s=t_s, p_W=(tx, ty, z0 + z_ref),
-                                                     v_W=(0.0, 0.0, vz_ref), a_W=(0.0, 0.0, az_ref),
-                                                     yaw_rad=yaw))
+            return Demand(
+                DemandKind.TRACK,
+                TrajectorySetpoint(
+                    t_s=t_s, p_W=(tx, ty, z0 + z_ref), v_W=(0.0, 0.0, vz_ref), a_W=(0.0, 0.0, az_ref), yaw_rad=yaw
+                ),
+            )
         if abs(float(x[2]) - z1) <= self.timings.takeoff_done_m and abs(float(x[5])) < 0.3:
             self._hold = (tx, ty, z1)
             self._hold_yaw = yaw
             self._set_mode(t_s, NavMode.AUTO_LOITER, "take-off complete")
-        return Demand(DemandKind.TRACK, TrajectorySetpoint(t_s=t_s, p_W=(tx, ty, z1), v_W=(0.0, 0.0, 0.0),
-                                                 yaw_rad=yaw))
+        return Demand(DemandKind.TRACK, TrajectorySetpoint(t_s=t_s, p_W=(tx, ty, z1), v_W=(0.0, 0.0, 0.0), yaw_rad=yaw))
 
     def _descend_setpoint(self, t_s: float, z: float) -> TrajectorySetpoint:
         fast = z - GROUND_Z_M > self.params.get("MPC_LAND_ALT1")
         vz = -(self.params.get("MPC_Z_V_AUTO_DN") if fast else self.params.get("MPC_LAND_SPEED"))
-        return TrajectorySetpoint(t_s=t_s, p_W=(self._land_xy[0], self._land_xy[1], NAN),
-                        v_W=(0.0, 0.0, vz), yaw_rad=self._land_yaw)
+        return TrajectorySetpoint(
+            t_s=t_s, p_W=(self._land_xy[0], self._land_xy[1], NAN), v_W=(0.0, 0.0, vz), yaw_rad=self._land_yaw
+        )
 
     def _rtl_demand(self, t_s: float, x) -> Demand:
         hx, hy, hz = self.home_W
@@ -390,8 +411,7 @@ class FlightModeMachine:
                 self._land_xy = (hx, hy)
                 self._land_yaw = yaw
             else:
-                return Demand(DemandKind.TRACK, TrajectorySetpoint(t_s=t_s, p_W=(hx, hy, max(alt, pz)),
-                                                         yaw_rad=yaw))
+                return Demand(DemandKind.TRACK, TrajectorySetpoint(t_s=t_s, p_W=(hx, hy, max(alt, pz)), yaw_rad=yaw))
         if self.landed:
             return Demand(DemandKind.IDLE)
         return Demand(DemandKind.TRACK, self._descend_setpoint(t_s, pz))

@@ -13,6 +13,7 @@ The vehicle's physics follow the run's sim clock (announced by the world); its g
 goes out on `sim/truth/<id>` as a VehicleState at the autopilot's state rate. Without a world,
 use `--standalone` (sim/autopilot/__main__.py).
 """
+
 from __future__ import annotations
 
 import sys
@@ -41,23 +42,36 @@ from sim.autopilot.modes import LandedState
 
 
 def to_vehicle_state(drone_id: str, s: AutopilotState) -> VehicleState:
-    return VehicleState(t_s=s.t_s, drone_id=drone_id, p_W=s.p_W, v_W=s.v_W, q_BW=s.q_BW, w_B=s.w_B,
-                        armed=s.armed, in_air=s.landed_state != LandedState.ON_GROUND)
+    return VehicleState(
+        t_s=s.t_s,
+        drone_id=drone_id,
+        p_W=s.p_W,
+        v_W=s.v_W,
+        q_BW=s.q_BW,
+        w_B=s.w_B,
+        armed=s.armed,
+        in_air=s.landed_state != LandedState.ON_GROUND,
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if "--standalone" in argv:  # one vehicle for any MAVLink client, no run, no Zenoh
         from sim.autopilot.__main__ import main as standalone_main
+
         return standalone_main(argv)
     parser = OneLineArgumentParser(prog="flocksight autopilot", description=__doc__.split("\n")[0])
     add_common_args(parser)
     parser.add_argument("--drone-id", required=True, help="the drone this autopilot flies, e.g. explorer-1")
     port = parser.add_mutually_exclusive_group(required=True)
     port.add_argument("--mavlink-port", type=int, help="UDP port its client listens on (PX4 convention)")
-    port.add_argument("--mavlink-listen", type=int, metavar="PORT",
-                      help="bind this UDP port (0: any free one), print 'READY udp://127.0.0.1:<port>' and "
-                           "answer whoever talks to it (the agent's --autopilot-port)")
+    port.add_argument(
+        "--mavlink-listen",
+        type=int,
+        metavar="PORT",
+        help="bind this UDP port (0: any free one), print 'READY udp://127.0.0.1:<port>' and "
+        "answer whoever talks to it (the agent's --autopilot-port)",
+    )
     parser.add_argument("--start", type=vec3_arg, default=(0.0, 0.0, 0.0), help="start x,y,z [m] world ENU")
     parser.add_argument("--yaw-rad", type=float, default=0.0, help="start heading [rad] ENU (0 = east)")
     parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id")
@@ -67,10 +81,19 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def body() -> int:
         setup_logging(args.log_level, f"autopilot-{args.drone_id}")
-        port = ({"mavlink_listen_port": args.mavlink_listen} if args.mavlink_listen is not None
-                else {"mavlink_port": args.mavlink_port})
-        cfg = AutopilotConfig(drone_id=args.drone_id, sysid=args.sysid, model=VehicleModel(args.model),
-                              start_W=tuple(args.start), yaw_rad=args.yaw_rad, **port)
+        port = (
+            {"mavlink_listen_port": args.mavlink_listen}
+            if args.mavlink_listen is not None
+            else {"mavlink_port": args.mavlink_port}
+        )
+        cfg = AutopilotConfig(
+            drone_id=args.drone_id,
+            sysid=args.sysid,
+            model=VehicleModel(args.model),
+            start_W=tuple(args.start),
+            yaw_rad=args.yaw_rad,
+            **port,
+        )
         stop = stop_on_signals()
         link = open_link(cfg)  # bound before the clock starts: the agent needs its port to get ready
         try:

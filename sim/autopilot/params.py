@@ -4,6 +4,7 @@ Each parameter has a type, default, unit and bounds, like PX4's parameter YAML. 
 refuses out-of-range values (the MAVLink reply then carries the unchanged value, which is how the
 protocol reports a failed set). Indices are stable: the declaration order below.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -29,28 +30,42 @@ class ParamSpec:
 
 
 PARAM_SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("MIS_TAKEOFF_ALT", ParamType.REAL32, 2.5, 0.5, 100.0, "m",
-              "Take-off altitude above the take-off point"),
+    ParamSpec("MIS_TAKEOFF_ALT", ParamType.REAL32, 2.5, 0.5, 100.0, "m", "Take-off altitude above the take-off point"),
     ParamSpec("MPC_TKO_SPEED", ParamType.REAL32, 1.5, 0.3, 5.0, "m/s", "Take-off climb rate"),
-    ParamSpec("MPC_LAND_SPEED", ParamType.REAL32, 0.7, 0.2, 3.0, "m/s",
-              "Landing descent rate below MPC_LAND_ALT1"),
-    ParamSpec("MPC_LAND_ALT1", ParamType.REAL32, 5.0, 0.0, 100.0, "m",
-              "Below this height the landing descends at MPC_LAND_SPEED"),
-    ParamSpec("MPC_Z_V_AUTO_DN", ParamType.REAL32, 1.5, 0.3, 5.0, "m/s",
-              "Landing descent rate above MPC_LAND_ALT1"),
-    ParamSpec("MPC_XY_VEL_MAX", ParamType.REAL32, 8.0, 0.5, 15.0, "m/s",
-              "Horizontal speed the position feedback may command"),
-    ParamSpec("MPC_Z_VEL_MAX_UP", ParamType.REAL32, 3.0, 0.5, 8.0, "m/s",
-              "Climb rate the position feedback may command"),
-    ParamSpec("MPC_Z_VEL_MAX_DN", ParamType.REAL32, 1.5, 0.5, 4.0, "m/s",
-              "Descent rate the position feedback may command"),
+    ParamSpec("MPC_LAND_SPEED", ParamType.REAL32, 0.7, 0.2, 3.0, "m/s", "Landing descent rate below MPC_LAND_ALT1"),
+    ParamSpec(
+        "MPC_LAND_ALT1",
+        ParamType.REAL32,
+        5.0,
+        0.0,
+        100.0,
+        "m",
+        "Below this height the landing descends at MPC_LAND_SPEED",
+    ),
+    ParamSpec("MPC_Z_V_AUTO_DN", ParamType.REAL32, 1.5, 0.3, 5.0, "m/s", "Landing descent rate above MPC_LAND_ALT1"),
+    ParamSpec(
+        "MPC_XY_VEL_MAX", ParamType.REAL32, 8.0, 0.5, 15.0, "m/s", "Horizontal speed the position feedback may command"
+    ),
+    ParamSpec(
+        "MPC_Z_VEL_MAX_UP", ParamType.REAL32, 3.0, 0.5, 8.0, "m/s", "Climb rate the position feedback may command"
+    ),
+    ParamSpec(
+        "MPC_Z_VEL_MAX_DN", ParamType.REAL32, 1.5, 0.5, 4.0, "m/s", "Descent rate the position feedback may command"
+    ),
     ParamSpec("MPC_TILTMAX_AIR", ParamType.REAL32, 45.0, 10.0, 60.0, "deg", "Maximum tilt in flight"),
-    ParamSpec("COM_DISARM_LAND", ParamType.REAL32, 2.0, -1.0, 20.0, "s",
-              "Auto-disarm this long after landing; < 0 disables"),
-    ParamSpec("COM_OF_LOSS_T", ParamType.REAL32, 1.0, 0.1, 10.0, "s",
-              "Offboard setpoint loss time before falling back to hold"),
-    ParamSpec("RTL_RETURN_ALT", ParamType.REAL32, 15.0, 0.0, 200.0, "m",
-              "Return-to-launch altitude above home"),
+    ParamSpec(
+        "COM_DISARM_LAND", ParamType.REAL32, 2.0, -1.0, 20.0, "s", "Auto-disarm this long after landing; < 0 disables"
+    ),
+    ParamSpec(
+        "COM_OF_LOSS_T",
+        ParamType.REAL32,
+        1.0,
+        0.1,
+        10.0,
+        "s",
+        "Offboard setpoint loss time before falling back to hold",
+    ),
+    ParamSpec("RTL_RETURN_ALT", ParamType.REAL32, 15.0, 0.0, 200.0, "m", "Return-to-launch altitude above home"),
     ParamSpec("SYS_HITL", ParamType.INT32, 0, 0, 0, "-", "Hardware in the loop (always 0 here)"),
 )
 

@@ -1,4 +1,5 @@
 """The explorers' POI detection camera (pure): range- and field-of-view-limited, occluded by boxes."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass

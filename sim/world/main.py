@@ -6,6 +6,7 @@ It announces the clock, listens to every autopilot's truth state, runs the explo
 camera, answers photographers' capture requests with photos and their quality terms, monitors
 collisions and separation, records the mission and keeps `DIR/world_report.json` up to date.
 """
+
 from __future__ import annotations
 
 import logging
@@ -81,15 +82,15 @@ class World:
             self.flights.update(state)
             self.recorder.state(state)
         fresh = {d: s for d, (s, seen) in self.states.items() if wall_s - seen <= _STATE_TIMEOUT_S}
-        for event in self.safety.update(now_s, {d: np.asarray(s.p_W) for d, s in fresh.items()},
-                                        {d: s.in_air for d, s in fresh.items()}):
+        for event in self.safety.update(
+            now_s, {d: np.asarray(s.p_W) for d, s in fresh.items()}, {d: s.in_air for d, s in fresh.items()}
+        ):
             log.warning("collision: %s with %s at %s", event.drone_id, event.other, event.p_W)
             self.recorder.event(event.t_s, "collision", drone_id=event.drone_id, other=event.other, p_W=event.p_W)
         for drone_id, state in fresh.items():
             # The detection payload works in flight: a camera on the ground (before take-off) would
             # start the scoring clock at a moment that depends only on process start-up.
-            if (role_of(drone_id) == "explorer" and state.in_air
-                    and now_s >= self._next_detection_s.get(drone_id, -1.0)):
+            if role_of(drone_id) == "explorer" and state.in_air and now_s >= self._next_detection_s.get(drone_id, -1.0):
                 self._next_detection_s[drone_id] = now_s + self.detection.period_s
                 self._detect(drone_id, state, now_s)
         for key, req in self._captures.drain():
@@ -106,10 +107,11 @@ class World:
             if poi.poi_id not in self.detected:
                 self.detected[poi.poi_id] = now_s
                 self.recorder.event(now_s, "poi_seen", drone_id=drone_id, poi_id=poi.poi_id)
-        pois = tuple(DetectedPoi(poi_id=p.poi_id, p_W=_tup(p.p_W), n_W=_tup(p.n_W), t_detected_s=now_s)
-                     for p in seen)
-        self.bus.publish(keys.sensor_detections(self.bus.ns, drone_id),
-                         PoiDetections(t_s=now_s, drone_id=drone_id, report_id="", pois=pois))
+        pois = tuple(DetectedPoi(poi_id=p.poi_id, p_W=_tup(p.p_W), n_W=_tup(p.n_W), t_detected_s=now_s) for p in seen)
+        self.bus.publish(
+            keys.sensor_detections(self.bus.ns, drone_id),
+            PoiDetections(t_s=now_s, drone_id=drone_id, report_id="", pois=pois),
+        )
 
     def _capture(self, req: CaptureRequest, state: VehicleState | None, now_s: float) -> None:
         if state is None:
@@ -119,25 +121,52 @@ class World:
         p_W = np.asarray(state.p_W) + np.asarray(state.v_W) * max(0.0, min(req.t_s - state.t_s, 0.2))
         shown = []
         for poi in self.scene.pois:
-            terms = photo_quality(PHOTOGRAPHER_CAMERA, self.scoring, poi.p_W, p_W, np.asarray(state.v_W),
-                                  np.asarray(state.q_BW), self.scene.poi_visible(poi, p_W))
+            terms = photo_quality(
+                PHOTOGRAPHER_CAMERA,
+                self.scoring,
+                poi.p_W,
+                p_W,
+                np.asarray(state.v_W),
+                np.asarray(state.q_BW),
+                self.scene.poi_visible(poi, p_W),
+            )
             if terms.q > 0.0:
-                shown.append(PhotoPoi(poi_id=poi.poi_id, q=terms.q, q_blur=terms.q_blur, q_res=terms.q_res,
-                                      q_area=terms.q_area, depth_m=terms.depth_m))
-        photo = PhotoRecord(t_s=req.t_s, drone_id=req.drone_id, photo_id=req.photo_id, p_W=_tup(p_W),
-                            v_W=state.v_W, q_BW=state.q_BW, pois=tuple(shown))
+                shown.append(
+                    PhotoPoi(
+                        poi_id=poi.poi_id,
+                        q=terms.q,
+                        q_blur=terms.q_blur,
+                        q_res=terms.q_res,
+                        q_area=terms.q_area,
+                        depth_m=terms.depth_m,
+                    )
+                )
+        photo = PhotoRecord(
+            t_s=req.t_s,
+            drone_id=req.drone_id,
+            photo_id=req.photo_id,
+            p_W=_tup(p_W),
+            v_W=state.v_W,
+            q_BW=state.q_BW,
+            pois=tuple(shown),
+        )
         self.photos += 1
-        self.recorder.event(now_s, "photo", drone_id=req.drone_id, photo_id=req.photo_id,
-                            pois={p.poi_id: round(p.q, 3) for p in shown},
-                            terms={p.poi_id: [round(p.q_blur, 3), round(p.q_res, 3), round(p.q_area, 3)]
-                                   for p in shown},
-                            speed_m_s=round(float(np.linalg.norm(state.v_W)), 3))
+        self.recorder.event(
+            now_s,
+            "photo",
+            drone_id=req.drone_id,
+            photo_id=req.photo_id,
+            pois={p.poi_id: round(p.q, 3) for p in shown},
+            terms={p.poi_id: [round(p.q_blur, 3), round(p.q_res, 3), round(p.q_area, 3)] for p in shown},
+            speed_m_s=round(float(np.linalg.norm(state.v_W)), 3),
+        )
         self.bus.publish(keys.camera_photo(self.bus.ns, req.drone_id), photo)
 
     def report(self) -> dict:
         return {
-            "collisions": [{"t_s": c.t_s, "drone_id": c.drone_id, "other": c.other, "p_W": c.p_W}
-                           for c in self.safety.collisions],
+            "collisions": [
+                {"t_s": c.t_s, "drone_id": c.drone_id, "other": c.other, "p_W": c.p_W} for c in self.safety.collisions
+            ],
             "min_separation_m": self.safety.min_separation_m,
             "min_photographer_separation_m": self.safety.min_photographer_separation_m,
             "takeoff_s": self.flights.takeoff_s,
@@ -166,8 +195,15 @@ def _downsample(samples: list, period_s: float = 1.0) -> list[list[float]]:
     return out
 
 
-def run(run_id: str, router: str, scenario: Scenario, poi_set: str | None, speed: float,
-        out_dir: Path | None, stop: threading.Event) -> int:
+def run(
+    run_id: str,
+    router: str,
+    scenario: Scenario,
+    poi_set: str | None,
+    speed: float,
+    out_dir: Path | None,
+    stop: threading.Event,
+) -> int:
     scene = Scene(scenario, poi_set)
     ns = RunNamespace(run_id)
     clock = SimClock.starting_now(speed)
@@ -181,8 +217,10 @@ def run(run_id: str, router: str, scenario: Scenario, poi_set: str | None, speed
                 wall = time.time()
                 if wall >= next_clock:
                     next_clock = wall + _CLOCK_PERIOD_S
-                    bus.publish(keys.clock(ns), ClockInfo(t_s=clock.now_s(), run=run_id,
-                                                          epoch_wall_s=clock.epoch_wall_s, speed=speed))
+                    bus.publish(
+                        keys.clock(ns),
+                        ClockInfo(t_s=clock.now_s(), run=run_id, epoch_wall_s=clock.epoch_wall_s, speed=speed),
+                    )
                 world.step(wall)
                 if out_dir is not None and wall >= next_report:
                     next_report = wall + _REPORT_PERIOD_S

@@ -4,6 +4,7 @@
 sampled at `state_period_s` of sim time per drone. Lines are flushed as they are written, so a
 killed world loses at most the last line.
 """
+
 from __future__ import annotations
 
 import json
@@ -48,9 +49,17 @@ class Recorder:
         if s.t_s < self._next_state_s.get(s.drone_id, -math.inf):
             return
         self._next_state_s[s.drone_id] = s.t_s + self._period_s
-        self._write({"t_s": round(s.t_s, 3), "kind": "state", "drone_id": s.drone_id,
-                     "p_W": [round(x, 3) for x in s.p_W], "v_W": [round(x, 3) for x in s.v_W],
-                     "q_BW": [round(x, 5) for x in s.q_BW], "in_air": s.in_air})
+        self._write(
+            {
+                "t_s": round(s.t_s, 3),
+                "kind": "state",
+                "drone_id": s.drone_id,
+                "p_W": [round(x, 3) for x in s.p_W],
+                "v_W": [round(x, 3) for x in s.v_W],
+                "q_BW": [round(x, 5) for x in s.q_BW],
+                "in_air": s.in_air,
+            }
+        )
 
     def event(self, t_s: float, what: str, **details: Any) -> None:
         self._write({"t_s": round(t_s, 3), "kind": "event", "event": what, **details})

@@ -4,6 +4,7 @@ A drone is a sphere of `vehicle_radius_m`. A collision is an entry into contact 
 box or another drone); staying in contact is one collision. Separation statistics cover drones in
 the air: the closest pair overall and between photographers.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -61,15 +62,19 @@ class SafetyMonitor:
                 photo_dists.append(d)
             if d < 2.0 * self.vehicle_radius_m:
                 contact_now.add((a, b))
-        new = [CollisionEvent(t_s, a, b, vec3(positions[a]))
-               for a, b in sorted(contact_now - self._in_contact)]
+        new = [CollisionEvent(t_s, a, b, vec3(positions[a])) for a, b in sorted(contact_now - self._in_contact)]
         self._in_contact = contact_now
         self.collisions.extend(new)
         if dists:
             self.min_separation_m = min(self.min_separation_m, min(dists))
         if photo_dists:
             self.min_photographer_separation_m = min(self.min_photographer_separation_m, min(photo_dists))
-        self.samples.append(SeparationSample(t_s, min(dists, default=math.inf),
-                                             sum(dists) / len(dists) if dists else math.inf,
-                                             min(photo_dists, default=math.inf)))
+        self.samples.append(
+            SeparationSample(
+                t_s,
+                min(dists, default=math.inf),
+                sum(dists) / len(dists) if dists else math.inf,
+                min(photo_dists, default=math.inf),
+            )
+        )
         return new

@@ -1,4 +1,5 @@
 """The world's ground truth: structure boxes and POIs, and who can see what (pure)."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass

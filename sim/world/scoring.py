@@ -4,6 +4,7 @@ q = q_seen * q_blur * q_res * q_area, set to 0 below `q_min`; each POI keeps its
 Pure functions of the camera pose and velocity; `visible` (occlusion) is decided by the caller
 with protocol.geometry, so this module stays free of the scene.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -54,8 +55,15 @@ def q_area(cam: CameraModel, cfg: ScoringConfig, r_S: np.ndarray) -> float:
     return min(1.0, overlap_x * overlap_y / (cfg.face_m * cfg.face_m))  # rounding can pass 1 by 1 ulp
 
 
-def photo_quality(cam: CameraModel, cfg: ScoringConfig, poi_W: np.ndarray, p_W: np.ndarray,
-                  v_W: np.ndarray, q_BW: np.ndarray, visible: bool) -> QualityTerms:
+def photo_quality(
+    cam: CameraModel,
+    cfg: ScoringConfig,
+    poi_W: np.ndarray,
+    p_W: np.ndarray,
+    v_W: np.ndarray,
+    q_BW: np.ndarray,
+    visible: bool,
+) -> QualityTerms:
     """Every quality term of one POI in one photo taken at pose (p_W, q_BW) moving at v_W."""
     r_S = to_camera(poi_W, p_W, q_BW)
     depth = float(r_S[2])

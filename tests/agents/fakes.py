@@ -2,6 +2,7 @@
 vehicle exactly on each setpoint as that clock advances, a vehicle that is wherever that pilot put
 it, an in-memory bus (encoding and decoding every message, as the real one does), a world camera
 answering on that bus, and an AgentContext built of them."""
+
 from __future__ import annotations
 
 import threading
@@ -143,12 +144,25 @@ def answer_photos(bus: FakeBus, vehicle: FakeVehicle, views: dict[str, np.ndarra
 
     def photo(_key: str, req: CaptureRequest) -> list[tuple[str, PhotoRecord]]:
         p = np.asarray(vehicle.position_W, float)
-        shown = tuple(PhotoPoi(pid, q, 1.0, 1.0, 1.0, float(np.linalg.norm(p - v)))
-                      for pid, v in views.items() if np.linalg.norm(p - np.asarray(v)) <= 0.5)
-        return [(keys.camera_photo(bus.ns, req.drone_id),
-                 PhotoRecord(t_s=req.t_s, drone_id=req.drone_id, photo_id=req.photo_id,
-                             p_W=tuple(float(x) for x in p), v_W=tuple(float(x) for x in vehicle.velocity_W),
-                             q_BW=vehicle.q_BW, pois=shown))]
+        shown = tuple(
+            PhotoPoi(pid, q, 1.0, 1.0, 1.0, float(np.linalg.norm(p - v)))
+            for pid, v in views.items()
+            if np.linalg.norm(p - np.asarray(v)) <= 0.5
+        )
+        return [
+            (
+                keys.camera_photo(bus.ns, req.drone_id),
+                PhotoRecord(
+                    t_s=req.t_s,
+                    drone_id=req.drone_id,
+                    photo_id=req.photo_id,
+                    p_W=tuple(float(x) for x in p),
+                    v_W=tuple(float(x) for x in vehicle.velocity_W),
+                    q_BW=vehicle.q_BW,
+                    pois=shown,
+                ),
+            )
+        ]
 
     bus.answer(keys.camera_capture(bus.ns, "*"), photo)
 
@@ -160,9 +174,15 @@ def agent_context(drone_id: str, scenario_path: str, start_W=None, planner: str 
     clock = FakeClock()
     pilot = FakePilot(clock, scenario.drone(drone_id).start_W if start_W is None else start_W)
     bus = FakeBus(clock)
-    cfg = AgentConfig(run=bus.ns.run, router="tcp/127.0.0.1:7447", drone_id=drone_id, mavlink_port=14540,
-                      scenario_path=str(scenario_path), team=tuple(d.drone_id for d in scenario.drones),
-                      planner=planner)
+    cfg = AgentConfig(
+        run=bus.ns.run,
+        router="tcp/127.0.0.1:7447",
+        drone_id=drone_id,
+        mavlink_port=14540,
+        scenario_path=str(scenario_path),
+        team=tuple(d.drone_id for d in scenario.drones),
+        planner=planner,
+    )
     ctx = AgentContext(cfg, scenario, bus, clock, FakeVehicle(pilot), link=None, stop=threading.Event())  # type: ignore[arg-type]
     ctx.link = GcsLink(bus, drone_id, clock, ctx.status)
     return ctx

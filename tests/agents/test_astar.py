@@ -1,4 +1,5 @@
 """Grid A* and its path: every leg clear of the inflated boxes, even from points next to a face."""
+
 from pathlib import Path
 
 import numpy as np
@@ -64,7 +65,7 @@ def test_shortcut_keeps_only_needed_corners():
 
 def test_grid_distance_is_the_free_space_cell_path_length():
     # offsets (3, 2, 1): one space diagonal, one face diagonal, one straight step
-    assert grid_distance((0, 0, 0), (3, -2, 1)) == pytest.approx(3 ** 0.5 + 2 ** 0.5 + 1.0)
+    assert grid_distance((0, 0, 0), (3, -2, 1)) == pytest.approx(3**0.5 + 2**0.5 + 1.0)
     assert grid_distance((5, 5, 5), (5, 5, 5)) == 0.0
     assert grid_distance((0, 0, 0), (0, 4, 0)) == pytest.approx(4.0)
     grid = VoxelGrid(np.zeros(3), 1.0, np.zeros((6, 6, 6), bool))
@@ -81,4 +82,4 @@ def test_astar_is_still_shortest_round_a_wall():
     cells = astar(grid, (0, 0, 0), (6, 0, 0))
     steps = sum(np.linalg.norm(np.subtract(b, a)) for a, b in zip(cells[:-1], cells[1:]))
     assert (3, 6, 0) in cells
-    assert steps == pytest.approx(6 * 2 ** 0.5 + 6.0)
+    assert steps == pytest.approx(6 * 2**0.5 + 6.0)

@@ -1,4 +1,5 @@
 """Coverage geometry by hand: hull, offset ring, survey rings, crossings, arcs per explorer."""
+
 import math
 from pathlib import Path
 
@@ -137,13 +138,17 @@ def test_mbs_survey_starts_by_the_gcs_where_the_structure_is_seen_in_comm():
     # until they came back. From the start of the arc nearest the GCS, in comm, the wide camera
     # already sees most of the structure's south side: flown from there, more is heard early.
     from protocol.scenario import load_scenario
+
     scenario = load_scenario(Path(__file__).parents[2] / "deploy" / "scenarios" / "mbs.json")
     starts = [np.asarray(d.start_W) for d in scenario.drones_of("explorer")]
     boxes, antenna = scenario.structure_boxes(), np.asarray(scenario.antenna_W)
     options = survey_options(boxes, antenna, starts, CAMERA, scenario.comm.d_max_m)
     best = min(options.reports, key=options.cost)
-    both_back_to_gcs = [c for c in options.reports if all(
-        np.linalg.norm(options.flown[k, r][0][-1, :2] - antenna[:2]) < 60 for k, r in zip(*c))]
+    both_back_to_gcs = [
+        c
+        for c in options.reports
+        if all(np.linalg.norm(options.flown[k, r][0][-1, :2] - antenna[:2]) < 60 for k, r in zip(*c))
+    ]
     assert best not in both_back_to_gcs
     assert np.mean(options.reports[best]) < min(np.mean(options.reports[c]) for c in both_back_to_gcs) - 5
     first = coverage_layers(boxes, antenna, starts, 0, CAMERA, scenario.comm.d_max_m)[0].points_W[0]

@@ -1,4 +1,5 @@
 """Who gives way to whom, and which drones stand in a leg's way."""
+
 import dataclasses
 
 import numpy as np
@@ -62,7 +63,9 @@ def test_conflicts_in_time_compare_positions_at_the_same_moment():
     own = np.array([[0.5 * k, 0.0, 5.0] for k in range(41)])
     ahead = entry("photographer-1", (6.0, 0.0, 5.0), v=(5.0, 0.0, 0.0), t=10.0)  # 6 m ahead, same speed
     assert conflicts_in_time("photographer-3", own, 0.1, [ahead], 10.0, 4.0) == []
-    assert blockers("photographer-3", own[0], own[-1], [ahead], 10.0, yield_to_all=True) == [ahead]  # the path check would stop
+    assert blockers("photographer-3", own[0], own[-1], [ahead], 10.0, yield_to_all=True) == [
+        ahead
+    ]  # the path check would stop
     head_on = entry("photographer-1", (20.0, 0.0, 5.0), v=(-5.0, 0.0, 0.0), t=10.0)  # meet at x = 10 after 2 s
     assert conflicts_in_time("photographer-3", own, 0.1, [head_on], 10.0, 4.0) == [head_on]
     hover = entry("photographer-1", (12.0, 3.0, 5.0), t=10.0)  # 3 m off our path
@@ -79,7 +82,11 @@ def test_conflicts_in_time_compare_positions_at_the_same_moment():
 def test_patience_grows_along_the_team_order():
     team = ("photographer-2", "explorer-1", "photographer-1")
     cfg = DeconflictConfig(patience_s=20.0, patience_step_s=3.0)
-    assert [patience_for(d, team, cfg) for d in ("explorer-1", "photographer-1", "photographer-2")] == [20.0, 23.0, 26.0]
+    assert [patience_for(d, team, cfg) for d in ("explorer-1", "photographer-1", "photographer-2")] == [
+        20.0,
+        23.0,
+        26.0,
+    ]
     assert patience_for("photographer-9", team, cfg) == 20.0  # not in the team: the base
     # the one that runs out of patience first is the one the other gives way to once it moves
     assert owes_way("photographer-2", entry("photographer-1", (0.0, 0.0, 5.0), v=(2.0, 0.0, 0.0)), cfg)
@@ -171,13 +178,17 @@ def test_a_hovering_drone_is_taken_to_stay_put_however_its_plan_goes_on():
 
 
 def test_of_two_drones_waiting_for_each_other_the_smaller_id_goes_first():
-    waits_for_1 = TrafficEntry("photographer-3", (10.0, 2.0, 5.0), (0.0, 0.0, 0.0), 10.0, giving_way_to=("photographer-1",))
+    waits_for_1 = TrafficEntry(
+        "photographer-3", (10.0, 2.0, 5.0), (0.0, 0.0, 0.0), 10.0, giving_way_to=("photographer-1",)
+    )
     assert goes_first("photographer-1", [waits_for_1])
     assert not goes_first("photographer-1", [])
     # It waits for someone else, or moves, or has the smaller id: we go on waiting.
-    for other in (dataclasses.replace(waits_for_1, giving_way_to=("photographer-2",)),
-                  dataclasses.replace(waits_for_1, v_W=(1.0, 0.0, 0.0)),
-                  dataclasses.replace(waits_for_1, drone_id="explorer-1")):
+    for other in (
+        dataclasses.replace(waits_for_1, giving_way_to=("photographer-2",)),
+        dataclasses.replace(waits_for_1, v_W=(1.0, 0.0, 0.0)),
+        dataclasses.replace(waits_for_1, drone_id="explorer-1"),
+    ):
         assert not goes_first("photographer-1", [other])
     # Every drone we wait for must be waiting for us.
     assert not goes_first("photographer-1", [waits_for_1, entry("photographer-2", (12.0, 0.0, 5.0))])

@@ -1,6 +1,7 @@
 """Before a flight that leaves comm, a drone waits while its stretches out of comm would meet
 another drone's plan, that plan heard before the other left comm (agents.traffic_flight
 TrafficAwareFlight.wait_for_plan), with the pilot, clock and GCS traffic faked (sim time only)."""
+
 import threading
 from types import SimpleNamespace
 
@@ -39,10 +40,14 @@ def crossing(x_m: float, at_x_s: float, heard_s: float) -> TrafficEntry:
 
 def departure(entries: list[TrafficEntry]) -> tuple[float, list]:
     clock = FakeClock()
-    ctx = SimpleNamespace(drone_id="photographer-2", link=Link(entries), clock=clock, stop=threading.Event(),
-                          cfg=SimpleNamespace(team=("photographer-1", "photographer-2")),
-                          scenario=SimpleNamespace(boxes=lambda: [], antenna_W=(0.0, 0.0, 5.0),
-                                                   comm=SimpleNamespace(d_max_m=50.0)))
+    ctx = SimpleNamespace(
+        drone_id="photographer-2",
+        link=Link(entries),
+        clock=clock,
+        stop=threading.Event(),
+        cfg=SimpleNamespace(team=("photographer-1", "photographer-2")),
+        scenario=SimpleNamespace(boxes=lambda: [], antenna_W=(0.0, 0.0, 5.0), comm=SimpleNamespace(d_max_m=50.0)),
+    )
     pilot = FakePilot(clock)
     pilot.last = OUT.sample(0.0)
     planner = PathPlanner([], np.array([-10.0, -70.0, 0.0]), np.array([110.0, 70.0, 20.0]), 1.0, 2.0)

@@ -3,6 +3,7 @@ it takes off, flies its ring round the structure, reports what its camera detect
 link (each POI once, in reports kept until acknowledged), flies home, lands at its waiting slot,
 and on its ring keeps clear of a drone the GCS's traffic shows there. The agent runs on a thread
 of its own (as in its process); the test waits for it to report itself landed, then stops it."""
+
 from __future__ import annotations
 
 import math
@@ -54,8 +55,11 @@ def track(ctx) -> np.ndarray:
 
 def phases(ctx) -> list[tuple[str, str]]:
     ctx.link._poll(ctx.clock.now_s())
-    return [(m.assignment_id, m.phase) for m in ctx.bus.sent(keys.up(ctx.bus.ns, ME, keys.PROGRESS))
-            if isinstance(m, AssignmentProgress)]
+    return [
+        (m.assignment_id, m.phase)
+        for m in ctx.bus.sent(keys.up(ctx.bus.ns, ME, keys.PROGRESS))
+        if isinstance(m, AssignmentProgress)
+    ]
 
 
 def sectors_visited(points: np.ndarray, n: int = 36) -> set[int]:
@@ -93,13 +97,21 @@ def test_it_takes_off_flies_right_round_the_block_and_lands_at_its_slot(plain):
 
 
 def test_it_reports_each_phase_of_its_coverage(plain):
-    assert phases(plain) == [(f"{ME}-flight", "takeoff"), (f"{ME}-coverage", "exploring"),
-                             (f"{ME}-coverage", "returning"), (f"{ME}-coverage", "completed")]
+    assert phases(plain) == [
+        (f"{ME}-flight", "takeoff"),
+        (f"{ME}-coverage", "exploring"),
+        (f"{ME}-coverage", "returning"),
+        (f"{ME}-coverage", "completed"),
+    ]
 
 
 def sighting(t_s: float, *pois: str) -> PoiDetections:
-    return PoiDetections(t_s=t_s, drone_id=ME, report_id="", pois=tuple(
-        DetectedPoi(pid, (0.0, -4.5, 5.0), (0.0, -1.0, 0.0), t_s) for pid in pois))
+    return PoiDetections(
+        t_s=t_s,
+        drone_id=ME,
+        report_id="",
+        pois=tuple(DetectedPoi(pid, (0.0, -4.5, 5.0), (0.0, -1.0, 0.0), t_s) for pid in pois),
+    )
 
 
 def test_it_reports_each_detected_poi_once_in_numbered_reports_kept_until_acked(monkeypatch):
@@ -115,11 +127,16 @@ def test_it_reports_each_detected_poi_once_in_numbered_reports_kept_until_acked(
     reports = ctx.bus.sent(keys.up(ctx.bus.ns, ME, keys.DETECTIONS))
     # The first at once; the next batch one report period (1 s) after it; each POI in one report.
     assert [(r.report_id, [p.poi_id for p in r.pois]) for r in reports] == [
-        (f"{ME}/d0001", ["poi-000"]), (f"{ME}/d0002", ["poi-001"]), (f"{ME}/d0003", ["poi-002"])]
+        (f"{ME}/d0001", ["poi-000"]),
+        (f"{ME}/d0002", ["poi-001"]),
+        (f"{ME}/d0003", ["poi-002"]),
+    ]
     t1, t2, t3 = (r.t_s for r in reports)  # sim time advances 0.05 s a setpoint: one tick late at most
     assert 3.0 <= t1 <= 3.0 + TICK_S and t1 + 1.0 <= t2 <= t1 + 1.0 + TICK_S and 10.0 <= t3 <= 10.0 + TICK_S
-    ctx.bus.publish(keys.down(ctx.bus.ns, ME, keys.ACK),
-                    Ack(t_s=ctx.clock.now_s(), drone_id=ME, kind="detections", ids=tuple(r.report_id for r in reports)))
+    ctx.bus.publish(
+        keys.down(ctx.bus.ns, ME, keys.ACK),
+        Ack(t_s=ctx.clock.now_s(), drone_id=ME, kind="detections", ids=tuple(r.report_id for r in reports)),
+    )
     ctx.link._poll(ctx.clock.now_s())
     assert ctx.link.pending("detections") == 0
 
@@ -137,9 +154,21 @@ def test_on_its_ring_it_keeps_clear_of_a_drone_the_traffic_shows_there(monkeypat
             now = ctx.clock.now_s()
             if now - last[0] >= 0.5:
                 last[0] = now
-                ctx.bus.publish(keys.down(ctx.bus.ns, ME, keys.TRAFFIC), Traffic(t_s=now, drone_id=ME, others=(
-                    TrafficEntry(drone_id="photographer-2", p_W=tuple(float(x) for x in spot), v_W=(0.0, 0.0, 0.0),
-                                 t_s=now),)))
+                ctx.bus.publish(
+                    keys.down(ctx.bus.ns, ME, keys.TRAFFIC),
+                    Traffic(
+                        t_s=now,
+                        drone_id=ME,
+                        others=(
+                            TrafficEntry(
+                                drone_id="photographer-2",
+                                p_W=tuple(float(x) for x in spot),
+                                v_W=(0.0, 0.0, 0.0),
+                                t_s=now,
+                            ),
+                        ),
+                    ),
+                )
                 ctx.link._poll(now)
 
         ctx.vehicle.pilot.on_step = gcs_and_link
@@ -176,8 +205,12 @@ def test_a_land_order_mid_ring_ends_the_coverage_and_it_lands_at_its_slot(monkey
     assert np.allclose(pts[-1], slot, atol=1e-6)
     assert ctx.vehicle.calls[-3:] == ["offboard_stop", "land", "wait_landed"] and not ctx.vehicle.in_air
     # (each report resent until acknowledged, and no GCS acknowledges here: once each, in order)
-    assert list(dict.fromkeys(phases(ctx))) == [(f"{ME}-flight", "takeoff"), (f"{ME}-coverage", "exploring"),
-                                                (f"{ME}-coverage", "returning"), (f"{ME}-coverage", "completed")]
+    assert list(dict.fromkeys(phases(ctx))) == [
+        (f"{ME}-flight", "takeoff"),
+        (f"{ME}-coverage", "exploring"),
+        (f"{ME}-coverage", "returning"),
+        (f"{ME}-coverage", "completed"),
+    ]
     # The order was acknowledged, so the GCS knows it was heard.
     acks = [m for m in ctx.bus.sent(keys.up(ctx.bus.ns, ME, keys.ACK)) if isinstance(m, Ack)]
     assert any(a.kind == "command" and a.ids == (f"c-{ME}/land",) for a in acks)

@@ -3,6 +3,7 @@ messages: the outbox re-sends until acknowledged and an ack clears it; every del
 is acknowledged (an ack can be lost) but the order is handed to the agent once; what is queued out
 of comm is held and goes out once the link opens. Most tests step the link's loop by hand
 (`_poll` at a sim time of the test's choosing); the last runs its thread."""
+
 from __future__ import annotations
 
 import time
@@ -39,14 +40,21 @@ def up(bus: FakeBus, topic: str) -> list:
 
 
 def report(rid: str = f"{ME}/d0001") -> PoiDetections:
-    return PoiDetections(t_s=1.0, drone_id=ME, report_id=rid,
-                         pois=(DetectedPoi("poi-000", (0.0, -4.5, 5.0), (0.0, -1.0, 0.0), 0.5),))
+    return PoiDetections(
+        t_s=1.0, drone_id=ME, report_id=rid, pois=(DetectedPoi("poi-000", (0.0, -4.5, 5.0), (0.0, -1.0, 0.0), 0.5),)
+    )
 
 
 def order(aid: str = f"a0001-{ME}", drone: str = ME) -> Assignment:
-    return Assignment(t_s=2.0, assignment_id=aid, drone_id=drone,
-                      pois=(AssignedPoi("poi-000", (0.0, -4.5, 5.0), (0.0, -1.0, 0.0)),),
-                      home_W=(-4.0, -27.7, 6.0), return_radius_m=10.0, antenna_W=(0.0, -22.0, 3.0))
+    return Assignment(
+        t_s=2.0,
+        assignment_id=aid,
+        drone_id=drone,
+        pois=(AssignedPoi("poi-000", (0.0, -4.5, 5.0), (0.0, -1.0, 0.0)),),
+        home_W=(-4.0, -27.7, 6.0),
+        return_radius_m=10.0,
+        antenna_W=(0.0, -22.0, 3.0),
+    )
 
 
 def from_gcs(bus: FakeBus, topic: str, msg) -> None:
@@ -86,8 +94,12 @@ def test_one_ack_clears_each_id_it_names_and_only_those():
     from_gcs(bus, keys.ACK, Ack(t_s=0.1, drone_id=ME, kind="detections", ids=(f"{ME}/d0001", f"{ME}/d0003")))
     step(lk, clock, 1.0)
     assert lk.pending() == 1 and lk.acked == 2
-    assert [m.report_id for m in up(bus, keys.DETECTIONS)] == [f"{ME}/d0001", f"{ME}/d0002", f"{ME}/d0003",
-                                                               f"{ME}/d0002"]
+    assert [m.report_id for m in up(bus, keys.DETECTIONS)] == [
+        f"{ME}/d0001",
+        f"{ME}/d0002",
+        f"{ME}/d0003",
+        f"{ME}/d0002",
+    ]
 
 
 def acks(bus: FakeBus) -> list[tuple[str, tuple[str, ...]]]:
@@ -156,11 +168,19 @@ def test_orders_and_traffic_for_another_drone_are_neither_acked_nor_kept():
 def test_traffic_is_the_latest_report_and_old_entries_count_only_with_a_plan():
     lk, bus, clock = link()
     plan = PlannedPath(t0_s=0.0, dt_s=0.25, points_W=((0.0, 0.0, 10.0), (1.0, 0.0, 10.0)))
-    first = Traffic(t_s=1.0, drone_id=ME, others=(
-        TrafficEntry(drone_id="explorer-1", p_W=(0.0, 0.0, 10.0), v_W=(0.0, 0.0, 0.0), t_s=1.0),))
-    second = Traffic(t_s=2.0, drone_id=ME, others=(
-        TrafficEntry(drone_id="explorer-1", p_W=(5.0, 0.0, 10.0), v_W=(0.0, 0.0, 0.0), t_s=2.0),
-        TrafficEntry(drone_id="photographer-2", p_W=(9.0, 0.0, 6.0), v_W=(0.0, 0.0, 0.0), t_s=0.5, plan=plan)))
+    first = Traffic(
+        t_s=1.0,
+        drone_id=ME,
+        others=(TrafficEntry(drone_id="explorer-1", p_W=(0.0, 0.0, 10.0), v_W=(0.0, 0.0, 0.0), t_s=1.0),),
+    )
+    second = Traffic(
+        t_s=2.0,
+        drone_id=ME,
+        others=(
+            TrafficEntry(drone_id="explorer-1", p_W=(5.0, 0.0, 10.0), v_W=(0.0, 0.0, 0.0), t_s=2.0),
+            TrafficEntry(drone_id="photographer-2", p_W=(9.0, 0.0, 6.0), v_W=(0.0, 0.0, 0.0), t_s=0.5, plan=plan),
+        ),
+    )
     from_gcs(bus, keys.TRAFFIC, first)
     from_gcs(bus, keys.TRAFFIC, second)
     step(lk, clock, 2.0)
@@ -173,8 +193,15 @@ def test_traffic_is_the_latest_report_and_old_entries_count_only_with_a_plan():
 def test_the_link_thread_sends_the_heartbeat_and_acks_orders_on_its_own():
     clock = FakeClock()
     bus = FakeBus(clock)
-    status = DroneStatus(t_s=0.0, drone_id=ME, role="photographer", p_W=(0.0, 0.0, 6.0), v_W=(0.0, 0.0, 0.0),
-                         yaw_rad=0.0, activity="idle")
+    status = DroneStatus(
+        t_s=0.0,
+        drone_id=ME,
+        role="photographer",
+        p_W=(0.0, 0.0, 6.0),
+        v_W=(0.0, 0.0, 0.0),
+        yaw_rad=0.0,
+        activity="idle",
+    )
     lk = GcsLink(bus, ME, clock, lambda: status).start()
     try:
         from_gcs(bus, keys.ASSIGNMENT, order())

@@ -2,6 +2,7 @@
 phase 1 and phases 2-3 planned apart, a failed plan onward planned afresh, a way home cut short
 for another drone flown home on a phase-3 plan, and the end of phase 1 held for a sharp photo.
 The planning process, pilot, camera and traffic are faked; sim time is the fake clock's."""
+
 import math
 import threading
 
@@ -112,8 +113,11 @@ class Flight:
 
     def conflicts_on_plan(self, ahead, step_s, radius_m, extra_late_s=0.0):
         if self.stays_near and self.blocked and len(ahead) == 1:  # asked about here and now
-            return [TrafficEntry(drone_id="photographer-2", p_W=tuple(ahead[0] + [0.0, 2.0, 0.0]), v_W=(0, 0, 0),
-                                 t_s=self.clock.t)]
+            return [
+                TrafficEntry(
+                    drone_id="photographer-2", p_W=tuple(ahead[0] + [0.0, 2.0, 0.0]), v_W=(0, 0, 0), t_s=self.clock.t
+                )
+            ]
         if self.block_when is not None and self.blocked == 0 and self.block_when(self.clock.t, ahead):
             self.blocked += 1
             return [TrafficEntry(drone_id="photographer-2", p_W=tuple(ahead[-1]), v_W=(0, 0, 0), t_s=self.clock.t)]
@@ -133,8 +137,9 @@ class Flight:
         self.stop_and_go.append([np.asarray(p, float) for p in path])
 
 
-def straight_plan(points: list[np.ndarray], captures: list[tuple[int, str]], status=ScpStatus.CONVERGED,
-                  reason="") -> ScpPlan:
+def straight_plan(
+    points: list[np.ndarray], captures: list[tuple[int, str]], status=ScpStatus.CONVERGED, reason=""
+) -> ScpPlan:
     """Rest to rest through `points` at SPEED_M_S, captures at the given points."""
     if status != ScpStatus.CONVERGED:
         return ScpPlan(status, reason)
@@ -150,8 +155,16 @@ def straight_plan(points: list[np.ndarray], captures: list[tuple[int, str]], sta
         t += np.linalg.norm(b - a) / SPEED_M_S
         cap_t[i + 1] = t
     p = np.array(ps)
-    plan = ScpPlan(status, reason, t_s=np.array(ts), p_W=p, v_W=np.zeros_like(p), a_W=np.zeros_like(p),
-                   yaw_rad=np.full(len(ts), math.pi / 2), yaw_rate_rad_s=np.zeros(len(ts)))
+    plan = ScpPlan(
+        status,
+        reason,
+        t_s=np.array(ts),
+        p_W=p,
+        v_W=np.zeros_like(p),
+        a_W=np.zeros_like(p),
+        yaw_rad=np.full(len(ts), math.pi / 2),
+        yaw_rate_rad_s=np.zeros(len(ts)),
+    )
     plan.captures = [CaptureInstant(cap_t[i], pid, points[i].copy(), math.pi / 2) for i, pid in captures]
     plan.phases = [PhaseReport("x", ScpStatus.CONVERGED, "", 10, 5, t, 0.1, 0.0, 0, 0, 0.0, 0.0, True, 2.0, 10)]
     plan.compute_s = 0.1
@@ -211,9 +224,15 @@ def photographer(planning: Planning, block_when=None, blurred=None):
 
 
 def assignment() -> Assignment:
-    return Assignment(t_s=0.0, assignment_id="a0001-photographer-1", drone_id="photographer-1",
-                      pois=tuple(AssignedPoi(pid, p, (0.0, -1.0, 0.0)) for pid, p in POIS), home_W=tuple(HOME),
-                      return_radius_m=15.0, antenna_W=(0.0, -25.0, 2.0))
+    return Assignment(
+        t_s=0.0,
+        assignment_id="a0001-photographer-1",
+        drone_id="photographer-1",
+        pois=tuple(AssignedPoi(pid, p, (0.0, -1.0, 0.0)) for pid, p in POIS),
+        home_W=tuple(HOME),
+        return_radius_m=15.0,
+        antenna_W=(0.0, -25.0, 2.0),
+    )
 
 
 def phases(p) -> list[str]:
@@ -246,8 +265,12 @@ def test_phase_one_then_the_rest_and_home_all_on_scp():
 def test_a_failed_plan_onward_is_planned_afresh_from_the_first_poi():
     p = photographer(Planning(fail_onward=1))
     p.execute(assignment())
-    assert p.scp.calls == [("head", ["poi-000"]), ("onward", ["poi-001", "poi-002"]),
-                           ("head", ["poi-001"]), ("onward", ["poi-002"])]
+    assert p.scp.calls == [
+        ("head", ["poi-000"]),
+        ("onward", ["poi-001", "poi-002"]),
+        ("head", ["poi-001"]),
+        ("onward", ["poi-002"]),
+    ]
     assert phases(p)[-2:] == ["returning", "completed"] and all(p.camera.shows(pid) for pid, _ in POIS)
 
 

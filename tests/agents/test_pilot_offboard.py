@@ -1,5 +1,6 @@
 """The pilot re-enters offboard when the autopilot falls back to hold while it streams, and
 reports gaps in its setpoint stream."""
+
 import logging
 import threading
 import time

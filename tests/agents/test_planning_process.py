@@ -1,5 +1,6 @@
 """The photographer's planning process: plans like the in-process planner, fails with a status
 (never an exception) when the child dies or hangs, and never outlives its parent."""
+
 import os
 import signal
 import subprocess
@@ -58,7 +59,7 @@ def test_phase_one_and_the_rest_planned_in_the_child(planner):
     tail = planner.plan_onward(head.p_W[-1], head.yaw_rad[-1], pois[1:], home)
     assert tail.ok, tail.reason
     assert [c.poi_id for c in head.captures + tail.captures] == [p[0] for p in pois]
-    assert np.linalg.norm(tail.p_W[-1] - home) <= TRACKABLE.eps_pos_m * 3 ** 0.5
+    assert np.linalg.norm(tail.p_W[-1] - home) <= TRACKABLE.eps_pos_m * 3**0.5
     back = planner.plan_onward(tail.p_W[len(tail.p_W) // 2], 0.0, [], home)  # a way home cut short
     assert back.ok and [p.name for p in back.phases] == ["return"], back.reason
 
@@ -96,8 +97,7 @@ time.sleep(600)  # the parent just lives until the test kills it
 
 @pytest.mark.timeout(180)
 def test_the_child_ends_soon_after_its_parent_is_killed():
-    parent = subprocess.Popen([sys.executable, "-c", PARENT, str(SMALL)], cwd=ROOT, stdout=subprocess.PIPE,
-                              text=True)
+    parent = subprocess.Popen([sys.executable, "-c", PARENT, str(SMALL)], cwd=ROOT, stdout=subprocess.PIPE, text=True)
     try:
         child = int(parent.stdout.readline())
         assert alive(child)

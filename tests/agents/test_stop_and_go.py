@@ -6,6 +6,7 @@ turns a flight that cannot be flown into a "failed" report, keeping what was rep
 The photographer is the real one on the small scenario (its planner, flight, camera and GCS link),
 over the shared fakes: the pilot puts the vehicle on each setpoint in sim time, the world's camera
 answers each shot on the fake bus, and the link is stepped by hand to see what it sends."""
+
 from __future__ import annotations
 
 from concurrent.futures import Future
@@ -32,13 +33,18 @@ SCENARIO = load_scenario(SMALL)
 TEAM = tuple(d.drone_id for d in SCENARIO.drones)
 ME = "photographer-1"
 # Three POIs of the small scenario's 12 m block (faces at +-6 m), on its -y, +x and +y faces.
-POIS = [("poi-000", (0.0, -4.5, 5.0), (0.0, -1.0, 0.0)),
-        ("poi-001", (4.5, 0.0, 8.0), (1.0, 0.0, 0.0)),
-        ("poi-002", (0.0, 4.5, 4.0), (0.0, 1.0, 0.0))]
+POIS = [
+    ("poi-000", (0.0, -4.5, 5.0), (0.0, -1.0, 0.0)),
+    ("poi-001", (4.5, 0.0, 8.0), (1.0, 0.0, 0.0)),
+    ("poi-002", (0.0, 4.5, 4.0), (0.0, 1.0, 0.0)),
+]
 # Straight out along each normal, 5 m from the POI (the viewpoints' minimum depth), which is
 # 3.5 m clear of the face (3 m needed): by hand.
-VIEWS = {"poi-000": np.array([0.0, -9.5, 5.0]), "poi-001": np.array([9.5, 0.0, 8.0]),
-         "poi-002": np.array([0.0, 9.5, 4.0])}
+VIEWS = {
+    "poi-000": np.array([0.0, -9.5, 5.0]),
+    "poi-001": np.array([9.5, 0.0, 8.0]),
+    "poi-002": np.array([0.0, 9.5, 4.0]),
+}
 
 
 def photographer(scp=None):
@@ -54,9 +60,15 @@ def photographer(scp=None):
 
 def assignment(pois=POIS) -> Assignment:
     s = SCENARIO
-    return Assignment(t_s=0.0, assignment_id=f"a0001-{ME}", drone_id=ME,
-                      pois=tuple(AssignedPoi(pid, p, n) for pid, p, n in pois),
-                      home_W=home_slots(s, TEAM)[ME], return_radius_m=s.comm.d_comm_m, antenna_W=s.antenna_W)
+    return Assignment(
+        t_s=0.0,
+        assignment_id=f"a0001-{ME}",
+        drone_id=ME,
+        pois=tuple(AssignedPoi(pid, p, n) for pid, p, n in pois),
+        home_W=home_slots(s, TEAM)[ME],
+        return_radius_m=s.comm.d_comm_m,
+        antenna_W=s.antenna_W,
+    )
 
 
 def sent(p) -> dict[str, list]:
@@ -173,9 +185,15 @@ def hung() -> ScpPlan:
     return result_of(Future(), timeout_s=0.01)  # a planning process that never answers
 
 
-@pytest.mark.parametrize("plan", [lambda: ScpPlan(ScpStatus.INFEASIBLE, "to_cluster: diverged"),
-                                  lambda: ScpPlan(ScpStatus.TIMEOUT, "budget spent"), hung],
-                         ids=["infeasible", "timeout", "hung"])
+@pytest.mark.parametrize(
+    "plan",
+    [
+        lambda: ScpPlan(ScpStatus.INFEASIBLE, "to_cluster: diverged"),
+        lambda: ScpPlan(ScpStatus.TIMEOUT, "budget spent"),
+        hung,
+    ],
+    ids=["infeasible", "timeout", "hung"],
+)
 def test_a_failed_scp_plan_flies_the_whole_cluster_stop_and_go(plan):
     p = photographer(scp=FailingPlans(plan))
     p.execute(assignment())
@@ -229,7 +247,7 @@ def test_no_way_home_is_reported_failed_after_the_photos_and_then_flown_home_if_
 
 def test_no_way_home_at_all_is_reported_failed_and_the_drone_holds_where_it_is():
     p = photographer()
-    refusing_home(p, times=10 ** 6)
+    refusing_home(p, times=10**6)
     p.execute_safely(assignment())  # does not raise: the photographer goes on taking orders
     assert [r.phase for r in progress(p)][-1] == "failed"
     held = p.pilot.last

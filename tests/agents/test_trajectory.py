@@ -1,4 +1,5 @@
 """Legs the agents stream: trapezoid timing by hand, continuity, yaw interpolation."""
+
 import math
 
 import numpy as np
@@ -59,6 +60,7 @@ def test_a_finished_run_is_at_rest_with_no_acceleration_feed_forward():
 
 def test_sampled_trajectory_interpolates_and_ends_at_rest():
     from agents.trajectory import Sampled
+
     t = np.array([0.0, 1.0, 2.0])
     p = np.array([[0, 0, 5], [1, 0, 5], [2, 0, 5]], float)
     v = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 0]], float)
@@ -75,6 +77,7 @@ def test_sampled_trajectory_interpolates_and_ends_at_rest():
 
 def test_sampled_holds_splice_a_pause_in():
     from agents.trajectory import Sampled
+
     t = np.array([0.0, 1.0, 2.0])
     p = np.array([[0, 0, 5], [1, 0, 5], [2, 0, 5]], float)
     v = np.array([[0, 0, 0], [0.1, 0, 0], [0, 0, 0]], float)
@@ -89,6 +92,7 @@ def test_sampled_holds_splice_a_pause_in():
 
 def test_brake_along_stays_on_the_planned_path():
     from agents.trajectory import BrakeAlong, Sampled
+
     # A quarter circle at 4 m/s: braking must follow the curve, not leave it along the tangent.
     ts = np.linspace(0.0, 10.0, 501)
     ang = ts * (math.pi / 2) / 10.0

@@ -1,4 +1,5 @@
 """Viewpoints: in front of the POI's face, clear of the structure, inside the camera's view."""
+
 import math
 
 import numpy as np

@@ -2,6 +2,7 @@
 trajectory sample -> Pilot -> Vehicle.set_pva -> OffboardControl (raw SET_POSITION_TARGET_LOCAL_NED,
 type mask 0: heading and rate given) -> autopilot decoding -> flight modes -> attitude controller
 (yaw rate fed forward)."""
+
 import json
 import math
 import threading

@@ -1,5 +1,6 @@
 """benchmarks.heldout and the held-out clusters of scp_bench: seeded, reproducible, POIs inside a
 box at the stated depth below its surface, every cluster non-empty."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -8,8 +9,10 @@ import pytest
 from benchmarks.heldout import sample_box_pois
 from protocol.geometry import OrientedBox
 
-BOXES = [OrientedBox.from_size((0.0, 0.0, 20.0), (12.0, 16.0, 40.0), 0.3, "tower"),
-         OrientedBox.from_size((30.0, 0.0, 22.0), (40.0, 14.0, 4.0), 0.0, "wire")]  # 2 m half height
+BOXES = [
+    OrientedBox.from_size((0.0, 0.0, 20.0), (12.0, 16.0, 40.0), 0.3, "tower"),
+    OrientedBox.from_size((30.0, 0.0, 22.0), (40.0, 14.0, 4.0), 0.0, "wire"),
+]  # 2 m half height
 
 
 def test_same_seed_same_pois_other_seed_other_pois():

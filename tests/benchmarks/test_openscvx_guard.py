@@ -1,6 +1,7 @@
 """The OpenSCvx comparison of scp_bench: without OpenSCvx it says the figure is a recorded one and
 where it came from; with it (a stand-in module here) it runs the cases side by side, and a case
 OpenSCvx cannot solve is reported, not raised."""
+
 from __future__ import annotations
 
 import sys
@@ -34,8 +35,14 @@ def test_with_openscvx_every_case_runs_side_by_side_and_a_failure_is_a_row(monke
         calls.append(case["name"])
         if len(calls) == 2:
             raise RuntimeError("QOCO: infeasible")
-        return {"name": case["name"], "converged": True, "compute_s": 0.5, "init_s": 9.0, "iterations": 20,
-                "t_f_s": 5.0}
+        return {
+            "name": case["name"],
+            "converged": True,
+            "compute_s": 0.5,
+            "init_s": 9.0,
+            "iterations": 20,
+            "t_f_s": 5.0,
+        }
 
     monkeypatch.setattr(openscvx_phase1, "solve_case", solve_case)
     lines, rows = openscvx_lines(ScpConfig())

@@ -10,6 +10,7 @@ Fakes (a faked child runs `python -m tests.deploy.launcher_driver --fake KIND <i
               that never reports ready
   ready_idle  an agent that reports ready, then does nothing (the mission never ends)
 """
+
 from __future__ import annotations
 
 import argparse

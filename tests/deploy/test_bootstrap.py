@@ -1,5 +1,6 @@
 """The README's two commands, `python3 deploy/bootstrap.py run` and `test`, without a real install:
 what bootstrap would exec for each command, when it (re)installs the venv, and its one-line errors."""
+
 from __future__ import annotations
 
 import subprocess
@@ -23,13 +24,18 @@ def execs(monkeypatch):
     return calls
 
 
-@pytest.mark.parametrize("argv, exec_args", [
-    (["run"], [str(bootstrap.BIN / "flocksight"), "run"]),
-    (["run", "--scenario", "powerline", "--speed", "5"],
-     [str(bootstrap.BIN / "flocksight"), "run", "--scenario", "powerline", "--speed", "5"]),
-    (["test"], [str(FAKE_PYTHON), "-m", "pytest"]),
-    (["test", "-k", "foo"], [str(FAKE_PYTHON), "-m", "pytest", "-k", "foo"]),
-])
+@pytest.mark.parametrize(
+    "argv, exec_args",
+    [
+        (["run"], [str(bootstrap.BIN / "flocksight"), "run"]),
+        (
+            ["run", "--scenario", "powerline", "--speed", "5"],
+            [str(bootstrap.BIN / "flocksight"), "run", "--scenario", "powerline", "--speed", "5"],
+        ),
+        (["test"], [str(FAKE_PYTHON), "-m", "pytest"]),
+        (["test", "-k", "foo"], [str(FAKE_PYTHON), "-m", "pytest", "-k", "foo"]),
+    ],
+)
 def test_run_and_test_exec_the_venv_command_from_the_repository_root(execs, argv, exec_args):
     assert bootstrap.main(argv) == 0
     assert execs == [("chdir", [str(bootstrap.ROOT)]), (exec_args[0], exec_args)]
@@ -53,6 +59,7 @@ def test_no_or_an_unknown_command_prints_the_usage_and_exits_2(monkeypatch, exec
 def test_a_failed_install_is_one_line_and_exit_1(monkeypatch, execs, capsys):
     def failing() -> Path:
         raise subprocess.CalledProcessError(1, ["/venv/bin/python", "-m", "pip", "install", "-e", "."])
+
     monkeypatch.setattr(bootstrap, "ensure_venv", failing)
     assert bootstrap.main(["run"]) == 1
     err = capsys.readouterr().err
@@ -111,6 +118,7 @@ def test_a_failed_install_leaves_no_stamp_so_the_next_run_retries(repo, monkeypa
     def pip_fails(cmd, check):
         calls.append(list(cmd))
         raise subprocess.CalledProcessError(1, cmd)
+
     monkeypatch.setattr(bootstrap.subprocess, "run", pip_fails)
     with pytest.raises(subprocess.CalledProcessError):
         bootstrap.ensure_venv()

@@ -1,4 +1,5 @@
 """The CLI refuses bad input with one line naming what was wrong, and a non-zero exit."""
+
 from __future__ import annotations
 
 import json
@@ -12,8 +13,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def flocksight(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "deploy", *args], cwd=ROOT, capture_output=True, text=True,
-                          timeout=60)
+    return subprocess.run([sys.executable, "-m", "deploy", *args], cwd=ROOT, capture_output=True, text=True, timeout=60)
 
 
 def one_line_error(proc: subprocess.CompletedProcess) -> str:
@@ -24,20 +24,47 @@ def one_line_error(proc: subprocess.CompletedProcess) -> str:
     return lines[0]
 
 
-@pytest.mark.parametrize("args, needle", [
-    (["run", "--scenario", "atlantis"], "no bundled scenario 'atlantis'"),
-    (["run", "--scenario", "small", "--speed", "-1"], "--speed"),
-    (["run", "--scenario", "small", "--speed", "fast"], "--speed"),
-    (["run", "--scenario", "small", "--pois", "50"], "no POI set '50'"),
-    (["run", "--scenario", "small", "--photographers", "7"], "--photographers"),
-    (["run", "--bogus"], "unrecognized arguments: --bogus"),
-    (["teleport"], "unknown command 'teleport'"),
-    (["gcs", "--run", "bad run", "--scenario", "deploy/scenarios/small.json"], "run"),
-    (["explorer", "--run", "r", "--id", "explorer-1", "--mavlink-port", "80",
-      "--scenario", "deploy/scenarios/small.json"], "--mavlink-port"),
-    (["photographer", "--run", "r", "--id", "explorer-1", "--mavlink-port", "14600",
-      "--scenario", "deploy/scenarios/small.json"], "is not a photographer"),
-])
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["run", "--scenario", "atlantis"], "no bundled scenario 'atlantis'"),
+        (["run", "--scenario", "small", "--speed", "-1"], "--speed"),
+        (["run", "--scenario", "small", "--speed", "fast"], "--speed"),
+        (["run", "--scenario", "small", "--pois", "50"], "no POI set '50'"),
+        (["run", "--scenario", "small", "--photographers", "7"], "--photographers"),
+        (["run", "--bogus"], "unrecognized arguments: --bogus"),
+        (["teleport"], "unknown command 'teleport'"),
+        (["gcs", "--run", "bad run", "--scenario", "deploy/scenarios/small.json"], "run"),
+        (
+            [
+                "explorer",
+                "--run",
+                "r",
+                "--id",
+                "explorer-1",
+                "--mavlink-port",
+                "80",
+                "--scenario",
+                "deploy/scenarios/small.json",
+            ],
+            "--mavlink-port",
+        ),
+        (
+            [
+                "photographer",
+                "--run",
+                "r",
+                "--id",
+                "explorer-1",
+                "--mavlink-port",
+                "14600",
+                "--scenario",
+                "deploy/scenarios/small.json",
+            ],
+            "is not a photographer",
+        ),
+    ],
+)
 def test_bad_arguments(args, needle):
     assert needle in one_line_error(flocksight(*args))
 

@@ -3,6 +3,7 @@ ready, a mission longer than the wall timeout. Each ends with one line naming wh
 code 1, and no process of the run left behind (the launcher's own teardown; the fixture checks
 again). Children are faked by tests/deploy/launcher_driver.py; the rest (GCS, autopilots, world)
 are the real processes."""
+
 from __future__ import annotations
 
 import json
@@ -20,9 +21,18 @@ ERROR = "flocksight run: error: "
 
 
 def _launch(mission, fakes: dict[str, str], overrides: dict[str, float], *args: str):
-    return mission("--scenario", "small", "--explorers", "1", "--photographers", "1", "--quiet", *args,
-                   module="tests.deploy.launcher_driver",
-                   env={FAKES_ENV: json.dumps(fakes), MISSION_ENV: json.dumps(overrides)})
+    return mission(
+        "--scenario",
+        "small",
+        "--explorers",
+        "1",
+        "--photographers",
+        "1",
+        "--quiet",
+        *args,
+        module="tests.deploy.launcher_driver",
+        env={FAKES_ENV: json.dumps(fakes), MISSION_ENV: json.dumps(overrides)},
+    )
 
 
 def _failure(m, timeout_s: float = 90.0) -> str:
@@ -73,15 +83,19 @@ def test_a_mission_longer_than_the_wall_timeout_is_given_up(mission):
 def test_the_wall_timeout_counts_while_the_agents_prepare(mission):
     m = _launch(mission, {"explorer-1": "ready_idle", "photographer-1": "silent"}, {}, "--timeout", "6")
     error = _failure(m)
-    assert error.startswith("the mission did not end within 6 s of wall time; ") and \
-        error.endswith("photographer-1 still preparing"), error
+    assert error.startswith("the mission did not end within 6 s of wall time; ") and error.endswith(
+        "photographer-1 still preparing"
+    ), error
 
 
 @pytest.mark.timeout(150)
 def test_ctrl_c_while_the_agents_prepare_stops_at_once(mission):
     m = _launch(mission, {"explorer-1": "ready_idle", "photographer-1": "silent"}, {})
-    m.wait_for(lambda: any("--fake silent" in cmd and "--id photographer-1" in cmd
-                           for cmd in run_processes(m.run).values()), 60, "the photographer started")
+    m.wait_for(
+        lambda: any("--fake silent" in cmd and "--id photographer-1" in cmd for cmd in run_processes(m.run).values()),
+        60,
+        "the photographer started",
+    )
     m.proc.send_signal(signal.SIGINT)
     assert _failure(m, timeout_s=60.0) == "interrupted"  # not after the 300 s agents' timeout
     assert "world" not in m.summary()["exit_codes"]

@@ -1,4 +1,5 @@
 """deploy.stats: the one median (and spread) the CLI and the benchmarks print, on hand-computed values."""
+
 from __future__ import annotations
 
 import math
@@ -48,10 +49,25 @@ def test_spread_is_min_and_max():
 def test_the_mission_summary_prints_the_true_median_compute(capsys):
     from deploy.launcher import print_summary
 
-    summary = {"run": "r1", "scenario": "small", "pois_total": 2, "score": 1.0, "pois_credited": 2,
-               "scoring_duration_s": 10.0, "mission_duration_s": 20.0, "collisions": 0,
-               "min_separation_m": 3.0, "min_photographer_separation_m": 3.0,
-               "compute_per_assignment_s": [0.9, 0.1, 0.5, 0.3], "assignments": 4, "assignments_failed": 0,
-               "planner": "scp", "end_reason": "done", "error": "", "exit_codes": {}, "wall_time_s": 1.0}
+    summary = {
+        "run": "r1",
+        "scenario": "small",
+        "pois_total": 2,
+        "score": 1.0,
+        "pois_credited": 2,
+        "scoring_duration_s": 10.0,
+        "mission_duration_s": 20.0,
+        "collisions": 0,
+        "min_separation_m": 3.0,
+        "min_photographer_separation_m": 3.0,
+        "compute_per_assignment_s": [0.9, 0.1, 0.5, 0.3],
+        "assignments": 4,
+        "assignments_failed": 0,
+        "planner": "scp",
+        "end_reason": "done",
+        "error": "",
+        "exit_codes": {},
+        "wall_time_s": 1.0,
+    }
     print_summary(summary)
     assert "compute per assignment median 0.400 s" in capsys.readouterr().out  # (0.3 + 0.5) / 2, not 0.5

@@ -3,6 +3,7 @@
 A missing or unreadable world report must never read as "0 collisions": the world-derived figures
 are None, the summary's error names the file, the printout says so and the run exits non-zero.
 """
+
 from __future__ import annotations
 
 import json
@@ -19,19 +20,33 @@ SMALL = Path(__file__).resolve().parents[2] / "deploy" / "scenarios" / "small.js
 TEAM = ("explorer-1", "photographer-1")
 LEDGER = {
     "pois": [{"poi_id": "poi-000", "best_q": 0.8, "credited_s": 30.0}],
-    "first_detection_s": 10.0, "first_takeoff_s": 2.0, "last_return_s": 90.0,
-    "last_photographer_return_s": 70.0, "assignments": [], "drones": {},
+    "first_detection_s": 10.0,
+    "first_takeoff_s": 2.0,
+    "last_return_s": 90.0,
+    "last_photographer_return_s": 70.0,
+    "assignments": [],
+    "drones": {},
     "end_reason": "every detected POI is credited",
 }
 REPORT = {
     "collisions": [{"t_s": 12.5, "drone_id": "photographer-1", "other": "block", "p_W": [6.1, 0.0, 5.0]}],
-    "min_separation_m": 4.25, "min_photographer_separation_m": 5.5,
-    "takeoff_s": {"explorer-1": 2.0}, "landing_s": {"explorer-1": 90.0}, "distance_m": {"explorer-1": 310.5},
-    "pois_seen_by_explorers": {}, "photos_taken": 7,
+    "min_separation_m": 4.25,
+    "min_photographer_separation_m": 5.5,
+    "takeoff_s": {"explorer-1": 2.0},
+    "landing_s": {"explorer-1": 90.0},
+    "distance_m": {"explorer-1": 310.5},
+    "pois_seen_by_explorers": {},
+    "photos_taken": 7,
     "separation_series": [[0.0, 4.25, 6.0, 5.5], [1.0, 5.0, 8.0, 6.0]],  # mean of the means: 7
 }
-WORLD_FIGURES = ("collisions", "collision_events", "min_separation_m", "min_photographer_separation_m",
-                 "mean_separation_m", "photos_taken")
+WORLD_FIGURES = (
+    "collisions",
+    "collision_events",
+    "min_separation_m",
+    "min_photographer_separation_m",
+    "mean_separation_m",
+    "photos_taken",
+)
 
 
 @pytest.fixture
@@ -76,15 +91,18 @@ def test_a_missing_report_makes_every_world_figure_unknown_and_says_so(cfg):
     assert s["end_reason"] == "every detected POI is credited" and s["pois_credited"] == 1
 
 
-@pytest.mark.parametrize("content, why", [
-    ('{"collisions": [', "JSONDecodeError"),  # cut off mid-write
-    ("", "JSONDecodeError"),
-    ("[]", "no list of collisions"),
-    ('{"min_separation_m": 3.0}', "no list of collisions"),
-    ('{"collisions": 0}', "no list of collisions"),
-    (b"\xff\xfe{}", "UnicodeDecodeError"),
-    ("a folder", "IsADirectoryError"),
-])
+@pytest.mark.parametrize(
+    "content, why",
+    [
+        ('{"collisions": [', "JSONDecodeError"),  # cut off mid-write
+        ("", "JSONDecodeError"),
+        ("[]", "no list of collisions"),
+        ('{"min_separation_m": 3.0}', "no list of collisions"),
+        ('{"collisions": 0}', "no list of collisions"),
+        (b"\xff\xfe{}", "UnicodeDecodeError"),
+        ("a folder", "IsADirectoryError"),
+    ],
+)
 def test_an_unreadable_report_makes_every_world_figure_unknown_and_says_why(cfg, content, why):
     write_results(cfg.out_dir, None)
     path = cfg.out_dir / "world_report.json"
@@ -137,8 +155,15 @@ class FakeLauncher:
         write_results(self.cfg.out_dir, self.report)  # after run_mission cleared stale files
 
     def watch(self, stop) -> MissionStatus:
-        return MissionStatus(t_s=90.0, state="ended", pois_detected=4, pois_credited=1, quality_sum=0.8,
-                             assignments_active=0, drones_in_comm=())
+        return MissionStatus(
+            t_s=90.0,
+            state="ended",
+            pois_detected=4,
+            pois_credited=1,
+            quality_sum=0.8,
+            assignments_active=0,
+            drones_in_comm=(),
+        )
 
     def stop_all(self) -> dict[str, int | None]:
         return {"world": 0, "gcs": 0}

@@ -1,4 +1,5 @@
 """Clustering, TSP order and nearest choice on hand-made cases."""
+
 import numpy as np
 
 from gcs.clustering import compact_clusters, merge_neighbours, nearest, open_tsp_order, path_length
@@ -64,8 +65,13 @@ def test_nearest_breaks_ties_by_id():
 
 
 def test_clusters_too_close_to_work_at_once_are_merged_within_the_size_limit():
-    pos = {"a": np.array([0.0, 0, 0]), "b": np.array([4.0, 0, 0]), "c": np.array([10.0, 0, 0]),
-           "d": np.array([14.0, 0, 0]), "e": np.array([40.0, 0, 0])}
+    pos = {
+        "a": np.array([0.0, 0, 0]),
+        "b": np.array([4.0, 0, 0]),
+        "c": np.array([10.0, 0, 0]),
+        "d": np.array([14.0, 0, 0]),
+        "e": np.array([40.0, 0, 0]),
+    }
     # {a, b} and {c, d} are 6 m apart (b to c): within 7 m, merged; {e} is 26 m from d.
     assert merge_neighbours([["a", "b"], ["e"], ["c", "d"]], pos, 7.0, 4) == [["a", "b", "c", "d"], ["e"]]
     # 5 m radius: 6 m apart is far enough, nothing merges.

@@ -1,4 +1,5 @@
 """GcsCore decisions: when to assign, to whom, crediting, failures, mission end."""
+
 import dataclasses
 
 import pytest
@@ -16,30 +17,55 @@ from protocol.messages import (
 )
 
 TEAM = ("explorer-1", "photographer-1", "photographer-2")
-SITE = Site(antenna_W=(0.0, 0.0, 5.0), d_comm_m=15.0,
-            homes_W={"photographer-1": (-5.0, 0.0, 5.0), "photographer-2": (5.0, 0.0, 5.0)}, team=TEAM)
+SITE = Site(
+    antenna_W=(0.0, 0.0, 5.0),
+    d_comm_m=15.0,
+    homes_W={"photographer-1": (-5.0, 0.0, 5.0), "photographer-2": (5.0, 0.0, 5.0)},
+    team=TEAM,
+)
 
 
 def status(drone, t, p=(0.0, 0.0, 5.0), activity="idle", coverage_done=False, pending=0):
     role = drone.split("-")[0]
-    return DroneStatus(t_s=t, drone_id=drone, role=role, p_W=p, v_W=(0, 0, 0), yaw_rad=0.0, activity=activity,
-                       coverage_done=coverage_done, outbox_pending=pending, in_air=activity != "landed")
+    return DroneStatus(
+        t_s=t,
+        drone_id=drone,
+        role=role,
+        p_W=p,
+        v_W=(0, 0, 0),
+        yaw_rad=0.0,
+        activity=activity,
+        coverage_done=coverage_done,
+        outbox_pending=pending,
+        in_air=activity != "landed",
+    )
 
 
 def detections(t, *pois, drone="explorer-1", seen_s=None):
-    return PoiDetections(t_s=t, drone_id=drone, report_id=f"{drone}/d{int(t)}",
-                         pois=tuple(DetectedPoi(pid, p, (1.0, 0.0, 0.0), t if seen_s is None else seen_s)
-                                    for pid, p in pois))
+    return PoiDetections(
+        t_s=t,
+        drone_id=drone,
+        report_id=f"{drone}/d{int(t)}",
+        pois=tuple(DetectedPoi(pid, p, (1.0, 0.0, 0.0), t if seen_s is None else seen_s) for pid, p in pois),
+    )
 
 
 def photo(drone, pid_q, t, photo_id):
-    return PhotoRecord(t_s=t, drone_id=drone, photo_id=photo_id, p_W=(0, 0, 5), v_W=(0, 0, 0), q_BW=(1, 0, 0, 0),
-                       pois=tuple(PhotoPoi(pid, q, 1.0, 1.0, q, 7.0) for pid, q in pid_q))
+    return PhotoRecord(
+        t_s=t,
+        drone_id=drone,
+        photo_id=photo_id,
+        p_W=(0, 0, 5),
+        v_W=(0, 0, 0),
+        q_BW=(1, 0, 0, 0),
+        pois=tuple(PhotoPoi(pid, q, 1.0, 1.0, q, 7.0) for pid, q in pid_q),
+    )
 
 
 def progress(drone, aid, phase, t, captured=()):
-    return AssignmentProgress(t_s=t, drone_id=drone, report_id=f"{aid}/{phase}", assignment_id=aid, phase=phase,
-                              pois_captured=tuple(captured))
+    return AssignmentProgress(
+        t_s=t, drone_id=drone, report_id=f"{aid}/{phase}", assignment_id=aid, phase=phase, pois_captured=tuple(captured)
+    )
 
 
 def make_core(**cfg):
@@ -70,8 +96,9 @@ def test_waits_for_a_full_cluster_then_assigns_the_nearest_photographer():
 def test_out_of_comm_or_busy_photographers_are_not_available():
     core = make_core()
     core.on_status(status("photographer-2", 0.0, (5.0, 0.0, 5.0), activity="to_cluster"), 0.0)
-    core.on_detections(detections(10.0, ("poi-000", (20.0, 0, 5)), ("poi-001", (21.0, 0, 5)),
-                                  ("poi-002", (22.0, 0, 5))), 10.0)
+    core.on_detections(
+        detections(10.0, ("poi-000", (20.0, 0, 5)), ("poi-001", (21.0, 0, 5)), ("poi-002", (22.0, 0, 5))), 10.0
+    )
     # photographer-1 was last heard at t = 0: out of comm at t = 10 (timeout 3 s).
     assert core.tick(10.0) == []
     core.on_status(status("photographer-1", 10.0, (-5.0, 0.0, 5.0)), 10.0)
@@ -195,8 +222,13 @@ def test_work_time_by_phase_from_progress_reports():
     core = make_core()
     core.on_detections(detections(1.0, *[(f"poi-00{i}", (20.0 + i, 0, 5)) for i in range(3)]), 1.0)
     a = core.tick(1.0)[0].msg
-    for phase, t in (("accepted", 2.0), ("to_cluster", 2.0), ("in_cluster", 12.0), ("returning", 40.0),
-                     ("completed", 55.0)):
+    for phase, t in (
+        ("accepted", 2.0),
+        ("to_cluster", 2.0),
+        ("in_cluster", 12.0),
+        ("returning", 40.0),
+        ("completed", 55.0),
+    ):
         core.on_progress(progress(a.drone_id, a.assignment_id, phase, t), t)
     core.on_progress(progress(a.drone_id, a.assignment_id, "in_cluster", 12.0), 60.0)  # a re-sent copy
     assert core.work_by_phase(a.drone_id) == {"to_cluster": 10.0, "in_cluster": 28.0, "returning": 15.0}
@@ -238,8 +270,16 @@ def test_a_poi_next_to_one_being_worked_on_holds_back_only_itself():
     assert len(core.tick(1.0)) == 1
     # poi-010 is 5 m from the cluster being worked on, poi-011 5 m from poi-010, the other two far
     # off. Before, poi-010 and poi-011 made one cluster, which waited whole; now only poi-010 waits.
-    core.on_detections(detections(2.0, ("poi-010", (25.0, 3.0, 5)), ("poi-011", (30.0, 3.0, 5)),
-                                  ("poi-012", (-40.0, 0, 5)), ("poi-013", (-42.0, 0, 5))), 2.0)
+    core.on_detections(
+        detections(
+            2.0,
+            ("poi-010", (25.0, 3.0, 5)),
+            ("poi-011", (30.0, 3.0, 5)),
+            ("poi-012", (-40.0, 0, 5)),
+            ("poi-013", (-42.0, 0, 5)),
+        ),
+        2.0,
+    )
     out = core.tick(2.0)
     assert len(out) == 1
     assert sorted(p.poi_id for p in out[0].msg.pois) == ["poi-011", "poi-012", "poi-013"]
@@ -250,8 +290,7 @@ def test_two_halves_of_a_batch_too_close_to_work_at_once_go_out_as_one():
     # Four POIs on one face, two pairs 6 m apart: clusters of N_C = 3 split them 2 + 2, and the
     # second half would wait for the first (7 m exclusion). One cluster of 4 goes out instead.
     core = make_core(max_cluster_size=4)
-    core.on_detections(detections(1.0, *[(f"poi-00{i}", (20.0 + x, 0, 5)) for i, x in enumerate((0, 3, 9, 12))]),
-                       1.0)
+    core.on_detections(detections(1.0, *[(f"poi-00{i}", (20.0 + x, 0, 5)) for i, x in enumerate((0, 3, 9, 12))]), 1.0)
     out = core.tick(1.0)
     assert [sorted(p.poi_id for p in o.msg.pois) for o in out] == [["poi-000", "poi-001", "poi-002", "poi-003"]]
 
@@ -270,8 +309,9 @@ def test_a_lone_poi_goes_out_after_waiting_long_enough():
 def test_a_batch_goes_out_whole_to_every_free_photographer():
     core = make_core()
     # Four POIs in two places: one cluster of three and one of one, for two free photographers.
-    core.on_detections(detections(1.0, *[(f"poi-00{i}", (20.0 + i, 0, 5)) for i in range(3)],
-                                  ("poi-009", (-40.0, 0, 5))), 1.0)
+    core.on_detections(
+        detections(1.0, *[(f"poi-00{i}", (20.0 + i, 0, 5)) for i in range(3)], ("poi-009", (-40.0, 0, 5))), 1.0
+    )
     out = core.tick(1.0)
     assert sorted(len(o.msg.pois) for o in out) == [1, 3]
     assert {o.drone_id for o in out} == {"photographer-1", "photographer-2"}

@@ -4,6 +4,7 @@ The relay gates `up/<id>/...` on drone <id>'s link and forwards it to `gcs/in/<i
 message there that names another drone is refused (one log line, a counter that reaches the
 ledger) and changes nothing; the same message naming the key's drone is acted on.
 """
+
 import json
 import logging
 from pathlib import Path
@@ -31,24 +32,43 @@ NOW_S = 5.0
 
 
 def _status(drone: str) -> DroneStatus:
-    return DroneStatus(t_s=4.0, drone_id=drone, role=drone.split("-")[0], p_W=(0.0, -10.0, 5.0), v_W=(0, 0, 0),
-                       yaw_rad=0.0, activity="idle", in_air=True)
+    return DroneStatus(
+        t_s=4.0,
+        drone_id=drone,
+        role=drone.split("-")[0],
+        p_W=(0.0, -10.0, 5.0),
+        v_W=(0, 0, 0),
+        yaw_rad=0.0,
+        activity="idle",
+        in_air=True,
+    )
 
 
 def _detections(drone: str) -> PoiDetections:
-    return PoiDetections(t_s=4.0, drone_id=drone, report_id=f"{drone}/d0001",
-                         pois=(DetectedPoi("poi-000", (0.0, -4.5, 5.0), (0.0, -1.0, 0.0), 3.0),))
+    return PoiDetections(
+        t_s=4.0,
+        drone_id=drone,
+        report_id=f"{drone}/d0001",
+        pois=(DetectedPoi("poi-000", (0.0, -4.5, 5.0), (0.0, -1.0, 0.0), 3.0),),
+    )
 
 
 def _progress(drone: str) -> AssignmentProgress:
-    return AssignmentProgress(t_s=4.0, drone_id=drone, report_id=f"{drone}/p0001",
-                              assignment_id=f"{drone}-flight", phase="takeoff")
+    return AssignmentProgress(
+        t_s=4.0, drone_id=drone, report_id=f"{drone}/p0001", assignment_id=f"{drone}-flight", phase="takeoff"
+    )
 
 
 def _photo(drone: str) -> PhotoRecord:
-    return PhotoRecord(t_s=4.0, drone_id=drone, photo_id=f"{drone}/ph0001", p_W=(0.0, -10.0, 5.0), v_W=(0, 0, 0),
-                       q_BW=(1.0, 0.0, 0.0, 0.0),
-                       pois=(PhotoPoi("poi-000", q=0.9, q_blur=1.0, q_res=0.9, q_area=1.0, depth_m=5.5),))
+    return PhotoRecord(
+        t_s=4.0,
+        drone_id=drone,
+        photo_id=f"{drone}/ph0001",
+        p_W=(0.0, -10.0, 5.0),
+        v_W=(0, 0, 0),
+        q_BW=(1.0, 0.0, 0.0, 0.0),
+        pois=(PhotoPoi("poi-000", q=0.9, q_blur=1.0, q_res=0.9, q_area=1.0, depth_m=5.5),),
+    )
 
 
 def _ack(drone: str) -> Ack:
@@ -71,8 +91,12 @@ def node() -> GcsNode:
     bus = FakeBus()
     node = GcsNode(bus, GcsCore(GcsConfig(), site_from_scenario(SMALL, team)), out_dir=None)
     # A command waiting in the outbox for photographer-1's ack, sent once before the test's step.
-    node.outbox.put("command", "c-photographer-1/land", keys.gcs_out(bus.ns, "photographer-1", keys.COMMAND),
-                    Command(t_s=1.0, drone_id="photographer-1", command_id="c-photographer-1/land", command="land"))
+    node.outbox.put(
+        "command",
+        "c-photographer-1/land",
+        keys.gcs_out(bus.ns, "photographer-1", keys.COMMAND),
+        Command(t_s=1.0, drone_id="photographer-1", command_id="c-photographer-1/land", command="land"),
+    )
     node.step(NOW_S)
     bus.take()
     return node
@@ -92,8 +116,10 @@ def test_message_claiming_another_drone_is_refused_and_changes_nothing(node, cap
     assert node.bus.take() == [], "no ack, no order: the GCS answers nothing"
     assert _snapshot(node) == before, "ledger, events and outbox unchanged"
     assert node.bus.rejected == {(key, "sender_mismatch"): 1}
-    assert any(key in r.getMessage() and "sender_mismatch" in r.getMessage() and repr(claimed) in r.getMessage()
-               for r in caplog.records), caplog.text
+    assert any(
+        key in r.getMessage() and "sender_mismatch" in r.getMessage() and repr(claimed) in r.getMessage()
+        for r in caplog.records
+    ), caplog.text
 
 
 @pytest.mark.parametrize("topic,make,owner,claimed", CASES, ids=[c[0] for c in CASES])

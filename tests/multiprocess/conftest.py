@@ -7,6 +7,7 @@
   (`protocol.transport.runtime.RUN_ENV`, which the launcher and every entry point set and every child
   inherits) or on its command line. `end_run(run)` ends them all.
 """
+
 from __future__ import annotations
 
 import json
@@ -60,8 +61,9 @@ def run_processes(run: str) -> dict[int, str]:
             environ = (entry / "environ").read_bytes().split(b"\0")
         except (OSError, IndexError):  # gone meanwhile, or not ours to read
             continue
-        names_run = any(a == b"--run" and b == run.encode() for a, b in zip(args, args[1:])) or \
-            f"--run={run}".encode() in args
+        names_run = (
+            any(a == b"--run" and b == run.encode() for a, b in zip(args, args[1:])) or f"--run={run}".encode() in args
+        )
         if state != "Z" and (marker in environ or names_run):
             found[int(entry.name)] = b" ".join(args).decode(errors="replace").strip()
     return found
@@ -78,7 +80,7 @@ def end_run(run: str, grace_s: float = _RUN_GRACE_S) -> dict[int, str]:
     signalled: dict[int, str] = {}
     deadline = time.monotonic() + grace_s
     sig = signal.SIGTERM
-    while (found := run_processes(run)):
+    while found := run_processes(run):
         if time.monotonic() > deadline:
             if sig == signal.SIGKILL:
                 break  # the caller's check names what is left
@@ -162,22 +164,46 @@ class Processes:
 
     def start(self, name: str, module: str, *args: str, stdout_pipe: bool = False) -> subprocess.Popen:
         log = open(self.log_dir / f"{name}.log", "wb")
-        p = subprocess.Popen([sys.executable, "-m", module, *args], cwd=ROOT, env=child_env(),
-                             stdout=subprocess.PIPE if stdout_pipe else log, stderr=log,
-                             stdin=subprocess.DEVNULL, start_new_session=True)
+        p = subprocess.Popen(
+            [sys.executable, "-m", module, *args],
+            cwd=ROOT,
+            env=child_env(),
+            stdout=subprocess.PIPE if stdout_pipe else log,
+            stderr=log,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
         self.started.append((name, p))
         return p
 
     def start_router(self, run: str, scenario: str = "small.json", *extra: str) -> tuple[subprocess.Popen, str]:
-        p = self.start(f"router-{run}", "sim.router", "--run", run, "--scenario", str(SCENARIOS / scenario),
-                       "--listen", "tcp/127.0.0.1:0", *extra, stdout_pipe=True)
+        p = self.start(
+            f"router-{run}",
+            "sim.router",
+            "--run",
+            run,
+            "--scenario",
+            str(SCENARIOS / scenario),
+            "--listen",
+            "tcp/127.0.0.1:0",
+            *extra,
+            stdout_pipe=True,
+        )
         return p, read_ready(p, "the router")
 
     def start_autopilot(self, drone_id: str, *args: str) -> tuple[subprocess.Popen, int]:
         """An attached autopilot (`sim.autopilot.node`) on a MAVLink port it binds and reports, as the
         launcher starts it; returns it and that port (for the agent's `--autopilot-port`)."""
-        p = self.start(f"autopilot-{drone_id}", "sim.autopilot.node", "--drone-id", drone_id,
-                       "--mavlink-listen", "0", *args, stdout_pipe=True)
+        p = self.start(
+            f"autopilot-{drone_id}",
+            "sim.autopilot.node",
+            "--drone-id",
+            drone_id,
+            "--mavlink-listen",
+            "0",
+            *args,
+            stdout_pipe=True,
+        )
         return p, udp_endpoint_port(read_ready(p, f"autopilot-{drone_id}"))
 
     def stop_all(self) -> None:
@@ -253,12 +279,20 @@ class Mission:
         self.stderr_lines: list[str] = []
         self._changed = threading.Condition()
         self._ended: dict[int, str] | None = None
-        self.proc = subprocess.Popen([sys.executable, "-m", module, "run", "--out", str(self.out), *args], cwd=ROOT,
-                                     env=child_env(**(env or {})), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True, start_new_session=True)
-        self._readers = [threading.Thread(target=self._read, args=(stream, lines), daemon=True)
-                         for stream, lines in ((self.proc.stdout, self.stdout_lines),
-                                               (self.proc.stderr, self.stderr_lines))]
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", module, "run", "--out", str(self.out), *args],
+            cwd=ROOT,
+            env=child_env(**(env or {})),
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
+        self._readers = [
+            threading.Thread(target=self._read, args=(stream, lines), daemon=True)
+            for stream, lines in ((self.proc.stdout, self.stdout_lines), (self.proc.stderr, self.stderr_lines))
+        ]
         for t in self._readers:
             t.start()
 
@@ -314,22 +348,28 @@ class Mission:
                 if not self._readers[0].is_alive():
                     if not fail_on_exit:
                         return None
-                    raise AssertionError(f"the launcher's output ended without a line matching {pattern!r}:\n"
-                                         f"{self.stdout[-2000:]}\n{self.stderr[-2000:]}")
+                    raise AssertionError(
+                        f"the launcher's output ended without a line matching {pattern!r}:\n"
+                        f"{self.stdout[-2000:]}\n{self.stderr[-2000:]}"
+                    )
                 if time.monotonic() > end:
-                    raise AssertionError(f"no launcher line matching {pattern!r} within {timeout_s:g} s:\n"
-                                         f"{self.stdout[-2000:]}")
+                    raise AssertionError(
+                        f"no launcher line matching {pattern!r} within {timeout_s:g} s:\n{self.stdout[-2000:]}"
+                    )
                 self._changed.wait(min(1.0, max(0.01, end - time.monotonic())))
 
     def wait_for(self, pred: Callable[[], object], timeout_s: float, what: str, while_running: bool = True):
         """Poll `pred` until truthy (returned); fail after `timeout_s`, or at once if the launcher
         exits first while `while_running`."""
+
         def check():
             value = pred()
             if not value and while_running and self.proc.poll() is not None:
-                raise AssertionError(f"{what}: the launcher exited ({self.proc.returncode}) first:\n"
-                                     f"{self.stderr[-2000:]}")
+                raise AssertionError(
+                    f"{what}: the launcher exited ({self.proc.returncode}) first:\n{self.stderr[-2000:]}"
+                )
             return value
+
         return wait_for(check, timeout_s, what)
 
     def wait(self, timeout_s: float) -> int:
@@ -358,8 +398,9 @@ class Mission:
 
     def flying(self, drone_id: str) -> bool:
         """Whether the world has recorded `drone_id` in the air."""
-        return any(r.get("kind") == "state" and r.get("drone_id") == drone_id and r.get("in_air")
-                   for r in self.recording())
+        return any(
+            r.get("kind") == "state" and r.get("drone_id") == drone_id and r.get("in_air") for r in self.recording()
+        )
 
     def summary(self) -> dict:
         return json.loads((self.out / "summary.json").read_text())
@@ -391,8 +432,9 @@ def mission(tmp_path):
     Each is ended at teardown (see `Mission.end`), which fails the test if anything of it is left."""
     started: list[Mission] = []
 
-    def start(*args: str, out: Path | None = None, module: str = "deploy",
-              env: dict[str, str] | None = None) -> Mission:
+    def start(
+        *args: str, out: Path | None = None, module: str = "deploy", env: dict[str, str] | None = None
+    ) -> Mission:
         m = Mission(out or tmp_path / f"results-{len(started)}", *args, module=module, env=env)
         started.append(m)
         m.wait_for_run_id()

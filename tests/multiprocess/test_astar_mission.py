@@ -3,6 +3,7 @@ scenario, run once and examined by several tests. Besides the score, the tests c
 photographers really flew A* stop-and-go (docs/design.md, "astar"): never much faster than its
 4 m/s cruise (an SCP flight of this scenario reaches 11-12 m/s), and at each viewpoint one burst of
 exactly CAPTURES_PER_POI shots, taken at rest (an SCP capture pause takes 5-6)."""
+
 from __future__ import annotations
 
 import json
@@ -26,8 +27,18 @@ STOP_AND_GO_MAX_M_S = 1.75 * CRUISE_M_S
 @pytest.fixture(scope="module")
 def mission(tmp_path_factory):
     """The mission, run to its end (Mission ends whatever is left of it after the module's tests)."""
-    with Mission(tmp_path_factory.mktemp("astar") / "results", "--scenario", "small", "--planner", "astar",
-                 "--speed", "4", "--timeout", "200", "--quiet") as m:
+    with Mission(
+        tmp_path_factory.mktemp("astar") / "results",
+        "--scenario",
+        "small",
+        "--planner",
+        "astar",
+        "--speed",
+        "4",
+        "--timeout",
+        "200",
+        "--quiet",
+    ) as m:
         m.wait(timeout_s=280)
         yield m
 
@@ -53,9 +64,17 @@ def test_astar_mission_credits_every_poi_and_cleans_up(mission):
     # The collision count is the world's own (its report must exist and list none).
     assert _load(out, "world_report.json")["collisions"] == [] and summary["collisions"] == 0
     assert summary["assignments"] >= 1 and summary["assignments_failed"] == 0
-    assert set(summary["exit_codes"]) == {"router", "world", "gcs", "autopilot-explorer-1", "explorer-1",
-                                          "autopilot-photographer-1", "photographer-1",
-                                          "autopilot-photographer-2", "photographer-2"}
+    assert set(summary["exit_codes"]) == {
+        "router",
+        "world",
+        "gcs",
+        "autopilot-explorer-1",
+        "explorer-1",
+        "autopilot-photographer-1",
+        "photographer-1",
+        "autopilot-photographer-2",
+        "photographer-2",
+    }
     assert all(code == 0 for code in summary["exit_codes"].values()), summary["exit_codes"]
     assert_nothing_left(summary["run"], within_s=10)
     assert "all exited cleanly" in mission.stdout

@@ -1,4 +1,5 @@
 """Malformed, oversized and wrong-version messages are rejected with a reason; nothing crashes."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -24,14 +25,23 @@ def test_gcs_survives_bad_messages_and_still_acks_good_ones(procs, run_id, tmp_p
     common = ["--run", run_id, "--router", endpoint]
     procs.start("world", "sim.world", *common, "--scenario", scenario)
     gcs = procs.start("gcs", "gcs", *common, "--scenario", scenario, "--out", str(tmp_path))
-    good = PoiDetections(t_s=1.0, drone_id="explorer-1", report_id="explorer-1/d0001",
-                         pois=(DetectedPoi("poi-000", (0.0, -4.5, 5.0), (0.0, -1.0, 0.0), 1.0),))
+    good = PoiDetections(
+        t_s=1.0,
+        drone_id="explorer-1",
+        report_id="explorer-1/d0001",
+        pois=(DetectedPoi("poi-000", (0.0, -4.5, 5.0), (0.0, -1.0, 0.0), 1.0),),
+    )
     wrong_version = msgpack.unpackb(encode(good))
     wrong_version["v"] = 7
     bad_field = msgpack.unpackb(encode(good))
     bad_field["body"]["pois"][0]["p_W"] = [0.0, "north", 5.0]
-    junk = [b"\xc1garbage", b"\x00" * (MAX_MESSAGE_BYTES + 10), msgpack.packb(wrong_version),
-            msgpack.packb(bad_field), msgpack.packb({"type": "Unheard", "v": 1, "body": {}})]
+    junk = [
+        b"\xc1garbage",
+        b"\x00" * (MAX_MESSAGE_BYTES + 10),
+        msgpack.packb(wrong_version),
+        msgpack.packb(bad_field),
+        msgpack.packb({"type": "Unheard", "v": 1, "body": {}}),
+    ]
     with open_bus(BusConfig(router_endpoint=endpoint), RunNamespace(run_id)) as bus:
         acks = bus.subscribe(keys.gcs_out(bus.ns, "explorer-1", keys.ACK), Ack)
         key = keys.gcs_in(bus.ns, "explorer-1", keys.DETECTIONS)

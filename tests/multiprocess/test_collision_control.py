@@ -9,6 +9,7 @@ explorer hovers there while it plans its way to the coverage ring, so the contac
 enough for the world to see it even under load. Processes: router, autopilot, explorer, world
 (no GCS, no photographers: the take-off needs neither).
 """
+
 from __future__ import annotations
 
 import json
@@ -34,9 +35,15 @@ FLOWN_PAST_M = 8.0  # [m] of flight after which the take-off through the slab is
 def _world_only_scenario(original: Path, start: tuple[float, float, float], tmp_path: Path) -> Path:
     """A copy of `original` with a 2 x 2 x 1 m slab over `start`."""
     raw = json.loads(original.read_text())
-    raw["obstacles"].append({"name": SLAB, "label": "Test only: a box the agents are not told about",
-                             "center_W": [start[0], start[1], sum(SLAB_Z_M) / 2],
-                             "size_m": [2.0, 2.0, SLAB_Z_M[1] - SLAB_Z_M[0]], "yaw_rad": 0.0})
+    raw["obstacles"].append(
+        {
+            "name": SLAB,
+            "label": "Test only: a box the agents are not told about",
+            "center_W": [start[0], start[1], sum(SLAB_Z_M) / 2],
+            "size_m": [2.0, 2.0, SLAB_Z_M[1] - SLAB_Z_M[0]],
+            "yaw_rad": 0.0,
+        }
+    )
     path = tmp_path / "small-with-hidden-slab.json"
     path.write_text(json.dumps(raw))
     return path
@@ -71,15 +78,28 @@ def test_a_drone_taking_off_through_a_box_is_counted_as_a_collision(procs, run_i
 
     _router, endpoint = procs.start_router(run_id)
     common = ["--run", run_id, "--router", endpoint, "--log-level", "warning"]
-    _autopilot, port = procs.start_autopilot(DRONE, *common, f"--start={','.join(f'{c:.3f}' for c in start)}",
-                                             f"--yaw-rad={spec.yaw_rad:.6f}", "--sysid=1")
-    agent = procs.start(DRONE, "agents.explorer", *common, "--id", DRONE, "--autopilot-port", str(port),
-                        "--scenario", str(agents_scenario), "--team", DRONE)
+    _autopilot, port = procs.start_autopilot(
+        DRONE, *common, f"--start={','.join(f'{c:.3f}' for c in start)}", f"--yaw-rad={spec.yaw_rad:.6f}", "--sysid=1"
+    )
+    agent = procs.start(
+        DRONE,
+        "agents.explorer",
+        *common,
+        "--id",
+        DRONE,
+        "--autopilot-port",
+        str(port),
+        "--scenario",
+        str(agents_scenario),
+        "--team",
+        DRONE,
+    )
     # As the launcher does: the clock starts with the world, once the agent is ready.
     _wait_ready(endpoint, run_id, DRONE, timeout_s=45.0)
     out = tmp_path / "world"
-    world = procs.start("world", "sim.world", *common, "--scenario", str(world_scenario), "--speed", "2",
-                        "--out", str(out))
+    world = procs.start(
+        "world", "sim.world", *common, "--scenario", str(world_scenario), "--speed", "2", "--out", str(out)
+    )
 
     # Until the collision shows, or the drone has flown well past the slab (3 m up, then off
     # towards its ring): the report is one snapshot, so a collision on the way is in it by then.
@@ -95,8 +115,9 @@ def test_a_drone_taking_off_through_a_box_is_counted_as_a_collision(procs, run_i
     else:
         raise AssertionError(f"{DRONE} neither collided nor flew {FLOWN_PAST_M} m within 60 s (logs in {tmp_path})")
     collisions = report["collisions"]
-    assert collisions, (f"{DRONE} flew {report['distance_m'][DRONE]} m, up through {SLAB}, "
-                        f"and no collision was counted ({path})")
+    assert collisions, (
+        f"{DRONE} flew {report['distance_m'][DRONE]} m, up through {SLAB}, and no collision was counted ({path})"
+    )
     first = collisions[0]
     assert (first["drone_id"], first["other"]) == (DRONE, SLAB), collisions
     # Where the take-off column meets the slab's contact band.

@@ -1,4 +1,5 @@
 """The launcher tears a mission down cleanly when a process dies or the user presses Ctrl-C."""
+
 from __future__ import annotations
 
 import os

@@ -1,6 +1,7 @@
 """A mission abandoned mid-flight leaves no process of its run behind: the `mission` fixture ends
 the launcher, then every process marked with the run id, and fails if any is left. These tests
 stop waiting half-way, as a test that times out or fails does, and let the fixture prove it."""
+
 from __future__ import annotations
 
 import os
@@ -61,9 +62,20 @@ def _environ(pid: int) -> list[bytes]:
 @pytest.mark.timeout(240)
 def test_a_photographer_started_alone_marks_its_planning_child_and_procs_ends_its_group(procs, run_id):
     _router, endpoint = procs.start_router(run_id)
-    photographer = procs.start("photographer-1", "agents.photographer", "--run", run_id, "--router", endpoint,
-                               "--id", "photographer-1", "--mavlink-port", "14590",  # not bound before a clock
-                               "--scenario", str(SCENARIOS / "small.json"))
+    photographer = procs.start(
+        "photographer-1",
+        "agents.photographer",
+        "--run",
+        run_id,
+        "--router",
+        endpoint,
+        "--id",
+        "photographer-1",
+        "--mavlink-port",
+        "14590",  # not bound before a clock
+        "--scenario",
+        str(SCENARIOS / "small.json"),
+    )
     planning = wait_for(lambda: _helpers(run_processes(run_id))[0], 180, "the photographer's planning child")
     marker = f"{RUN_ENV}={run_id}".encode()
     # Marked by the photographer itself (`flocksight photographer --run ...`): its own /proc environ

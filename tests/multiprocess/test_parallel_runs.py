@@ -1,4 +1,5 @@
 """Two runs on one machine at the same time see none of each other's traffic."""
+
 from __future__ import annotations
 
 import time
@@ -17,11 +18,25 @@ _RELAYED_ENOUGH = 20  # own relayed status samples each listener hears before th
 
 def _traffic(bus, drone: str) -> None:
     ns = bus.ns
-    bus.publish(keys.truth(ns, drone), VehicleState(t_s=1.0, drone_id=drone, p_W=(0.0, -10.0, 5.0), v_W=(0, 0, 0),
-                                                    q_BW=(1, 0, 0, 0), w_B=(0, 0, 0), armed=True, in_air=True))
-    bus.publish(keys.up(ns, drone, keys.STATUS), DroneStatus(t_s=1.0, drone_id=drone, role="explorer",
-                                                             p_W=(0, 0, 0), v_W=(0, 0, 0), yaw_rad=0.0,
-                                                             activity="idle"))
+    bus.publish(
+        keys.truth(ns, drone),
+        VehicleState(
+            t_s=1.0,
+            drone_id=drone,
+            p_W=(0.0, -10.0, 5.0),
+            v_W=(0, 0, 0),
+            q_BW=(1, 0, 0, 0),
+            w_B=(0, 0, 0),
+            armed=True,
+            in_air=True,
+        ),
+    )
+    bus.publish(
+        keys.up(ns, drone, keys.STATUS),
+        DroneStatus(
+            t_s=1.0, drone_id=drone, role="explorer", p_W=(0, 0, 0), v_W=(0, 0, 0), yaw_rad=0.0, activity="idle"
+        ),
+    )
 
 
 @pytest.mark.timeout(90)
@@ -30,8 +45,16 @@ def test_parallel_runs_are_isolated(procs, run_id):
     endpoints = {}
     for run in runs:
         _p, endpoints[run] = procs.start_router(run)
-        procs.start(f"world-{run}", "sim.world", "--run", run, "--router", endpoints[run],
-                    "--scenario", str(SCENARIOS / "small.json"))
+        procs.start(
+            f"world-{run}",
+            "sim.world",
+            "--run",
+            run,
+            "--router",
+            endpoints[run],
+            "--scenario",
+            str(SCENARIOS / "small.json"),
+        )
     seen: dict[str, set[str]] = {run: set() for run in runs}
     relayed = {run: 0 for run in runs}
     sessions = []
@@ -42,12 +65,15 @@ def test_parallel_runs_are_isolated(procs, run_id):
             s = zenoh.open(client_config(BusConfig(router_endpoint=endpoints[run])))
             sessions.append(s)
             subs[run] = s.declare_subscriber("**", zenoh.handlers.RingChannel(10000))
-        with open_bus(BusConfig(router_endpoint=endpoints[runs[0]]), RunNamespace(runs[0])) as bus_a, \
-                open_bus(BusConfig(router_endpoint=endpoints[runs[1]]), RunNamespace(runs[1])) as bus_b:
+        with (
+            open_bus(BusConfig(router_endpoint=endpoints[runs[0]]), RunNamespace(runs[0])) as bus_a,
+            open_bus(BusConfig(router_endpoint=endpoints[runs[1]]), RunNamespace(runs[1])) as bus_b,
+        ):
             # Both runs publish side by side until each listener has heard its own world's clock and
             # plenty of its own relayed traffic: by then the other run's traffic, sent alongside,
             # would have reached it too if the runs were not isolated.
             deadline = time.monotonic() + 30.0
+
             def heard_enough(run: str) -> bool:
                 return f"flocksight/{run}/clock" in seen[run] and relayed[run] >= _RELAYED_ENOUGH
 
@@ -67,5 +93,6 @@ def test_parallel_runs_are_isolated(procs, run_id):
     for run, other in ((runs[0], runs[1]), (runs[1], runs[0])):
         assert f"flocksight/{run}/clock" in seen[run], f"{run}: its own world's clock is heard"
         assert f"flocksight/{run}/gcs/in/explorer-1/status" in seen[run], f"{run}: its relay works"
-        assert not [k for k in seen[run] if not k.startswith(f"flocksight/{run}/")], \
+        assert not [k for k in seen[run] if not k.startswith(f"flocksight/{run}/")], (
             f"{run} heard keys of another run: {sorted(k for k in seen[run] if other in k)[:5]}"
+        )

@@ -9,6 +9,7 @@ before it has been judged, and a withheld one would have arrived already. The re
 counters (RelayStats) then confirm it dropped exactly the withheld messages. Waits are on those
 observable conditions, each with a deadline.
 """
+
 from __future__ import annotations
 
 import time
@@ -73,9 +74,19 @@ class LinkProbe:
         if now >= self._next_pose_s:
             self._next_pose_s = now + _POSE_PERIOD_S
             for drone, p_W in self.poses.items():
-                self.bus.publish(keys.truth(self.bus.ns, drone), VehicleState(
-                    t_s=1.0, drone_id=drone, p_W=p_W, v_W=(0, 0, 0), q_BW=(1, 0, 0, 0), w_B=(0, 0, 0),
-                    armed=True, in_air=True))
+                self.bus.publish(
+                    keys.truth(self.bus.ns, drone),
+                    VehicleState(
+                        t_s=1.0,
+                        drone_id=drone,
+                        p_W=p_W,
+                        v_W=(0, 0, 0),
+                        q_BW=(1, 0, 0, 0),
+                        w_B=(0, 0, 0),
+                        armed=True,
+                        in_air=True,
+                    ),
+                )
         for arrived, inbox in ((self.arrived_gcs, self._at_gcs), (self.arrived_drones, self._at_drones)):
             for key, ack in inbox.drain():
                 arrived.update((keys.split_link_key(self.bus.ns, key)[1], i) for i in ack.ids)
@@ -106,16 +117,18 @@ class LinkProbe:
             if time.monotonic() >= next_send:
                 next_send = time.monotonic() + _RESEND_S
                 sent.append(self.send(drone))
-            return any((drone, i) in self.arrived_gcs for i in sent) and \
-                any((drone, i) in self.arrived_drones for i in sent)
+            return any((drone, i) in self.arrived_gcs for i in sent) and any(
+                (drone, i) in self.arrived_drones for i in sent
+            )
 
         self.wait(both_ways, f"{drone} in comm at {self.poses.get(drone)}: traffic passes both ways")
 
     def judged_closed(self, drone: str) -> None:
         """Wait until the relay reports `drone`'s link closed (it has judged the latest pose)."""
-        self.wait(lambda: self.stats is not None and any(c.drone_id == drone and not c.in_comm
-                                                         for c in self.stats.links),
-                  f"RelayStats reports {drone}'s link closed at {self.poses.get(drone)}")
+        self.wait(
+            lambda: self.stats is not None and any(c.drone_id == drone and not c.in_comm for c in self.stats.links),
+            f"RelayStats reports {drone}'s link closed at {self.poses.get(drone)}",
+        )
 
     def withheld(self, drone: str, control: str, why: str) -> None:
         """Send on `drone`'s link, then prove with `control` that nothing of it passed, and that
@@ -125,13 +138,20 @@ class LinkProbe:
         self.passes(control)  # sent after `ids`: it arriving means the relay has judged them all
         assert not [i for i in ids if (drone, i) in self.arrived_gcs], f"{why}: drone -> GCS traffic passed"
         assert not [i for i in ids if (drone, i) in self.arrived_drones], f"{why}: GCS -> drone traffic passed"
-        self.wait(lambda: self.link(drone).up_dropped >= before.up_dropped + WITHHELD_N
-                  and self.link(drone).down_dropped >= before.down_dropped + WITHHELD_N,
-                  f"RelayStats counts {drone}'s {WITHHELD_N} messages each way as dropped ({why})")
+        self.wait(
+            lambda: (
+                self.link(drone).up_dropped >= before.up_dropped + WITHHELD_N
+                and self.link(drone).down_dropped >= before.down_dropped + WITHHELD_N
+            ),
+            f"RelayStats counts {drone}'s {WITHHELD_N} messages each way as dropped ({why})",
+        )
         after = self.link(drone)
         assert (after.up_forwarded, after.up_dropped, after.down_forwarded, after.down_dropped) == (
-            before.up_forwarded, before.up_dropped + WITHHELD_N,
-            before.down_forwarded, before.down_dropped + WITHHELD_N), f"{why}: {before} -> {after}"
+            before.up_forwarded,
+            before.up_dropped + WITHHELD_N,
+            before.down_forwarded,
+            before.down_dropped + WITHHELD_N,
+        ), f"{why}: {before} -> {after}"
         assert not after.in_comm
 
 
@@ -166,8 +186,9 @@ def test_relay_never_forwards_drone_to_drone(procs, run_id):
         probe.passes("photographer-1")  # photographer-1 hears the GCS, so it could hear explorer-1 too
         ids = [probe.send("explorer-1", down=False) for _ in range(WITHHELD_N)]
         probe.passes("photographer-1")  # sent after `ids`: the relay has routed them all
-        probe.wait(lambda: all(("explorer-1", i) in probe.arrived_gcs for i in ids),
-                   "explorer-1's messages reach the GCS")
+        probe.wait(
+            lambda: all(("explorer-1", i) in probe.arrived_gcs for i in ids), "explorer-1's messages reach the GCS"
+        )
         heard_by_drones = [(d, i) for d, i in probe.arrived_drones if i in ids]
         assert heard_by_drones == [], "a drone's message reached a drone"
 

@@ -1,5 +1,6 @@
 """A whole mission of real processes on the small scenario, run once and examined by several tests:
 every POI credited, nothing left behind, photos taken out of comm credited only once back."""
+
 from __future__ import annotations
 
 import json
@@ -16,8 +17,16 @@ from tests.multiprocess.conftest import SCENARIOS, Mission, assert_nothing_left
 @pytest.fixture(scope="module")
 def mission(tmp_path_factory):
     """The mission, run to its end (Mission ends whatever is left of it after the module's tests)."""
-    with Mission(tmp_path_factory.mktemp("small") / "results", "--scenario", "small", "--speed", "4",
-                 "--timeout", "200", "--quiet") as m:
+    with Mission(
+        tmp_path_factory.mktemp("small") / "results",
+        "--scenario",
+        "small",
+        "--speed",
+        "4",
+        "--timeout",
+        "200",
+        "--quiet",
+    ) as m:
         m.wait(timeout_s=280)
         yield m
 
@@ -39,15 +48,31 @@ def test_small_mission_credits_every_poi_and_cleans_up(mission):
     assert summary["scoring_duration_s"] > 0 and summary["mission_duration_s"] > 0
     assert summary["end_reason"] == "every detected POI is credited"
     # Every process exited by itself on SIGTERM (code 0), and none is left running.
-    assert set(summary["exit_codes"]) == {"router", "world", "gcs", "autopilot-explorer-1", "explorer-1",
-                                          "autopilot-photographer-1", "photographer-1",
-                                          "autopilot-photographer-2", "photographer-2"}
+    assert set(summary["exit_codes"]) == {
+        "router",
+        "world",
+        "gcs",
+        "autopilot-explorer-1",
+        "explorer-1",
+        "autopilot-photographer-1",
+        "photographer-1",
+        "autopilot-photographer-2",
+        "photographer-2",
+    }
     assert all(code == 0 for code in summary["exit_codes"].values()), summary["exit_codes"]
     assert summary["run"] == mission.run
     assert_nothing_left(mission.run, within_s=10.0)  # the launcher's own teardown, planning children included
     assert "score" in mission.stdout and "all exited cleanly" in mission.stdout
-    for name in ("gcs_ledger.json", "world_report.json", "recording.jsonl", "events.jsonl", "score.png",
-                 "utilization.png", "separation.png", "logs/gcs.log"):
+    for name in (
+        "gcs_ledger.json",
+        "world_report.json",
+        "recording.jsonl",
+        "events.jsonl",
+        "score.png",
+        "utilization.png",
+        "separation.png",
+        "logs/gcs.log",
+    ):
         assert (out / name).exists(), name
     work = summary["per_drone"]["explorer-1"]["work_s"]
     assert work["exploring"] > 0 and work["returning"] > 0
@@ -72,8 +97,11 @@ def test_a_photo_taken_out_of_comm_is_credited_only_once_back_in_range(mission):
         if link_open(np.asarray(at_shot["p_W"]), antenna, boxes, d_max):
             continue
         out_of_comm.append(photo)
-        back = next(s["t_s"] for s in track if s["t_s"] > photo["t_s"]
-                    and link_open(np.asarray(s["p_W"]), antenna, boxes, d_max))
+        back = next(
+            s["t_s"]
+            for s in track
+            if s["t_s"] > photo["t_s"] and link_open(np.asarray(s["p_W"]), antenna, boxes, d_max)
+        )
         for poi_id in photo["pois"]:
             # Credited no earlier than the photographer's return into comm (one state sample of slack).
             assert credited[poi_id] >= back - 0.25, (poi_id, photo["t_s"], back, credited[poi_id])

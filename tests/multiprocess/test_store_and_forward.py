@@ -6,6 +6,7 @@ in this process. An explorer queues detection reports and a photographer queues 
 reach the GCS, be acknowledged and leave the outbox, and the copies that the lost acks cause must
 not be counted twice (one detection event per POI, one entry per photo).
 """
+
 from __future__ import annotations
 
 import collections
@@ -34,14 +35,24 @@ _POSE_PERIOD_S = 0.1  # [wall s] well within the relay's 1.5 s pose timeout
 
 
 def _report(i: int) -> PoiDetections:
-    return PoiDetections(t_s=1.0, drone_id="explorer-1", report_id=f"explorer-1/d{i:04d}",
-                         pois=(DetectedPoi(f"poi-{i:03d}", (float(i), -4.5, 5.0), (0.0, -1.0, 0.0), 1.0),))
+    return PoiDetections(
+        t_s=1.0,
+        drone_id="explorer-1",
+        report_id=f"explorer-1/d{i:04d}",
+        pois=(DetectedPoi(f"poi-{i:03d}", (float(i), -4.5, 5.0), (0.0, -1.0, 0.0), 1.0),),
+    )
 
 
 def _photo(i: int) -> PhotoRecord:
-    return PhotoRecord(t_s=2.0, drone_id="photographer-1", photo_id=f"photographer-1/ph{i:04d}",
-                       p_W=(float(i), -10.0, 5.0), v_W=(0, 0, 0), q_BW=(1.0, 0.0, 0.0, 0.0),
-                       pois=(PhotoPoi(f"poi-{i:03d}", q=0.9, q_blur=1.0, q_res=0.9, q_area=1.0, depth_m=5.5),))
+    return PhotoRecord(
+        t_s=2.0,
+        drone_id="photographer-1",
+        photo_id=f"photographer-1/ph{i:04d}",
+        p_W=(float(i), -10.0, 5.0),
+        v_W=(0, 0, 0),
+        q_BW=(1.0, 0.0, 0.0, 0.0),
+        pois=(PhotoPoi(f"poi-{i:03d}", q=0.9, q_blur=1.0, q_res=0.9, q_area=1.0, depth_m=5.5),),
+    )
 
 
 def _read_json(path: Path) -> dict | None:
@@ -81,9 +92,17 @@ def test_store_and_forward_delivers_everything_at_30_percent_loss(procs, run_id,
                 if time.monotonic() >= next_pose:
                     next_pose = time.monotonic() + _POSE_PERIOD_S
                     for drone, p_W in POSES_W.items():
-                        bus.publish(keys.truth(ns, drone), VehicleState(
-                            t_s=clock.now_s(), drone_id=drone, p_W=p_W, v_W=(0, 0, 0), q_BW=(1, 0, 0, 0),
-                            w_B=(0, 0, 0)))
+                        bus.publish(
+                            keys.truth(ns, drone),
+                            VehicleState(
+                                t_s=clock.now_s(),
+                                drone_id=drone,
+                                p_W=p_W,
+                                v_W=(0, 0, 0),
+                                q_BW=(1, 0, 0, 0),
+                                w_B=(0, 0, 0),
+                            ),
+                        )
                 for _key, ack in gcs_acks.drain():
                     heard.update(ack.ids)
                 stats.extend(s for _key, s in stats_inbox.drain())
@@ -106,11 +125,13 @@ def test_store_and_forward_delivers_everything_at_30_percent_loss(procs, run_id,
             explorer.close()
             photographer.close()
 
-    expected_ids = {f"explorer-1/d{i:04d}" for i in range(N_REPORTS)} | \
-        {f"photographer-1/ph{i:04d}" for i in range(N_PHOTOS)}
+    expected_ids = {f"explorer-1/d{i:04d}" for i in range(N_REPORTS)} | {
+        f"photographer-1/ph{i:04d}" for i in range(N_PHOTOS)
+    }
     assert set(heard) == expected_ids, "the GCS heard (and acked) every message"
-    assert sum(heard.values()) > len(expected_ids), \
+    assert sum(heard.values()) > len(expected_ids), (
         f"lost acks should have made the GCS hear some messages twice: {sum(heard.values())} copies"
+    )
     links = {c.drone_id: c for c in stats[-1].links}
     for drone in POSES_W:
         assert links[drone].up_dropped > 0 and links[drone].down_dropped > 0, f"no loss: {links[drone]}"

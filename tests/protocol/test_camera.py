@@ -1,4 +1,5 @@
 """The shared camera definitions, by hand (FACTS.md: photographer 1280 x 720, HFOV 80 deg)."""
+
 import math
 
 import pytest

@@ -1,4 +1,5 @@
 """protocol.frames against hand-computed values."""
+
 import math
 
 import numpy as np
@@ -22,14 +23,17 @@ def test_body_flu_frd_by_hand():
     assert frames.frd_to_flu((1.0, -2.0, -3.0)).tolist() == [1.0, 2.0, 3.0]
 
 
-@pytest.mark.parametrize("q_enu, q_ned", [
-    # Level, facing east (ENU yaw 0) -> NED yaw +90 deg about down.
-    ((1.0, 0.0, 0.0, 0.0), (H, 0.0, 0.0, H)),
-    # Level, facing north (ENU yaw +90 deg) -> NED yaw 0: identity.
-    ((H, 0.0, 0.0, H), (1.0, 0.0, 0.0, 0.0)),
-    # Level, facing west (ENU yaw 180 deg) -> NED yaw -90 deg.
-    ((0.0, 0.0, 0.0, 1.0), (H, 0.0, 0.0, -H)),
-])
+@pytest.mark.parametrize(
+    "q_enu, q_ned",
+    [
+        # Level, facing east (ENU yaw 0) -> NED yaw +90 deg about down.
+        ((1.0, 0.0, 0.0, 0.0), (H, 0.0, 0.0, H)),
+        # Level, facing north (ENU yaw +90 deg) -> NED yaw 0: identity.
+        ((H, 0.0, 0.0, H), (1.0, 0.0, 0.0, 0.0)),
+        # Level, facing west (ENU yaw 180 deg) -> NED yaw -90 deg.
+        ((0.0, 0.0, 0.0, 1.0), (H, 0.0, 0.0, -H)),
+    ],
+)
 def test_quaternion_level_headings_by_hand(q_enu, q_ned):
     np.testing.assert_allclose(frames.quat_enu_flu_to_ned_frd(q_enu), q_ned, atol=1e-12)
     assert_same_rotation(frames.quat_ned_frd_to_enu_flu(q_ned), q_enu)
@@ -65,9 +69,13 @@ def test_quaternion_maps_vectors_consistently():
 
         def rot(qq, v):
             w, x, y, z = qq
-            R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                          [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                          [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+            R = np.array(
+                [
+                    [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                    [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                    [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+                ]
+            )
             return R @ v
 
         world_enu = rot(q, v_flu)
@@ -77,8 +85,9 @@ def test_quaternion_maps_vectors_consistently():
         assert_same_rotation(frames.quat_ned_frd_to_enu_flu(q_ned), q)
 
 
-@pytest.mark.parametrize("yaw_enu_deg, yaw_ned_deg", [
-    (0.0, 90.0), (90.0, 0.0), (180.0, -90.0), (-90.0, 180.0), (45.0, 45.0), (135.0, -45.0)])
+@pytest.mark.parametrize(
+    "yaw_enu_deg, yaw_ned_deg", [(0.0, 90.0), (90.0, 0.0), (180.0, -90.0), (-90.0, 180.0), (45.0, 45.0), (135.0, -45.0)]
+)
 def test_yaw_by_hand(yaw_enu_deg, yaw_ned_deg):
     got = math.degrees(frames.yaw_enu_to_ned(math.radians(yaw_enu_deg)))
     assert got == pytest.approx(yaw_ned_deg, abs=1e-9)

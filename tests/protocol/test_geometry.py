@@ -1,4 +1,5 @@
 """Slab line-of-sight tests, signed distance and the see-through-the-hull rule, by hand."""
+
 import math
 
 import numpy as np
@@ -23,17 +24,17 @@ UNIT = OrientedBox.from_size((0, 0, 0), (2, 2, 2))  # the cube [-1, 1]^3
 
 
 SLAB_CASES = [
-    ((-5, 0, 0), (5, 0, 0), True),          # straight through the middle
-    ((-5, 2, 0), (5, 2, 0), False),         # passes 1 m beside it
-    ((-5, 1, 0), (5, 1, 0), True),          # grazes the face y = 1 (boundary counts)
-    ((-5, -5, 0), (5, 5, 0), True),         # diagonal through the centre
-    ((-5, -2, 0), (2, 5, 0), False),        # diagonal y = x + 3: passes the corner (-1, 1) at 1.4 m
-    ((-5, 0, 0), (-2, 0, 0), False),        # stops short of the box
-    ((0.5, 0.5, 0.5), (5, 5, 5), True),     # starts inside
-    ((0, 0, 3), (0, 0, 1.5), False),        # vertical, above the top
-    ((0, 0, 3), (0, 0, 1.0), True),         # vertical, ends on the top face
-    ((0.5, 0, 0), (0.5, 0, 0), True),       # a point inside
-    ((0, 0, 2), (0, 0, 2), False),          # a point outside
+    ((-5, 0, 0), (5, 0, 0), True),  # straight through the middle
+    ((-5, 2, 0), (5, 2, 0), False),  # passes 1 m beside it
+    ((-5, 1, 0), (5, 1, 0), True),  # grazes the face y = 1 (boundary counts)
+    ((-5, -5, 0), (5, 5, 0), True),  # diagonal through the centre
+    ((-5, -2, 0), (2, 5, 0), False),  # diagonal y = x + 3: passes the corner (-1, 1) at 1.4 m
+    ((-5, 0, 0), (-2, 0, 0), False),  # stops short of the box
+    ((0.5, 0.5, 0.5), (5, 5, 5), True),  # starts inside
+    ((0, 0, 3), (0, 0, 1.5), False),  # vertical, above the top
+    ((0, 0, 3), (0, 0, 1.0), True),  # vertical, ends on the top face
+    ((0.5, 0, 0), (0.5, 0, 0), True),  # a point inside
+    ((0, 0, 2), (0, 0, 2), False),  # a point outside
 ]
 
 
@@ -49,8 +50,12 @@ def test_slab_for_many_segments_at_once():
     other = OrientedBox.from_size((0, 6, 0), (2, 2, 2))
     ends = np.array([[0, -5, 0], [0, 10, 0], [3, 6, 0], [3.4, 6, 0]], float)
     assert segments_blocked(ends, np.array([0.0, 3.0, 0.0]), [UNIT, other]).tolist() == [True, True, False, False]
-    assert segments_blocked(ends, np.array([0.0, 3.0, 0.0]), [UNIT, other], margin_m=0.5).tolist() == \
-        [True, True, True, False]  # (3, 6) -> (0, 3) passes the corner (1, 5) at 0.71 m
+    assert segments_blocked(ends, np.array([0.0, 3.0, 0.0]), [UNIT, other], margin_m=0.5).tolist() == [
+        True,
+        True,
+        True,
+        False,
+    ]  # (3, 6) -> (0, 3) passes the corner (1, 5) at 0.71 m
 
 
 def test_slab_respects_yaw():
@@ -105,8 +110,9 @@ def test_yaw_of_quat_by_hand():
     b0, b2 = math.cos(math.radians(10)), math.sin(math.radians(10))
     q = (a0 * b0, -a3 * b2, a0 * b2, a3 * b0)
     c20 = math.cos(math.radians(20))
-    assert np.allclose(quat_to_rot(q) @ [1.0, 0.0, 0.0], [math.cos(math.radians(30)) * c20, 0.5 * c20,
-                                                         -math.sin(math.radians(20))])
+    assert np.allclose(
+        quat_to_rot(q) @ [1.0, 0.0, 0.0], [math.cos(math.radians(30)) * c20, 0.5 * c20, -math.sin(math.radians(20))]
+    )
     assert yaw_of_quat(q) == pytest.approx(math.radians(30), abs=1e-12)
     roll, pitch, yaw = euler_zyx_of_quat(q)
     assert (roll, pitch, yaw) == pytest.approx((0.0, math.radians(20), math.radians(30)), abs=1e-12)
@@ -157,14 +163,14 @@ def test_preferred_face_takes_a_side_within_slack():
 def test_visible_from_its_own_side_only():
     block = OrientedBox.from_size((0, 0, 5), (12, 12, 10))
     poi, n = (0.0, -4.5, 5.0), (0.0, -1.0, 0.0)  # 1.5 m inside the -y face
-    assert visible_from(poi, n, (0.0, -12.0, 5.0), [block], 75.0)       # straight in front
-    assert not visible_from(poi, n, (0.0, 12.0, 5.0), [block], 75.0)    # from behind the block
+    assert visible_from(poi, n, (0.0, -12.0, 5.0), [block], 75.0)  # straight in front
+    assert not visible_from(poi, n, (0.0, 12.0, 5.0), [block], 75.0)  # from behind the block
     # 60 degrees off the normal is fine, 80 is not (tan 60 = 1.732, tan 80 = 5.671).
     assert visible_from(poi, n, (1.732 * 7.5, -12.0, 5.0), [block], 75.0)
     assert not visible_from(poi, n, (5.671 * 7.5, -12.0, 5.0), [block], 75.0)
     wall = OrientedBox.from_size((0, -9, 5), (4, 1, 4))
     assert not visible_from(poi, n, (0.0, -12.0, 5.0), [block, wall], 75.0)  # a wall in between
-    assert not visible_from(poi, n, (0.0, -5.0, 5.0), [block], 75.0)         # viewer inside the hull
+    assert not visible_from(poi, n, (0.0, -5.0, 5.0), [block], 75.0)  # viewer inside the hull
     assert visible_from((0.0, -20.0, 5.0), None, (0.0, -30.0, 5.0), [block], 75.0)  # free-standing
     assert not visible_from((0.0, -20.0, 5.0), None, (0.0, 20.0, 5.0), [block], 75.0)
 

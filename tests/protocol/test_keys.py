@@ -1,4 +1,5 @@
 """Key builders: one namespace per run, and the relay's parsing of link keys."""
+
 import pytest
 import zenoh
 

@@ -1,4 +1,5 @@
 """Store-and-forward: nothing leaves but by acknowledgement."""
+
 from protocol.transport.outbox import Outbox
 
 

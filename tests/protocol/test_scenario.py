@@ -1,4 +1,5 @@
 """Scenario files: bundled ones load; every kind of bad file names its field."""
+
 import copy
 import json
 from pathlib import Path
@@ -13,9 +14,10 @@ BUNDLED = Path(__file__).parents[2] / "deploy" / "scenarios"
 SMALL = json.loads((BUNDLED / "small.json").read_text())
 
 
-@pytest.mark.parametrize("name, n_boxes, sets", [("mbs", 4, {"10": 10, "50": 50}),
-                                                   ("powerline", 9, {"10": 10, "50": 50}),
-                                                   ("small", 2, {"4": 4})])
+@pytest.mark.parametrize(
+    "name, n_boxes, sets",
+    [("mbs", 4, {"10": 10, "50": 50}), ("powerline", 9, {"10": 10, "50": 50}), ("small", 2, {"4": 4})],
+)
 def test_bundled_scenarios_load(name, n_boxes, sets):
     s = load_scenario(BUNDLED / f"{name}.json")
     assert len(s.obstacles) == n_boxes
@@ -38,22 +40,25 @@ def _err(mutate) -> str:
     return str(err.value)
 
 
-@pytest.mark.parametrize("mutate, field", [
-    (lambda r: r.pop("gcs_W"), "gcs_W: missing"),
-    (lambda r: r.update(format="v0"), "format"),
-    (lambda r: r.update(surprise=1), "surprise: unknown field"),
-    (lambda r: r["obstacles"][0].update(size_m=[1, -1, 1]), "obstacles[0].size_m"),
-    (lambda r: r["obstacles"][1].update(center_W=[1, 2]), "obstacles[1].center_W"),
-    (lambda r: r["drones"][0].update(id="robot-1"), "drones[0].id"),
-    (lambda r: r["drones"][1].update(id="explorer-1"), "drones[1].id: explorer-1 appears twice"),
-    (lambda r: r["drones"][0].update(start_W=[0, 0, 5]), "drones[0].start_W: explorer-1 starts inside"),
-    (lambda r: r["poi_sets"].update({"4": []}), "poi_sets.4"),
-    (lambda r: r["poi_sets"]["4"].__setitem__(1, [1, "x", 2]), "poi_sets.4[1][1]"),
-    (lambda r: r["comm"].update(d_comm_m=80), "comm.d_comm_m"),
-    (lambda r: r["workspace"].update(min_W=[20, -15, 0]), "workspace: min_W.x"),
-    (lambda r: r.update(default_poi_set="9"), "default_poi_set"),
-    (lambda r: r.update(gcs_W=[0, 0, 5]), "gcs_W: lies inside"),
-])
+@pytest.mark.parametrize(
+    "mutate, field",
+    [
+        (lambda r: r.pop("gcs_W"), "gcs_W: missing"),
+        (lambda r: r.update(format="v0"), "format"),
+        (lambda r: r.update(surprise=1), "surprise: unknown field"),
+        (lambda r: r["obstacles"][0].update(size_m=[1, -1, 1]), "obstacles[0].size_m"),
+        (lambda r: r["obstacles"][1].update(center_W=[1, 2]), "obstacles[1].center_W"),
+        (lambda r: r["drones"][0].update(id="robot-1"), "drones[0].id"),
+        (lambda r: r["drones"][1].update(id="explorer-1"), "drones[1].id: explorer-1 appears twice"),
+        (lambda r: r["drones"][0].update(start_W=[0, 0, 5]), "drones[0].start_W: explorer-1 starts inside"),
+        (lambda r: r["poi_sets"].update({"4": []}), "poi_sets.4"),
+        (lambda r: r["poi_sets"]["4"].__setitem__(1, [1, "x", 2]), "poi_sets.4[1][1]"),
+        (lambda r: r["comm"].update(d_comm_m=80), "comm.d_comm_m"),
+        (lambda r: r["workspace"].update(min_W=[20, -15, 0]), "workspace: min_W.x"),
+        (lambda r: r.update(default_poi_set="9"), "default_poi_set"),
+        (lambda r: r.update(gcs_W=[0, 0, 5]), "gcs_W: lies inside"),
+    ],
+)
 def test_bad_fields_are_named(mutate, field):
     assert field in _err(mutate)
 
@@ -84,7 +89,7 @@ def test_home_slots_are_apart_inside_the_return_sphere_and_clear(name):
     reach = lambda pts: np.linalg.norm(pts[:, :2] - antenna[:2], axis=1)  # noqa: E731 (horizontal)
     assert np.all(reach(explorers) >= np.max(reach(photographers)) + 7.9)
     assert np.all(np.linalg.norm(explorers - antenna, axis=1) <= 0.5 * s.comm.d_max_m)
-    gaps = [np.linalg.norm(a - b) for i, a in enumerate(pts) for b in pts[i + 1:]]
+    gaps = [np.linalg.norm(a - b) for i, a in enumerate(pts) for b in pts[i + 1 :]]
     assert min(gaps) >= 7.9
     boxes = s.boxes() + [b.box() for b in s.planner_obstacles]
     assert min(float(b.signed_distance(p)) for b in boxes for p in pts) > 3.0

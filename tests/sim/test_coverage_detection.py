@@ -1,5 +1,6 @@
 """Sensor-only coverage check: the explorers' pattern, sampled along its path (no flight), makes the
 world's detection camera see every POI of every bundled scenario variant."""
+
 from pathlib import Path
 
 import numpy as np
@@ -15,17 +16,23 @@ from sim.world.scene import Scene
 SCENARIOS = Path(__file__).parents[2] / "deploy" / "scenarios"
 
 
-
-@pytest.mark.parametrize("name, poi_set", [("mbs", "10"), ("mbs", "50"), ("powerline", "10"),
-                                           ("powerline", "50"), ("small", "4")])
+@pytest.mark.parametrize(
+    "name, poi_set", [("mbs", "10"), ("mbs", "50"), ("powerline", "10"), ("powerline", "50"), ("small", "4")]
+)
 def test_coverage_pattern_detects_every_poi(name, poi_set):
     scenario = load_scenario(SCENARIOS / f"{name}.json")
     scene = Scene(scenario, poi_set)
     starts = [np.asarray(d.start_W) for d in scenario.drones_of("explorer")]
     seen: set[str] = set()
     for index in range(len(starts)):
-        for layer in coverage_layers(scenario.structure_boxes(), np.asarray(scenario.antenna_W), starts, index,
-                                     EXPLORER_CAMERA, scenario.comm.d_max_m):
+        for layer in coverage_layers(
+            scenario.structure_boxes(),
+            np.asarray(scenario.antenna_W),
+            starts,
+            index,
+            EXPLORER_CAMERA,
+            scenario.comm.d_max_m,
+        ):
             # Sample every 1 m along the layer, with the heading interpolated like the flight does.
             pts, yaws = layer.points_W, np.unwrap(layer.yaws_rad)
             seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)

@@ -1,4 +1,5 @@
 """The radio gate: range, line of sight through boxes, stale poses."""
+
 from pathlib import Path
 
 import numpy as np

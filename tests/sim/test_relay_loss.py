@@ -3,6 +3,7 @@
 Loss draws one number per message the gate lets through from the Generator seeded by `--seed`, so
 which messages are lost is checked against that same seeded sequence, not against luck.
 """
+
 from pathlib import Path
 
 import numpy as np
@@ -27,8 +28,13 @@ def _relay(cfg: RelayConfig, seed: int) -> tuple[FakeBus, Relay]:
 
 
 def _place(bus: FakeBus, drone: str, p_W) -> None:
-    assert bus.deliver(keys.truth(bus.ns, drone), VehicleState(
-        t_s=0.0, drone_id=drone, p_W=p_W, v_W=(0, 0, 0), q_BW=(1, 0, 0, 0), w_B=(0, 0, 0))) == 1
+    assert (
+        bus.deliver(
+            keys.truth(bus.ns, drone),
+            VehicleState(t_s=0.0, drone_id=drone, p_W=p_W, v_W=(0, 0, 0), q_BW=(1, 0, 0, 0), w_B=(0, 0, 0)),
+        )
+        == 1
+    )
 
 
 def _send_up(bus: FakeBus, n: int, drone: str = DRONE) -> None:

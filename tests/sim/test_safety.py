@@ -5,6 +5,7 @@ vehicle radius, and another drone when their centres are closer than two radii. 
 has its distances worked out in the comment beside it; boundary cases use values exact in binary
 so that "strictly below" is tested, not a rounding error.
 """
+
 from __future__ import annotations
 
 import math
@@ -41,6 +42,7 @@ def flying(**positions: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, bo
 
 # --- drone against box -------------------------------------------------------------------------
 
+
 def test_entering_contact_with_a_box_is_one_collision_until_the_drone_leaves():
     mon = SafetyMonitor([CUBE], vehicle_radius_m=0.3)
     track = [
@@ -55,8 +57,10 @@ def test_entering_contact_with_a_box_is_one_collision_until_the_drone_leaves():
     for t_s, x, expected in track:
         new = mon.update(t_s, *flying(explorer_1=at(x, 0.0, 5.0)))
         assert [(e.drone_id, e.other) for e in new] == expected, (t_s, x)
-    assert mon.collisions == [CollisionEvent(1.0, "explorer-1", "cube", (5.2, 0.0, 5.0)),
-                              CollisionEvent(6.0, "explorer-1", "cube", (5.125, 0.0, 5.0))]
+    assert mon.collisions == [
+        CollisionEvent(1.0, "explorer-1", "cube", (5.2, 0.0, 5.0)),
+        CollisionEvent(6.0, "explorer-1", "cube", (5.125, 0.0, 5.0)),
+    ]
 
 
 def test_contact_needs_a_distance_strictly_below_the_radius():
@@ -125,6 +129,7 @@ def test_each_box_is_its_own_contact():
 
 # --- drone against drone -----------------------------------------------------------------------
 
+
 def test_two_drones_closer_than_two_radii_collide_once():
     mon = SafetyMonitor([], vehicle_radius_m=0.25)  # contact below 0.5 m between centres
     steps = [
@@ -145,18 +150,22 @@ def test_drones_on_the_ground_side_by_side_do_not_collide():
     p = {"photographer-1": at(0.0, 0.0, 0.0), "photographer-2": at(0.2, 0.0, 0.0)}
     assert mon.update(0.0, p, {"photographer-1": False, "photographer-2": False}) == []
     assert mon.update(1.0, p, {"photographer-1": True, "photographer-2": False}) == []  # one up
-    assert [(e.drone_id, e.other) for e in mon.update(2.0, p, {"photographer-1": True, "photographer-2": True})] \
-        == [("photographer-1", "photographer-2")]
+    assert [(e.drone_id, e.other) for e in mon.update(2.0, p, {"photographer-1": True, "photographer-2": True})] == [
+        ("photographer-1", "photographer-2")
+    ]
 
 
 # --- separation --------------------------------------------------------------------------------
 
+
 def test_separation_covers_airborne_drones_only():
     mon = SafetyMonitor([], vehicle_radius_m=0.3)
-    p = {"explorer-1": at(0.0, 0.0, 10.0),
-         "photographer-1": at(3.0, 4.0, 10.0),  # 5 m from explorer-1
-         "photographer-2": at(0.0, -6.0, 10.0),  # 6 m from explorer-1, sqrt(9 + 100) from p-1
-         "photographer-3": at(3.0, 4.5, 10.0)}  # 0.5 m from photographer-1, but on the ground
+    p = {
+        "explorer-1": at(0.0, 0.0, 10.0),
+        "photographer-1": at(3.0, 4.0, 10.0),  # 5 m from explorer-1
+        "photographer-2": at(0.0, -6.0, 10.0),  # 6 m from explorer-1, sqrt(9 + 100) from p-1
+        "photographer-3": at(3.0, 4.5, 10.0),
+    }  # 0.5 m from photographer-1, but on the ground
     in_air = {"explorer-1": True, "photographer-1": True, "photographer-2": True, "photographer-3": False}
     assert mon.update(0.0, p, in_air) == []
     s = mon.samples[-1]
@@ -180,8 +189,11 @@ def test_the_minimum_separation_is_the_minimum_over_time():
 
 def test_fewer_than_two_drones_in_the_air_give_no_separation():
     mon = SafetyMonitor([], vehicle_radius_m=0.3)
-    mon.update(0.0, {"explorer-1": at(0.0, 0.0, 5.0), "photographer-1": at(1.0, 0.0, 0.0)},
-               {"explorer-1": True, "photographer-1": False})
+    mon.update(
+        0.0,
+        {"explorer-1": at(0.0, 0.0, 5.0), "photographer-1": at(1.0, 0.0, 0.0)},
+        {"explorer-1": True, "photographer-1": False},
+    )
     mon.update(1.0, {}, {})
     assert [(s.min_m, s.mean_m, s.min_photographers_m) for s in mon.samples] == [(math.inf,) * 3] * 2
     assert mon.min_separation_m == math.inf and mon.min_photographer_separation_m == math.inf
@@ -193,6 +205,7 @@ def test_fewer_than_two_drones_in_the_air_give_no_separation():
 
 # --- how the world feeds the monitor -----------------------------------------------------------
 
+
 class WorldHarness:
     """A World over the small scenario, fed truth states by hand at wall times the test chooses."""
 
@@ -200,10 +213,19 @@ class WorldHarness:
         self.bus, self.clock = FakeBus(run="t-safety"), FakeClock()
         self.world = World(self.bus, Scene(load_scenario(SMALL)), self.clock, None)
 
-    def send(self, drone_id: str, p_W: tuple[float, float, float], in_air: bool = True,
-             key_id: str | None = None) -> None:
-        state = VehicleState(t_s=self.clock.t, drone_id=drone_id, p_W=p_W, v_W=(0.0, 0.0, 0.0),
-                             q_BW=(1.0, 0.0, 0.0, 0.0), w_B=(0.0, 0.0, 0.0), armed=True, in_air=in_air)
+    def send(
+        self, drone_id: str, p_W: tuple[float, float, float], in_air: bool = True, key_id: str | None = None
+    ) -> None:
+        state = VehicleState(
+            t_s=self.clock.t,
+            drone_id=drone_id,
+            p_W=p_W,
+            v_W=(0.0, 0.0, 0.0),
+            q_BW=(1.0, 0.0, 0.0, 0.0),
+            w_B=(0.0, 0.0, 0.0),
+            armed=True,
+            in_air=in_air,
+        )
         self.bus.deliver(keys.truth(self.bus.ns, key_id or drone_id), state)
 
     def step(self, wall_s: float) -> None:

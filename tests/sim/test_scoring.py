@@ -1,4 +1,5 @@
 """Each photo quality term against hand-computed values (camera 1280 x 720, HFOV 80 deg)."""
+
 import math
 
 import numpy as np

@@ -4,6 +4,7 @@ A state on `sim/truth/A` naming drone B, or a capture on `sim/camera/A/capture` 
 refused (one log line, a counter) and changes nothing: no ground truth for B, no photo for B.
 The same message naming A is used.
 """
+
 import logging
 from pathlib import Path
 
@@ -22,8 +23,9 @@ WALL_S = 100.0
 
 
 def _state(drone: str, p_W=(0.0, -10.0, 5.0)) -> VehicleState:
-    return VehicleState(t_s=1.0, drone_id=drone, p_W=p_W, v_W=(0, 0, 0), q_BW=(1, 0, 0, 0), w_B=(0, 0, 0),
-                        armed=True, in_air=True)
+    return VehicleState(
+        t_s=1.0, drone_id=drone, p_W=p_W, v_W=(0, 0, 0), q_BW=(1, 0, 0, 0), w_B=(0, 0, 0), armed=True, in_air=True
+    )
 
 
 @pytest.fixture
@@ -34,8 +36,10 @@ def world() -> World:
 
 
 def _refusal_logged(caplog, key: str, claimed: str) -> bool:
-    return any(key in r.getMessage() and "sender_mismatch" in r.getMessage() and repr(claimed) in r.getMessage()
-               for r in caplog.records)
+    return any(
+        key in r.getMessage() and "sender_mismatch" in r.getMessage() and repr(claimed) in r.getMessage()
+        for r in caplog.records
+    )
 
 
 def test_truth_claiming_another_drone_is_refused_and_changes_nothing(world, caplog):
@@ -77,5 +81,6 @@ def test_capture_claiming_another_drone_gives_no_photo(world, caplog):
     world.step(WALL_S)
     photos = [(k, m) for k, m in world.bus.take() if isinstance(m, PhotoRecord)]
     assert [(k, m.drone_id, m.photo_id, m.p_W) for k, m in photos] == [
-        (keys.camera_photo(world.bus.ns, "photographer-1"), "photographer-1", "photographer-1/ph1", (0.0, -10.0, 5.0))]
+        (keys.camera_photo(world.bus.ns, "photographer-1"), "photographer-1", "photographer-1/ph1", (0.0, -10.0, 5.0))
+    ]
     assert world.photos == 1 and world.bus.rejected == {(key, "sender_mismatch"): 1}

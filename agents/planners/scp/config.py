@@ -1,4 +1,5 @@
 """Configuration of the SCP planner: the vehicle, its limits, the perception task, the solver."""
+
 from __future__ import annotations
 
 import json
@@ -79,10 +80,35 @@ class ScpConfig:
     sample_rate_hz: float = 50.0  # [Hz] output samples
 
     def __post_init__(self) -> None:
-        positive = ["thrust_max_n", "v_max_m_s", "tilt_max_rad", "eps_pos_m", "eps_vel_m_s", "half_fov_x_rad", "half_fov_y_rad",
-                    "margin_m", "clearance_m", "long_visit_m", "long_transfer_m", "long_transfer_turn_rad", "very_long_transfer_m", "verify_step_m", "max_phase_time_s", "min_phase_time_s",
-                    "w_time", "w_virtual", "w_slack", "tol_step", "tol_defect_m", "tol_defect", "tol_slack", "tol_time_rel",
-                    "solver_eps", "time_budget_s", "sample_rate_hz"]
+        positive = [
+            "thrust_max_n",
+            "v_max_m_s",
+            "tilt_max_rad",
+            "eps_pos_m",
+            "eps_vel_m_s",
+            "half_fov_x_rad",
+            "half_fov_y_rad",
+            "margin_m",
+            "clearance_m",
+            "long_visit_m",
+            "long_transfer_m",
+            "long_transfer_turn_rad",
+            "very_long_transfer_m",
+            "verify_step_m",
+            "max_phase_time_s",
+            "min_phase_time_s",
+            "w_time",
+            "w_virtual",
+            "w_slack",
+            "tol_step",
+            "tol_defect_m",
+            "tol_defect",
+            "tol_slack",
+            "tol_time_rel",
+            "solver_eps",
+            "time_budget_s",
+            "sample_rate_hz",
+        ]
         for name in positive:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -99,9 +125,18 @@ class ScpConfig:
             raise ConfigError("scp.fov_margin_rad: must be in [0, the smaller half-angle)")
         if self.clearance_m > self.margin_m:
             raise ConfigError("scp.clearance_m: must not exceed margin_m (the planned clearance)")
-        for name, lo in (("boxes_per_segment", 1), ("segments_per_interval", 1), ("nodes_transfer", 4), ("nodes_transfer_long", 4),
-                         ("nodes_transfer_very_long", 4),
-                         ("nodes_per_visit", 3), ("nodes_per_long_visit", 3), ("rk4_steps", 2), ("max_iter", 1), ("max_refinements", 0)):
+        for name, lo in (
+            ("boxes_per_segment", 1),
+            ("segments_per_interval", 1),
+            ("nodes_transfer", 4),
+            ("nodes_transfer_long", 4),
+            ("nodes_transfer_very_long", 4),
+            ("nodes_per_visit", 3),
+            ("nodes_per_long_visit", 3),
+            ("rk4_steps", 2),
+            ("max_iter", 1),
+            ("max_refinements", 0),
+        ):
             v = getattr(self, name)
             if not isinstance(v, int) or v < lo:
                 raise ConfigError(f"scp.{name}: must be an integer >= {lo}, got {v!r}")

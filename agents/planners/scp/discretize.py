@@ -9,6 +9,7 @@ with the state (fixed-step RK4, every interval in one batched numpy call) gives 
 exact at the reference, plus the state and its sensitivities at intermediate points of each
 interval, which the obstacle constraints use to hold between nodes too.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -34,8 +35,7 @@ class Linearization:
     defect: np.ndarray  # (K, 14) nonlinear multiple-shooting defect x_end_k - x_k+1 of the reference
 
 
-def _rk4_states(X: np.ndarray, U: np.ndarray, vp: VehicleParams, n_sub: int
-                ) -> tuple[np.ndarray, np.ndarray]:
+def _rk4_states(X: np.ndarray, U: np.ndarray, vp: VehicleParams, n_sub: int) -> tuple[np.ndarray, np.ndarray]:
     """Nonlinear RK4 of every interval from its node: states and rates at each step, (K, n_sub+1, 14)."""
     h = 1.0 / ((len(X) - 1) * n_sub)
     u0, u1 = U[:-1], U[1:]
@@ -83,8 +83,8 @@ def _sensitivities(xs: np.ndarray, fs: np.ndarray, U: np.ndarray, vp: VehiclePar
 
     def rate(ai: np.ndarray, bi: np.ndarray, lam: float, S_in: np.ndarray) -> np.ndarray:
         k = ai @ S_in
-        k[:, :, NX:NX + NU] += bi * (1.0 - lam)
-        k[:, :, NX + NU:] += bi * lam
+        k[:, :, NX : NX + NU] += bi * (1.0 - lam)
+        k[:, :, NX + NU :] += bi * lam
         return k
 
     for j in range(n_sub):
@@ -105,10 +105,14 @@ def linearize(X: np.ndarray, U: np.ndarray, vp: VehicleParams, n_sub: int) -> Li
     xs, fs = _rk4_states(X, U, vp, n_sub)
     Ss = _sensitivities(xs, fs, U, vp, n_sub)
     S_end = Ss[:, -1]
-    A, Bm, Bp = S_end[:, :, :NX], S_end[:, :, NX:NX + NU], S_end[:, :, NX + NU:]
+    A, Bm, Bp = S_end[:, :, :NX], S_end[:, :, NX : NX + NU], S_end[:, :, NX + NU :]
     x_end = xs[:, -1]
-    c = x_end - np.einsum("kij,kj->ki", A, X[:-1]) - np.einsum("kij,kj->ki", Bm, U[:-1]) \
+    c = (
+        x_end
+        - np.einsum("kij,kj->ki", A, X[:-1])
+        - np.einsum("kij,kj->ki", Bm, U[:-1])
         - np.einsum("kij,kj->ki", Bp, U[1:])
+    )
     return Linearization(A, Bm, Bp, c, x_end, xs, Ss, x_end - X[1:])
 
 

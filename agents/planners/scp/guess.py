@@ -6,6 +6,7 @@ follows from differential flatness (body z along a - g, tilt capped, heading int
 body rates from finite differences of the attitude. The guess is near dynamically consistent and
 near the boxes' clear space, which is what lets SCP converge in few iterations.
 """
+
 from __future__ import annotations
 
 import math
@@ -46,8 +47,11 @@ def quat_from_rot(R: np.ndarray) -> np.ndarray:
 
 def _min_jerk(sig: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Minimum-jerk progress 10 s^3 - 15 s^4 + 6 s^5 and its first two derivatives in s."""
-    return (10 * sig ** 3 - 15 * sig ** 4 + 6 * sig ** 5, 30 * sig ** 2 - 60 * sig ** 3 + 30 * sig ** 4,
-            60 * sig - 180 * sig ** 2 + 120 * sig ** 3)
+    return (
+        10 * sig**3 - 15 * sig**4 + 6 * sig**5,
+        30 * sig**2 - 60 * sig**3 + 30 * sig**4,
+        60 * sig - 180 * sig**2 + 120 * sig**3,
+    )
 
 
 def smooth_polyline(points_W: np.ndarray, passes: int = 2) -> np.ndarray:
@@ -78,7 +82,7 @@ def leg_limits(points_W: np.ndarray, cfg: ScpConfig, speed_frac: float, acc_frac
     g = cfg.vehicle.gravity_m_s2
     amax = cfg.thrust_max_n / cfg.vehicle.mass_kg
     ug = -g * d[:, 2]  # u . g_W
-    root = np.sqrt(np.maximum(ug ** 2 - g ** 2 + amax ** 2, 0.0))
+    root = np.sqrt(np.maximum(ug**2 - g**2 + amax**2, 0.0))
     a = np.minimum(ug + root, -ug + root)
     return float(np.min(v)) * speed_frac, float(np.min(a)) * acc_frac
 
@@ -103,7 +107,7 @@ def _progress(t: np.ndarray, T: float, t_r: float, v: float) -> tuple[np.ndarray
     def ramp(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # from rest, sin^2 acceleration
         w = math.pi / t_r
         spd = v * (tau / t_r - np.sin(2 * w * tau) / (2 * math.pi))
-        dist = v * (tau ** 2 / (2 * t_r) + (np.cos(2 * w * tau) - 1) / (4 * math.pi * w))
+        dist = v * (tau**2 / (2 * t_r) + (np.cos(2 * w * tau) - 1) / (4 * math.pi * w))
         return dist, spd
 
     d_r = v * t_r / 2.0
@@ -132,9 +136,16 @@ def leg_at(points_W: np.ndarray, t: np.ndarray, T: float, t_r: float, v_pk: floa
     return pts[k] + frac[:, None] * d[k], u[k] * spd[:, None]
 
 
-def build_guess(legs: list[np.ndarray], yaws: list[float], yaw0: float, n_nodes: int, cfg: ScpConfig,
-                speed_frac: float = 1.0, acc_frac: float = 1.3, max_tilt_rad: float = 0.8
-                ) -> tuple[np.ndarray, np.ndarray]:
+def build_guess(
+    legs: list[np.ndarray],
+    yaws: list[float],
+    yaw0: float,
+    n_nodes: int,
+    cfg: ScpConfig,
+    speed_frac: float = 1.0,
+    acc_frac: float = 1.3,
+    max_tilt_rad: float = 0.8,
+) -> tuple[np.ndarray, np.ndarray]:
     """Guess (X (N, 14), U (N, 7)) for legs (each a polyline from rest to rest) with the heading
     turning from `yaw0` to `yaws[i]` over leg i; the legs share the node budget evenly.
 
@@ -161,7 +172,7 @@ def build_guess(legs: list[np.ndarray], yaws: list[float], yaw0: float, n_nodes:
     k0 = 0
     bounds = []
     for n_int, T in zip(counts, durations):
-        s[k0:k0 + n_int + 1] = T * (N - 1) / n_int
+        s[k0 : k0 + n_int + 1] = T * (N - 1) / n_int
         bounds.append((k0, k0 + n_int))
         k0 += n_int
     for (a, b), (c, d) in zip(bounds[:-1], bounds[1:]):
@@ -174,11 +185,11 @@ def build_guess(legs: list[np.ndarray], yaws: list[float], yaw0: float, n_nodes:
     yaw_prev = yaw0
     for (a, b), leg, yaw_end, (T0, t_r, v_pk) in zip(bounds, legs, yaws, profiles):
         T = t[b] - t[a]  # the FOH node times stretch the leg slightly: follow them
-        sig = (t[a:b + 1] - t[a]) / T
-        p[a:b + 1], v[a:b + 1] = leg_at(leg, sig * T0, T0, t_r, v_pk)
-        v[a:b + 1] *= T0 / T
+        sig = (t[a : b + 1] - t[a]) / T
+        p[a : b + 1], v[a : b + 1] = leg_at(leg, sig * T0, T0, t_r, v_pk)
+        v[a : b + 1] *= T0 / T
         turn = wrap_angle(yaw_end - yaw_prev)
-        yaw[a:b + 1] = yaw_prev + turn * _min_jerk(sig)[0]
+        yaw[a : b + 1] = yaw_prev + turn * _min_jerk(sig)[0]
         yaw_prev += turn
     # attitude from differential flatness (body z along a - g), tilt capped
     acc = np.asarray(np.gradient(v, t, axis=0))  # one axis: one array (asarray: for the type checker)
@@ -219,5 +230,12 @@ def _quat_conj(q: np.ndarray) -> np.ndarray:
 def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     aw, ax, ay, az = np.moveaxis(a, -1, 0)
     bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], -1)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        -1,
+    )

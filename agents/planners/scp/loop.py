@@ -7,6 +7,7 @@ shrink and the iterates settle. Converged means: the last step is small, the mul
 defect of the nonlinear model is small, every slack has vanished and the true (nonlinear) FOV
 holds at the capture nodes. Never raises on a hard problem: the outcome is a status and a reason.
 """
+
 from __future__ import annotations
 
 import math
@@ -84,8 +85,13 @@ class SubproblemCache:
 def dims_for(prob: PhaseProblem, cfg: ScpConfig) -> Dims:
     free = tuple(range(NU)) if cfg.lateral_force else (IFZ, *range(IM.start, IM.stop), IS)
     kb = min(cfg.boxes_per_segment, len(prob.boxes))
-    return Dims(prob.n_nodes, cfg.segments_per_interval * kb * 2, 2 * len(_PATH_COMPONENTS),
-                tuple(c.node for c in prob.captures), free)
+    return Dims(
+        prob.n_nodes,
+        cfg.segments_per_interval * kb * 2,
+        2 * len(_PATH_COMPONENTS),
+        tuple(c.node for c in prob.captures),
+        free,
+    )
 
 
 _DIVERGE_AFTER = 8  # [-] iterations before a growing defect counts as divergence
@@ -118,8 +124,9 @@ def _path_rows(L: Linearization, X: np.ndarray, U: np.ndarray, cfg: ScpConfig, d
     return G, b
 
 
-def _obstacle_rows(L: Linearization, X: np.ndarray, U: np.ndarray, boxes: BoxSet, kb: int, cfg: ScpConfig,
-                   dims: Dims) -> Rows:
+def _obstacle_rows(
+    L: Linearization, X: np.ndarray, U: np.ndarray, boxes: BoxSet, kb: int, cfg: ScpConfig, dims: Dims
+) -> Rows:
     """Halfspace rows for every sub-segment of every interval and its `kb` nearest boxes.
 
     For each sub-segment of the propagated reference, each box's halfspace is the supporting plane
@@ -171,19 +178,31 @@ def _fov_rows(prob: PhaseProblem, X: np.ndarray, cfg: ScpConfig) -> Rows:
         g, gp, gq = fov_rows(x[IP], x[IQ], cap.poi_W, tx, ty)
         rows = np.zeros((4, NX))
         rows[:, IP], rows[:, IQ] = gp, gq
-        G[4 * i:4 * i + 4] = rows
-        b[4 * i:4 * i + 4] = rows @ x - g
+        G[4 * i : 4 * i + 4] = rows
+        b[4 * i : 4 * i + 4] = rows @ x - g
     return G, b
 
 
 def fov_violation(prob: PhaseProblem, X: np.ndarray, cfg: ScpConfig) -> float:
     """Largest true FOV violation [rad] over the capture nodes (0: every POI in view)."""
-    return max((fov_violation_rad(X[c.node, IP], X[c.node, IQ], c.poi_W, cfg.half_fov_x_rad, cfg.half_fov_y_rad)
-                for c in prob.captures), default=0.0)
+    return max(
+        (
+            fov_violation_rad(X[c.node, IP], X[c.node, IQ], c.poi_W, cfg.half_fov_x_rad, cfg.half_fov_y_rad)
+            for c in prob.captures
+        ),
+        default=0.0,
+    )
 
 
-def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConfig, cache: SubproblemCache,
-                deadline_s: float, clock: Callable[[], float] = time.perf_counter) -> PhaseSolution:
+def solve_phase(
+    prob: PhaseProblem,
+    X0: np.ndarray,
+    U0: np.ndarray,
+    cfg: ScpConfig,
+    cache: SubproblemCache,
+    deadline_s: float,
+    clock: Callable[[], float] = time.perf_counter,
+) -> PhaseSolution:
     """Run SCP on one phase from the guess (X0, U0) until converged, out of iterations or time."""
     t_start = clock()
     dims = dims_for(prob, cfg)
@@ -229,8 +248,13 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
             return done(ScpStatus.INFEASIBLE, f"diverged: the defect grew to {defect_m:.3g} m by iteration {it}", it)
         if it > 0:
             fov_bad = fov_violation(prob, X, cfg)
-            if ((step < cfg.tol_step or dt_rel < cfg.tol_time_rel) and defect_m < cfg.tol_defect_m and defect_s < cfg.tol_defect
-                    and last_sl < cfg.tol_slack and fov_bad < 1e-3):
+            if (
+                (step < cfg.tol_step or dt_rel < cfg.tol_time_rel)
+                and defect_m < cfg.tol_defect_m
+                and defect_s < cfg.tol_defect
+                and last_sl < cfg.tol_slack
+                and fov_bad < 1e-3
+            ):
                 return done(ScpStatus.CONVERGED, "", it)
         if it == cfg.max_iter:
             break
@@ -239,19 +263,25 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
         # the trust region's weight grows geometrically (only the time is down-weighted, so the
         # penalties stay exact); after a rejected step every linear weight is scaled down, which is
         # the same minimiser as a stiffer trust region
-        growth = min(cfg.tr_growth ** it, cfg.tr_max_growth)
+        growth = min(cfg.tr_growth**it, cfg.tr_max_growth)
         weights = PenaltyWeights(cfg.w_time / growth / stiffen, cfg.w_virtual / stiffen, cfg.w_slack / stiffen)
-        sub.update(L, X, U, weights,
-                   obstacles=_obstacle_rows(L, X, U, boxes, kb, cfg, dims) if dims.n_obs else None,
-                   path=_path_rows(L, X, U, cfg, dims) if dims.n_path else None,
-                   fov=_fov_rows(prob, X, cfg) if prob.captures else None)
+        sub.update(
+            L,
+            X,
+            U,
+            weights,
+            obstacles=_obstacle_rows(L, X, U, boxes, kb, cfg, dims) if dims.n_obs else None,
+            path=_path_rows(L, X, U, cfg, dims) if dims.n_path else None,
+            fov=_fov_rows(prob, X, cfg) if prob.captures else None,
+        )
         prev = (X, U, L)
         sol = sub.solve()
         if sol.status in (QpStatus.ERROR, QpStatus.INFEASIBLE) or sol.X is None or sol.U is None:
             status = ScpStatus.INFEASIBLE if sol.status == QpStatus.INFEASIBLE else ScpStatus.SOLVER_ERROR
             return done(status, f"subproblem {sol.status.value} at iteration {it}", it)
-        step = float(max(np.max(np.abs((sol.X - X) / sx_row)),
-                         np.max(np.abs((sol.U[:, free] - U[:, free]) / sub.u_scale))))
+        step = float(
+            max(np.max(np.abs((sol.X - X) / sx_row)), np.max(np.abs((sol.U[:, free] - U[:, free]) / sub.u_scale)))
+        )
         dt_rel = abs(float(sol.X[-1, IT] - X[-1, IT])) / max(float(X[-1, IT]), 1e-6)
         X, U = sol.X, sol.U
         X[0] = prob.x0  # an equality the QP meets to its tolerance (1e-4): the start is where we are
@@ -259,6 +289,10 @@ def solve_phase(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray, cfg: ScpConf
         last_sl = sol.slack_l1
         log.append(IterLog(it, float(X[-1, IT]), step, defect_m, sol.vc_l1, sol.slack_l1, sol.solve_s, lin_s))
     if last_sl > 10 * cfg.tol_slack or defect_s > 10 * cfg.tol_defect:
-        return done(ScpStatus.INFEASIBLE, f"after {cfg.max_iter} iterations slack {last_sl:.3g} and defect "
-                    f"{defect_s:.3g} remain: the constraints cannot be met", cfg.max_iter)
+        return done(
+            ScpStatus.INFEASIBLE,
+            f"after {cfg.max_iter} iterations slack {last_sl:.3g} and defect "
+            f"{defect_s:.3g} remain: the constraints cannot be met",
+            cfg.max_iter,
+        )
     return done(ScpStatus.MAX_ITER, f"not converged in {cfg.max_iter} iterations (step {step:.3g})", cfg.max_iter)

@@ -10,6 +10,7 @@ with the clock t itself a state (t' = s). Every function here is batched over a 
 call evaluates all nodes or all integration points of a phase at once. C(q) is the same polynomial
 as `protocol.geometry.quat_to_rot`, so it (and its Jacobian) stays defined off the unit sphere.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -50,11 +51,14 @@ class VehicleParams:
 def rot(q: np.ndarray) -> np.ndarray:
     """C(q) for quaternions (..., 4) [w, x, y, z] -> (..., 3, 3), body -> world."""
     w, x, y, z = np.moveaxis(np.asarray(q, float), -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
 
 
 def d_rot_times(q: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -62,12 +66,15 @@ def d_rot_times(q: np.ndarray, f: np.ndarray) -> np.ndarray:
     w, x, y, z = np.moveaxis(np.asarray(q, float), -1, 0)
     f0, f1, f2 = np.moveaxis(np.asarray(f, float), -1, 0)
     dw = np.stack([-2 * z * f1 + 2 * y * f2, 2 * z * f0 - 2 * x * f2, -2 * y * f0 + 2 * x * f1], -1)
-    dx = np.stack([2 * y * f1 + 2 * z * f2, 2 * y * f0 - 4 * x * f1 - 2 * w * f2,
-                   2 * z * f0 + 2 * w * f1 - 4 * x * f2], -1)
-    dy = np.stack([-4 * y * f0 + 2 * x * f1 + 2 * w * f2, 2 * x * f0 + 2 * z * f2,
-                   -2 * w * f0 + 2 * z * f1 - 4 * y * f2], -1)
-    dz = np.stack([-4 * z * f0 - 2 * w * f1 + 2 * x * f2, 2 * w * f0 - 4 * z * f1 + 2 * y * f2,
-                   2 * x * f0 + 2 * y * f1], -1)
+    dx = np.stack(
+        [2 * y * f1 + 2 * z * f2, 2 * y * f0 - 4 * x * f1 - 2 * w * f2, 2 * z * f0 + 2 * w * f1 - 4 * x * f2], -1
+    )
+    dy = np.stack(
+        [-4 * y * f0 + 2 * x * f1 + 2 * w * f2, 2 * x * f0 + 2 * z * f2, -2 * w * f0 + 2 * z * f1 - 4 * y * f2], -1
+    )
+    dz = np.stack(
+        [-4 * z * f0 - 2 * w * f1 + 2 * x * f2, 2 * w * f0 - 4 * z * f1 + 2 * y * f2, 2 * x * f0 + 2 * y * f1], -1
+    )
     return np.stack([dw, dx, dy, dz], -1)
 
 
@@ -82,30 +89,35 @@ def omega_matrix(w: np.ndarray) -> np.ndarray:
     """Omega(w) (..., 4, 4) with q' = 1/2 Omega(w) q for body rates w (..., 3)."""
     wx, wy, wz = np.moveaxis(np.asarray(w, float), -1, 0)
     o = np.zeros_like(wx)
-    return np.stack([
-        np.stack([o, -wx, -wy, -wz], -1),
-        np.stack([wx, o, wz, -wy], -1),
-        np.stack([wy, -wz, o, wx], -1),
-        np.stack([wz, wy, -wx, o], -1),
-    ], -2)
+    return np.stack(
+        [
+            np.stack([o, -wx, -wy, -wz], -1),
+            np.stack([wx, o, wz, -wy], -1),
+            np.stack([wy, -wz, o, wx], -1),
+            np.stack([wz, wy, -wx, o], -1),
+        ],
+        -2,
+    )
 
 
 def xi_matrix(q: np.ndarray) -> np.ndarray:
     """Xi(q) (..., 4, 3) with Omega(w) q = Xi(q) w."""
     w, x, y, z = np.moveaxis(np.asarray(q, float), -1, 0)
-    return np.stack([
-        np.stack([-x, -y, -z], -1),
-        np.stack([w, -z, y], -1),
-        np.stack([z, w, -x], -1),
-        np.stack([-y, x, w], -1),
-    ], -2)
+    return np.stack(
+        [
+            np.stack([-x, -y, -z], -1),
+            np.stack([w, -z, y], -1),
+            np.stack([z, w, -x], -1),
+            np.stack([-y, x, w], -1),
+        ],
+        -2,
+    )
 
 
 def skew(a: np.ndarray) -> np.ndarray:
     ax, ay, az = np.moveaxis(np.asarray(a, float), -1, 0)
     o = np.zeros_like(ax)
-    return np.stack([np.stack([o, -az, ay], -1), np.stack([az, o, -ax], -1),
-                     np.stack([-ay, ax, o], -1)], -2)
+    return np.stack([np.stack([o, -az, ay], -1), np.stack([az, o, -ax], -1), np.stack([-ay, ax, o], -1)], -2)
 
 
 def physical_rates(x: np.ndarray, u: np.ndarray, vp: VehicleParams) -> np.ndarray:

@@ -13,6 +13,7 @@ is solved by SCP from an initial guess along an A* path, then re-integrated and 
 continuous time; a phase that cuts a box is re-solved with more nodes, and one that still does is
 reported as COLLISION, never returned as OK. Nothing here raises on a hard problem.
 """
+
 from __future__ import annotations
 
 import math
@@ -152,9 +153,15 @@ def _resample(X: np.ndarray, U: np.ndarray, n_new: int) -> tuple[np.ndarray, np.
 class ScpPlanner:
     """SCP trajectories among one set of known boxes; keeps the compiled QPs between calls."""
 
-    def __init__(self, boxes: Sequence[OrientedBox], cfg: ScpConfig = ScpConfig(),
-                 paths: PathPlanner | None = None, lo_W: np.ndarray | None = None,
-                 hi_W: np.ndarray | None = None, clock: Callable[[], float] = time.perf_counter) -> None:
+    def __init__(
+        self,
+        boxes: Sequence[OrientedBox],
+        cfg: ScpConfig = ScpConfig(),
+        paths: PathPlanner | None = None,
+        lo_W: np.ndarray | None = None,
+        hi_W: np.ndarray | None = None,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
         self.cfg = cfg
         self.boxes = list(boxes)
         self.plan_boxes = tuple(prune_boxes(self.boxes))
@@ -163,8 +170,13 @@ class ScpPlanner:
         self.clock = clock
         if paths is None:
             lo, hi = _bounds_of(self.boxes, [])
-            paths = PathPlanner(self.boxes, lo if lo_W is None else lo_W, hi if hi_W is None else hi_W,
-                                margin_m=cfg.margin_m + 0.5, resolution_m=2.0)
+            paths = PathPlanner(
+                self.boxes,
+                lo if lo_W is None else lo_W,
+                hi if hi_W is None else hi_W,
+                margin_m=cfg.margin_m + 0.5,
+                resolution_m=2.0,
+            )
         self.paths = paths
 
     def warm_up(self, max_pois: int = 3) -> float:
@@ -179,8 +191,10 @@ class ScpPlanner:
         cap = Capture(0, "", np.zeros(3), np.zeros(3), 0.0)
         shapes = []
         for n in sorted({cfg.nodes_transfer, cfg.nodes_transfer_long, cfg.nodes_transfer_very_long}):
-            shapes += [PhaseProblem("to_cluster", n, x0, region, (replace(cap, node=n - 1),), self.plan_boxes),
-                       PhaseProblem("return", n, x0, region, (), self.plan_boxes)]
+            shapes += [
+                PhaseProblem("to_cluster", n, x0, region, (replace(cap, node=n - 1),), self.plan_boxes),
+                PhaseProblem("return", n, x0, region, (), self.plan_boxes),
+            ]
         for k in range(1, max_pois):
             for per in sorted({cfg.nodes_per_visit, cfg.nodes_per_long_visit}):
                 caps = tuple(replace(cap, node=(i + 1) * per) for i in range(k))
@@ -206,8 +220,15 @@ class ScpPlanner:
         path = self.paths.plan(a, b)
         return None if path is None else np.asarray(path, float)
 
-    def solve_phase(self, prob: PhaseProblem, legs: list[np.ndarray], yaws: list[float], yaw0: float,
-                    deadline_s: float, nodes_of: Callable[[int], PhaseProblem] | None = None) -> PhaseOutcome:
+    def solve_phase(
+        self,
+        prob: PhaseProblem,
+        legs: list[np.ndarray],
+        yaws: list[float],
+        yaw0: float,
+        deadline_s: float,
+        nodes_of: Callable[[int], PhaseProblem] | None = None,
+    ) -> PhaseOutcome:
         """SCP from a guess along `legs`, then the continuous-time check; refine on a collision."""
         cfg = self.cfg
         t0 = self.clock()
@@ -252,34 +273,68 @@ class ScpPlanner:
                     X0, U0 = _resample(sol.X, sol.U, prob.n_nodes)
                     continue
                 status = ScpStatus.COLLISION
-                reason = (f"{prob.name}: the continuous trajectory comes within {cfg.clearance_m} m of a box "
-                          f"near {np.round(pts[hit], 1).tolist()} after {refinements} refinements")
+                reason = (
+                    f"{prob.name}: the continuous trajectory comes within {cfg.clearance_m} m of a box "
+                    f"near {np.round(pts[hit], 1).tolist()} after {refinements} refinements"
+                )
             elif status != ScpStatus.CONVERGED:
                 reason = f"{prob.name}: {reason}"
-            report = PhaseReport(prob.name, status, reason, prob.n_nodes, iters, sol.t_f_s, self.clock() - t0,
-                                 build, refinements, retries, dmax, vmax, status == ScpStatus.CONVERGED and hit < 0,
-                                 clear, n_checked)
+            report = PhaseReport(
+                prob.name,
+                status,
+                reason,
+                prob.n_nodes,
+                iters,
+                sol.t_f_s,
+                self.clock() - t0,
+                build,
+                refinements,
+                retries,
+                dmax,
+                vmax,
+                status == ScpStatus.CONVERGED and hit < 0,
+                clear,
+                n_checked,
+            )
             return PhaseOutcome(prob, sol, dense, report)
 
     # ---- the assignment -------------------------------------------------------------------------
-    def plan_cluster(self, start_W: np.ndarray, start_yaw_rad: float,
-                     pois: Sequence[PoiRequest], home_W: np.ndarray | None, antenna_W: np.ndarray | None = None,
-                     d_comm_m: float | None = None) -> ScpPlan:
+    def plan_cluster(
+        self,
+        start_W: np.ndarray,
+        start_yaw_rad: float,
+        pois: Sequence[PoiRequest],
+        home_W: np.ndarray | None,
+        antenna_W: np.ndarray | None = None,
+        d_comm_m: float | None = None,
+    ) -> ScpPlan:
         """Plan the three phases of one assignment. Never raises: failures come back as a status.
 
         Phase 3 ends at rest inside the d_COMM ball around `antenna_W` when both are given, else at
         `home_W`; with neither (home_W None) the plan stops after phase 2. With one POI and no
         home, only phase 1 is planned: a photographer can fly it while `plan_onward` plans the rest."""
-        return self._guarded(lambda t0: self._plan_cluster(np.asarray(start_W, float), float(start_yaw_rad),
-                                                           list(pois), home_W, antenna_W, d_comm_m, t0))
+        return self._guarded(
+            lambda t0: self._plan_cluster(
+                np.asarray(start_W, float), float(start_yaw_rad), list(pois), home_W, antenna_W, d_comm_m, t0
+            )
+        )
 
-    def plan_onward(self, start_W: np.ndarray, start_yaw_rad: float,
-                    pois: Sequence[PoiRequest], home_W: np.ndarray | None, antenna_W: np.ndarray | None = None,
-                    d_comm_m: float | None = None) -> ScpPlan:
+    def plan_onward(
+        self,
+        start_W: np.ndarray,
+        start_yaw_rad: float,
+        pois: Sequence[PoiRequest],
+        home_W: np.ndarray | None,
+        antenna_W: np.ndarray | None = None,
+        d_comm_m: float | None = None,
+    ) -> ScpPlan:
         """Phases 2 and 3 from rest at `start_W` (where phase 1 ended, its POI photographed): the
         `pois` in order (none: phase 3 only), then home as in `plan_cluster`. Never raises."""
-        return self._guarded(lambda t0: self._plan_onward(np.asarray(start_W, float), float(start_yaw_rad),
-                                                          list(pois), home_W, antenna_W, d_comm_m, t0))
+        return self._guarded(
+            lambda t0: self._plan_onward(
+                np.asarray(start_W, float), float(start_yaw_rad), list(pois), home_W, antenna_W, d_comm_m, t0
+            )
+        )
 
     def _guarded(self, plan_from: Callable[[float], ScpPlan]) -> ScpPlan:
         t0 = self.clock()
@@ -302,12 +357,21 @@ class ScpPlanner:
         if wrong:
             return wrong
         problems = [self._check_point(start, "the start", cfg.clearance_m)]
-        problems += [self._check_point(np.asarray(p.view.p_W, float), f"the viewpoint of {p.poi_id}", cfg.margin_m)
-                     for p in pois]
+        problems += [
+            self._check_point(np.asarray(p.view.p_W, float), f"the viewpoint of {p.poi_id}", cfg.margin_m) for p in pois
+        ]
         return "; ".join(p for p in problems if p)
 
-    def _plan_cluster(self, start: np.ndarray, yaw0: float, pois: list[PoiRequest], home_W: np.ndarray | None,
-                      antenna_W: np.ndarray | None, d_comm_m: float | None, t0: float) -> ScpPlan:
+    def _plan_cluster(
+        self,
+        start: np.ndarray,
+        yaw0: float,
+        pois: list[PoiRequest],
+        home_W: np.ndarray | None,
+        antenna_W: np.ndarray | None,
+        d_comm_m: float | None,
+        t0: float,
+    ) -> ScpPlan:
         cfg = self.cfg
         deadline = t0 + cfg.time_budget_s
         if not pois:
@@ -319,25 +383,41 @@ class ScpPlanner:
         first = pois[0]
         leg = self._guide(start, np.asarray(first.view.p_W, float))
         if leg is None:
-            return ScpPlan(ScpStatus.INFEASIBLE, f"to_cluster: no path from the start to the viewpoint of {first.poi_id}")
+            return ScpPlan(
+                ScpStatus.INFEASIBLE, f"to_cluster: no path from the start to the viewpoint of {first.poi_id}"
+            )
         solved = [self._visit("to_cluster", rest_state(start, yaw0), first, leg, deadline)]
         if not solved[-1].report.collision_free:
             return self._assemble(solved)
         return self._onward(solved, self._rest_from(solved[-1]), pois[1:], home_W, antenna_W, d_comm_m, deadline)
 
-    def _plan_onward(self, start: np.ndarray, yaw0: float, pois: list[PoiRequest], home_W: np.ndarray | None,
-                     antenna_W: np.ndarray | None, d_comm_m: float | None, t0: float) -> ScpPlan:
+    def _plan_onward(
+        self,
+        start: np.ndarray,
+        yaw0: float,
+        pois: list[PoiRequest],
+        home_W: np.ndarray | None,
+        antenna_W: np.ndarray | None,
+        d_comm_m: float | None,
+        t0: float,
+    ) -> ScpPlan:
         problems = self._check_points(start, pois)
         if problems:
             return ScpPlan(ScpStatus.INVALID, problems)
         if not pois and home_W is None and (antenna_W is None or d_comm_m is None):
             return ScpPlan(ScpStatus.INVALID, "nothing to plan: no POIs and no way home")
-        return self._onward([], rest_state(start, yaw0), pois, home_W, antenna_W, d_comm_m,
-                            t0 + self.cfg.time_budget_s)
+        return self._onward([], rest_state(start, yaw0), pois, home_W, antenna_W, d_comm_m, t0 + self.cfg.time_budget_s)
 
-    def _onward(self, solved: list[PhaseOutcome], x_end: np.ndarray, rest: list[PoiRequest],
-                home_W: np.ndarray | None, antenna_W: np.ndarray | None, d_comm_m: float | None,
-                deadline: float) -> ScpPlan:
+    def _onward(
+        self,
+        solved: list[PhaseOutcome],
+        x_end: np.ndarray,
+        rest: list[PoiRequest],
+        home_W: np.ndarray | None,
+        antenna_W: np.ndarray | None,
+        d_comm_m: float | None,
+        deadline: float,
+    ) -> ScpPlan:
         """Phases 2 and 3 from rest at `x_end`, appended to `solved`."""
         cfg = self.cfg
         home = None if home_W is None else np.asarray(home_W, float)
@@ -347,19 +427,29 @@ class ScpPlanner:
             for p in rest:
                 leg = self._guide(here, np.asarray(p.view.p_W, float))
                 if leg is None:
-                    return self._assemble(solved, ScpStatus.INFEASIBLE,
-                                          f"in_cluster: no path to the viewpoint of {p.poi_id}")
+                    return self._assemble(
+                        solved, ScpStatus.INFEASIBLE, f"in_cluster: no path to the viewpoint of {p.poi_id}"
+                    )
                 legs.append(leg)
                 here = np.asarray(p.view.p_W, float)
             x2 = x_end
 
             def phase2(n_per: int) -> PhaseProblem:
                 n = 1 + len(rest) * n_per
-                caps = tuple(Capture((i + 1) * n_per, p.poi_id, np.asarray(p.poi_W, float),
-                                     np.asarray(p.view.p_W, float), p.view.yaw_rad) for i, p in enumerate(rest))
+                caps = tuple(
+                    Capture(
+                        (i + 1) * n_per,
+                        p.poi_id,
+                        np.asarray(p.poi_W, float),
+                        np.asarray(p.view.p_W, float),
+                        p.view.yaw_rad,
+                    )
+                    for i, p in enumerate(rest)
+                )
                 last = np.asarray(rest[-1].view.p_W, float)
-                return PhaseProblem("in_cluster", n, x2, cube_region(last, cfg.eps_pos_m), caps, self.plan_boxes,
-                                    rest[-1].view.yaw_rad)
+                return PhaseProblem(
+                    "in_cluster", n, x2, cube_region(last, cfg.eps_pos_m), caps, self.plan_boxes, rest[-1].view.yaw_rad
+                )
 
             def phase2_nodes(n_total: int) -> PhaseProblem:
                 return phase2(max(cfg.nodes_per_visit + 1, (n_total - 1) // len(rest)))
@@ -376,8 +466,16 @@ class ScpPlanner:
             else:
                 longest = max(float(np.sum(np.linalg.norm(np.diff(leg, axis=0), axis=1))) for leg in legs)
                 n_per = cfg.nodes_per_long_visit if longest > cfg.long_visit_m else cfg.nodes_per_visit
-                solved.append(self.solve_phase(phase2(n_per), legs, [p.view.yaw_rad for p in rest],
-                                               yaw_of_quat(x_end[IQ]), deadline, phase2_nodes))
+                solved.append(
+                    self.solve_phase(
+                        phase2(n_per),
+                        legs,
+                        [p.view.yaw_rad for p in rest],
+                        yaw_of_quat(x_end[IQ]),
+                        deadline,
+                        phase2_nodes,
+                    )
+                )
                 if not solved[-1].report.collision_free:
                     return self._assemble(solved)
                 x_end = self._rest_from(solved[-1])
@@ -402,8 +500,9 @@ class ScpPlanner:
         if leg is None:
             return self._assemble(solved, ScpStatus.INFEASIBLE, "return: no path back to the GCS")
         yaw_here = yaw_of_quat(x_end[IQ])
-        solved.append(self.solve_phase(phase3(self._transfer_nodes(leg)), [leg], [yaw_here], yaw_here, deadline,
-                                       phase3))
+        solved.append(
+            self.solve_phase(phase3(self._transfer_nodes(leg)), [leg], [yaw_here], yaw_here, deadline, phase3)
+        )
         return self._assemble(solved)
 
     def _visit(self, name: str, x0: np.ndarray, poi: PoiRequest, leg: np.ndarray, deadline: float) -> PhaseOutcome:
@@ -413,11 +512,13 @@ class ScpPlanner:
 
         def visit(n: int) -> PhaseProblem:
             cap = Capture(n - 1, poi.poi_id, np.asarray(poi.poi_W, float), view, poi.view.yaw_rad)
-            return PhaseProblem(name, n, x0, cube_region(view, self.cfg.eps_pos_m), (cap,), self.plan_boxes,
-                                poi.view.yaw_rad)
+            return PhaseProblem(
+                name, n, x0, cube_region(view, self.cfg.eps_pos_m), (cap,), self.plan_boxes, poi.view.yaw_rad
+            )
 
-        return self.solve_phase(visit(self._transfer_nodes(leg)), [leg], [poi.view.yaw_rad], yaw_of_quat(x0[IQ]),
-                                deadline, visit)
+        return self.solve_phase(
+            visit(self._transfer_nodes(leg)), [leg], [poi.view.yaw_rad], yaw_of_quat(x0[IQ]), deadline, visit
+        )
 
     @staticmethod
     def _rest_from(s: PhaseOutcome) -> np.ndarray:
@@ -481,8 +582,12 @@ class ScpPlanner:
         s = np.where(h > 0, (ts_out - t[k]) / np.where(h > 0, h, 1.0), 0.0)[:, None]
         p0, p1, v0, v1 = x[k, IP], x[k + 1, IP], x[k, IV], x[k + 1, IV]
         hh = h[:, None]
-        plan.p_W = ((2 * s ** 3 - 3 * s ** 2 + 1) * p0 + (s ** 3 - 2 * s ** 2 + s) * hh * v0
-                    + (-2 * s ** 3 + 3 * s ** 2) * p1 + (s ** 3 - s ** 2) * hh * v1)
+        plan.p_W = (
+            (2 * s**3 - 3 * s**2 + 1) * p0
+            + (s**3 - 2 * s**2 + s) * hh * v0
+            + (-2 * s**3 + 3 * s**2) * p1
+            + (s**3 - s**2) * hh * v1
+        )
         plan.v_W = (1 - s) * v0 + s * v1
         plan.a_W = (1 - s) * xdot[k, IV] + s * xdot[k + 1, IV]
         q = (1 - s) * x[k, IQ] + s * x[k + 1, IQ]
@@ -499,10 +604,16 @@ def _not_requests(pois: Sequence[PoiRequest]) -> str:
     return f"pois: PoiRequest expected, got {', '.join(wrong)}" if wrong else ""
 
 
-def plan_cluster(start_W: np.ndarray, start_yaw_rad: float,
-                 pois: Sequence[PoiRequest], home_W: np.ndarray | None,
-                 antenna_W: np.ndarray | None, d_comm_m: float | None, boxes: Sequence[OrientedBox],
-                 cfg: ScpConfig = ScpConfig()) -> ScpPlan:
+def plan_cluster(
+    start_W: np.ndarray,
+    start_yaw_rad: float,
+    pois: Sequence[PoiRequest],
+    home_W: np.ndarray | None,
+    antenna_W: np.ndarray | None,
+    d_comm_m: float | None,
+    boxes: Sequence[OrientedBox],
+    cfg: ScpConfig = ScpConfig(),
+) -> ScpPlan:
     """One-shot convenience: builds a planner (A* grid, QP cache) for these boxes and plans.
     Keep an `ScpPlanner` instead when planning repeatedly: it reuses the compiled subproblems."""
     if _not_requests(pois):

@@ -14,6 +14,7 @@ rectangular field of view, constraint (9) of the paper:
 i.e. with r_S = R_BS C(q)^T (r - p): |x_S| <= tan(a_x) z_S and |y_S| <= tan(a_y) z_S, four smooth
 rows linearised in (p, q) about the reference.
 """
+
 from __future__ import annotations
 
 import math
@@ -59,8 +60,9 @@ def cube_region(center_W: np.ndarray, radius_m: float) -> Region:
     return Region(c, np.eye(3), -np.full(3, h), np.full(3, h), c.copy())
 
 
-def ball_region(center_W: np.ndarray, radius_m: float, towards_W: np.ndarray, z_min_m: float,
-                along: float = 0.9) -> Region:
+def ball_region(
+    center_W: np.ndarray, radius_m: float, towards_W: np.ndarray, z_min_m: float, along: float = 0.9
+) -> Region:
     """A box inscribed in the ball of `radius_m` about `center_W`, long (along * radius) in the
     direction of `towards_W` (where the vehicle comes from, horizontally) and narrow across it, so
     the phase can end on the near side of the ball; the guess ends 0.8 radius out that way."""
@@ -71,7 +73,7 @@ def ball_region(center_W: np.ndarray, radius_m: float, towards_W: np.ndarray, z_
     e2 = np.array([0.0, 0.0, 1.0])
     e1 = np.cross(e2, n)
     a = along * radius_m
-    b = math.sqrt((radius_m ** 2 - a ** 2) / 2.0)
+    b = math.sqrt((radius_m**2 - a**2) / 2.0)
     R = np.stack([n, e1, e2])
     target = c + 0.8 * radius_m * n
     target[2] = max(target[2], z_min_m)
@@ -121,8 +123,12 @@ class BoxSet:
         boxes = tuple(boxes)
         if not boxes:
             return BoxSet(np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros((0, 3)), ())
-        return BoxSet(np.stack([b.center_W for b in boxes]), np.stack([b.R_LW for b in boxes]),
-                      np.stack([b.half_m for b in boxes]), boxes)
+        return BoxSet(
+            np.stack([b.center_W for b in boxes]),
+            np.stack([b.R_LW for b in boxes]),
+            np.stack([b.half_m for b in boxes]),
+            boxes,
+        )
 
     def __len__(self) -> int:
         return len(self.center)
@@ -175,8 +181,9 @@ def prune_boxes(boxes: list[OrientedBox]) -> list[OrientedBox]:
 # ---- field of view ---------------------------------------------------------------------------
 
 
-def fov_rows(p_W: np.ndarray, q: np.ndarray, poi_W: np.ndarray, tan_x: float, tan_y: float
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def fov_rows(
+    p_W: np.ndarray, q: np.ndarray, poi_W: np.ndarray, tan_x: float, tan_y: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The four FOV functions g(p, q) <= 0 (4,), and their Jacobians d g/dp (4, 3), d g/dq (4, 4):
     g = [x_S - tx z_S, -x_S - tx z_S, y_S - ty z_S, -y_S - ty z_S] with r_S = R_BS C(q)^T (r - p)."""
     d = np.asarray(poi_W, float) - np.asarray(p_W, float)
@@ -194,8 +201,7 @@ def quat_to_rot_T(q: np.ndarray) -> np.ndarray:
     return rot(np.asarray(q, float)).T
 
 
-def fov_violation_rad(p_W: np.ndarray, q: np.ndarray, poi_W: np.ndarray, half_x_rad: float,
-                      half_y_rad: float) -> float:
+def fov_violation_rad(p_W: np.ndarray, q: np.ndarray, poi_W: np.ndarray, half_x_rad: float, half_y_rad: float) -> float:
     """How far [rad] the POI lies outside the rectangular FOV (0 inside; pi when behind)."""
     qn = np.asarray(q, float) / np.linalg.norm(q)
     r_S = R_BS @ (quat_to_rot_T(qn) @ (np.asarray(poi_W, float) - np.asarray(p_W, float)))

@@ -18,6 +18,7 @@ trust-region weight folded into the linear weights (the same minimiser, and PIQP
          x_0 = x0; v_N = w_N = 0, q_x = q_y = 0, u_N = hover                  (rest to rest)
          lo_end <= R_end p_N <= hi_end                                        (terminal region)
 """
+
 from __future__ import annotations
 
 import math
@@ -123,10 +124,14 @@ class ScpSubproblem:
         xl[:, IW], xu[:, IW] = -np.asarray(cfg.omega_max_rad_s), np.asarray(cfg.omega_max_rad_s)
         xl[:, IZ] = cfg.z_min_m
         xl[:, IT], xu[:, IT] = 0.0, cfg.max_phase_time_s
-        ul_full = np.array([-cfg.thrust_max_n, -cfg.thrust_max_n, cfg.thrust_min_n]
-                           + [-t for t in cfg.torque_max_n_m] + [cfg.min_phase_time_s])
-        uu_full = np.array([cfg.thrust_max_n, cfg.thrust_max_n, cfg.thrust_max_n]
-                           + list(cfg.torque_max_n_m) + [cfg.max_phase_time_s])
+        ul_full = np.array(
+            [-cfg.thrust_max_n, -cfg.thrust_max_n, cfg.thrust_min_n]
+            + [-t for t in cfg.torque_max_n_m]
+            + [cfg.min_phase_time_s]
+        )
+        uu_full = np.array(
+            [cfg.thrust_max_n, cfg.thrust_max_n, cfg.thrust_max_n] + list(cfg.torque_max_n_m) + [cfg.max_phase_time_s]
+        )
         ul = np.tile(ul_full[self.free] / self.u_scale, (N, 1))
         uu = np.tile(uu_full[self.free] / self.u_scale, (N, 1))
         t0 = time.perf_counter()
@@ -140,8 +145,9 @@ class ScpSubproblem:
         self._sl_obs = 0
         self._sl_fov = K if dims.n_obs else 0
         self._sl_path = self._sl_fov + 4 * n_cap
-        self.sl = cp.Variable(max(n_sl, 1), bounds=[np.zeros(max(n_sl, 1)), np.full(max(n_sl, 1), np.inf)],
-                              name="slack")
+        self.sl = cp.Variable(
+            max(n_sl, 1), bounds=[np.zeros(max(n_sl, 1)), np.full(max(n_sl, 1), np.inf)], name="slack"
+        )
         # ---- parameters ----
         self.p_dyn = cp.Parameter((K * NX, nzq), name="G_dyn")
         self.p_c = cp.Parameter((K, NX), name="c_dyn")
@@ -164,12 +170,16 @@ class ScpSubproblem:
         # boundary: start from x0; end at rest: v = w = 0, level, hover thrust, zero moment
         hover = np.zeros(NU)
         hover[IFZ] = vp.hover_thrust_n
-        hover_free = (hover[self.free] / self.u_scale)
+        hover_free = hover[self.free] / self.u_scale
         fixed_u = [i for i, f in enumerate(self.free) if f != IS]
         # the start is a state at rest; its input is free (thrust and moments may step)
-        cons += [self.X[0] == self.p_x0,
-                 self.U[N - 1, fixed_u] == hover_free[fixed_u],
-                 self.X[N - 1, IV] == 0, self.X[N - 1, IW] == 0, self.X[N - 1, IQ_TILT] == 0]
+        cons += [
+            self.X[0] == self.p_x0,
+            self.U[N - 1, fixed_u] == hover_free[fixed_u],
+            self.X[N - 1, IV] == 0,
+            self.X[N - 1, IW] == 0,
+            self.X[N - 1, IQ_TILT] == 0,
+        ]
         p_end = cp.multiply(X_SCALE[IP], self.X[N - 1, IP])
         cons += [self.p_Rend @ p_end >= self.p_end_lo, self.p_Rend @ p_end <= self.p_end_hi]
         if dims.n_obs:
@@ -186,11 +196,10 @@ class ScpSubproblem:
             self.p_bfov = cp.Parameter(4 * n_cap, name="b_fov")
             Xc = self.X[caps]
             ev = cfg.eps_vel_m_s / math.sqrt(3.0) / X_SCALE[IV.start]
-            cons += [Xc[:, IP] >= self.p_cap_lo, Xc[:, IP] <= self.p_cap_hi,
-                     Xc[:, IV] <= ev, Xc[:, IV] >= -ev]
+            cons += [Xc[:, IP] >= self.p_cap_lo, Xc[:, IP] <= self.p_cap_hi, Xc[:, IV] <= ev, Xc[:, IV] >= -ev]
             rep_c = sp.kron(sp.eye(n_cap), np.ones((4, 1)), format="csr")
             g = cp.sum(cp.multiply(self.p_gfov, rep_c @ Xc), axis=1)
-            sl_fov = self.sl[self._sl_fov:self._sl_fov + 4 * n_cap]
+            sl_fov = self.sl[self._sl_fov : self._sl_fov + 4 * n_cap]
             cons += [g <= self.p_bfov + sl_fov]
         if dims.n_path:
             self.p_gpath = cp.Parameter((dims.n_path, nzq), name="G_path")
@@ -198,12 +207,16 @@ class ScpSubproblem:
             rep_p = sp.kron(sp.eye(K), np.ones((dims.path_per_interval, 1)), format="csr")
             g = cp.sum(cp.multiply(self.p_gpath, rep_p @ Z), axis=1)
             o = self._sl_path
-            cons += [g <= self.p_bpath + rep_p @ self.sl[o:o + K]]
-        obj = (self.p_wt * self.X[N - 1, IT]
-               + cp.sum_squares(self.X) + cp.sum_squares(self.U)
-               - 2 * cp.sum(cp.multiply(self.p_Xr, self.X)) - 2 * cp.sum(cp.multiply(self.p_Ur, self.U))
-               + self.p_wvc * cp.sum(self.vp_ + self.vn_)
-               + self.p_wsl * cp.sum(self.sl))
+            cons += [g <= self.p_bpath + rep_p @ self.sl[o : o + K]]
+        obj = (
+            self.p_wt * self.X[N - 1, IT]
+            + cp.sum_squares(self.X)
+            + cp.sum_squares(self.U)
+            - 2 * cp.sum(cp.multiply(self.p_Xr, self.X))
+            - 2 * cp.sum(cp.multiply(self.p_Ur, self.U))
+            + self.p_wvc * cp.sum(self.vp_ + self.vn_)
+            + self.p_wsl * cp.sum(self.sl)
+        )
         self.problem: cp.Problem = cp.Problem(cp.Minimize(obj), cons)
         assert self.problem.is_dpp(), "the SCP subproblem must be DPP"
         # give every parameter a value and compile (canonicalisation happens once, here)
@@ -228,8 +241,16 @@ class ScpSubproblem:
             self.set(self.p_cap_lo, (views_W - h) / X_SCALE[IP])
             self.set(self.p_cap_hi, (views_W + h) / X_SCALE[IP])
 
-    def update(self, lin: Linearization, X: np.ndarray, U: np.ndarray, w: PenaltyWeights,
-               obstacles: Rows | None = None, path: Rows | None = None, fov: Rows | None = None) -> None:
+    def update(
+        self,
+        lin: Linearization,
+        X: np.ndarray,
+        U: np.ndarray,
+        w: PenaltyWeights,
+        obstacles: Rows | None = None,
+        path: Rows | None = None,
+        fov: Rows | None = None,
+    ) -> None:
         """The Parameters of one iteration: dynamics linearised about the reference (X, U), that
         reference, the obstacle / path / FOV rows and the penalty weights."""
         f, su, sx = self.free, self.u_scale, X_SCALE
@@ -268,9 +289,16 @@ class ScpSubproblem:
         t0 = time.perf_counter()
         eps = self.cfg.solver_eps
         try:
-            self.problem.solve(solver=cp.PIQP, warm_start=True, canon_backend="COO",
-                               eps_abs=eps, eps_rel=eps, eps_duality_gap_abs=eps, eps_duality_gap_rel=eps,
-                               max_iter=200)
+            self.problem.solve(
+                solver=cp.PIQP,
+                warm_start=True,
+                canon_backend="COO",
+                eps_abs=eps,
+                eps_rel=eps,
+                eps_duality_gap_abs=eps,
+                eps_duality_gap_rel=eps,
+                max_iter=200,
+            )
         except cp.error.SolverError:
             return QpSolution(QpStatus.ERROR, None, None, math.inf, math.inf, time.perf_counter() - t0, 0.0)
         dt = time.perf_counter() - t0

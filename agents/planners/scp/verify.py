@@ -6,6 +6,7 @@ integration steps the trajectory is the cubic Hermite interpolant of (p, v), sam
 consecutive samples are at most `verify_step_m` apart; python-fcl then tests a sphere of radius
 `clearance_m` at every sample against every box (a broad-phase tree of the boxes, built once).
 """
+
 from __future__ import annotations
 
 import math
@@ -42,7 +43,7 @@ def reintegrate(X: np.ndarray, U: np.ndarray, vp: VehicleParams, max_step_s: flo
     x = np.concatenate([xs[:, :-1].reshape(-1, NX), xs[-1:, -1]], 0)
     u = np.concatenate([us[:, :-1].reshape(-1, NU), us[-1:, -1]], 0)
     rates = dynamics(x, u, vp)
-    s = np.maximum(u[:, IS:IS + 1], 1e-9)
+    s = np.maximum(u[:, IS : IS + 1], 1e-9)
     xdot_t = rates[:, IRATE] / s
     return Dense(x[:, IT].copy(), x, xdot_t, u, defect)
 
@@ -59,12 +60,14 @@ def hermite_positions(dense: Dense, step_m: float) -> np.ndarray:
     seg = np.repeat(np.arange(len(h)), counts)
     frac = np.concatenate([np.arange(1, c + 1) / c for c in counts])
     s = frac
-    h00 = 2 * s ** 3 - 3 * s ** 2 + 1
-    h10 = s ** 3 - 2 * s ** 2 + s
-    h01 = -2 * s ** 3 + 3 * s ** 2
-    h11 = s ** 3 - s ** 2
+    h00 = 2 * s**3 - 3 * s**2 + 1
+    h10 = s**3 - 2 * s**2 + s
+    h01 = -2 * s**3 + 3 * s**2
+    h11 = s**3 - s**2
     hs = h[seg][:, None]
-    pts = h00[:, None] * p[seg] + h10[:, None] * hs * v[seg] + h01[:, None] * p[seg + 1] + h11[:, None] * hs * v[seg + 1]
+    pts = (
+        h00[:, None] * p[seg] + h10[:, None] * hs * v[seg] + h01[:, None] * p[seg + 1] + h11[:, None] * hs * v[seg + 1]
+    )
     out.append(pts)
     return np.concatenate(out, 0)
 

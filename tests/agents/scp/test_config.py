@@ -1,4 +1,5 @@
 """ScpConfig: defaults from the camera model, checks naming the field, loading from a file."""
+
 import json
 import math
 
@@ -18,9 +19,16 @@ def test_defaults_follow_the_camera_and_the_paper():
     assert p.tol_time_rel < cfg.tol_time_rel and p.tr_growth < cfg.tr_growth
 
 
-@pytest.mark.parametrize("kw,field", [({"margin_m": -1.0}, "margin_m"), ({"rk4_steps": 5}, "rk4_steps"),
-                                      ({"clearance_m": 3.0}, "clearance_m"), ({"thrust_max_n": 10.0}, "thrust"),
-                                      ({"omega_max_rad_s": (1.0, 0.0, 1.0)}, "omega_max_rad_s")])
+@pytest.mark.parametrize(
+    "kw,field",
+    [
+        ({"margin_m": -1.0}, "margin_m"),
+        ({"rk4_steps": 5}, "rk4_steps"),
+        ({"clearance_m": 3.0}, "clearance_m"),
+        ({"thrust_max_n": 10.0}, "thrust"),
+        ({"omega_max_rad_s": (1.0, 0.0, 1.0)}, "omega_max_rad_s"),
+    ],
+)
 def test_bad_values_name_the_field(kw, field):
     with pytest.raises(ConfigError, match=field):
         ScpConfig(**kw)

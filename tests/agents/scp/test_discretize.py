@@ -1,4 +1,5 @@
 """FOH discretisation: the linearisation predicts perturbed propagations to first order."""
+
 import numpy as np
 
 from agents.planners.scp.discretize import linearize, propagate
@@ -31,8 +32,12 @@ def test_linearisation_is_first_order_accurate():
         dX = scale * rng.normal(size=X.shape)
         dU = scale * rng.normal(size=U.shape)
         exact = propagate(X + dX, U + dU, VP, 6)[:, -1]
-        pred = (np.einsum("kij,kj->ki", L.A, X[:-1] + dX[:-1]) + np.einsum("kij,kj->ki", L.Bm, U[:-1] + dU[:-1])
-                + np.einsum("kij,kj->ki", L.Bp, U[1:] + dU[1:]) + L.c)
+        pred = (
+            np.einsum("kij,kj->ki", L.A, X[:-1] + dX[:-1])
+            + np.einsum("kij,kj->ki", L.Bm, U[:-1] + dU[:-1])
+            + np.einsum("kij,kj->ki", L.Bp, U[1:] + dU[1:])
+            + L.c
+        )
         errs.append(np.abs(exact - pred).max() / np.abs(exact - L.x_end).max())
     # relative error of the prediction shrinks with the perturbation (second-order remainder)
     assert errs[1] < 0.2 * errs[0]

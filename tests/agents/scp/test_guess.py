@@ -1,4 +1,5 @@
 """The initial guess: upright attitudes even where its fast ramps ask for more than free fall."""
+
 import numpy as np
 
 from agents.planners.scp import ScpConfig

@@ -1,4 +1,5 @@
 """The 6-DoF model and its analytic Jacobians against finite differences and the shared geometry."""
+
 import numpy as np
 import pytest
 
@@ -34,10 +35,20 @@ def test_jacobians_match_central_differences():
     x, u = _random_states(rng, 6)
     xdot, A, B = jacobians(x, u, VP)
     e = 1e-6
-    A_fd = np.stack([(dynamics(x + e * np.eye(NX)[i], u, VP) - dynamics(x - e * np.eye(NX)[i], u, VP)) / (2 * e)
-                     for i in range(NX)], -1)
-    B_fd = np.stack([(dynamics(x, u + e * np.eye(NU)[i], VP) - dynamics(x, u - e * np.eye(NU)[i], VP)) / (2 * e)
-                     for i in range(NU)], -1)
+    A_fd = np.stack(
+        [
+            (dynamics(x + e * np.eye(NX)[i], u, VP) - dynamics(x - e * np.eye(NX)[i], u, VP)) / (2 * e)
+            for i in range(NX)
+        ],
+        -1,
+    )
+    B_fd = np.stack(
+        [
+            (dynamics(x, u + e * np.eye(NU)[i], VP) - dynamics(x, u - e * np.eye(NU)[i], VP)) / (2 * e)
+            for i in range(NU)
+        ],
+        -1,
+    )
     np.testing.assert_allclose(xdot, dynamics(x, u, VP), atol=1e-12)
     np.testing.assert_allclose(A, A_fd, atol=1e-6)
     np.testing.assert_allclose(B, B_fd, atol=1e-6)
@@ -85,8 +96,9 @@ def test_rotation_helpers():
     np.testing.assert_allclose(D, D_fd, atol=1e-8)
     val, Dt = rot_t_times(q, f)
     np.testing.assert_allclose(val, quat_to_rot(q).T @ f, atol=1e-12)
-    Dt_fd = np.stack([(rot(q + e * np.eye(4)[i]).T @ f - rot(q - e * np.eye(4)[i]).T @ f) / (2 * e)
-                      for i in range(4)], -1)
+    Dt_fd = np.stack(
+        [(rot(q + e * np.eye(4)[i]).T @ f - rot(q - e * np.eye(4)[i]).T @ f) / (2 * e) for i in range(4)], -1
+    )
     np.testing.assert_allclose(Dt, Dt_fd, atol=1e-8)
 
 

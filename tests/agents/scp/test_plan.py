@@ -1,4 +1,5 @@
 """The planner end to end: a single POI, a full cluster, failure statuses, the QP's structure."""
+
 import json
 import math
 import subprocess
@@ -152,10 +153,12 @@ def test_a_winding_leg_in_the_cluster_gets_a_phase_of_its_own(mbs_site):
     """MBS-50's second benchmark cluster: from a viewpoint on the west tower over the deck to one
     on the east tower, a leg that winds like a long transfer; as one 12-node phase 2 it diverged."""
     scenario, planner = mbs_site
-    pois = [PoiRequest("poi-001", np.array([9.4, 11.84, 35.818]),
-                       Viewpoint(np.array([6.968, 2.657, 35.818]), 1.3119, 9.5)),
-            PoiRequest("poi-049", np.array([62.091, -10.292, 49.4]),
-                       Viewpoint(np.array([58.179, -2.268, 46.151]), -1.1171, 9.5))]
+    pois = [
+        PoiRequest("poi-001", np.array([9.4, 11.84, 35.818]), Viewpoint(np.array([6.968, 2.657, 35.818]), 1.3119, 9.5)),
+        PoiRequest(
+            "poi-049", np.array([62.091, -10.292, 49.4]), Viewpoint(np.array([58.179, -2.268, 46.151]), -1.1171, 9.5)
+        ),
+    ]
     home = np.array([-8.927, -30.528, 6.0])
     plan = planner.plan_cluster(home, 0.0, pois, home, np.asarray(scenario.antenna_W), scenario.comm.d_comm_m)
     assert plan.ok, plan.reason
@@ -169,8 +172,9 @@ def test_a_very_long_way_to_the_first_viewpoint_gets_more_nodes(mbs_site):
     """MBS-50's ninth benchmark cluster: 105 m from home round the east of the towers to the far
     side; on the 20 nodes of a long transfer, 5 m apart round the corners, phase 1 diverged."""
     scenario, planner = mbs_site
-    poi = PoiRequest("poi-023", np.array([37.762, 3.969, 19.879]),
-                     Viewpoint(np.array([30.222, 10.538, 19.879]), -0.7167, 10.0))
+    poi = PoiRequest(
+        "poi-023", np.array([37.762, 3.969, 19.879]), Viewpoint(np.array([30.222, 10.538, 19.879]), -0.7167, 10.0)
+    )
     plan = planner.plan_cluster(np.array([-2.442, -35.212, 6.0]), 0.0, [poi], None)
     assert plan.ok, plan.reason
     assert plan.phases[0].n_nodes == ScpConfig().nodes_transfer_very_long
@@ -196,8 +200,9 @@ def test_an_unreachable_flight_time_is_infeasible():
 
 def test_the_compute_budget_gives_a_timeout():
     boxes, p0, req = _case(0)
-    planner = ScpPlanner(boxes, ScpConfig(time_budget_s=1e-3), lo_W=np.array([-40.0, -60.0, 0.0]),
-                         hi_W=np.array([120.0, 60.0, 70.0]))
+    planner = ScpPlanner(
+        boxes, ScpConfig(time_budget_s=1e-3), lo_W=np.array([-40.0, -60.0, 0.0]), hi_W=np.array([120.0, 60.0, 70.0])
+    )
     plan = planner.plan_cluster(p0, 0.0, [req], None)
     assert plan.status == ScpStatus.TIMEOUT and not plan.ok
 
@@ -205,8 +210,9 @@ def test_the_compute_budget_gives_a_timeout():
 def test_a_trajectory_that_keeps_colliding_is_never_ok(monkeypatch):
     boxes, p0, req = _case(2)
     # refinements compile new (larger) subproblems: give them the time
-    planner = ScpPlanner(boxes, ScpConfig(time_budget_s=60.0), lo_W=np.array([-40.0, -60.0, 0.0]),
-                         hi_W=np.array([120.0, 60.0, 70.0]))
+    planner = ScpPlanner(
+        boxes, ScpConfig(time_budget_s=60.0), lo_W=np.array([-40.0, -60.0, 0.0]), hi_W=np.array([120.0, 60.0, 70.0])
+    )
     monkeypatch.setattr(planner.checker, "first_hit", lambda pts: len(pts) // 2)
     plan = planner.plan_cluster(p0, 0.0, [req], None)
     assert plan.status == ScpStatus.COLLISION and not plan.ok and not plan.collision_free
@@ -216,6 +222,7 @@ def test_a_trajectory_that_keeps_colliding_is_never_ok(monkeypatch):
 
 def test_the_collision_check_sees_a_box_on_the_path():
     from agents.planners.scp.verify import CollisionChecker
+
     box = OrientedBox.from_size([5.0, 0.0, 5.0], [2.0, 2.0, 2.0], 0.3)
     chk = CollisionChecker([box], 1.0)
     pts = np.linspace([0.0, 0.0, 5.0], [10.0, 0.0, 5.0], 201)
@@ -233,8 +240,13 @@ def test_rest_to_rest_double_integrator_reaches_the_analytic_minimum_time(precis
     from agents.planners.scp.loop import SubproblemCache, solve_phase
     from agents.planners.scp.problem import PhaseProblem, cube_region, rest_state
 
-    cfg = ScpConfig(lateral_force=True, omega_max_rad_s=(1e-4, 1e-4, 1e-4), torque_max_n_m=(1e-4, 1e-4, 1e-4),
-                    v_max_m_s=100.0, nodes_transfer=16)
+    cfg = ScpConfig(
+        lateral_force=True,
+        omega_max_rad_s=(1e-4, 1e-4, 1e-4),
+        torque_max_n_m=(1e-4, 1e-4, 1e-4),
+        v_max_m_s=100.0,
+        nodes_transfer=16,
+    )
     cfg = cfg.precise() if precise else cfg
     a_max = cfg.thrust_max_n / cfg.vehicle.mass_kg
     d = 20.0
@@ -251,14 +263,17 @@ def test_rest_to_rest_double_integrator_reaches_the_analytic_minimum_time(precis
 
 
 def test_the_planner_package_does_not_import_sim():
-    code = ("import sys; import agents.planners.scp.plan, agents.planners.scp.verify; "
-            "bad = [m for m in sys.modules if m == 'sim' or m.startswith('sim.')]; print(bad); sys.exit(bool(bad))")
+    code = (
+        "import sys; import agents.planners.scp.plan, agents.planners.scp.verify; "
+        "bad = [m for m in sys.modules if m == 'sim' or m.startswith('sim.')]; print(bad); sys.exit(bool(bad))"
+    )
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stdout + r.stderr
 
 
 def test_the_module_function_plans_and_a_bare_tuple_is_refused_with_a_reason():
     from agents.planners.scp import plan_cluster
+
     boxes, p0, req = _case(4)
     plan = plan_cluster(p0, 0.0, [req], None, None, None, boxes)
     assert plan.ok, plan.reason

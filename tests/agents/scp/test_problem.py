@@ -1,4 +1,5 @@
 """Constraint geometry: the camera FOV rows, box nearest points and halfspaces, terminal regions."""
+
 import math
 
 import numpy as np
@@ -20,10 +21,18 @@ def _poi_at(p, yaw, depth, ax, ay):
     return p + depth * (R @ d_B)
 
 
-@pytest.mark.parametrize("ax,ay,inside", [
-    (0.0, 0.0, True), (math.radians(39.0), 0.0, True), (0.0, math.radians(25.0), True),
-    (math.radians(41.0), 0.0, False), (0.0, math.radians(26.0), False), (math.radians(-45.0), math.radians(10.0), False),
-    (math.radians(-39.5), math.radians(-25.0), True)])
+@pytest.mark.parametrize(
+    "ax,ay,inside",
+    [
+        (0.0, 0.0, True),
+        (math.radians(39.0), 0.0, True),
+        (0.0, math.radians(25.0), True),
+        (math.radians(41.0), 0.0, False),
+        (0.0, math.radians(26.0), False),
+        (math.radians(-45.0), math.radians(10.0), False),
+        (math.radians(-39.5), math.radians(-25.0), True),
+    ],
+)
 def test_fov_rows_agree_with_the_camera_model(ax, ay, inside):
     p = np.array([1.0, 2.0, 10.0])
     yaw = 0.6
@@ -57,8 +66,22 @@ def test_fov_jacobians_match_finite_differences():
     poi = p + rng.normal(size=3) * 5
     g, gp, gq = fov_rows(p, q, poi, 0.8, 0.4)
     e = 1e-6
-    gp_fd = np.stack([(fov_rows(p + e * np.eye(3)[i], q, poi, 0.8, 0.4)[0] - fov_rows(p - e * np.eye(3)[i], q, poi, 0.8, 0.4)[0]) / (2 * e) for i in range(3)], -1)
-    gq_fd = np.stack([(fov_rows(p, q + e * np.eye(4)[i], poi, 0.8, 0.4)[0] - fov_rows(p, q - e * np.eye(4)[i], poi, 0.8, 0.4)[0]) / (2 * e) for i in range(4)], -1)
+    gp_fd = np.stack(
+        [
+            (fov_rows(p + e * np.eye(3)[i], q, poi, 0.8, 0.4)[0] - fov_rows(p - e * np.eye(3)[i], q, poi, 0.8, 0.4)[0])
+            / (2 * e)
+            for i in range(3)
+        ],
+        -1,
+    )
+    gq_fd = np.stack(
+        [
+            (fov_rows(p, q + e * np.eye(4)[i], poi, 0.8, 0.4)[0] - fov_rows(p, q - e * np.eye(4)[i], poi, 0.8, 0.4)[0])
+            / (2 * e)
+            for i in range(4)
+        ],
+        -1,
+    )
     np.testing.assert_allclose(gp, gp_fd, atol=1e-7)
     np.testing.assert_allclose(gq, gq_fd, atol=1e-7)
 

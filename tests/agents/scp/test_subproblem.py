@@ -3,6 +3,7 @@
 Scales (subproblem.X_SCALE, U_SCALE_FULL): position and velocity 10, quaternion 1, body rate 5,
 time 10; thrust 40, moment 1, dilation 10. A scaled value is the physical one over its scale.
 """
+
 import math
 
 import numpy as np
@@ -25,8 +26,12 @@ def sub():
 
 def test_set_phase_scales_the_start_and_places_the_end_and_capture_boxes(sub):
     x0 = rest_state(np.array([10.0, -20.0, 5.0]), 0.0)
-    sub.set_phase(x0, cube_region(np.array([30.0, 0.0, 5.0]), math.sqrt(3.0)), np.array([[20.0, 10.0, 5.0]]),
-                  eps_pos_m=math.sqrt(3.0))
+    sub.set_phase(
+        x0,
+        cube_region(np.array([30.0, 0.0, 5.0]), math.sqrt(3.0)),
+        np.array([[20.0, 10.0, 5.0]]),
+        eps_pos_m=math.sqrt(3.0),
+    )
     np.testing.assert_allclose(sub.p_x0.value[IP], [1.0, -2.0, 0.5])  # metres / 10
     np.testing.assert_allclose(sub.p_x0.value[6:10], [1.0, 0.0, 0.0, 0.0])
     # the cube of half size 1 about (30, 0, 5): lo + R c, hi + R c with R = I (metres)
@@ -39,8 +44,16 @@ def test_set_phase_scales_the_start_and_places_the_end_and_capture_boxes(sub):
 
 def test_update_scales_dynamics_reference_rows_and_weights(sub):
     ones = np.ones((K, NX, NX))
-    lin = Linearization(A=ones, Bm=np.ones((K, NX, NU)), Bp=2 * np.ones((K, NX, NU)), c=np.full((K, NX), 10.0),
-                        x_end=None, x_sub=None, S_sub=None, defect=None)
+    lin = Linearization(
+        A=ones,
+        Bm=np.ones((K, NX, NU)),
+        Bp=2 * np.ones((K, NX, NU)),
+        c=np.full((K, NX), 10.0),
+        x_end=None,
+        x_sub=None,
+        S_sub=None,
+        defect=None,
+    )
     X = np.zeros((N, NX))
     X[1, IP] = (10.0, 0.0, 5.0)
     X[1, IW] = (5.0, 0.0, 0.0)
@@ -52,8 +65,14 @@ def test_update_scales_dynamics_reference_rows_and_weights(sub):
     G_path[0, NX + IFZ] = 1.0  # and f_z of u_k
     G_fov = np.zeros((4, NX))
     G_fov[0, IW.start] = 1.0
-    sub.update(lin, X, U, PenaltyWeights(time=0.5, virtual=7.0, slack=9.0),
-               path=(G_path, np.arange(K * 12.0)), fov=(G_fov, np.ones(4)))
+    sub.update(
+        lin,
+        X,
+        U,
+        PenaltyWeights(time=0.5, virtual=7.0, slack=9.0),
+        path=(G_path, np.arange(K * 12.0)),
+        fov=(G_fov, np.ones(4)),
+    )
     G = sub.p_dyn.value.reshape(K, NX, -1)  # row (k, i), columns [x (14), u_k free (5), u_k+1 free (5)]
     # A_ij sx_j / sx_i: p from v 10/10, w from p 10/5, p from w 5/10, p from t 10/10
     assert G[0, IP.start, IV.start] == pytest.approx(1.0)

@@ -1,4 +1,5 @@
 """A port for a MAVSDK client that listens (udpin, the PX4 convention), in tests only."""
+
 import socket
 
 

@@ -1,4 +1,5 @@
 """agents/vehicle must not import sim (a real PX4 and radio replace sim), nor show NED."""
+
 import ast
 from pathlib import Path
 
@@ -25,6 +26,7 @@ def test_agents_vehicle_never_imports_sim_or_pymavlink():
 
 def test_public_surface_is_enu_only():
     import agents.vehicle as av
+
     names = " ".join(dir(av.Vehicle))
     assert "ned" not in names.lower()
     for name in ("position_W", "velocity_W", "q_BW", "set_pva", "offboard_start", "take_off"):

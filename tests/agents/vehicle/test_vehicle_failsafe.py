@@ -1,4 +1,5 @@
 """Failsafes through the real MAVSDK client: losing the setpoint stream, and connect errors."""
+
 import os
 import socket
 import time
@@ -98,11 +99,18 @@ def test_connect_to_a_taken_port_is_refused():
         assert err.value.result is FlightResult.PORT_IN_USE
 
 
-@pytest.mark.parametrize("kwargs", [
-    {}, {"port": 14540, "autopilot_port": 14541}, {"port": 0}, {"autopilot_port": 70000},
-    {"autopilot_port": True}, {"autopilot_port": 14541, "timeout_s": float("nan")},
-    {"autopilot_port": 14541, "timeout_s": -1.0},
-])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {},
+        {"port": 14540, "autopilot_port": 14541},
+        {"port": 0},
+        {"autopilot_port": 70000},
+        {"autopilot_port": True},
+        {"autopilot_port": 14541, "timeout_s": float("nan")},
+        {"autopilot_port": 14541, "timeout_s": -1.0},
+    ],
+)
 def test_bad_connect_arguments_are_invalid_arguments(kwargs):
     with pytest.raises(FlightError) as err:
         Vehicle.connect(**kwargs)
@@ -110,9 +118,12 @@ def test_bad_connect_arguments_are_invalid_arguments(kwargs):
 
 
 def test_bad_setpoints_are_invalid_arguments():
-    for bad in (lambda: Setpoint.position((1, 2)), lambda: Setpoint.position((1, 2, float("nan"))),
-                lambda: Setpoint.velocity((1, 2, 3), yaw_rad=0.0, yaw_rate_rad_s=0.1),
-                lambda: Setpoint.pva((0, 0, 1), (0, 0, 0), (0, 0, float("inf")))):
+    for bad in (
+        lambda: Setpoint.position((1, 2)),
+        lambda: Setpoint.position((1, 2, float("nan"))),
+        lambda: Setpoint.velocity((1, 2, 3), yaw_rad=0.0, yaw_rate_rad_s=0.1),
+        lambda: Setpoint.pva((0, 0, 1), (0, 0, 0), (0, 0, float("inf"))),
+    ):
         with pytest.raises(FlightError) as err:
             bad()
         assert err.value.result is FlightResult.INVALID_ARGUMENT

@@ -8,6 +8,7 @@ Both ways of meeting the autopilot are flown: the 6-DoF vehicle listens on a por
 reported (how the launcher connects its agents), the point mass sends to a port the client
 listens on (the PX4 convention outside clients and the attach examples use).
 """
+
 import math
 import time
 
@@ -47,10 +48,21 @@ def vehicle(model_speed, sim_clock):
     model, speed = model_speed
     autopilot_listens = dict((m, form) for m, _, form in MODELS)[model] == "autopilot listens"
     port = None if autopilot_listens else unused_udp_port()
-    with StandaloneAutopilot(port, start=START, yaw_deg=START_YAW_DEG, sysid=7, model=model,
-                             speed=speed, drone_id="photographer-7", epoch_wall_s=sim_clock.epoch_wall_s) as ap:
-        v = (Vehicle.connect(autopilot_port=ap.port, timeout_s=10.0) if autopilot_listens
-             else Vehicle.connect(ap.port, timeout_s=10.0))
+    with StandaloneAutopilot(
+        port,
+        start=START,
+        yaw_deg=START_YAW_DEG,
+        sysid=7,
+        model=model,
+        speed=speed,
+        drone_id="photographer-7",
+        epoch_wall_s=sim_clock.epoch_wall_s,
+    ) as ap:
+        v = (
+            Vehicle.connect(autopilot_port=ap.port, timeout_s=10.0)
+            if autopilot_listens
+            else Vehicle.connect(ap.port, timeout_s=10.0)
+        )
         try:
             yield v
         finally:
@@ -117,8 +129,9 @@ def test_offboard_position_setpoint_reaches_target(vehicle):
     assert wait(lambda: v.flight_mode is FlightMode.OFFBOARD, 2.0)
     target = np.array([7.0, 1.0, 5.0])
     v.set_position(target, yaw_rad=math.pi / 2)  # face north
-    assert wait(lambda: np.linalg.norm(v.position_W - target) < 0.1
-                and np.linalg.norm(v.velocity_W) < 0.1, 15.0), v.position_W
+    assert wait(lambda: np.linalg.norm(v.position_W - target) < 0.1 and np.linalg.norm(v.velocity_W) < 0.1, 15.0), (
+        v.position_W
+    )
     # The turn can finish after the move (a quick 45-degree-tilt move beats a 90-degree turn).
     assert wait(lambda: abs(v.yaw_rad - math.pi / 2) < 0.02, 5.0), v.yaw_rad
     assert v.flight_mode is FlightMode.OFFBOARD
@@ -156,8 +169,9 @@ def test_offboard_pva_setpoint_reaches_target(vehicle):
     v = vehicle
     target = np.array([4.0, -3.0, 4.0])
     v.set_pva(target, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), yaw_rad=0.0)
-    assert wait(lambda: np.linalg.norm(v.position_W - target) < 0.1
-                and np.linalg.norm(v.velocity_W) < 0.1, 15.0), v.position_W
+    assert wait(lambda: np.linalg.norm(v.position_W - target) < 0.1 and np.linalg.norm(v.velocity_W) < 0.1, 15.0), (
+        v.position_W
+    )
     assert v.yaw_rad == pytest.approx(0.0, abs=0.02)
 
 

@@ -5,6 +5,7 @@ p(t) = centre + (A sin(w tau), B sin(2 w tau), 0) with w = 2 pi / 10 s, A = 5.5 
 over RAMP_S (smoothstep speed profile) and is tau = t - RAMP_S / 2 afterwards, so the scored
 window [RAMP_S, RAMP_S + PERIOD_S] is exactly one full loop at full speed.
 """
+
 import math
 
 PERIOD_S = 10.0
@@ -19,7 +20,7 @@ def _tau(t):
         return 0.0, 0.0, 0.0
     if t < RAMP_S:
         u = t / RAMP_S
-        return RAMP_S * (u ** 3 - 0.5 * u ** 4), 3 * u * u - 2 * u ** 3, (6 * u - 6 * u * u) / RAMP_S
+        return RAMP_S * (u**3 - 0.5 * u**4), 3 * u * u - 2 * u**3, (6 * u - 6 * u * u) / RAMP_S
     return t - 0.5 * RAMP_S, 1.0, 0.0
 
 

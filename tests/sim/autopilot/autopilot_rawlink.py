@@ -1,9 +1,10 @@
 """A bare pymavlink ground station for protocol-level tests (no MAVSDK in between).
 
-    RawLink.listening()      listens on a port of its own (bound now, kept): start the autopilot
-                             with --mavlink-port link.port (the PX4 convention)
-    RawLink.to(ap.port)      talks to an autopilot that listens (--mavlink-listen 0)
+RawLink.listening()      listens on a port of its own (bound now, kept): start the autopilot
+                         with --mavlink-port link.port (the PX4 convention)
+RawLink.to(ap.port)      talks to an autopilot that listens (--mavlink-listen 0)
 """
+
 import os
 import time
 
@@ -91,12 +92,12 @@ class RawLink:
         return self.recv("COMMAND_ACK", timeout_s, lambda m: m.command == cmd)
 
     def set_mode(self, main, sub):
-        return self.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                            main, sub)
+        return self.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub)
 
     def setpoint_position_ned(self, n, e, d, yaw=0.0, mask=0x09F8):
-        self.conn.mav.set_position_target_local_ned_send(0, self.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED,
-                                                         mask, n, e, d, 0, 0, 0, 0, 0, 0, yaw, 0)
+        self.conn.mav.set_position_target_local_ned_send(
+            0, self.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, n, e, d, 0, 0, 0, 0, 0, 0, yaw, 0
+        )
 
     def raw(self, data: bytes):
         """Write raw bytes to the autopilot's address (as learned from its packets)."""

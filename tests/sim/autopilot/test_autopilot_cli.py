@@ -1,4 +1,5 @@
 """python -m sim.autopilot: argument errors and clean shutdown."""
+
 import os
 import signal
 import subprocess
@@ -14,28 +15,32 @@ pytestmark = pytest.mark.timeout(60)
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "sim.autopilot", *args], cwd=str(REPO_ROOT),
-                          capture_output=True, text=True, timeout=20)
+    return subprocess.run(
+        [sys.executable, "-m", "sim.autopilot", *args], cwd=str(REPO_ROOT), capture_output=True, text=True, timeout=20
+    )
 
 
-@pytest.mark.parametrize("args, names", [
-    (["--standalone"], "--mavlink-port"),
-    (["--standalone", "--mavlink-port", "abc"], "--mavlink-port"),
-    (["--standalone", "--mavlink-port", "70000"], "--mavlink-port"),
-    (["--standalone", "--mavlink-port", "14540", "--start", "1,2"], "--start"),
-    (["--standalone", "--mavlink-port", "14540", "--start", "1,2,-3"], "--start"),
-    (["--standalone", "--mavlink-port", "14540", "--speed", "0"], "--speed"),
-    (["--standalone", "--mavlink-port", "14540", "--speed", "nan"], "--speed"),
-    (["--standalone", "--mavlink-port", "14540", "--sysid", "0"], "--sysid"),
-    (["--standalone", "--mavlink-port", "14540", "--model", "blimp"], "--model"),
-    (["--standalone", "--mavlink-port", "14540", "--log-level", "LOUD"], "--log-level"),
-    (["--standalone", "--mavlink-port", "14540", "--yaw-deg", "inf"], "--yaw-deg"),
-    (["--mavlink-port", "14540"], "--standalone"),
-    (["--standalone", "--mavlink-listen", "-1"], "--mavlink-listen"),
-    (["--standalone", "--mavlink-listen", "x"], "--mavlink-listen"),
-    (["--standalone", "--mavlink-port", "14540", "--mavlink-listen", "0"], "--mavlink-listen"),
-    (["--standalone", "--mavlink-port", "14540", "--bogus"], "--bogus"),
-])
+@pytest.mark.parametrize(
+    "args, names",
+    [
+        (["--standalone"], "--mavlink-port"),
+        (["--standalone", "--mavlink-port", "abc"], "--mavlink-port"),
+        (["--standalone", "--mavlink-port", "70000"], "--mavlink-port"),
+        (["--standalone", "--mavlink-port", "14540", "--start", "1,2"], "--start"),
+        (["--standalone", "--mavlink-port", "14540", "--start", "1,2,-3"], "--start"),
+        (["--standalone", "--mavlink-port", "14540", "--speed", "0"], "--speed"),
+        (["--standalone", "--mavlink-port", "14540", "--speed", "nan"], "--speed"),
+        (["--standalone", "--mavlink-port", "14540", "--sysid", "0"], "--sysid"),
+        (["--standalone", "--mavlink-port", "14540", "--model", "blimp"], "--model"),
+        (["--standalone", "--mavlink-port", "14540", "--log-level", "LOUD"], "--log-level"),
+        (["--standalone", "--mavlink-port", "14540", "--yaw-deg", "inf"], "--yaw-deg"),
+        (["--mavlink-port", "14540"], "--standalone"),
+        (["--standalone", "--mavlink-listen", "-1"], "--mavlink-listen"),
+        (["--standalone", "--mavlink-listen", "x"], "--mavlink-listen"),
+        (["--standalone", "--mavlink-port", "14540", "--mavlink-listen", "0"], "--mavlink-listen"),
+        (["--standalone", "--mavlink-port", "14540", "--bogus"], "--bogus"),
+    ],
+)
 def test_bad_arguments_give_one_line_and_exit_2(args, names):
     r = run_cli(*args)
     assert r.returncode == 2

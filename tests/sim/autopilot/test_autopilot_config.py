@@ -1,4 +1,5 @@
 """AutopilotConfig from files, and disturbances (drag, wind, gusts) through the closed loop."""
+
 import json
 import math
 
@@ -13,8 +14,10 @@ from sim.autopilot.dynamics import GustParams, VehicleModel, VehicleParams
 
 def test_from_toml_and_json(tmp_path):
     toml = tmp_path / "ap.toml"
-    toml.write_text('mavlink_port = 14600\nmodel = "point_mass"\nstart_W = [5.0, -25.0, 0.0]\n'
-                    '[vehicle]\ndrag_n_s_m = 0.3\n[params]\nMIS_TAKEOFF_ALT = 4.0\n')
+    toml.write_text(
+        'mavlink_port = 14600\nmodel = "point_mass"\nstart_W = [5.0, -25.0, 0.0]\n'
+        "[vehicle]\ndrag_n_s_m = 0.3\n[params]\nMIS_TAKEOFF_ALT = 4.0\n"
+    )
     c = AutopilotConfig.from_file(toml)
     assert c.mavlink_port == 14600 and c.model is VehicleModel.POINT_MASS
     assert c.start_W == (5.0, -25.0, 0.0) and c.vehicle.drag_n_s_m == 0.3
@@ -26,16 +29,19 @@ def test_from_toml_and_json(tmp_path):
     assert c.sysid == 4 and c.gusts.mean_W_m_s == (1.0, 0.0, 0.0)
 
 
-@pytest.mark.parametrize("data, field", [
-    ({"bogus": 1}, "autopilot.bogus"),
-    ({"vehicle": {"mass_kg": "heavy"}}, "autopilot.vehicle.mass_kg"),
-    ({"vehicle": {"mass": 2.0}}, "autopilot.vehicle.mass"),
-    ({"model": "blimp"}, "autopilot.model"),
-    ({"start_W": [1, 2]}, "autopilot.start_W"),
-    ({"sysid": True}, "autopilot.sysid"),
-    ({"params": {"MIS_TAKEOFF_ALT": 1000.0}}, "autopilot.params"),
-    ({"vehicle": {"mass_kg": -1.0}}, "vehicle.mass_kg"),
-])
+@pytest.mark.parametrize(
+    "data, field",
+    [
+        ({"bogus": 1}, "autopilot.bogus"),
+        ({"vehicle": {"mass_kg": "heavy"}}, "autopilot.vehicle.mass_kg"),
+        ({"vehicle": {"mass": 2.0}}, "autopilot.vehicle.mass"),
+        ({"model": "blimp"}, "autopilot.model"),
+        ({"start_W": [1, 2]}, "autopilot.start_W"),
+        ({"sysid": True}, "autopilot.sysid"),
+        ({"params": {"MIS_TAKEOFF_ALT": 1000.0}}, "autopilot.params"),
+        ({"vehicle": {"mass_kg": -1.0}}, "vehicle.mass_kg"),
+    ],
+)
 def test_bad_config_names_the_field(data, field):
     with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
         AutopilotConfig.from_dict(data)
@@ -53,9 +59,12 @@ def test_unreadable_file_is_a_config_error(tmp_path):
 @pytest.mark.parametrize("model", list(VehicleModel))
 def test_hold_against_wind_and_gusts(model):
     """Drag + 3 m/s mean wind + 1 m/s gusts: the velocity integrator keeps the hold point."""
-    cfg = AutopilotConfig(model=model, vehicle=VehicleParams(drag_n_s_m=0.5),
-                          gusts=GustParams(mean_W_m_s=(3.0, 0.0, 0.0), sigma_m_s=1.0, tau_s=2.0),
-                          gust_seed=7)
+    cfg = AutopilotConfig(
+        model=model,
+        vehicle=VehicleParams(drag_n_s_m=0.5),
+        gusts=GustParams(mean_W_m_s=(3.0, 0.0, 0.0), sigma_m_s=1.0, tau_s=2.0),
+        gust_seed=7,
+    )
     core = AutopilotCore(cfg)
     core.arm()
     core.takeoff(5.0)
@@ -76,8 +85,7 @@ def test_hold_against_wind_and_gusts(model):
 
 def test_gusts_are_seeded():
     def run(seed):
-        cfg = AutopilotConfig(vehicle=VehicleParams(drag_n_s_m=0.5), gust_seed=seed,
-                              gusts=GustParams(sigma_m_s=1.0))
+        cfg = AutopilotConfig(vehicle=VehicleParams(drag_n_s_m=0.5), gust_seed=seed, gusts=GustParams(sigma_m_s=1.0))
         core = AutopilotCore(cfg)
         core.arm()
         core.takeoff(3.0)

@@ -1,4 +1,5 @@
 """Physics against hand-computed values (sim/autopilot/dynamics.py)."""
+
 import math
 
 import numpy as np
@@ -86,8 +87,7 @@ def test_step_returns_new_state_and_leaves_input():
 
 
 def test_ground_stops_the_fall_and_rests():
-    x = dyn.make_state(p_W=(3.0, 4.0, 1.0), v_W=(1.0, 0.0, 0.0), q_BW=quat_from_yaw(0.7),
-                       w_B=(0.5, 0.0, 0.0))
+    x = dyn.make_state(p_W=(3.0, 4.0, 1.0), v_W=(1.0, 0.0, 0.0), q_BW=quat_from_yaw(0.7), w_B=(0.5, 0.0, 0.0))
     for _ in range(int(2.0 / DT)):
         x = dyn.step_rigid_body(x, 0.0, (0.0, 0.0, 0.0), DT, PARAMS)
         assert x[2] >= 0.0
@@ -173,6 +173,7 @@ def test_point_mass_attitude_follows_thrust_direction_and_yaw():
 
 def test_params_validation_names_the_field():
     from protocol.errors import ConfigError
+
     with pytest.raises(ConfigError, match="vehicle.mass_kg"):
         VehicleParams(mass_kg=0.0)
     with pytest.raises(ConfigError, match="vehicle.thrust_max_n"):

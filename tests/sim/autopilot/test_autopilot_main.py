@@ -3,6 +3,7 @@
 The autopilot listens on a port it binds itself (`mavlink_listen_port=0`): nothing to choose, and
 nothing sent anywhere until a client talks to it.
 """
+
 import logging
 import threading
 import time
@@ -54,7 +55,8 @@ class Hosted:
             self.states.append((t, s, clock.now_s(), time.monotonic()))
 
         self.thread = threading.Thread(
-            target=lambda: self.result.append(run(cfg, clock, on_state or record, self.stop, link=self.link)))
+            target=lambda: self.result.append(run(cfg, clock, on_state or record, self.stop, link=self.link))
+        )
 
     def __enter__(self) -> "Hosted":
         self.thread.start()
@@ -77,8 +79,9 @@ def test_the_physics_follow_the_clock_and_never_run_ahead_of_it():
             link.close()
         for target in (3.0, 7.5, 20.0):  # jumps far beyond one iteration's catch-up (0.25 s)
             clock.t_s = target
-            wait_until(lambda: ap.states and ap.states[-1][0] >= target - 0.005, 10.0,
-                       f"a state at the clock's {target} s")
+            wait_until(
+                lambda: ap.states and ap.states[-1][0] >= target - 0.005, 10.0, f"a state at the clock's {target} s"
+            )
     assert ap.result == [0]
     times = [t for t, *_ in ap.states]
     assert all(b >= a for a, b in zip(times, times[1:]))  # fixed steps forward only

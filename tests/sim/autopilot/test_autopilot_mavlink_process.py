@@ -5,6 +5,7 @@ The ground station listens on a port it bound itself and the autopilot is starte
 bind that is let go. Timing is judged on the autopilot's own sim clock (its time fields, its
 TIMESYNC replies, its logged events), never on the wall time of two busy processes.
 """
+
 import math
 import time
 
@@ -46,15 +47,31 @@ def test_heartbeat_identifies_a_px4_quadrotor(link_and_ap):
 
 def test_telemetry_streams_and_health_bits(link_and_ap):
     link, _ = link_and_ap
-    for kind in ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "ATTITUDE", "ATTITUDE_QUATERNION",
-                 "EXTENDED_SYS_STATE", "SYS_STATUS", "BATTERY_STATUS", "GPS_RAW_INT", "HOME_POSITION"):
+    for kind in (
+        "LOCAL_POSITION_NED",
+        "GLOBAL_POSITION_INT",
+        "ATTITUDE",
+        "ATTITUDE_QUATERNION",
+        "EXTENDED_SYS_STATE",
+        "SYS_STATUS",
+        "BATTERY_STATUS",
+        "GPS_RAW_INT",
+        "HOME_POSITION",
+    ):
         assert link.recv(kind, 3.0) is not None, kind
     st = link.recv("SYS_STATUS")
-    need = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-            | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_GPS
-            | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
-    for field in ("onboard_control_sensors_present", "onboard_control_sensors_enabled",
-                  "onboard_control_sensors_health"):
+    need = (
+        mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+        | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+        | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+        | mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    )
+    for field in (
+        "onboard_control_sensors_present",
+        "onboard_control_sensors_enabled",
+        "onboard_control_sensors_health",
+    ):
         assert getattr(st, field) & need == need
     assert link.recv("GPS_RAW_INT").fix_type == mavlink.GPS_FIX_TYPE_3D_FIX
     assert link.recv("EXTENDED_SYS_STATE").landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
@@ -99,8 +116,9 @@ def test_offboard_needs_a_fresh_setpoint(link_and_ap):
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
     # The heartbeat goes out with the ack (same loop iteration), not at the next 1 Hz one, which
     # would come ~50 position messages later: counted in the stream, so a busy host cannot fake it.
-    hb, positions_before = link.recv_counting("HEARTBEAT", "LOCAL_POSITION_NED", 3.0,
-                                              lambda m: m.custom_mode == custom_mode(*PX4_OFFBOARD))
+    hb, positions_before = link.recv_counting(
+        "HEARTBEAT", "LOCAL_POSITION_NED", 3.0, lambda m: m.custom_mode == custom_mode(*PX4_OFFBOARD)
+    )
     assert hb is not None and positions_before <= 2, positions_before
     t_after = link.sim_time_s()  # ... and at this sim time or before
     # No more setpoints: back to hold COM_OF_LOSS_T = 1 s of sim time after the last one, by the
@@ -159,8 +177,9 @@ def test_malformed_packets_are_ignored(link_and_ap):
         link.raw(good[:-2] + bytes([good[-2] ^ 0xFF, good[-1]]))
     # An unexpected message and a setpoint in an unsupported frame.
     link.conn.mav.set_attitude_target_send(0, 3, 1, 0, [1, 0, 0, 0], 0, 0, 0, 0.5)
-    link.conn.mav.set_position_target_local_ned_send(0, 3, 1, mavlink.MAV_FRAME_BODY_NED, 0x09F8,
-                                                     1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+    link.conn.mav.set_position_target_local_ned_send(
+        0, 3, 1, mavlink.MAV_FRAME_BODY_NED, 0x09F8, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
+    )
     link.sim_time_s()  # answered after everything above was handled (one socket, in order)
     assert ap.proc.poll() is None
     hb = link.heartbeat()

@@ -1,4 +1,5 @@
 """Flight-mode state machine, setpoint propagation and the core's closed loop (no I/O)."""
+
 import math
 
 import numpy as np
@@ -121,11 +122,13 @@ def test_a_rest_setpoint_after_braking_holds_its_point():
     x = hovering_state(5.0)
     m = machine(x)
     m.landed, m.armed = False, True
-    m.offboard_setpoint(0.0, Setpoint(0.0, p_W=(0.0, 0.0, 5.0), v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0),
-                                      yaw_rad=0.0), x)
+    m.offboard_setpoint(
+        0.0, Setpoint(0.0, p_W=(0.0, 0.0, 5.0), v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0), yaw_rad=0.0), x
+    )
     m.set_mode(0.0, x, 6, 0)
-    m.offboard_setpoint(0.2, Setpoint(0.2, p_W=(9.9, 0.0, 5.0), v_W=(0.4, 0.0, 0.0), a_W=(-2.0, 0.0, 0.0),
-                                      yaw_rad=0.0), x)
+    m.offboard_setpoint(
+        0.2, Setpoint(0.2, p_W=(9.9, 0.0, 5.0), v_W=(0.4, 0.0, 0.0), a_W=(-2.0, 0.0, 0.0), yaw_rad=0.0), x
+    )
     rest = Setpoint(0.4, p_W=(10.0, 0.0, 5.0), v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0), yaw_rad=0.0)
     for k in range(10):  # the same rest sample, repeated every 0.2 s as MAVSDK does
         t = 0.4 + 0.2 * k
@@ -166,8 +169,7 @@ def test_yaw_nan_keeps_the_heading_command():
 
 
 def test_propagate_by_hand():
-    sp = Setpoint(2.0, p_W=(1.0, 2.0, 3.0), v_W=(1.0, 0.0, -1.0), a_W=(0.0, 2.0, 0.0),
-                  yaw_rad=0.1, yaw_rate_rad_s=0.2)
+    sp = Setpoint(2.0, p_W=(1.0, 2.0, 3.0), v_W=(1.0, 0.0, -1.0), a_W=(0.0, 2.0, 0.0), yaw_rad=0.1, yaw_rate_rad_s=0.2)
     q = propagate(sp, 2.5, horizon_s=1.0)
     assert q.p_W == pytest.approx((1.5, 2.25, 2.5))
     assert q.v_W == pytest.approx((1.0, 1.0, -1.0))
@@ -177,14 +179,16 @@ def test_propagate_by_hand():
     only_v = Setpoint(0.0, v_W=(1.0, 0.0, 0.0))
     q = propagate(only_v, 1.0, 1.0)
     assert all(math.isnan(c) for c in q.p_W) and q.v_W == (1.0, 0.0, 0.0)
-    with_jerk = Setpoint(0.0, p_W=(0.0, 0.0, 0.0), v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0),
-                         j_W=(6.0, 0.0, 0.0), j_horizon_s=2.0)
+    with_jerk = Setpoint(
+        0.0, p_W=(0.0, 0.0, 0.0), v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0), j_W=(6.0, 0.0, 0.0), j_horizon_s=2.0
+    )
     q = propagate(with_jerk, 1.0, 2.0)  # p = j t^3/6, v = j t^2/2, a = j t
     assert q.p_W[0] == pytest.approx(1.0) and q.v_W[0] == pytest.approx(3.0)
     assert q.a_W[0] == pytest.approx(6.0)
     # Jerk only for the first 0.5 s, then constant a = 3: p = 0.125 + 0.75 * 0.5 + 1.5 * 0.25.
-    short = Setpoint(0.0, p_W=(0.0, 0.0, 0.0), v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0),
-                     j_W=(6.0, 0.0, 0.0), j_horizon_s=0.5)
+    short = Setpoint(
+        0.0, p_W=(0.0, 0.0, 0.0), v_W=(0.0, 0.0, 0.0), a_W=(0.0, 0.0, 0.0), j_W=(6.0, 0.0, 0.0), j_horizon_s=0.5
+    )
     q = propagate(short, 1.0, 2.0)
     assert q.p_W[0] == pytest.approx(0.875) and q.v_W[0] == pytest.approx(2.25)
     assert q.a_W[0] == pytest.approx(3.0) and math.isnan(q.j_W[0])
@@ -253,8 +257,7 @@ def test_no_auto_disarm_when_disabled():
 
 
 def test_rtl_flies_home_and_lands():
-    core = AutopilotCore(AutopilotConfig(start_W=(1.0, 1.0, 0.0),
-                                         params=(("RTL_RETURN_ALT", 6.0),)))
+    core = AutopilotCore(AutopilotConfig(start_W=(1.0, 1.0, 0.0), params=(("RTL_RETURN_ALT", 6.0),)))
     core.arm()
     core.takeoff(3.0)
     core.advance_to(core.t_s + 5.0)
@@ -329,11 +332,14 @@ def test_param_store_bounds_and_types():
 
 def test_config_errors_name_the_field():
     from protocol.errors import ConfigError
-    for kwargs, field in (({"mavlink_port": 0}, "autopilot.mavlink_port"),
-                          ({"sysid": 255}, "autopilot.sysid"),
-                          ({"start_W": (0.0, 0.0, -1.0)}, "autopilot.start_W"),
-                          ({"physics_rate_hz": 100.0}, "autopilot.physics_rate_hz"),
-                          ({"params": (("MIS_TAKEOFF_ALT", 0.0),)}, "autopilot.params")):
+
+    for kwargs, field in (
+        ({"mavlink_port": 0}, "autopilot.mavlink_port"),
+        ({"sysid": 255}, "autopilot.sysid"),
+        ({"start_W": (0.0, 0.0, -1.0)}, "autopilot.start_W"),
+        ({"physics_rate_hz": 100.0}, "autopilot.physics_rate_hz"),
+        ({"params": (("MIS_TAKEOFF_ALT", 0.0),)}, "autopilot.params"),
+    ):
         with pytest.raises(ConfigError, match=field):
             AutopilotConfig(**kwargs)
 

@@ -5,6 +5,7 @@ reads the port to start the agent, and the world, which starts the clock, waits 
 `--mavlink-port P` is the PX4 form of the README's attach example. Each must fly on the clock it
 is given and publish its ground truth.
 """
+
 import os
 import secrets
 import signal
@@ -32,8 +33,15 @@ SMALL = REPO_ROOT / "deploy" / "scenarios" / "small.json"
 
 def start(log: Path, *args: str) -> subprocess.Popen:
     env = dict(os.environ, PYTHONUNBUFFERED="1", MAVLINK20="1")
-    return subprocess.Popen([sys.executable, "-m", *args], cwd=REPO_ROOT, env=env, stdin=subprocess.DEVNULL,
-                            stdout=subprocess.PIPE, stderr=open(log, "wb"), start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", *args],
+        cwd=REPO_ROOT,
+        env=env,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=open(log, "wb"),
+        start_new_session=True,
+    )
 
 
 def stop(procs: list[subprocess.Popen]) -> list[int]:
@@ -57,12 +65,37 @@ def test_an_attached_autopilot_flies_on_the_run_clock(form, tmp_path):
     procs: list[subprocess.Popen] = []
     client = RawLink.listening(sysid=5) if form == "px4" else None
     try:
-        procs.append(start(tmp_path / "router.log", "sim.router", "--run", run, "--scenario", str(SMALL),
-                           "--listen", "tcp/127.0.0.1:0"))
+        procs.append(
+            start(
+                tmp_path / "router.log",
+                "sim.router",
+                "--run",
+                run,
+                "--scenario",
+                str(SMALL),
+                "--listen",
+                "tcp/127.0.0.1:0",
+            )
+        )
         router = read_ready(procs[0], "the router")
         where = ["--mavlink-listen", "0"] if form == "listen" else ["--mavlink-port", str(client.port)]
-        procs.append(start(tmp_path / "autopilot.log", "sim.autopilot.node", "--run", run, "--router", router,
-                           "--drone-id", "photographer-5", "--sysid", "5", "--start", "3,4,0", *where))
+        procs.append(
+            start(
+                tmp_path / "autopilot.log",
+                "sim.autopilot.node",
+                "--run",
+                run,
+                "--router",
+                router,
+                "--drone-id",
+                "photographer-5",
+                "--sysid",
+                "5",
+                "--start",
+                "3,4,0",
+                *where,
+            )
+        )
         if form == "listen":  # reported with no clock anywhere yet
             client = RawLink.to(udp_endpoint_port(read_ready(procs[1], "the autopilot")), sysid=5)
         with open_bus(BusConfig(router_endpoint=router), RunNamespace(run)) as bus:
@@ -72,8 +105,9 @@ def test_an_attached_autopilot_flies_on_the_run_clock(form, tmp_path):
             deadline = time.monotonic() + 30.0
             while not states:  # announce the clock, as the world does, until the truth flows
                 assert time.monotonic() < deadline, (tmp_path / "autopilot.log").read_text()[-2000:]
-                bus.publish(keys.clock(bus.ns), ClockInfo(t_s=time.time() - epoch, run=run, epoch_wall_s=epoch,
-                                                          speed=2.0))
+                bus.publish(
+                    keys.clock(bus.ns), ClockInfo(t_s=time.time() - epoch, run=run, epoch_wall_s=epoch, speed=2.0)
+                )
                 states += [msg for _key, msg in truth.drain()]
                 time.sleep(0.1)  # paces the announcements (the world sends one every 0.5 s)
             truth.close()

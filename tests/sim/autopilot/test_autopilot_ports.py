@@ -1,6 +1,7 @@
 """Where autopilot and client meet: a port the autopilot binds itself and reports, never one
 picked by a bind that is let go (anything could take it before MAVSDK, which binds with
 SO_REUSEADDR and so would share it silently)."""
+
 import socket
 import subprocess
 import sys
@@ -20,8 +21,15 @@ pytestmark = pytest.mark.timeout(60)
 def test_the_ready_line_and_its_port_by_hand():
     assert ready_line("127.0.0.1", 14540) == "READY udp://127.0.0.1:14540"
     assert udp_endpoint_port("udp://127.0.0.1:14540") == 14540
-    for bad in ("tcp/127.0.0.1:7447", "udp://127.0.0.1", "udp://:14540", "udp://h:0", "udp://h:70000",
-                "udp://h:1x", ""):
+    for bad in (
+        "tcp/127.0.0.1:7447",
+        "udp://127.0.0.1",
+        "udp://:14540",
+        "udp://h:0",
+        "udp://h:70000",
+        "udp://h:1x",
+        "",
+    ):
         with pytest.raises(ValueError, match="udp://HOST:PORT"):
             udp_endpoint_port(bad)
 
@@ -67,8 +75,13 @@ def test_a_taken_listen_port_is_one_line_and_exit_1():
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-        r = subprocess.run([sys.executable, "-m", "sim.autopilot", "--standalone", "--mavlink-listen", str(port)],
-                           cwd=str(REPO_ROOT), capture_output=True, text=True, timeout=20)
+        r = subprocess.run(
+            [sys.executable, "-m", "sim.autopilot", "--standalone", "--mavlink-listen", str(port)],
+            cwd=str(REPO_ROOT),
+            capture_output=True,
+            text=True,
+            timeout=20,
+        )
     assert r.returncode == 1 and r.stdout == ""  # no READY for a port it does not hold
     lines = [line for line in r.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and f"cannot bind udp 127.0.0.1:{port}" in lines[0], r.stderr

@@ -1,5 +1,6 @@
 """Tracking on the pure core (no I/O): p+v+a setpoints of a figure-eight, both vehicle models,
 at the setpoint spacings that 20-50 Hz wall streaming gives at speed factors 1 and 5."""
+
 import math
 
 import numpy as np
@@ -47,11 +48,14 @@ def fly_figure8(model: VehicleModel, spacing_s: float, jitter_s: float = 0.0, se
 
 
 @pytest.mark.parametrize("model", [VehicleModel.RIGID_BODY_6DOF, VehicleModel.POINT_MASS])
-@pytest.mark.parametrize("spacing_s, jitter_s", [
-    (0.02, 0.0),  # 50 Hz at speed 1
-    (0.05, 0.01),  # 20 Hz at speed 1 (MAVSDK's repeat rate) with jitter
-    (0.25, 0.05),  # 20 Hz wall at speed 5
-])
+@pytest.mark.parametrize(
+    "spacing_s, jitter_s",
+    [
+        (0.02, 0.0),  # 50 Hz at speed 1
+        (0.05, 0.01),  # 20 Hz at speed 1 (MAVSDK's repeat rate) with jitter
+        (0.25, 0.05),  # 20 Hz wall at speed 5
+    ],
+)
 def test_figure8_tracking(model, spacing_s, jitter_s):
     rms, worst = fly_figure8(model, spacing_s, jitter_s)
     print(f"{model.value} spacing {spacing_s}s: rms {rms:.3f} m, max {worst:.3f} m")

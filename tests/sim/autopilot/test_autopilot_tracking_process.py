@@ -8,6 +8,7 @@ its tracking: such windows (a gap in the test's stream or in the autopilot's tru
 RECOVER_S for the vehicle to get back onto the path) are left out of the score, counted and
 printed, and enough undisturbed flight must remain to judge.
 """
+
 import math
 import time
 
@@ -44,8 +45,9 @@ def judged(t: float, windows, loops: int) -> bool:
 def test_figure8_through_mavsdk(speed, loops, tmp_path):
     clock = SimClock(epoch_wall_s=time.time(), speed=speed)
     truth_csv = tmp_path / "truth.csv"
-    with StandaloneAutopilot(speed=speed, epoch_wall_s=clock.epoch_wall_s,
-                             extra_args=("--truth-csv", str(truth_csv))) as ap:
+    with StandaloneAutopilot(
+        speed=speed, epoch_wall_s=clock.epoch_wall_s, extra_args=("--truth-csv", str(truth_csv))
+    ) as ap:
         v = Vehicle.connect(autopilot_port=ap.port, timeout_s=10.0)
         try:
             v.wait_healthy()
@@ -77,8 +79,7 @@ def test_figure8_through_mavsdk(speed, loops, tmp_path):
         assert ap.stop() == 0
     truth = np.loadtxt(truth_csv, delimiter=",", skiprows=1, usecols=range(11))
     t_truth = truth[:, 0] - t0
-    windows = (stall_windows(np.array(sent), GAP_WALL_S * speed)
-               + stall_windows(t_truth, GAP_WALL_S * speed))
+    windows = stall_windows(np.array(sent), GAP_WALL_S * speed) + stall_windows(t_truth, GAP_WALL_S * speed)
     # Ground truth from the autopilot itself, at exact sim times (50 Hz wall).
     rows = [(t, row) for t, row in zip(t_truth, truth) if judged(t, windows, loops)]
     e = np.array([math.dist(figure8.reference(t, CENTRE)[0], row[1:4]) for t, row in rows])
@@ -93,9 +94,11 @@ def test_figure8_through_mavsdk(speed, loops, tmp_path):
     judged_s = len(e) * float(np.median(np.diff(t_truth)))
     rms, worst = float(np.sqrt(np.mean(e * e))), float(e.max())
     rms_seen = float(np.sqrt(np.mean(s_ * s_)))
-    print(f"speed {speed:g}: {len(windows)} stall windows left out {windows}; judged {judged_s:.1f} s sim; "
-          f"truth {len(e)} samples rms {rms:.3f} m max {worst:.3f} m; "
-          f"telemetry {len(s_)} samples rms {rms_seen:.3f} m max {s_.max():.3f} m")
+    print(
+        f"speed {speed:g}: {len(windows)} stall windows left out {windows}; judged {judged_s:.1f} s sim; "
+        f"truth {len(e)} samples rms {rms:.3f} m max {worst:.3f} m; "
+        f"telemetry {len(s_)} samples rms {rms_seen:.3f} m max {s_.max():.3f} m"
+    )
     assert judged_s >= MIN_JUDGED_S, f"only {judged_s:.1f} s of undisturbed flight (stalls {windows})"
     # Truth rows and telemetry at ~50 Hz wall (median spacing: a stall moves a few, not the median).
     assert float(np.median(np.diff(t_truth))) <= 1.5 * speed / 50.0

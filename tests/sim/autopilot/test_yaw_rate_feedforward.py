@@ -2,6 +2,7 @@
 SET_POSITION_TARGET_LOCAL_NED with type mask 0 decoded with heading and rate, the flight modes
 propagating the heading along the rate and handing the rate on, the attitude controller feeding
 it forward. Values by hand."""
+
 import math
 from types import SimpleNamespace
 
@@ -31,8 +32,21 @@ class FakeCore:
 def test_the_autopilot_decodes_heading_and_rate_and_flies_the_rate_forward():
     srv = MavlinkServer.__new__(MavlinkServer)  # only the decoder: no sockets
     srv.core, srv.link, srv._for_us = FakeCore(), SimpleNamespace(log_once=lambda *a: None), lambda m: True
-    msg = SimpleNamespace(type_mask=0, coordinate_frame=mavlink.MAV_FRAME_LOCAL_NED, x=0.0, y=9.0, z=-5.0,
-                          vx=0.0, vy=2.0, vz=0.0, afx=0.0, afy=0.0, afz=0.0, yaw=math.pi / 2 - 0.45, yaw_rate=-0.1)
+    msg = SimpleNamespace(
+        type_mask=0,
+        coordinate_frame=mavlink.MAV_FRAME_LOCAL_NED,
+        x=0.0,
+        y=9.0,
+        z=-5.0,
+        vx=0.0,
+        vy=2.0,
+        vz=0.0,
+        afx=0.0,
+        afy=0.0,
+        afz=0.0,
+        yaw=math.pi / 2 - 0.45,
+        yaw_rate=-0.1,
+    )
     srv._on_position_target(msg)
     sp = srv.core.got[-1]
     assert sp.p_W == pytest.approx((9.0, 0.0, 5.0)) and sp.v_W == pytest.approx((2.0, 0.0, 0.0))
@@ -43,8 +57,9 @@ def test_the_autopilot_decodes_heading_and_rate_and_flies_the_rate_forward():
     x = dyn.make_state(p_W=(9.0, 0.0, 5.0), q_BW=quat_from_yaw(0.45))
     m = FlightModeMachine(ParamStore({}), (0.0, 0.0, 0.0), 0.0, x)
     m.landed, m.armed = False, True
-    m.offboard_setpoint(0.0, ctl.TrajectorySetpoint(0.0, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, yaw_rad=0.45,
-                                          yaw_rate_rad_s=0.1), x)
+    m.offboard_setpoint(
+        0.0, ctl.TrajectorySetpoint(0.0, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, yaw_rad=0.45, yaw_rate_rad_s=0.1), x
+    )
     m.set_mode(0.0, x, 6, 0)
     # MAVSDK's own repeat of the same p/v/a with no heading (yaw NaN, rate ignored) keeps it going
     m.offboard_setpoint(0.1, ctl.TrajectorySetpoint(0.1, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W), x)
@@ -68,6 +83,7 @@ def heading_lag_rad(model, with_rate: bool, omega_rad_s: float = 0.6, spacing_s:
     from protocol.geometry import wrap_angle, yaw_of_quat
     from sim.autopilot.core import AutopilotCore
     from sim.autopilot.modes import CommandResult, NavMode
+
     core = AutopilotCore(AutopilotConfig(model=model, start_W=(0.0, 0.0, 0.0)))
     assert core.arm()[0] is CommandResult.ACCEPTED and core.takeoff(3.0)[0] is CommandResult.ACCEPTED
     core.advance_to(core.t_s + 6.0)
@@ -79,8 +95,16 @@ def heading_lag_rad(model, with_rate: bool, omega_rad_s: float = 0.6, spacing_s:
     while core.t_s < t0 + 6.0:
         t = core.t_s - t0
         if core.t_s >= next_sp:
-            core.offboard_setpoint(ctl.TrajectorySetpoint(0.0, p_W=p, v_W=zero, a_W=zero, yaw_rad=wrap_angle(omega_rad_s * t),
-                                                yaw_rate_rad_s=omega_rad_s if with_rate else math.nan))
+            core.offboard_setpoint(
+                ctl.TrajectorySetpoint(
+                    0.0,
+                    p_W=p,
+                    v_W=zero,
+                    a_W=zero,
+                    yaw_rad=wrap_angle(omega_rad_s * t),
+                    yaw_rate_rad_s=omega_rad_s if with_rate else math.nan,
+                )
+            )
             next_sp += spacing_s
         core.step()
         if t > 4.0:
@@ -92,6 +116,8 @@ def heading_lag_rad(model, with_rate: bool, omega_rad_s: float = 0.6, spacing_s:
 @pytest.mark.parametrize("model", [dyn.VehicleModel.RIGID_BODY_6DOF, dyn.VehicleModel.POINT_MASS])
 def test_the_rate_feed_forward_removes_the_heading_lag_of_a_turn(model):
     without, with_rate = heading_lag_rad(model, False), heading_lag_rad(model, True)
-    print(f"{model.value}: heading lag {math.degrees(without):.2f} deg without the rate, "
-          f"{math.degrees(with_rate):.2f} deg with it")
+    print(
+        f"{model.value}: heading lag {math.degrees(without):.2f} deg without the rate, "
+        f"{math.degrees(with_rate):.2f} deg with it"
+    )
     assert with_rate < 0.3 * without and with_rate < math.radians(1.0)
