@@ -70,10 +70,10 @@ def _xyz(text: str) -> tuple[float, float, float]:
     parts = text.split(",")
     if len(parts) != 3:
         raise argparse.ArgumentTypeError(f"expected x,y,z in metres, got {text!r}")
-    values = tuple(_finite(p.strip()) for p in parts)
-    if values[2] < 0.0:
-        raise argparse.ArgumentTypeError(f"z must be >= 0 (the floor), got {values[2]:g}")
-    return values  # type: ignore[return-value]
+    x, y, z = (_finite(p.strip()) for p in parts)
+    if z < 0.0:
+        raise argparse.ArgumentTypeError(f"z must be >= 0 (the floor), got {z:g}")
+    return (x, y, z)
 
 
 def _parser() -> argparse.ArgumentParser:
