@@ -3,10 +3,13 @@
 
     python3 deploy/bootstrap.py run [flocksight run options]   # the default mission (MBS, 10 POIs)
     python3 deploy/bootstrap.py test [pytest options]          # the whole test suite
+    python3 deploy/bootstrap.py lint                           # ruff check, ruff format --check, mypy
     python3 deploy/bootstrap.py shell                          # print the venv's bin folder
 
 Creates `.venv/` in the repository on first use and installs FlockSight into it (editable, with the
 test extras); reinstalls when pyproject.toml changes. Standard library only.
+
+`lint` runs every check (configured in pyproject.toml) even after one fails, and exits 1 if any did.
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ ROOT = Path(__file__).resolve().parent.parent
 VENV = ROOT / ".venv"
 STAMP = VENV / ".flocksight-installed"
 BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
+# `python -m` each of these in the venv; what they check is configured in pyproject.toml.
+LINT_CHECKS = (("ruff", "check", "."), ("ruff", "format", "--check", "."), ("mypy",))
 
 
 def _wanted_stamp() -> str:
@@ -44,8 +49,20 @@ def ensure_venv() -> Path:
     return python
 
 
+def lint(python: Path) -> int:
+    failed = []
+    for check in LINT_CHECKS:
+        print(f"bootstrap: {' '.join(check)}", flush=True)
+        if subprocess.run([str(python), "-m", *check]).returncode != 0:
+            failed.append(" ".join(check))
+    if failed:
+        print(f"bootstrap: error: lint failed: {'; '.join(failed)}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def main(argv: list[str]) -> int:
-    if not argv or argv[0] not in ("run", "test", "shell"):
+    if not argv or argv[0] not in ("run", "test", "lint", "shell"):
         print(__doc__)
         return 2
     try:
@@ -58,6 +75,8 @@ def main(argv: list[str]) -> int:
     if command == "shell":
         print(BIN)
         return 0
+    if command == "lint":
+        return lint(python)
     if command == "run":
         args = [str(BIN / "flocksight"), "run", *rest]
     else:

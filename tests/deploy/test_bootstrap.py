@@ -1,5 +1,6 @@
-"""The README's two commands, `python3 deploy/bootstrap.py run` and `test`, without a real install:
-what bootstrap would exec for each command, when it (re)installs the venv, and its one-line errors."""
+"""The README's commands, `python3 deploy/bootstrap.py run`, `test` and `lint`, without a real install:
+what bootstrap would exec or run for each command, when it (re)installs the venv, and its one-line
+errors."""
 
 from __future__ import annotations
 
@@ -53,7 +54,48 @@ def test_no_or_an_unknown_command_prints_the_usage_and_exits_2(monkeypatch, exec
     assert bootstrap.main(argv) == 2
     out = capsys.readouterr().out
     assert "python3 deploy/bootstrap.py run" in out and "python3 deploy/bootstrap.py test" in out
+    assert "python3 deploy/bootstrap.py lint" in out
     assert execs == []
+
+
+LINT_RUNS = [
+    [str(FAKE_PYTHON), "-m", "ruff", "check", "."],
+    [str(FAKE_PYTHON), "-m", "ruff", "format", "--check", "."],
+    [str(FAKE_PYTHON), "-m", "mypy"],
+]
+
+
+@pytest.fixture
+def lint_runs(monkeypatch, execs):
+    """The commands `lint` runs (recorded, from the repository root), each exiting with the code
+    that `exit_codes` gives its tool and check (0 unless set)."""
+    runs: list[list[str]] = []
+    exit_codes: dict[str, int] = {}
+
+    def fake_run(cmd):
+        runs.append(list(cmd))
+        return subprocess.CompletedProcess(cmd, exit_codes.get(" ".join(cmd[2:]), 0))
+
+    monkeypatch.setattr(bootstrap.subprocess, "run", fake_run)
+    return runs, exit_codes
+
+
+def test_lint_runs_ruff_check_ruff_format_check_and_mypy_in_the_venv_from_the_root(lint_runs, execs, capsys):
+    runs, _ = lint_runs
+    assert bootstrap.main(["lint"]) == 0
+    assert runs == LINT_RUNS
+    assert execs == [("chdir", [str(bootstrap.ROOT)])], "lint runs its checks, it execs nothing"
+    assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("failing", ["ruff check .", "ruff format --check .", "mypy"])
+def test_any_failed_check_fails_lint_with_one_line_after_running_every_check(lint_runs, capsys, failing):
+    runs, exit_codes = lint_runs
+    exit_codes[failing] = 1
+    assert bootstrap.main(["lint"]) == 1
+    assert runs == LINT_RUNS, "the other checks still run, so one lint run shows every problem"
+    err = capsys.readouterr().err
+    assert err == f"bootstrap: error: lint failed: {failing}\n"
 
 
 def test_a_failed_install_is_one_line_and_exit_1(monkeypatch, execs, capsys):
