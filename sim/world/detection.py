@@ -12,7 +12,9 @@ from sim.world.scene import PoiTruth, Scene
 
 @dataclass(frozen=True, slots=True)
 class DetectionConfig:
-    period_s: float = 0.5  # [s] sim time between detection passes per explorer
+    # [s] sim time between detection passes per explorer: at 15 m/s round a small structure a
+    # face may be in view for only ~0.3-0.6 s of a ring
+    period_s: float = 0.2
 
 
 def detect_pois(scene: Scene, cam: CameraModel, p_W: np.ndarray, q_BW: np.ndarray) -> list[PoiTruth]:

@@ -10,6 +10,7 @@ collisions and separation, records the mission and keeps `DIR/world_report.json`
 from __future__ import annotations
 
 import logging
+import math
 import sys
 import threading
 import time
@@ -81,23 +82,31 @@ class World:
             self.states[state.drone_id] = (state, wall_s)
             self.flights.update(state)
             self.recorder.state(state)
+            self._detect_if_due(state)
         fresh = {d: s for d, (s, seen) in self.states.items() if wall_s - seen <= _STATE_TIMEOUT_S}
         for event in self.safety.update(
             now_s, {d: np.asarray(s.p_W) for d, s in fresh.items()}, {d: s.in_air for d, s in fresh.items()}
         ):
             log.warning("collision: %s with %s at %s", event.drone_id, event.other, event.p_W)
             self.recorder.event(event.t_s, "collision", drone_id=event.drone_id, other=event.other, p_W=event.p_W)
-        for drone_id, state in fresh.items():
-            # The detection payload works in flight: a camera on the ground (before take-off) would
-            # start the scoring clock at a moment that depends only on process start-up.
-            if role_of(drone_id) == "explorer" and state.in_air and now_s >= self._next_detection_s.get(drone_id, -1.0):
-                self._next_detection_s[drone_id] = now_s + self.detection.period_s
-                self._detect(drone_id, state, now_s)
         for key, req in self._captures.drain():
             if keys.last_segment(key.rsplit("/", 1)[0]) != req.drone_id:
                 self.bus.note_reject(key, DecodeError("sender_mismatch", f"capture claims drone {req.drone_id!r}"))
                 continue
             self._capture(req, fresh.get(req.drone_id), now_s)
+
+    def _detect_if_due(self, state: VehicleState) -> None:
+        """A detection pass on this truth state if one is due by its own time stamp: passes follow
+        the states as they were flown, not the world's loop, so a loop that falls behind (a busy
+        host) makes them late, never fewer. The detection payload works in flight only: a camera
+        on the ground (before take-off) would start the scoring clock at a moment that depends
+        only on process start-up."""
+        drone_id = state.drone_id
+        if role_of(drone_id) != "explorer" or not state.in_air:
+            return
+        if state.t_s >= self._next_detection_s.get(drone_id, -math.inf):
+            self._next_detection_s[drone_id] = state.t_s + self.detection.period_s
+            self._detect(drone_id, state, state.t_s)
 
     def _detect(self, drone_id: str, state: VehicleState, now_s: float) -> None:
         seen = detect_pois(self.scene, EXPLORER_CAMERA, np.asarray(state.p_W), np.asarray(state.q_BW))
