@@ -448,3 +448,20 @@ def mission(tmp_path):
         except AssertionError as exc:
             problems.append(str(exc))
     assert not problems, "\n".join(problems)
+
+
+def finished_mission(out: Path, *args: str, timeout_s: float = 280.0):
+    """A module-scoped fixture's body: run the mission to its end, yield it, end whatever is left.
+
+    @pytest.fixture(scope="module")
+    def mission(tmp_path_factory):
+        yield from finished_mission(tmp_path_factory.mktemp("small") / "results", "--scenario", "small")
+    """
+    with Mission(out, *args) as m:
+        m.wait(timeout_s=timeout_s)
+        yield m
+
+
+def load_result(out: Path, name: str) -> dict:
+    """A JSON file of a results folder (summary.json, gcs_ledger.json, world_report.json)."""
+    return json.loads((out / name).read_text())

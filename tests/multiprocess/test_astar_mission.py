@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from agents.photographer import CAPTURES_PER_POI, CRUISE_M_S
-from tests.multiprocess.conftest import Mission, assert_nothing_left
+from tests.multiprocess.conftest import assert_nothing_left, finished_mission, load_result
 
 # [s] of sim time: shots further apart than this belong to different viewpoints (the flight between
 # two of this scenario's viewpoints takes >= 6.6 s; a burst's shots are 0.3 s apart, or up to ~2 s
@@ -26,8 +26,8 @@ STOP_AND_GO_MAX_M_S = 1.75 * CRUISE_M_S
 
 @pytest.fixture(scope="module")
 def mission(tmp_path_factory):
-    """The mission, run to its end (Mission ends whatever is left of it after the module's tests)."""
-    with Mission(
+    """The mission, run to its end (whatever is left of it is ended after the module's tests)."""
+    yield from finished_mission(
         tmp_path_factory.mktemp("astar") / "results",
         "--scenario",
         "small",
@@ -38,13 +38,7 @@ def mission(tmp_path_factory):
         "--timeout",
         "200",
         "--quiet",
-    ) as m:
-        m.wait(timeout_s=280)
-        yield m
-
-
-def _load(out: Path, name: str) -> dict:
-    return json.loads((out / name).read_text())
+    )
 
 
 def _recording(out: Path) -> list[dict]:
@@ -55,14 +49,14 @@ def _recording(out: Path) -> list[dict]:
 def test_astar_mission_credits_every_poi_and_cleans_up(mission):
     out = mission.out
     assert mission.returncode == 0, mission.stdout[-2000:] + mission.stderr[-2000:]
-    summary = _load(out, "summary.json")
+    summary = load_result(out, "summary.json")
     assert summary["planner"] == "astar" and summary["pois_total"] == 4
     assert all(p["best_q"] > 0 for p in summary["pois"]), summary["pois"]
     assert summary["score"] == pytest.approx(sum(p["best_q"] for p in summary["pois"]) / 4)
     assert summary["score"] > 0.9
     assert summary["end_reason"] == "every detected POI is credited"
     # The collision count is the world's own (its report must exist and list none).
-    assert _load(out, "world_report.json")["collisions"] == [] and summary["collisions"] == 0
+    assert load_result(out, "world_report.json")["collisions"] == [] and summary["collisions"] == 0
     assert summary["assignments"] >= 1 and summary["assignments_failed"] == 0
     assert set(summary["exit_codes"]) == {
         "router",
@@ -83,7 +77,7 @@ def test_astar_mission_credits_every_poi_and_cleans_up(mission):
 @pytest.mark.timeout(300)
 def test_every_assignment_is_flown_through_its_phases_and_home(mission):
     out = mission.out
-    ledger = _load(out, "gcs_ledger.json")
+    ledger = load_result(out, "gcs_ledger.json")
     assert ledger["assignments"], "no assignment was made"
     for a in ledger["assignments"]:
         assert a["state"] == "completed", a
@@ -107,7 +101,7 @@ def test_the_photographers_fly_stop_and_go_at_cruise_speed(mission):
 @pytest.mark.timeout(300)
 def test_each_viewpoint_gets_one_burst_of_shots_taken_at_rest(mission):
     out = mission.out
-    ledger = _load(out, "gcs_ledger.json")
+    ledger = load_result(out, "gcs_ledger.json")
     photos = [r for r in _recording(out) if r.get("event") == "photo"]
     for drone in ("photographer-1", "photographer-2"):
         assigned = sum(len(a["pois"]) for a in ledger["assignments"] if a["drone_id"] == drone)

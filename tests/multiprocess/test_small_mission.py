@@ -4,20 +4,19 @@ every POI credited, nothing left behind, photos taken out of comm credited only 
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from protocol.geometry import link_open
 from protocol.scenario import load_scenario
-from tests.multiprocess.conftest import SCENARIOS, Mission, assert_nothing_left
+from tests.multiprocess.conftest import SCENARIOS, assert_nothing_left, finished_mission, load_result
 
 
 @pytest.fixture(scope="module")
 def mission(tmp_path_factory):
-    """The mission, run to its end (Mission ends whatever is left of it after the module's tests)."""
-    with Mission(
+    """The mission, run to its end (whatever is left of it is ended after the module's tests)."""
+    yield from finished_mission(
         tmp_path_factory.mktemp("small") / "results",
         "--scenario",
         "small",
@@ -26,20 +25,14 @@ def mission(tmp_path_factory):
         "--timeout",
         "200",
         "--quiet",
-    ) as m:
-        m.wait(timeout_s=280)
-        yield m
-
-
-def _load(out: Path, name: str) -> dict:
-    return json.loads((out / name).read_text())
+    )
 
 
 @pytest.mark.timeout(300)
 def test_small_mission_credits_every_poi_and_cleans_up(mission):
     out = mission.out
     assert mission.returncode == 0, mission.stdout[-2000:] + mission.stderr[-2000:]
-    summary = _load(out, "summary.json")
+    summary = load_result(out, "summary.json")
     assert summary["pois_total"] == 4 and summary["planner"] == "scp"
     assert all(p["best_q"] > 0 for p in summary["pois"]), summary["pois"]
     assert summary["score"] == pytest.approx(sum(p["best_q"] for p in summary["pois"]) / 4)
@@ -84,7 +77,7 @@ def test_a_photo_taken_out_of_comm_is_credited_only_once_back_in_range(mission):
     scenario = load_scenario(SCENARIOS / "small.json")
     antenna, boxes, d_max = np.asarray(scenario.antenna_W), scenario.boxes(), scenario.comm.d_max_m
     rows = [json.loads(line) for line in (out / "recording.jsonl").read_text().splitlines()]
-    ledger = _load(out, "gcs_ledger.json")
+    ledger = load_result(out, "gcs_ledger.json")
     credited = {p["poi_id"]: p["credited_s"] for p in ledger["pois"]}
 
     def states_of(drone: str) -> list[dict]:
