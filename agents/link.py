@@ -16,6 +16,7 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
+from agents.planners.deconflict import heard
 from protocol import keys
 from protocol.clock import SimClock
 from protocol.messages import Ack, Assignment, Command, DroneStatus, Traffic, TrafficEntry
@@ -68,10 +69,12 @@ class GcsLink:
     def traffic(self, now_s: float, max_age_s: float) -> list[TrafficEntry]:
         """The other drones as the GCS last reported them: those heard recently enough, and (even
         from a report heard before we left comm) those on a plan, which predicts them for longer."""
+        return heard(self.latest_traffic(), now_s, max_age_s)
+
+    def latest_traffic(self) -> tuple[TrafficEntry, ...]:
+        """The other drones of the GCS's last traffic report (none before the first)."""
         t = self._traffic
-        if t is None:
-            return []
-        return [e for e in t.others if now_s - e.t_s <= max_age_s or e.plan.points_W]
+        return () if t is None else tuple(t.others)
 
     def next_order(self) -> Assignment | Command | None:
         try:

@@ -13,7 +13,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -27,7 +27,6 @@ from protocol.messages import (
     DRONE_ID_PATTERN,
     NO_PLAN,
     AgentReady,
-    AssignmentProgress,
     DroneStatus,
     PlannedPath,
     vec3,
@@ -76,8 +75,37 @@ class AgentConfig:
             raise ConfigError(f"{flag}: must be in [1024, 65535], got {self.mavlink_port}")
 
 
-@dataclass
+class CoreStatus(NamedTuple):
+    """What a drone's core tells the GCS in its heartbeat (the rest of DroneStatus is telemetry)."""
+
+    activity: str = "boot"
+    assignment_id: str = ""
+    coverage_done: bool = False
+    plan: PlannedPath = NO_PLAN  # the flight it is on, told to the GCS (and through it the others)
+    giving_way_to: tuple[str, ...] = ()  # the drones it hovers for now (told likewise)
+
+
+class StatusBoard:
+    """The core's last status, written by the driver's loop and read by the link's heartbeat
+    thread: one immutable value swapped whole, so a reader never sees half an update."""
+
+    def __init__(self) -> None:
+        self._status = CoreStatus()
+
+    def get(self) -> CoreStatus:
+        return self._status
+
+    def set(self, status: CoreStatus) -> None:
+        self._status = status
+
+    def set_activity(self, activity: str) -> None:
+        self._status = self._status._replace(activity=activity)
+
+
+@dataclass(frozen=True)
 class AgentContext:
+    """The wiring of one agent, open for its whole run (closed by `agent_main`)."""
+
     cfg: AgentConfig
     scenario: Scenario
     bus: Bus
@@ -85,76 +113,37 @@ class AgentContext:
     vehicle: Vehicle
     link: GcsLink
     stop: threading.Event
-    activity: str = "boot"
-    assignment_id: str = ""
-    coverage_done: bool = False
-    reports: int = 0
-    prepared: object = None  # what the agent's `prepare` hook built before the clock started
-    plan: PlannedPath = NO_PLAN  # the flight it is on, told to the GCS (and through it the others)
-    giving_way_to: tuple[str, ...] = ()  # the drones it hovers for now (told likewise)
+    board: StatusBoard
+    prepared: Any = None  # what the agent's `prepare` hook built before the clock started
 
     @property
     def drone_id(self) -> str:
         return self.cfg.drone_id
 
-    def report(
-        self,
-        assignment_id: str,
-        phase: str,
-        captured: tuple[str, ...] = (),
-        compute_s: float = 0.0,
-        t_s: float | None = None,
-        detail: str = "",
-    ) -> None:
-        """Queue a phase change (that began at `t_s`, default now) for the GCS, kept until acknowledged."""
-        self.reports += 1
-        rid = f"{assignment_id}/{self.reports:03d}-{phase}"
-        self.link.queue(
-            "progress",
-            rid,
-            keys.PROGRESS,
-            AssignmentProgress(
-                t_s=self.clock.now_s() if t_s is None else t_s,
-                drone_id=self.drone_id,
-                report_id=rid,
-                assignment_id=assignment_id,
-                phase=phase,
-                pois_captured=captured,
-                compute_s=compute_s,
-                detail=detail,
-            ),
-        )
-
-    def take_off(self, altitude_m: float) -> None:
-        """Arm and take off; tells the GCS when (the mission duration starts at the first take-off)."""
-        self.activity = "taking_off"
-        self.vehicle.wait_healthy(timeout_s=30.0)  # health, position and home known before arming
-        self.vehicle.arm()
-        t_s = self.clock.now_s()
-        self.vehicle.take_off(altitude_m)
-        self.report(f"{self.drone_id}-flight", "takeoff", t_s=t_s)
-
     def status(self) -> DroneStatus | None:
-        """The heartbeat for the GCS; None until the vehicle's telemetry has a position."""
-        v = self.vehicle
-        p, vel, q = np.asarray(v.position_W), np.asarray(v.velocity_W), np.asarray(v.q_BW)
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(vel)) and np.all(np.isfinite(q))):
-            return None
-        return DroneStatus(
-            t_s=self.clock.now_s(),
-            drone_id=self.drone_id,
-            role=role_of(self.drone_id),
-            p_W=vec3(p),
-            v_W=vec3(vel),
-            yaw_rad=yaw_of_quat(q),
-            activity=self.activity,
-            assignment_id=self.assignment_id,
-            coverage_done=self.coverage_done,
-            outbox_pending=self.link.pending(),
-            in_air=bool(v.in_air),
-            plan=self.plan,
-            giving_way_to=self.giving_way_to,
-        )
+        return drone_status(self.drone_id, self.clock, self.vehicle, self.board.get(), self.link.pending())
+
+
+def drone_status(drone_id: str, clock: SimClock, vehicle, core: CoreStatus, outbox_pending: int) -> DroneStatus | None:
+    """The heartbeat for the GCS; None until the vehicle's telemetry has a position."""
+    p, vel, q = np.asarray(vehicle.position_W), np.asarray(vehicle.velocity_W), np.asarray(vehicle.q_BW)
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(vel)) and np.all(np.isfinite(q))):
+        return None
+    return DroneStatus(
+        t_s=clock.now_s(),
+        drone_id=drone_id,
+        role=role_of(drone_id),
+        p_W=vec3(p),
+        v_W=vec3(vel),
+        yaw_rad=yaw_of_quat(q),
+        activity=core.activity,
+        assignment_id=core.assignment_id,
+        coverage_done=core.coverage_done,
+        outbox_pending=outbox_pending,
+        in_air=bool(vehicle.in_air),
+        plan=core.plan,
+        giving_way_to=core.giving_way_to,
+    )
 
 
 def known_boxes(scenario: Scenario) -> list[OrientedBox]:
@@ -238,23 +227,19 @@ def agent_main(
                     vehicle = Vehicle.connect(autopilot_port=cfg.mavlink_port, timeout_s=cfg.connect_timeout_s)
                 else:
                     vehicle = Vehicle.connect(port=cfg.mavlink_port, timeout_s=cfg.connect_timeout_s)
-                ctx: AgentContext | None = None
+                board = StatusBoard()
+                link: GcsLink | None = None
                 try:
-                    ctx = AgentContext(
-                        cfg,
-                        scenario,
+                    link = GcsLink(
                         bus,
+                        cfg.drone_id,
                         clock,
-                        vehicle,
-                        link=None,  # type: ignore[arg-type]  # set just below: the link reads ctx.status
-                        stop=stop,
-                        prepared=prepared,
-                    )
-                    ctx.link = GcsLink(bus, cfg.drone_id, clock, ctx.status).start()
-                    return body(ctx)
+                        lambda: drone_status(cfg.drone_id, clock, vehicle, board.get(), link.pending() if link else 0),
+                    ).start()
+                    return body(AgentContext(cfg, scenario, bus, clock, vehicle, link, stop, board, prepared))
                 finally:
-                    if ctx is not None and ctx.link is not None:
-                        ctx.link.close()
+                    if link is not None:
+                        link.close()
                     vehicle.close()
             finally:
                 close = getattr(prepared, "close", None)

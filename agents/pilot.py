@@ -67,9 +67,10 @@ class Pilot:
             self._leg = None
             thread.join(timeout=2.0)
 
-    def set_leg(self, leg: Leg) -> None:
+    def set_leg(self, leg: Leg, t0_s: float | None = None) -> None:
+        """Stream `leg` from sim time `t0_s` (its t = 0; default now), then hold its last setpoint."""
         with self._lock:
-            self._leg, self._leg_t0_s = leg, self.clock.now_s()
+            self._leg, self._leg_t0_s = leg, self.clock.now_s() if t0_s is None else t0_s
 
     def _stream(self) -> None:
         next_mode_check = time.monotonic() + _MODE_CHECK_S

@@ -142,6 +142,12 @@ def conflicts_in_time(
     return out
 
 
+def heard(others: Sequence[TrafficEntry], now_s: float, max_age_s: float) -> list[TrafficEntry]:
+    """The other drones of a traffic report worth predicting now: those heard within `max_age_s`,
+    and (even from a report heard before we left comm) those on a plan, which predicts them longer."""
+    return [e for e in others if now_s - e.t_s <= max_age_s or e.plan.points_W]
+
+
 def plan_times(plan: PlannedPath) -> np.ndarray:
     return plan.t0_s + plan.dt_s * np.arange(len(plan.points_W))
 

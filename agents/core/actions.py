@@ -1,0 +1,154 @@
+"""What a core asks its driver to do, and `Controls`, which collects those requests in one tick.
+
+The driver carries the actions out in order: `FlyLeg` and `Hover` go to the setpoint stream
+(agents/pilot.py), `Trigger` to the camera, `Report` and `PublishPlan` to the GCS link,
+`RequestPlan` to the planning process (its answer comes back as the core's `on_plan`), `Land` to
+the vehicle (the core hears `on_landed` once it is down).
+
+`Controls` also remembers the leg it last commanded and when that leg started, so a core knows
+where its setpoint stands at any instant (`setpoint(now)`) without asking the stream.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from agents.trajectory import Hold
+from agents.vehicle.setpoint import Setpoint
+from protocol.messages import NO_PLAN, PlannedPath
+
+
+class Leg(Protocol):
+    """A time-parameterised piece of flight (agents.trajectory: Run, Hold, Sampled, BrakeAlong)."""
+
+    duration_s: float
+
+    def sample(self, t: float) -> Setpoint: ...
+
+
+class Pose(NamedTuple):
+    """Where the vehicle is, from its telemetry: what a core's `tick` is told."""
+
+    p_W: np.ndarray  # [m] [frame ENU]
+    v_W: np.ndarray  # [m/s] [frame ENU]
+    yaw_rad: float  # [rad] ENU heading
+
+    def settled_at(self, p_W: np.ndarray, pos_tol_m: float, speed_tol_m_s: float) -> bool:
+        """Within `pos_tol_m` of p_W and slower than `speed_tol_m_s`."""
+        return (
+            float(np.linalg.norm(self.p_W - np.asarray(p_W, float))) <= pos_tol_m
+            and float(np.linalg.norm(self.v_W)) <= speed_tol_m_s
+        )
+
+
+# ---- the actions ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FlyLeg:
+    leg: Leg  # stream this leg's setpoints...
+    t0_s: float  # [s] sim time ...from this instant on (the leg's t = 0); after its end, its last one
+
+
+@dataclass(frozen=True)
+class PauseLeg:
+    dt_s: float  # [s] hold the active leg's playback back this much (in one of its planned pauses)
+
+
+@dataclass(frozen=True)
+class Trigger:
+    photo_id: str  # shoot one photo, so named (its record comes back as `on_photo`)
+
+
+@dataclass(frozen=True)
+class Report:
+    """A phase change for the GCS (kept in the outbox until acknowledged)."""
+
+    assignment_id: str
+    phase: str  # protocol.messages.PHASES
+    t_s: float  # [s] when the phase began
+    captured: tuple[str, ...] = ()
+    compute_s: float = 0.0  # [s] wall time spent planning the assignment so far
+    detail: str = ""
+
+
+@dataclass(frozen=True)
+class PublishPlan:
+    plan: PlannedPath  # the flight we are on from now, told to the others (NO_PLAN: none)
+
+
+class PlanRequest(NamedTuple):
+    """An SCP plan to compute (agents.planning_process): `kind` "cluster" (phase 1 to the first
+    POI of `pois`) or "onward" (the POIs after it and home, from rest at `start_W`)."""
+
+    request_id: int
+    kind: str
+    start_W: np.ndarray
+    start_yaw_rad: float
+    pois: tuple  # of agents.planners.scp.PoiRequest
+    home_W: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class RequestPlan:
+    request: PlanRequest
+
+
+@dataclass(frozen=True)
+class Land:
+    """Stop streaming, leave offboard and land where it stands."""
+
+
+Action = FlyLeg | PauseLeg | Trigger | Report | PublishPlan | RequestPlan | Land
+
+
+@dataclass
+class Controls:
+    """The actions of one tick, and the leg commanded last (the setpoint stream follows it)."""
+
+    actions: list[Action] = field(default_factory=list)
+    leg: Leg | None = None
+    leg_t0_s: float = 0.0
+    plan: PlannedPath = NO_PLAN  # what we told the others last
+    _photos: int = 0
+
+    def fly(self, leg: Leg, now_s: float) -> None:
+        self.leg, self.leg_t0_s = leg, now_s
+        self.actions.append(FlyLeg(leg, now_s))
+
+    def hover(self, p_W: np.ndarray, yaw_rad: float, now_s: float) -> None:
+        self.fly(Hold(np.asarray(p_W, float).copy(), float(yaw_rad), 0.0), now_s)
+
+    def pause_leg(self, dt_s: float) -> None:
+        self.leg_t0_s += dt_s
+        self.actions.append(PauseLeg(dt_s))
+
+    def leg_time(self, now_s: float) -> float:
+        """[s] how far into the active leg the stream is."""
+        return now_s - self.leg_t0_s
+
+    def leg_done(self, now_s: float) -> bool:
+        return self.leg is None or now_s >= self.leg_t0_s + self.leg.duration_s
+
+    def setpoint(self, now_s: float) -> Setpoint | None:
+        """The setpoint the stream sends at `now_s` (None before the first leg)."""
+        return None if self.leg is None else self.leg.sample(now_s - self.leg_t0_s)
+
+    def trigger(self, drone_id: str) -> str:
+        self._photos += 1
+        photo_id = f"{drone_id}/p{self._photos:04d}"
+        self.actions.append(Trigger(photo_id))
+        return photo_id
+
+    def publish(self, plan: PlannedPath) -> None:
+        self.plan = plan
+        self.actions.append(PublishPlan(plan))
+
+    def clear_plan(self) -> None:
+        if self.plan is not NO_PLAN:
+            self.publish(NO_PLAN)
+
+    def take(self) -> list[Action]:
+        out, self.actions = self.actions, []
+        return out
