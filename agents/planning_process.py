@@ -20,11 +20,12 @@ import multiprocessing
 import os
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 
 import numpy as np
 
+from agents.core.actions import PlanRequest
 from agents.node import known_boxes, planning_bounds
 from agents.planners.scp import PoiRequest, ScpConfig, ScpPlan, ScpPlanner, ScpStatus
 from protocol.scenario import load_scenario, parking_boxes
@@ -56,39 +57,27 @@ class PlanningProcess:
             self.close()
             raise
 
-    def plan_cluster(
-        self,
-        start_W: np.ndarray,
-        start_yaw_rad: float,
-        pois: Sequence[PoiRequest],
-        home_W: np.ndarray | None,
-        antenna_W: np.ndarray | None = None,
-        d_comm_m: float | None = None,
-    ) -> ScpPlan:
-        """`ScpPlanner.plan_cluster` in the child; waits for it."""
-        return result_of(
-            self._submit(_plan_cluster, (start_W, start_yaw_rad, tuple(pois), home_W, antenna_W, d_comm_m))
-        )
-
-    def plan_onward(
-        self,
-        start_W: np.ndarray,
-        start_yaw_rad: float,
-        pois: Sequence[PoiRequest],
-        home_W: np.ndarray | None,
-        antenna_W: np.ndarray | None = None,
-        d_comm_m: float | None = None,
-    ) -> ScpPlan:
-        """`ScpPlanner.plan_onward` in the child; waits for it."""
-        return result_of(self._submit(_plan_onward, (start_W, start_yaw_rad, tuple(pois), home_W, antenna_W, d_comm_m)))
-
-    def _submit(self, call: Callable[..., ScpPlan], args: tuple) -> Future:
+    def submit(self, req: PlanRequest) -> Future:
+        """Start computing `req` in the child; the future's result is its ScpPlan (wait with
+        `result_of`, which turns a dead, raising or hung child into a failed plan)."""
         try:
-            return self._pool.submit(call, *args)
+            return self._pool.submit(_plan, req.kind, req.start_W, req.start_yaw_rad, tuple(req.pois), req.home_W)
         except Exception as exc:  # the child is gone (a broken pool refuses work): a failed future
             failed: Future = Future()
             failed.set_exception(exc)
             return failed
+
+    def plan_cluster(
+        self, start_W: np.ndarray, start_yaw_rad: float, pois: Sequence[PoiRequest], home_W: np.ndarray | None
+    ) -> ScpPlan:
+        """`ScpPlanner.plan_cluster` in the child; waits for it."""
+        return result_of(self.submit(PlanRequest(0, "cluster", start_W, start_yaw_rad, tuple(pois), home_W)))
+
+    def plan_onward(
+        self, start_W: np.ndarray, start_yaw_rad: float, pois: Sequence[PoiRequest], home_W: np.ndarray | None
+    ) -> ScpPlan:
+        """`ScpPlanner.plan_onward` in the child; waits for it."""
+        return result_of(self.submit(PlanRequest(0, "onward", start_W, start_yaw_rad, tuple(pois), home_W)))
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
@@ -100,7 +89,11 @@ def result_of(future: Future, timeout_s: float = PLAN_TIMEOUT_S) -> ScpPlan:
         return future.result(timeout=timeout_s)
     except Exception as exc:
         log.error("the planning process failed: %s: %s", type(exc).__name__, exc)
-        return ScpPlan(ScpStatus.SOLVER_ERROR, f"the planning process failed: {type(exc).__name__}: {exc}")
+        return failed_plan(f"{type(exc).__name__}: {exc}")
+
+
+def failed_plan(why: str) -> ScpPlan:
+    return ScpPlan(ScpStatus.SOLVER_ERROR, f"the planning process failed: {why}")
 
 
 # ---- in the child ---------------------------------------------------------------------------------
@@ -128,11 +121,12 @@ def _warm_up(max_pois: int) -> float:
         return 0.0
 
 
-def _plan_cluster(*args) -> ScpPlan:  # the arguments of ScpPlanner.plan_cluster
+def _plan(
+    kind: str, start_W: np.ndarray, start_yaw_rad: float, pois: tuple[PoiRequest, ...], home_W: np.ndarray | None
+) -> ScpPlan:
     assert _planner is not None
-    return _planner.plan_cluster(*args)
-
-
-def _plan_onward(*args) -> ScpPlan:  # the arguments of ScpPlanner.plan_onward
-    assert _planner is not None
-    return _planner.plan_onward(*args)
+    if kind == "cluster":
+        return _planner.plan_cluster(start_W, start_yaw_rad, pois, home_W)
+    if kind == "onward":
+        return _planner.plan_onward(start_W, start_yaw_rad, pois, home_W)
+    return failed_plan(f"no such plan kind: {kind!r}")

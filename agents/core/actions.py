@@ -29,6 +29,13 @@ class Leg(Protocol):
     def sample(self, t: float) -> Setpoint: ...
 
 
+def position_yaw(leg: Leg, t: float) -> tuple[np.ndarray, float]:
+    """Where a leg puts the drone t seconds in, and its heading (a leg's samples give both)."""
+    sp = leg.sample(t)
+    assert sp.p_W is not None and sp.yaw_rad is not None
+    return np.asarray(sp.p_W, float), float(sp.yaw_rad)
+
+
 class Pose(NamedTuple):
     """Where the vehicle is, from its telemetry: what a core's `tick` is told."""
 
@@ -112,6 +119,7 @@ class Controls:
     leg_t0_s: float = 0.0
     plan: PlannedPath = NO_PLAN  # what we told the others last
     _photos: int = 0
+    _requests: int = 0
 
     def fly(self, leg: Leg, now_s: float) -> None:
         self.leg, self.leg_t0_s = leg, now_s
@@ -140,6 +148,13 @@ class Controls:
         photo_id = f"{drone_id}/p{self._photos:04d}"
         self.actions.append(Trigger(photo_id))
         return photo_id
+
+    def request_plan(self, kind: str, start_W, start_yaw_rad: float, pois: tuple, home_W) -> int:
+        """Ask for an SCP plan; its answer comes back to the core's `on_plan` with this id."""
+        self._requests += 1
+        req = PlanRequest(self._requests, kind, np.asarray(start_W, float), float(start_yaw_rad), tuple(pois), home_W)
+        self.actions.append(RequestPlan(req))
+        return self._requests
 
     def publish(self, plan: PlannedPath) -> None:
         self.plan = plan

@@ -23,7 +23,7 @@ from enum import Enum
 
 import numpy as np
 
-from agents.core.actions import Pose
+from agents.core.actions import Pose, position_yaw
 from agents.core.flight_context import FlightContext
 from agents.core.give_way import GiveWay, Outcome
 from agents.core.steps import HoldUntil, settle_at, stop_ahead
@@ -123,7 +123,7 @@ class FlyPath:
                 here, yaw_here = self._settle.p_W, self._settle.yaw_rad
                 self.legs[self._i] = Run(
                     np.array([here, leg.end_W]),
-                    np.array([yaw_here, leg.sample(leg.duration_s).yaw_rad]),
+                    np.array([yaw_here, position_yaw(leg, leg.duration_s)[1]]),
                     self.cruise_m_s,
                     self.accel_m_s2,
                 )
@@ -137,9 +137,9 @@ class FlyPath:
             self.state = State.DONE
             return
         leg = self.legs[self._i]
-        start = leg.sample(0.0)
-        a, b, cfg = start.p_W, leg.end_W, self.give_way.cfg
-        self.give_way.begin(now_s, a, start.yaw_rad, lambda t: self.fc.in_way(a, b, t, cfg), may_go_first=self.detour)
+        a, yaw_a = position_yaw(leg, 0.0)
+        b, cfg = leg.end_W, self.give_way.cfg
+        self.give_way.begin(now_s, a, yaw_a, lambda t: self.fc.in_way(a, b, t, cfg), may_go_first=self.detour)
         self.state = State.WAITING
         if self.give_way.outcome is not Outcome.WAITING:
             self._after_wait(now_s)
@@ -152,37 +152,35 @@ class FlyPath:
         if not (self._blocked and self.detour):
             self._fly_leg(now_s)
             return
-        start = self.legs[self._i].sample(0.0)
-        around = self._path_around(start.p_W, self.path[-1], self._blocked)
+        start, yaw = position_yaw(self.legs[self._i], 0.0)
+        around = self._path_around(start, self.path[-1], self._blocked)
         if around is None:
             # Too near them to plan round (we stand in the room kept round them): out of it first,
             # straight up or down, then round them from there.
-            aside = self._aside_point(start.p_W, self._blocked)
+            aside = self._aside_point(start, self._blocked)
             if aside is not None:
-                log.info("stepping aside from %s: %+.0f m", _names(self._blocked), aside[2] - start.p_W[2])
+                log.info("stepping aside from %s: %+.0f m", _names(self._blocked), aside[2] - start[2])
                 self._aside_W = aside
-                run = Run(
-                    np.array([start.p_W, aside]), np.array([start.yaw_rad, start.yaw_rad]), ASIDE_M_S, self.accel_m_s2
-                )
+                run = Run(np.array([start, aside]), np.array([yaw, yaw]), ASIDE_M_S, self.accel_m_s2)
                 self.fc.controls.fly(run, now_s)
                 self.state = State.STEPPING_ASIDE
                 return
         self._decide(now_s, around, None)
 
     def _decide(self, now_s: float, around: list[np.ndarray] | None, aside: np.ndarray | None) -> None:
-        start = self.legs[self._i].sample(0.0)
+        start, yaw = position_yaw(self.legs[self._i], 0.0)
         if around is not None:
             self.fc.detours += 1
             log.info("flying round %s", _names(self._blocked))
             # (off a longer published plan, the others predict us from our velocity)
             self.detour = False
-            self._start(around, start.yaw_rad, now_s)
+            self._start(around, yaw, now_s)
             self.state = State.BEFORE_LEG
             return
         if aside is None and self.give_way.went_first:
             # We stopped waiting to go first, but there is no way round: wait after all.
-            a, b, cfg = start.p_W, self.legs[self._i].end_W, self.give_way.cfg
-            self.give_way.begin(now_s, a, start.yaw_rad, lambda t: self.fc.in_way(a, b, t, cfg))
+            b, cfg = self.legs[self._i].end_W, self.give_way.cfg
+            self.give_way.begin(now_s, start, yaw, lambda t: self.fc.in_way(start, b, t, cfg))
             self.state = State.WAITING_AGAIN
             if self.give_way.outcome is not Outcome.WAITING:
                 self._blocked = self._still_blocked()
