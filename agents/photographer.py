@@ -38,20 +38,19 @@ TAKEOFF_ALT_M = 3.0  # [m]
 SCP_CONFIG = TRACKABLE  # plans the autopilot can follow closely (see agents/planners/scp/config.py)
 
 
-def photographer_core(ctx: AgentContext) -> PhotographerCore:
+def photographer_core(s: Scenario, cfg: AgentConfig, scp: bool) -> PhotographerCore:
     """The core for this drone and site: its home slot (the GCS's slots too), the structure its
     viewpoints keep clear of, and a path planner that also keeps off the other drones' slots."""
-    s, cfg = ctx.scenario, ctx.cfg
     boxes = known_boxes(s)
     lo, hi = planning_bounds(s)
     planner = PathPlanner(boxes + parking_boxes(s, cfg.team, cfg.drone_id), lo, hi, margin_m=2.0, resolution_m=2.0)
     comm = CommGeometry(np.asarray(s.antenna_W, float), s.comm.d_max_m, tuple(s.boxes()))
     home = np.asarray(home_slots(s, cfg.team)[cfg.drone_id])
-    return PhotographerCore(cfg.drone_id, cfg.team, home, boxes, planner, comm, scp=ctx.prepared is not None)
+    return PhotographerCore(cfg.drone_id, cfg.team, home, boxes, planner, comm, scp)
 
 
 def fly(ctx: AgentContext) -> int:
-    core = photographer_core(ctx)
+    core = photographer_core(ctx.scenario, ctx.cfg, scp=ctx.prepared is not None)
     pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
     took_off_at = take_off(ctx, TAKEOFF_ALT_M)
     return Driver(ctx, core, pilot, camera=Camera(ctx), planning=ctx.prepared).run(took_off_at)

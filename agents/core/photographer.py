@@ -132,7 +132,7 @@ class PhotographerCore:
         self._now = now_s
         if self.phase is Phase.IDLE:
             self._take_order(now_s, pose)
-        elif self.assignment is not None:
+        if self.assignment is not None:  # (one just accepted sets off at once)
             self._fly_assignment(now_s, pose)
         elif self._step is not None and self._step.tick(now_s, pose):
             self._step = None

@@ -26,6 +26,7 @@ class CoreHarness:
         self.requests: list[PlanRequest] = []
         self.activities: list[str] = []  # the status activity after each step, changes only
         self.track: list[tuple[float, np.ndarray]] = []
+        self.speeds: list[tuple[float, float]] = []  # (when, speed of the setpoint)
         self.legs = 0  # [-] FlyLeg actions
         # what the world answers (set by a test)
         self.traffic: Callable[[float, Pose], tuple[TrafficEntry, ...]] = lambda t, pose: ()
@@ -53,6 +54,7 @@ class CoreHarness:
             v = np.zeros(3) if sp.v_W is None else np.asarray(sp.v_W, float)
             self.pose = Pose(np.asarray(sp.p_W, float).copy(), v, float(sp.yaw_rad))
         self.track.append((self.t, self.pose.p_W.copy()))
+        self.speeds.append((self.t, float(np.linalg.norm(self.pose.v_W))))
         self.core.on_traffic(tuple(self.traffic(self.t, self.pose)))
         photos, self._photos = self._photos, []
         for photo in photos:

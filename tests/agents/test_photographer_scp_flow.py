@@ -100,7 +100,9 @@ def sharp_camera(blurred: dict[str, int] | None = None):
 
 
 def photographer(planning: Planning, blurred=None, scp: bool = True) -> CoreHarness:
-    planner = PathPlanner([], np.array([-40.0, -40.0, 0.0]), np.array([40.0, 20.0, 20.0]), margin_m=2.0, resolution_m=2.0)
+    planner = PathPlanner(
+        [], np.array([-40.0, -40.0, 0.0]), np.array([40.0, 20.0, 20.0]), margin_m=2.0, resolution_m=2.0
+    )
     core = PhotographerCore(ME, (ME, OTHER), HOME, [], planner, IN_COMM, scp=scp)
     h = CoreHarness(core, HOME, yaw_rad=math.pi / 2)
     h.plan_for, h.photo_shows = planning, sharp_camera(blurred)

@@ -1,11 +1,12 @@
-"""The paper's baseline and the fallback of a failed SCP plan (agents.photographer):
-`fly_stop_and_go` flies A* paths between the viewpoints, stopping at each to shoot, then home;
-`execute` falls back to it when the SCP plan fails or the planning process hangs; `execute_safely`
-turns a flight that cannot be flown into a "failed" report, keeping what was reported before.
+"""The paper's baseline and the fallback of a failed SCP plan (agents.core.stop_and_go, in
+agents.core.photographer.PhotographerCore): A* paths between the viewpoints, stopping at each to
+shoot, then home; the core falls back to it when the SCP plan fails or the planning process
+hangs, and turns a flight that cannot be flown into a "failed" report, keeping what was reported
+before.
 
-The photographer is the real one on the small scenario (its planner, flight, camera and GCS link),
-over the shared fakes: the pilot puts the vehicle on each setpoint in sim time, the world's camera
-answers each shot on the fake bus, and the link is stepped by hand to see what it sends."""
+The core is the real one on the small scenario (its planner, viewpoints and give-way), built as
+agents/photographer.py builds it, driven by tests/agents/core_harness.py: the vehicle is on each
+setpoint in sim time, and the world's camera shows a POI to a shot within 0.5 m of its viewpoint."""
 
 from __future__ import annotations
 
@@ -15,17 +16,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents import photographer as ph
-from agents.node import known_boxes
+from agents.core import stop_and_go as sg
+from agents.node import AgentConfig, known_boxes
+from agents.photographer import photographer_core
 from agents.planners.scp import ScpPlan, ScpStatus
 from agents.planners.viewpoints import viewpoint_for
 from agents.planning_process import result_of
-from agents.traffic_flight import TrafficAwareFlight
-from protocol import keys
-from protocol.messages import AssignedPoi, Assignment, AssignmentProgress, PhotoRecord
+from protocol.messages import AssignedPoi, Assignment, PhotoPoi
 from protocol.scenario import home_slots, load_scenario
-from protocol.transport.runtime import Stopped
-from tests.agents.fakes import agent_context, answer_photos
+from tests.agents.core_harness import CoreHarness
 
 SCENARIOS = Path(__file__).parents[2] / "deploy" / "scenarios"
 SMALL = SCENARIOS / "small.json"
@@ -45,17 +44,29 @@ VIEWS = {
     "poi-001": np.array([9.5, 0.0, 8.0]),
     "poi-002": np.array([0.0, 9.5, 4.0]),
 }
+HOME = np.asarray(home_slots(SCENARIO, TEAM)[ME])
 
 
-def photographer(scp=None):
-    """The photographer at rest at its waiting slot, its pilot and flight on the fakes."""
-    ctx = agent_context(ME, str(SMALL), start_W=home_slots(SCENARIO, TEAM)[ME])
-    p = ph.Photographer(ctx)
-    p.pilot = ctx.vehicle.pilot
-    p.flight = TrafficAwareFlight(ctx, p.pilot, p.planner, ph.CRUISE_M_S, ph.ACCEL_M_S2)
-    p.scp = scp
-    answer_photos(ctx.bus, ctx.vehicle, VIEWS)
-    return p
+def camera(pose) -> tuple[PhotoPoi, ...]:
+    return tuple(
+        PhotoPoi(pid, 0.99, 1.0, 1.0, 1.0, 5.0) for pid, v in VIEWS.items() if np.linalg.norm(pose.p_W - v) <= 0.5
+    )
+
+
+def photographer(scp=None) -> CoreHarness:
+    """The photographer at rest at its waiting slot (idle), its core on the harness."""
+    cfg = AgentConfig("run", "tcp/127.0.0.1:7447", ME, 14540, str(SMALL), TEAM, "scp" if scp else "astar")
+    h = CoreHarness(photographer_core(SCENARIO, cfg, scp=scp is not None), HOME)
+    h.photo_shows, h.plan_for = camera, scp
+    h.start()
+    assert h.run_until(lambda h: h.activity == "idle", 5.0)
+    return h
+
+
+def execute(h: CoreHarness, timeout_s: float = 300.0) -> None:
+    h.order(assignment())
+    h.step()
+    assert h.run_until(lambda h: h.activity == "idle", timeout_s), f"still {h.activity}"
 
 
 def assignment(pois=POIS) -> Assignment:
@@ -71,40 +82,26 @@ def assignment(pois=POIS) -> Assignment:
     )
 
 
-def sent(p) -> dict[str, list]:
-    """Step the (fake-bused) link once: everything queued goes out; by topic."""
-    ctx = p.ctx
-    ctx.link._poll(ctx.clock.now_s())
-    out: dict[str, list] = {}
-    for key, msg in ctx.bus.published:
-        if key.startswith(keys.up(ctx.bus.ns, ME, "")):
-            out.setdefault(keys.last_segment(key), []).append(msg)
-    return out
+def progress(h: CoreHarness):
+    return [r for r in h.reports if r.assignment_id.startswith("a0001")]
 
 
-def progress(p) -> list[AssignmentProgress]:
-    return [m for m in sent(p).get(keys.PROGRESS, []) if m.assignment_id.startswith("a0001")]
+def shots(h: CoreHarness) -> list[tuple[float, np.ndarray, float]]:
+    """(t, where, setpoint speed) of every shot taken."""
+    speed = dict(h.speeds)
+    return [(t, p, speed.get(t, 0.0)) for t, _id, p in h.shots]
 
 
-def shots(p) -> list[tuple[float, np.ndarray, float]]:
-    """(t, where, setpoint speed) of every shot taken (every CaptureRequest)."""
-    pilot, out = p.pilot, []
-    for _key, req in ((k, m) for k, m in p.ctx.bus.published if k == keys.camera_capture(p.ctx.bus.ns, ME)):
-        i = max(i for i, (t, _p) in enumerate(pilot.track) if t <= req.t_s + 1e-9)
-        out.append((req.t_s, pilot.track[i][1], pilot.speeds[i][1]))
-    return out
+def shots_at(h: CoreHarness, poi_id: str) -> list[tuple[float, np.ndarray, float]]:
+    return [s for s in shots(h) if np.linalg.norm(s[1] - VIEWS[poi_id]) < 0.5]
 
 
-def shots_at(p, poi_id: str) -> list[tuple[float, np.ndarray, float]]:
-    return [s for s in shots(p) if np.linalg.norm(s[1] - VIEWS[poi_id]) < 0.5]
-
-
-def flown_clear(p) -> np.ndarray:
+def flown_clear(h: CoreHarness) -> np.ndarray:
     """The track, checked stop-and-go: never faster than cruise, and never nearer the block than
     the planner's margin (2 m; 1.5 m on the legs joining a viewpoint to its grid)."""
-    track = np.array([w for _t, w in p.pilot.track])
-    assert max(v for _t, v in p.pilot.speeds) <= ph.CRUISE_M_S + 1e-9
-    nearest_m = float(p.boxes[0].signed_distance(track).min())  # boxes[0]: the block
+    track = np.array([w for _t, w in h.track])
+    assert max(v for _t, v in h.speeds) <= sg.CRUISE_M_S + 1e-9
+    nearest_m = float(h.core.boxes[0].signed_distance(track).min())  # boxes[0]: the block
     assert nearest_m >= 1.5 - 1e-6, f"flew {nearest_m:.2f} m from the block"
     return track
 
@@ -117,52 +114,53 @@ def test_the_viewpoints_are_where_worked_out_by_hand():
 
 def test_stop_and_go_visits_each_viewpoint_in_order_shoots_at_rest_and_comes_home():
     p = photographer()  # `--planner astar`: no SCP planner
-    home = p.home.copy()
-    p.execute(assignment())
+    home = HOME.copy()
+    t0 = p.t
+    execute(p)
     # Three shots at each viewpoint, in the assignment's order, every one at rest there.
     for pid, _poi, _n in POIS:
         at = shots_at(p, pid)
-        assert len(at) == ph.CAPTURES_PER_POI, (pid, len(at))
+        assert len(at) == sg.CAPTURES_PER_POI, (pid, len(at))
         assert all(speed == 0.0 for _t, _w, speed in at), pid
     first = [shots_at(p, pid)[0][0] for pid, _poi, _n in POIS]
-    assert first == sorted(first) and len(shots(p)) == 3 * ph.CAPTURES_PER_POI
+    assert first == sorted(first) and len(shots(p)) == 3 * sg.CAPTURES_PER_POI
     # The first leg is clear and straight: one trapezoid at 4 m/s, 2 m/s^2 over the 18.71 m from
     # the slot (-4, -27.74, 6) to (0, -9.5, 5): 2 * 2 s ramping + (18.71 - 8) / 4 = 6.68 s.
     assert np.linalg.norm(VIEWS["poi-000"] - home) == pytest.approx(18.71, abs=0.01)
-    assert first[0] == pytest.approx(6.68, abs=2 * 0.05)
+    assert first[0] - t0 == pytest.approx(6.68, abs=2 * 0.05)
     # Stop-and-go, round the block.
     track = flown_clear(p)
     assert np.allclose(track[-1], home, atol=1e-9)
     # At rest at the end of every leg: at each viewpoint, at one corner of the block on each of the
     # three transfers (view to view and the last view home: each straight line passes within the
     # 2 m margin of the block, the view-to-view ones 1.8 m off an edge), and home: 7 stops.
-    speeds = [v for _t, v in p.pilot.speeds]
+    speeds = [v for _t, v in p.speeds]
     rests = [track[i] for i in range(1, len(speeds)) if speeds[i] == 0.0 < speeds[i - 1]]
     assert len(rests) == 7, np.round(rests, 1)
     corners = [r for r in rests if min(np.linalg.norm(r - v) for v in [*VIEWS.values(), home]) > 0.5]
-    assert len(corners) == 3 and all(p.boxes[0].signed_distance(c) >= 2.0 for c in corners)
-    # Every phase reported, with the POIs captured by then; every photo queued for the GCS.
+    assert len(corners) == 3 and all(p.core.boxes[0].signed_distance(c) >= 2.0 for c in corners)
+    # Every phase reported, with the POIs captured by then (queuing the photos for the GCS is the
+    # driver's: tests/agents/test_driver.py).
     reports = progress(p)
     assert [r.phase for r in reports] == ["accepted", "to_cluster", "in_cluster", "returning", "completed"]
-    assert reports[-1].pois_captured == ("poi-000", "poi-001", "poi-002")
-    assert reports[-2].pois_captured == ("poi-000", "poi-001", "poi-002")
-    photos = sent(p).get(keys.PHOTO, [])
-    assert len(photos) == 3 * ph.CAPTURES_PER_POI and all(isinstance(m, PhotoRecord) and m.pois for m in photos)
-    assert p.ctx.assignment_id == "" and p.ctx.plan.points_W == ()
+    assert reports[-1].captured == ("poi-000", "poi-001", "poi-002")
+    assert reports[-2].captured == ("poi-000", "poi-001", "poi-002")
+    status = p.core.status()
+    assert status.assignment_id == "" and status.plan.points_W == ()
 
 
 def test_the_route_told_to_the_others_is_the_one_flown():
     p = photographer()
-    told = []
-    set_off = p.flight.set_off
-    p.flight.set_off = lambda legs, radius_m, on_tick=None: (told.append(legs), set_off(legs, radius_m, on_tick))[1]
-    p.execute(assignment())
-    (legs,) = told
-    # the legs' durations, with a stop of 3 shots x 0.3 s at each viewpoint, add up to the flight
-    planned_s = sum(leg.duration_s for leg in legs)
-    flown_s = p.pilot.track[-1][0] - p.pilot.track[0][0]
-    assert planned_s == pytest.approx(flown_s, abs=0.5), (planned_s, flown_s)
-    assert np.allclose(legs[-1].sample(legs[-1].duration_s).p_W, p.home)
+    t0 = p.t
+    execute(p)
+    told = [(t, plan) for t, plan in p.published if t > t0 and plan.points_W]
+    assert len(told) == 1, "the route is told once, whole, as it sets off"
+    t_told, plan = told[0]
+    # the plan, with a stop of 3 shots x 0.3 s at each viewpoint, lasts as long as the flight
+    planned_s = plan.dt_s * (len(plan.points_W) - 1)
+    t_home = next(t for t, w in p.track if t > t_told and np.linalg.norm(w - HOME) < 1e-6)
+    assert planned_s == pytest.approx(t_home - t_told, abs=0.5), (planned_s, t_home - t_told)
+    assert np.allclose(plan.points_W[-1], HOME)
 
 
 class FailingPlans:
@@ -170,14 +168,9 @@ class FailingPlans:
 
     def __init__(self, plan) -> None:
         self.plan, self.calls = plan, []
-        self.cfg = ph.SCP_CONFIG
 
-    def plan_cluster(self, start, yaw, views, home):
-        self.calls.append(("head", [v[0] for v in views]))
-        return self.plan()
-
-    def plan_onward(self, start, yaw, views, home):
-        self.calls.append(("onward", [v[0] for v in views]))
+    def __call__(self, req):
+        self.calls.append(("head" if req.kind == "cluster" else "onward", [v[0] for v in req.pois]))
         return self.plan()
 
 
@@ -195,76 +188,60 @@ def hung() -> ScpPlan:
     ids=["infeasible", "timeout", "hung"],
 )
 def test_a_failed_scp_plan_flies_the_whole_cluster_stop_and_go(plan):
-    p = photographer(scp=FailingPlans(plan))
-    p.execute(assignment())
-    assert p.scp.calls == [("head", ["poi-000"])]  # asked once, then never again for this cluster
+    planning = FailingPlans(plan)
+    p = photographer(scp=planning)
+    execute(p)
+    assert planning.calls == [("head", ["poi-000"])]  # asked once, then never again for this cluster
     for pid, _poi, _n in POIS:
-        assert len(shots_at(p, pid)) == ph.CAPTURES_PER_POI, pid
-    assert np.allclose(flown_clear(p)[-1], p.home)  # no SCP flight at all
+        assert len(shots_at(p, pid)) == sg.CAPTURES_PER_POI, pid
+    assert np.allclose(flown_clear(p)[-1], HOME)  # no SCP flight at all
     assert [r.phase for r in progress(p)][-1] == "completed"
 
 
 def test_a_viewpoint_without_a_path_is_skipped_and_not_reported_captured():
     p = photographer()
-    real = p.planner.plan
-    p.planner.plan = lambda a, b: None if np.allclose(b, VIEWS["poi-001"]) else real(a, b)
-    p.execute(assignment())
+    real = p.core.fc.planner.plan
+    p.core.fc.planner.plan = lambda a, b: None if np.allclose(b, VIEWS["poi-001"]) else real(a, b)
+    execute(p)
     assert shots_at(p, "poi-001") == []
-    assert len(shots_at(p, "poi-000")) == len(shots_at(p, "poi-002")) == ph.CAPTURES_PER_POI
-    assert progress(p)[-1].phase == "completed" and progress(p)[-1].pois_captured == ("poi-000", "poi-002")
+    assert len(shots_at(p, "poi-000")) == len(shots_at(p, "poi-002")) == sg.CAPTURES_PER_POI
+    assert progress(p)[-1].phase == "completed" and progress(p)[-1].captured == ("poi-000", "poi-002")
 
 
 def refusing_home(p, times: int) -> list[int]:
     """The planner finds no way home the first `times` times it is asked; counts the refusals."""
-    real, refused = p.planner.plan, [0]
+    real, refused = p.core.fc.planner.plan, [0]
 
     def plan(a, b):
-        if np.allclose(b, p.home) and refused[0] < times:
+        if np.allclose(b, HOME) and refused[0] < times:
             refused[0] += 1
             return None
         return real(a, b)
 
-    p.planner.plan = plan
+    p.core.fc.planner.plan = plan
     return refused
 
 
 def test_no_way_home_is_reported_failed_after_the_photos_and_then_flown_home_if_it_clears():
     p = photographer()
-    refused = refusing_home(p, times=2)  # planned with the route, then go_to's own try
-    p.execute_safely(assignment())
+    refused = refusing_home(p, times=2)  # planned with the route, then the core's own try
+    execute(p)
     assert refused[0] == 2
     reports = progress(p)
     assert [r.phase for r in reports] == ["accepted", "to_cluster", "in_cluster", "returning", "failed"]
     assert "no collision-free path" in reports[-1].detail
     # What was photographed before the failure went to the GCS with the phase before (the GCS keeps
-    # the union), and every photo stays queued for it.
-    assert reports[-2].pois_captured == ("poi-000", "poi-001", "poi-002")
-    assert len(sent(p).get(keys.PHOTO, [])) == 3 * ph.CAPTURES_PER_POI
-    assert p.ctx.assignment_id == ""
+    # the union).
+    assert reports[-2].captured == ("poi-000", "poi-001", "poi-002")
+    assert p.core.status().assignment_id == ""
     # then home after all, on the third ask
-    assert np.allclose(p.pilot.track[-1][1], p.home)
+    assert np.allclose(p.track[-1][1], HOME)
 
 
 def test_no_way_home_at_all_is_reported_failed_and_the_drone_holds_where_it_is():
     p = photographer()
     refusing_home(p, times=10**6)
-    p.execute_safely(assignment())  # does not raise: the photographer goes on taking orders
+    execute(p)  # the photographer goes on taking orders
     assert [r.phase for r in progress(p)][-1] == "failed"
-    held = p.pilot.last
+    held = p.core.controls.setpoint(p.t)
     assert np.allclose(held.p_W, VIEWS["poi-002"]) and np.allclose(held.v_W, 0.0)
-
-
-def test_a_stop_request_mid_flight_ends_the_agent_and_is_not_reported_as_a_failure():
-    p = photographer()
-    fly = p.pilot.fly
-
-    def fly_then_stop(leg, on_tick=None):
-        fly(leg, on_tick)
-        if shots_at(p, "poi-000"):
-            raise Stopped()  # SIGTERM while flying on (the real pilot raises it from its tick)
-
-    p.pilot.fly = fly_then_stop
-    with pytest.raises(Stopped):
-        p.execute_safely(assignment())
-    assert "failed" not in [r.phase for r in progress(p)]
-    assert not shots_at(p, "poi-002")
