@@ -82,19 +82,25 @@ class Driver:
         self._reports = 0
 
     def run(self, took_off_at_s: float) -> int:
-        ctx = self.ctx
+        """Until the stop event (SIGTERM, SIGINT): after landing too, the link keeps delivering
+        what is queued."""
         try:
-            pose = pose_of(ctx.vehicle)
-            ctx.vehicle.offboard_start(Setpoint.position(pose.p_W, yaw_rad=pose.yaw_rad))
-            self.pilot.start(pose.p_W, pose.yaw_rad)
-            self.core.start(ctx.clock.now_s(), pose, took_off_at_s)
-            self._carry_out(self.core.tick(ctx.clock.now_s(), pose))
-            while not ctx.stop.is_set():
+            self.begin(took_off_at_s)
+            while not self.ctx.stop.is_set():
                 self.step()
-                ctx.stop.wait(LOOP_S)
+                self.ctx.stop.wait(LOOP_S)
         except Stopped:
             pass
         return 0
+
+    def begin(self, took_off_at_s: float) -> None:
+        """Offboard, streaming a hover where the take-off left the vehicle; the core starts."""
+        ctx = self.ctx
+        pose = pose_of(ctx.vehicle)
+        ctx.vehicle.offboard_start(Setpoint.position(pose.p_W, yaw_rad=pose.yaw_rad))
+        self.pilot.start(pose.p_W, pose.yaw_rad)
+        self.core.start(ctx.clock.now_s(), pose, took_off_at_s)
+        self._carry_out(self.core.tick(ctx.clock.now_s(), pose))
 
     def step(self) -> None:
         """One pass: events in, tick, actions out."""

@@ -11,7 +11,7 @@ from collections.abc import Callable
 import numpy as np
 
 from agents.link import GcsLink
-from agents.node import AgentConfig, AgentContext
+from agents.node import AgentConfig, AgentContext, StatusBoard, drone_status
 from agents.vehicle import Setpoint
 from protocol import keys
 from protocol.geometry import quat_from_yaw
@@ -53,6 +53,18 @@ class FakePilot:
             self.on_step()
         if on_tick is not None:
             on_tick()
+
+    def set_leg(self, leg, t0_s=None) -> None:
+        """The driver's stream: from now on the vehicle follows `leg` from `t0_s` (see `follow`)."""
+        self.leg, self.leg_t0_s = leg, self.clock.t if t0_s is None else t0_s
+
+    def pause_leg(self, dt_s: float) -> None:
+        self.leg_t0_s += dt_s
+
+    def follow(self) -> None:
+        """Put the vehicle on the streamed leg's setpoint at the clock's time."""
+        if getattr(self, "leg", None) is not None:
+            self.last = self.leg.sample(self.clock.t - self.leg_t0_s)
 
     def start(self, p_W, yaw_rad) -> None:
         self.streaming = True
@@ -183,6 +195,6 @@ def agent_context(drone_id: str, scenario_path: str, start_W=None, planner: str 
         team=tuple(d.drone_id for d in scenario.drones),
         planner=planner,
     )
-    ctx = AgentContext(cfg, scenario, bus, clock, FakeVehicle(pilot), link=None, stop=threading.Event())  # type: ignore[arg-type]
-    ctx.link = GcsLink(bus, drone_id, clock, ctx.status)
-    return ctx
+    vehicle, board = FakeVehicle(pilot), StatusBoard()
+    link = GcsLink(bus, drone_id, clock, lambda: drone_status(drone_id, clock, vehicle, board.get(), link.pending()))
+    return AgentContext(cfg, scenario, bus, clock, vehicle, link, threading.Event(), board)  # type: ignore[arg-type]
