@@ -126,8 +126,11 @@ def _check(hint: Any, value: Any, meta: typing.Mapping[str, Any], where: str) ->
             raise DecodeError("bad_field", f"{where}: expected a string")
         if len(value) > meta.get("max_len", _DEFAULT_MAX_STR):
             raise DecodeError("bad_field", f"{where}: string too long")
-        if "choices" in meta and value not in meta["choices"]:
-            raise DecodeError("bad_field", f"{where}: {value[:32]!r} not one of {meta['choices']}")
+        choices = meta.get("choices")
+        if callable(choices):
+            choices = choices()
+        if choices is not None and value not in choices:
+            raise DecodeError("bad_field", f"{where}: {value[:32]!r} not one of {choices}")
         if "pattern" in meta and not re.fullmatch(meta["pattern"], value):
             raise DecodeError("bad_field", f"{where}: {value[:32]!r} is not a valid id")
         return value

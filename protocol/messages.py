@@ -2,9 +2,10 @@
 
 Conventions (STYLE.md): `t_s` first (sim seconds), `VERSION` on the class, world frame ENU (`_W`),
 quaternions scalar-first [w, x, y, z] body -> world (`q_BW`). Field metadata carries the bounds the
-codec checks at decode: `rng` (closed numeric range), `choices` (allowed strings), `max_len`
-(strings and lists), `pattern` (regex a string must match). `protocol/codec.py` is the only code that
-turns these into bytes and back.
+codec checks at decode: `rng` (closed numeric range), `choices` (allowed strings, or a function
+returning them), `max_len` (strings and lists), `pattern` (regex a string must match).
+`protocol/codec.py` is the only code that turns these into bytes and back; `protocol/topics.py`
+says which of them travels on which key.
 """
 
 from __future__ import annotations
@@ -46,7 +47,6 @@ ACTIVITIES = (
 # assignment; explorers for their coverage ("exploring", "returning", then "completed" once
 # landed at home).
 PHASES = ("accepted", "to_cluster", "in_cluster", "returning", "completed", "failed", "exploring", "takeoff")
-ACK_KINDS = ("detections", "progress", "photo", "assignment", "command")
 COMMANDS = ("land",)  # the GCS winds a mission up with it; both roles carry it out
 MISSION_STATES = ("waiting", "running", "ending", "ended")
 
@@ -239,6 +239,14 @@ class PhotoRecord:
     pois: tuple[PhotoPoi, ...] = field(metadata=_m(max_len=512))  # [-] POIs with q > 0
 
 
+def _ack_kinds() -> tuple[str, ...]:
+    # The ACKED topics' names. protocol/topics.py declares them and is built from these classes, so
+    # it is imported when an Ack is checked, not when this module loads.
+    from protocol.topics import ACKED_NAMES
+
+    return ACKED_NAMES
+
+
 @dataclass(frozen=True, slots=True)
 class Ack:
     """Receipt for queued messages: GCS -> drone on `gcs/out/<id>/ack`, drone -> GCS on `up/<id>/ack`."""
@@ -246,7 +254,7 @@ class Ack:
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s]
     drone_id: str = field(metadata=_DRONE_ID)  # [-] the drone whose link this ack travels
-    kind: str = field(metadata=_m(choices=ACK_KINDS))  # [-] what is acknowledged
+    kind: str = field(metadata=_m(choices=_ack_kinds))  # [-] what is acknowledged: an ACKED topic's name
     ids: tuple[str, ...] = field(metadata=_m(max_len=1024))  # [-] report / photo / assignment ids
 
 
