@@ -1,7 +1,8 @@
 """An in-memory stand-in for `protocol.transport.bus.Bus`, for unit tests of a node's bus side without Zenoh.
 
 Every message is encoded on the way in and decoded by each subscription whose key expression
-matches, as over Zenoh, so a test's message must be a valid one; rejects go through the real
+matches, as over Zenoh, so a test's message must be a valid one, on a key of a topic that carries
+it (`protocol/topics.py`, checked as the real bus does); rejects go through the real
 `Bus.note_reject` (same log line, same counter in `rejected`). Subscriptions never drop (the
 `capacity` of a real ring is not modelled).
 
@@ -23,17 +24,22 @@ from typing import Any
 
 import zenoh
 
+from protocol import topics
 from protocol.codec import decode, encode
 from protocol.errors import DecodeError
 from protocol.keys import RunNamespace
+from protocol.topics import Topic
 from protocol.transport.bus import Bus
 
 
 class FakeInbox:
-    def __init__(self, bus: FakeBus, key_expr: str, expected: type | tuple[type, ...] | None) -> None:
+    def __init__(
+        self, bus: FakeBus, key_expr: str, expected: type | tuple[type, ...] | None, raw: bool = False
+    ) -> None:
         self.key_expr = zenoh.KeyExpr(key_expr)
         self._bus = bus
-        self._expected = expected  # None: raw bytes, as subscribe_raw
+        self._expected = expected  # None: whatever the key's topic carries
+        self._raw = raw  # bytes as they are, as subscribe_raw
         self._queue: collections.deque[tuple[str, bytes]] = collections.deque()
 
     def matches(self, key: str) -> bool:
@@ -45,11 +51,13 @@ class FakeInbox:
         with self._bus.lock:
             while self._queue and len(out) < max_items:
                 key, payload = self._queue.popleft()
-                if self._expected is None:
+                if self._raw:
                     out.append((key, payload))
                     continue
                 try:
-                    out.append((key, decode(payload, self._expected)))
+                    msg = decode(payload, self._expected)
+                    topics.check_arrival(self._bus.ns, key, msg)
+                    out.append((key, msg))
                 except DecodeError as err:
                     self._bus.note_reject(key, err)
         return out
@@ -73,18 +81,24 @@ class FakeBus:
         self._scheduled: list[tuple[float, str, Any]] = []
         self._answers: list[tuple[zenoh.KeyExpr, Callable[[str, Any], list[tuple[str, Any]]]]] = []
 
-    def subscribe(self, key_expr: str, expected: type | tuple[type, ...], capacity: int = 256) -> FakeInbox:
-        inbox = FakeInbox(self, key_expr, expected)
+    def subscribe(
+        self,
+        where: str | Topic,
+        expected: type | tuple[type, ...] | None = None,
+        capacity: int = 256,
+        drone_id: str = "*",
+    ) -> FakeInbox:
+        inbox = FakeInbox(self, topics.receive_key(self.ns, where, drone_id), expected)
         self.inboxes.append(inbox)
         return inbox
 
     def subscribe_raw(self, key_expr: str, capacity: int = 256) -> FakeInbox:
-        inbox = FakeInbox(self, key_expr, None)
+        inbox = FakeInbox(self, key_expr, None, raw=True)
         self.inboxes.append(inbox)
         return inbox
 
-    def publish(self, key: str, msg: Any) -> None:
-        self._send(key, msg, encode(msg))
+    def publish(self, where: str | Topic, msg: Any, drone_id: str = "") -> None:
+        self._send(topics.send_key(self.ns, where, msg, drone_id), msg, encode(msg))
 
     def publish_raw(self, key: str, payload: bytes) -> None:
         self._send(key, payload, payload)

@@ -6,6 +6,9 @@ clients of one router; multicast scouting and gossip are off so parallel runs ne
 other. Subscriptions use ring channels (a full FIFO would block the session's other subscribers):
 latest-value keys need only the newest sample, must-deliver keys are re-sent by the sender's
 outbox until acknowledged, so a ring drop costs a retry, never a loss.
+
+Every key is a topic's (`protocol/topics.py`): publishing on a key of no topic, or a message its
+topic does not carry, is a ValueError; a received message off its topic is rejected and counted.
 """
 
 from __future__ import annotations
@@ -22,9 +25,11 @@ from typing import Any
 
 import zenoh
 
+from protocol import topics
 from protocol.codec import decode, encode
 from protocol.errors import ConfigError, DecodeError
 from protocol.keys import RunNamespace
+from protocol.topics import Topic
 
 log = logging.getLogger(__name__)
 
@@ -106,9 +111,10 @@ class RawInbox:
 
 
 class Inbox(RawInbox):
-    """A subscription that decodes on the receiver's own thread and counts what it rejects."""
+    """A subscription that decodes on the receiver's own thread and counts what it rejects: what
+    fails to decode, is not of an `expected` type (None: any), or is not of its key's topic."""
 
-    def __init__(self, bus: Bus, key_expr: str, expected: type | tuple[type, ...], capacity: int) -> None:
+    def __init__(self, bus: Bus, key_expr: str, expected: type | tuple[type, ...] | None, capacity: int) -> None:
         super().__init__(bus, key_expr, capacity)
         self._bus = bus
         self._expected = expected
@@ -118,7 +124,9 @@ class Inbox(RawInbox):
         out: list[tuple[str, Any]] = []
         for key, payload in super().drain(max_items):
             try:
-                out.append((key, decode(payload, self._expected)))
+                msg: Any = decode(payload, self._expected)
+                topics.check_arrival(self._bus.ns, key, msg)
+                out.append((key, msg))
             except DecodeError as err:
                 self._bus.note_reject(key, err)
         return out
@@ -135,8 +143,9 @@ class Bus:
         self._inboxes: list[RawInbox] = []
         self._lock = threading.Lock()  # agents publish from their flight and link threads
 
-    def publish(self, key: str, msg: Any) -> None:
-        self.publish_raw(key, encode(msg))
+    def publish(self, where: str | Topic, msg: Any, drone_id: str = "") -> None:
+        """Send `msg` on a key, or on a topic's sending key (of `drone_id` where per drone)."""
+        self.publish_raw(topics.send_key(self.ns, where, msg, drone_id), encode(msg))
 
     def publish_raw(self, key: str, payload: bytes) -> None:
         with self._lock:
@@ -145,8 +154,16 @@ class Bus:
                 pub = self._publishers[key] = self.session.declare_publisher(key)
         pub.put(payload)
 
-    def subscribe(self, key_expr: str, expected: type | tuple[type, ...], capacity: int = 256) -> Inbox:
-        inbox = Inbox(self, key_expr, expected, capacity)
+    def subscribe(
+        self,
+        where: str | Topic,
+        expected: type | tuple[type, ...] | None = None,
+        capacity: int = 256,
+        drone_id: str = "*",
+    ) -> Inbox:
+        """Listen on a key expression, or on a topic's receiving key (of `drone_id`, "*": all).
+        Only `expected` types are taken (None: whatever each key's topic carries)."""
+        inbox = Inbox(self, topics.receive_key(self.ns, where, drone_id), expected, capacity)
         self._inboxes.append(inbox)
         return inbox
 

@@ -19,10 +19,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import NoReturn
 
-from protocol import keys
+from protocol import keys, topics
 from protocol.clock import SimClock
 from protocol.errors import ConfigError, FlockSightError
-from protocol.messages import ClockInfo
 from protocol.transport.bus import Bus
 
 EXIT_OK = 0
@@ -114,7 +113,7 @@ def wait_for_clock(
 ) -> SimClock:
     """The run's sim clock, from the world's ClockInfo announcements on the bus (the launcher
     starts the world once every agent is ready, so this can take a while)."""
-    inbox = bus.subscribe(keys.clock(bus.ns), ClockInfo, capacity=4)
+    inbox = bus.subscribe(topics.CLOCK, capacity=4)
     deadline = time.monotonic() + timeout_s
     next_call = 0.0
     try:

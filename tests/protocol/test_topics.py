@@ -1,8 +1,11 @@
-"""The topic table (protocol/topics.py): complete, and the source of the ack kinds."""
+"""The topic table (protocol/topics.py): complete, the source of the ack kinds, and enforced by the
+bus on both ends (the real Bus, over an in-process Zenoh router session on loopback)."""
 
 from __future__ import annotations
 
 import inspect
+import time
+from collections.abc import Iterator
 
 import pytest
 
@@ -10,8 +13,9 @@ from protocol import keys, topics
 from protocol.codec import decode, encode
 from protocol.errors import DecodeError
 from protocol.keys import RunNamespace
-from protocol.messages import MESSAGE_TYPES, Ack
+from protocol.messages import MESSAGE_TYPES, Ack, DetectedPoi, DroneStatus, PoiDetections
 from protocol.topics import Delivery, Route
+from protocol.transport.bus import Bus, open_router_bus
 
 NS = RunNamespace("topics")
 DRONE = "explorer-1"
@@ -86,3 +90,74 @@ def test_ack_kinds_are_the_acked_topics_names_and_nothing_else():
         else:
             with pytest.raises(DecodeError, match=rf"^bad_field: Ack.kind: '{t.name}' not one of"):
                 decode(encode(ack), Ack)
+
+
+def _status() -> DroneStatus:
+    return DroneStatus(
+        t_s=1.0, drone_id=DRONE, role="explorer", p_W=(0, 0, 5), v_W=(0, 0, 0), yaw_rad=0.0, activity="idle"
+    )
+
+
+def _report(rid: str) -> PoiDetections:
+    return PoiDetections(
+        t_s=1.0, drone_id=DRONE, report_id=rid, pois=(DetectedPoi("poi-000", (0.0, -4.5, 5.0), (0.0, -1.0, 0.0), 1.0),)
+    )
+
+
+@pytest.fixture
+def bus() -> Iterator[Bus]:
+    with open_router_bus("tcp/127.0.0.1:0", NS) as b:
+        yield b
+
+
+def _drain_until(inbox, pred, what: str, timeout_s: float = 10.0) -> list:
+    got: list = []
+    deadline = time.monotonic() + timeout_s
+    while not pred(got):
+        assert time.monotonic() < deadline, f"not within {timeout_s} s: {what} (got {got})"
+        got += inbox.drain()
+        time.sleep(0.01)
+    return got
+
+
+def test_a_message_of_the_wrong_type_on_a_topic_is_rejected_counted_and_the_next_one_taken(bus):
+    inbox = bus.subscribe(topics.DETECTIONS)  # the GCS's side: gcs/in/*/detections
+    key = topics.DETECTIONS.sub_key(NS, DRONE)
+    bus.publish_raw(key, encode(_status()))  # a status on the detections topic (raw: publish refuses it)
+    bus.publish_raw(key, encode(_report("r1")))
+    got = _drain_until(inbox, lambda g: len(g) == 1, "the good report after the bad one")
+    assert got == [(key, _report("r1"))]
+    assert bus.rejected == {(key, "wrong_topic"): 1}
+
+
+def test_a_wildcard_inbox_checks_each_key_against_its_own_topic(bus):
+    inbox = bus.subscribe(keys.gcs_in(NS, "*", "*"), topics.carried(topics.UPLINK))  # as the GCS listens
+    report_key = keys.gcs_in(NS, DRONE, keys.DETECTIONS)
+    bogus_key = keys.gcs_in(NS, DRONE, "bogus")
+    status_key = keys.gcs_in(NS, DRONE, keys.STATUS)
+    bus.publish_raw(report_key, encode(_status()))  # a type the inbox takes, on another topic's key
+    bus.publish_raw(bogus_key, encode(_status()))  # a key of no topic
+    bus.publish_raw(status_key, encode(_status()))
+    got = _drain_until(
+        inbox,
+        lambda g: len(g) == 1 and set(bus.rejected) == {(report_key, "wrong_topic"), (bogus_key, "unknown_topic")},
+        "the status on its own topic, the other two rejected",
+    )
+    assert got == [(status_key, _status())]
+    assert bus.rejected == {(report_key, "wrong_topic"): 1, (bogus_key, "unknown_topic"): 1}
+
+
+def test_publish_refuses_a_key_of_no_topic_or_a_message_off_its_topic_in_one_line(bus):
+    with pytest.raises(ValueError, match=r"^DroneStatus is not carried on topic detections \(PoiDetections\)$"):
+        bus.publish(topics.DETECTIONS, _status(), drone_id=DRONE)
+    with pytest.raises(ValueError, match=r"^DroneStatus is not carried on topic detections \(PoiDetections\)$"):
+        bus.publish(keys.up(NS, DRONE, keys.DETECTIONS), _status())  # the string-key API is checked too
+    with pytest.raises(ValueError, match=r"^no topic has key 'flocksight/topics/up/explorer-1/bogus'"):
+        bus.publish(keys.up(NS, DRONE, "bogus"), _status())
+    with pytest.raises(ValueError, match=r"^topic status: sending needs a drone id, got ''$"):
+        bus.publish(topics.STATUS, _status())
+    # ... and the same bus sends what belongs, on the topic's sending key
+    inbox = bus.subscribe(keys.up(NS, "*", keys.STATUS), DroneStatus)
+    bus.publish(topics.STATUS, _status(), drone_id=DRONE)
+    got = _drain_until(inbox, lambda g: len(g) == 1, "the status on up/<id>/status")
+    assert got == [(keys.up(NS, DRONE, keys.STATUS), _status())] and bus.rejected == {}
