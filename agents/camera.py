@@ -12,7 +12,7 @@ import logging
 import time
 
 from agents.node import AgentContext
-from protocol import keys
+from protocol import keys, topics
 from protocol.messages import GOOD_PHOTO_Q, CaptureRequest, PhotoRecord
 
 log = logging.getLogger(__name__)
@@ -45,7 +45,7 @@ class Camera:
                 continue
             self.waiting.discard(photo.photo_id)
             if photo.pois:
-                self.ctx.link.queue("photo", photo.photo_id, keys.PHOTO, photo)
+                self.ctx.link.queue(topics.PHOTO, photo.photo_id, photo)
                 for p in photo.pois:
                     self.best_q[p.poi_id] = max(self.best_q.get(p.poi_id, 0.0), p.q)
             got.append(photo)

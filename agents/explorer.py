@@ -28,7 +28,7 @@ from agents.planners.coverage import CoverageConfig, coverage_layers
 from agents.planners.deconflict import DeconflictConfig
 from agents.traffic_flight import TrafficAwareFlight
 from agents.vehicle import Setpoint
-from protocol import keys
+from protocol import keys, topics
 from protocol.camera import EXPLORER_CAMERA
 from protocol.geometry import yaw_of_quat
 from protocol.messages import Command, DetectedPoi, PoiDetections
@@ -88,7 +88,7 @@ class DetectionReporter:
             self._seq += 1
             rid = f"{self.ctx.drone_id}/d{self._seq:04d}"
             report = PoiDetections(t_s=now, drone_id=self.ctx.drone_id, report_id=rid, pois=tuple(self._batch.values()))
-            self.ctx.link.queue("detections", rid, keys.DETECTIONS, report)
+            self.ctx.link.queue(topics.DETECTIONS, rid, report)
             log.info("report %s: %d new POIs (%d seen so far)", rid, len(self._batch), len(self._known))
             self._batch = {}
 

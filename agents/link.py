@@ -16,9 +16,10 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-from protocol import keys
+from protocol import keys, topics
 from protocol.clock import SimClock
 from protocol.messages import Ack, Assignment, Command, DroneStatus, Traffic, TrafficEntry
+from protocol.topics import Route, Topic
 from protocol.transport.bus import Bus
 from protocol.transport.outbox import Outbox
 
@@ -44,9 +45,7 @@ class GcsLink:
         self._lock = threading.Lock()
         self._orders: queue.Queue[Assignment | Command] = queue.Queue()
         self._seen_orders: set[str] = set()
-        self._inbox = bus.subscribe(
-            f"{keys.down(bus.ns, drone_id, '*')}", (Ack, Assignment, Command, Traffic), capacity=256
-        )
+        self._inbox = bus.subscribe(keys.down(bus.ns, drone_id, "*"), topics.carried(topics.DOWNLINK), capacity=256)
         self._traffic: Traffic | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name=f"link-{drone_id}", daemon=True)
@@ -56,10 +55,13 @@ class GcsLink:
         self._thread.start()
         return self
 
-    def queue(self, kind: str, msg_id: str, topic: str, msg: Any) -> None:
-        """Send `msg` on up/<id>/<topic> until the GCS acknowledges (kind, msg_id)."""
+    def queue(self, topic: Topic, msg_id: str, msg: Any) -> None:
+        """Send `msg` on an ACKED uplink topic until the GCS acknowledges (topic name, msg_id);
+        ValueError for any other topic or a message the topic does not carry."""
+        if topic.route is not Route.UP:
+            raise ValueError(f"topic {topic.name} is not an uplink topic: a drone queues only what it sends up")
         with self._lock:
-            self._outbox.put(kind, msg_id, keys.up(self.bus.ns, self.drone_id, topic), msg)
+            self._outbox.put(topic, msg_id, topic.pub_key(self.bus.ns, self.drone_id), msg)
 
     def pending(self, kind: str | None = None) -> int:
         with self._lock:
@@ -89,7 +91,7 @@ class GcsLink:
                     next_status = now + self._status_period_s
                     status = self._status_fn()
                     if status is not None:  # no heartbeat before the vehicle knows where it is
-                        self.bus.publish(keys.up(self.bus.ns, self.drone_id, keys.STATUS), status)
+                        self.bus.publish(topics.STATUS, status, drone_id=self.drone_id)
             except Exception:  # the link must outlive any single bad step; say what happened
                 log.exception("link step failed")
 
@@ -106,10 +108,11 @@ class GcsLink:
             if msg.drone_id != self.drone_id:
                 continue
             order_id = msg.assignment_id if isinstance(msg, Assignment) else msg.command_id
-            kind = "assignment" if isinstance(msg, Assignment) else "command"
+            kind = topics.ASSIGNMENT.name if isinstance(msg, Assignment) else topics.COMMAND.name
             self.bus.publish(
-                keys.up(self.bus.ns, self.drone_id, keys.ACK),
+                topics.ACK_UP,
                 Ack(t_s=now_s, drone_id=self.drone_id, kind=kind, ids=(order_id,)),
+                drone_id=self.drone_id,
             )
             if order_id not in self._seen_orders:
                 self._seen_orders.add(order_id)

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from agents.link import GcsLink
-from protocol import keys
+from protocol import keys, topics
 from protocol.clock import SimClock
 from protocol.errors import ConfigError
 from protocol.geometry import OrientedBox, yaw_of_quat
@@ -110,9 +110,8 @@ class AgentContext:
         self.reports += 1
         rid = f"{assignment_id}/{self.reports:03d}-{phase}"
         self.link.queue(
-            "progress",
+            topics.PROGRESS,
             rid,
-            keys.PROGRESS,
             AssignmentProgress(
                 t_s=self.clock.now_s() if t_s is None else t_s,
                 drone_id=self.drone_id,

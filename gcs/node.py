@@ -17,11 +17,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from gcs.core import GcsConfig, GcsCore, Outgoing, Site
-from protocol import keys
+from protocol import keys, topics
 from protocol.errors import ConfigError, DecodeError
 from protocol.keys import RunNamespace
 from protocol.messages import Ack, AssignmentProgress, DroneStatus, PhotoRecord, PoiDetections
 from protocol.scenario import Scenario, home_slots, load_scenario
+from protocol.topics import Route
 from protocol.transport.bus import Bus, BusConfig, open_bus
 from protocol.transport.outbox import Outbox
 from protocol.transport.runtime import (
@@ -60,11 +61,7 @@ class GcsNode:
         self.outbox = Outbox(resend_interval_s=1.0)
         self._events_written = 0
         self._next_traffic_s = 0.0
-        self._inbox = bus.subscribe(
-            keys.gcs_in(bus.ns, "*", "*"),
-            (DroneStatus, PoiDetections, AssignmentProgress, PhotoRecord, Ack),
-            capacity=4096,
-        )
+        self._inbox = bus.subscribe(keys.gcs_in(bus.ns, "*", "*"), topics.carried(topics.UPLINK), capacity=4096)
 
     def step(self, now_s: float) -> None:
         out: list[Outgoing] = []
@@ -92,9 +89,10 @@ class GcsNode:
             self._next_traffic_s = now_s + TRAFFIC_PERIOD_S
             out += self.core.traffic(now_s)
         for o in out:
-            key = keys.gcs_out(self.bus.ns, o.drone_id, o.topic)
+            topic = topics.on_link(Route.DOWN, o.topic)
+            key = topic.pub_key(self.bus.ns, o.drone_id)
             if o.queue is not None:
-                self.outbox.put(o.queue[0], o.queue[1], key, o.msg)
+                self.outbox.put(topic, o.queue[1], key, o.msg)  # the outbox refuses a topic not ACKED
             else:
                 self.bus.publish(key, o.msg)
         for key, msg in self.outbox.due(now_s):
@@ -147,7 +145,7 @@ def run(
                     next_status = 0.0
                 if wall >= next_status:
                     next_status = wall + _STATUS_PERIOD_S
-                    bus.publish(keys.gcs_status(ns), core.status(now_s))
+                    bus.publish(topics.GCS_STATUS, core.status(now_s))
                 if wall >= next_ledger:
                     next_ledger = wall + _LEDGER_PERIOD_S
                     node.write_ledger()

@@ -1,7 +1,8 @@
 """Store-and-forward for must-deliver messages: kept and re-sent until acknowledged.
 
-Pure bookkeeping (no I/O, no clock): the owner asks `due(now_s)` what to (re)send, sends it, and
-calls `ack(kind, ids)` when an Ack arrives. Nothing leaves the outbox except by acknowledgement,
+Pure bookkeeping (no I/O, no clock): the owner puts a message of an ACKED topic
+(`protocol/topics.py`), asks `due(now_s)` what to (re)send, sends it, and calls `ack(kind, ids)`
+when an Ack arrives (its kind is the topic's name). Nothing leaves the outbox except by acknowledgement,
 so a lost link or a dropped sample costs a retry, never a message.
 """
 
@@ -10,6 +11,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
+
+from protocol.topics import Delivery, Topic
 
 
 @dataclass
@@ -27,9 +30,13 @@ class Outbox:
         self.resend_interval_s = resend_interval_s
         self._entries: dict[tuple[str, str], _Entry] = {}
 
-    def put(self, kind: str, msg_id: str, key: str, msg: Any) -> None:
-        """Queue `msg` for `key`; an entry with the same (kind, id) is replaced (same content, newer)."""
-        self._entries[(kind, msg_id)] = _Entry(key, msg)
+    def put(self, topic: Topic, msg_id: str, key: str, msg: Any) -> None:
+        """Queue `msg` of `topic` for `key`; an entry with the same (topic, id) is replaced (same
+        content, newer). ValueError for a topic not delivered ACKED, or a message it does not carry."""
+        if topic.delivery is not Delivery.ACKED:
+            raise ValueError(f"topic {topic.name} is {topic.delivery.value}, not acked: nothing acknowledges it")
+        topic.require(msg)
+        self._entries[(topic.name, msg_id)] = _Entry(key, msg)
 
     def due(self, now_s: float) -> list[tuple[str, Any]]:
         """(key, msg) of every entry never sent or not sent for a resend interval; marks them sent."""

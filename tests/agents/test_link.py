@@ -11,7 +11,7 @@ import time
 import pytest
 
 from agents.link import GcsLink
-from protocol import keys
+from protocol import keys, topics
 from protocol.messages import (
     Ack,
     AssignedPoi,
@@ -68,7 +68,7 @@ def step(lk: GcsLink, clock: FakeClock, t_s: float) -> None:
 
 def test_a_queued_report_is_resent_every_interval_until_acked_and_then_never_again():
     lk, bus, clock = link()
-    lk.queue("detections", f"{ME}/d0001", keys.DETECTIONS, report())
+    lk.queue(topics.DETECTIONS, f"{ME}/d0001", report())
     for t in (0.0, 0.5, 0.99, 1.0, 1.5, 2.0):
         step(lk, clock, t)
     assert len(up(bus, keys.DETECTIONS)) == 3  # at 0, 1 and 2 s
@@ -89,7 +89,7 @@ def test_a_queued_report_is_resent_every_interval_until_acked_and_then_never_aga
 def test_one_ack_clears_each_id_it_names_and_only_those():
     lk, bus, clock = link()
     for i in (1, 2, 3):
-        lk.queue("detections", f"{ME}/d000{i}", keys.DETECTIONS, report(f"{ME}/d000{i}"))
+        lk.queue(topics.DETECTIONS, f"{ME}/d000{i}", report(f"{ME}/d000{i}"))
     step(lk, clock, 0.0)
     from_gcs(bus, keys.ACK, Ack(t_s=0.1, drone_id=ME, kind="detections", ids=(f"{ME}/d0001", f"{ME}/d0003")))
     step(lk, clock, 1.0)
@@ -140,7 +140,7 @@ def test_a_lost_ack_is_made_good_by_the_re_ack_of_the_next_delivery():
 def test_what_is_queued_out_of_comm_is_held_and_sent_once_the_link_opens():
     lk, bus, clock = link()
     bus.uplink_open = False
-    lk.queue("detections", f"{ME}/d0001", keys.DETECTIONS, report())
+    lk.queue(topics.DETECTIONS, f"{ME}/d0001", report())
     for t in (0.0, 1.0, 2.0):
         step(lk, clock, t)
     assert len([m for k, m in bus.lost if k.endswith("/detections")]) == 3  # tried, dropped by the relay
@@ -218,3 +218,33 @@ def test_the_link_thread_sends_the_heartbeat_and_acks_orders_on_its_own():
     finally:
         lk.close()
     assert not lk._thread.is_alive()
+
+
+def test_queue_takes_only_an_acked_uplink_topic_and_a_message_it_carries():
+    lk, bus, clock = link()
+    status = DroneStatus(
+        t_s=0.0, drone_id=ME, role="photographer", p_W=(0, 0, 6), v_W=(0, 0, 0), yaw_rad=0.0, activity="idle"
+    )
+    with pytest.raises(ValueError, match=r"^topic status is latest, not acked: nothing acknowledges it$"):
+        lk.queue(topics.STATUS, "s1", status)
+    with pytest.raises(ValueError, match=r"^topic assignment is not an uplink topic: a drone queues only"):
+        lk.queue(topics.ASSIGNMENT, "a1", order())
+    with pytest.raises(ValueError, match=r"^DroneStatus is not carried on topic detections \(PoiDetections\)$"):
+        lk.queue(topics.DETECTIONS, "d1", status)
+    step(lk, clock, 0.0)
+    assert lk.pending() == 0 and bus.take() == []
+    lk.queue(topics.DETECTIONS, f"{ME}/d0001", report())  # what belongs is queued and sent up
+    step(lk, clock, 1.0)
+    assert lk.pending("detections") == 1 and up(bus, keys.DETECTIONS) == [report()]
+
+
+def test_an_order_on_the_wrong_downlink_topic_is_rejected_counted_and_not_acked():
+    lk, bus, clock = link()
+    wrong = keys.down(bus.ns, ME, keys.COMMAND)
+    assert bus.deliver(wrong, order()) == 1  # an assignment on the command topic
+    step(lk, clock, 1.0)
+    assert bus.rejected == {(wrong, "wrong_topic"): 1}
+    assert acks(bus) == [] and lk.next_order() is None
+    from_gcs(bus, keys.ASSIGNMENT, order())  # the same order on its own topic is taken
+    step(lk, clock, 2.0)
+    assert acks(bus) == [("assignment", (f"a0001-{ME}",))] and lk.next_order() == order()

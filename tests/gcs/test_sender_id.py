@@ -13,7 +13,7 @@ import pytest
 
 from gcs.core import GcsConfig, GcsCore
 from gcs.node import GcsNode, site_from_scenario
-from protocol import keys
+from protocol import keys, topics
 from protocol.messages import (
     Ack,
     AssignmentProgress,
@@ -92,7 +92,7 @@ def node() -> GcsNode:
     node = GcsNode(bus, GcsCore(GcsConfig(), site_from_scenario(SMALL, team)), out_dir=None)
     # A command waiting in the outbox for photographer-1's ack, sent once before the test's step.
     node.outbox.put(
-        "command",
+        topics.COMMAND,
         "c-photographer-1/land",
         keys.gcs_out(bus.ns, "photographer-1", keys.COMMAND),
         Command(t_s=1.0, drone_id="photographer-1", command_id="c-photographer-1/land", command="land"),
@@ -153,3 +153,15 @@ def test_refusals_reach_the_ledger(node, tmp_path):
     ledger = json.loads((tmp_path / "gcs_ledger.json").read_text())
     assert ledger["rejected_messages"] == {f"{key} (sender_mismatch)": 3}
     assert ledger["pois"] == []
+
+
+@pytest.mark.parametrize("topic,make,owner,claimed", CASES, ids=[c[0] for c in CASES])
+def test_a_message_on_another_topics_key_is_refused_and_changes_nothing(node, topic, make, owner, claimed):
+    # the drone's own message, of a type the GCS takes, but on the key of a topic that carries another
+    other = keys.STATUS if topic != keys.STATUS else keys.DETECTIONS
+    key = keys.gcs_in(node.bus.ns, owner, other)
+    before = _snapshot(node)
+    assert node.bus.deliver(key, make(owner)) == 1
+    node.step(NOW_S)
+    assert node.bus.take() == [] and _snapshot(node) == before
+    assert node.bus.rejected == {(key, "wrong_topic"): 1}

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from agents.link import GcsLink
-from protocol import keys
+from protocol import keys, topics
 from protocol.keys import RunNamespace
 from protocol.messages import Ack, DetectedPoi, PhotoPoi, PhotoRecord, PoiDetections, RelayStats, VehicleState
 from protocol.transport.bus import BusConfig, open_bus
@@ -112,11 +112,11 @@ def test_store_and_forward_delivers_everything_at_30_percent_loss(procs, run_id,
             explorer.start()
             photographer.start()
             for i in range(N_REPORTS):
-                explorer.queue("detections", f"explorer-1/d{i:04d}", keys.DETECTIONS, _report(i))
+                explorer.queue(topics.DETECTIONS, f"explorer-1/d{i:04d}", _report(i))
             wait(lambda: explorer.pending() == 0, lambda: f"reports acknowledged ({explorer.pending()} left)")
             # Photos after the reports, as in a mission (the GCS assigns only POIs it has heard of).
             for i in range(N_PHOTOS):
-                photographer.queue("photo", f"photographer-1/ph{i:04d}", keys.PHOTO, _photo(i))
+                photographer.queue(topics.PHOTO, f"photographer-1/ph{i:04d}", _photo(i))
             wait(lambda: photographer.pending() == 0, lambda: f"photos acknowledged ({photographer.pending()} left)")
             assert (explorer.acked, photographer.acked) == (N_REPORTS, N_PHOTOS), "each acknowledged once"
             n_stats = len(stats)
