@@ -1,10 +1,11 @@
 """The run's hub: a Zenoh router session with the relay inside it.
 
-The relay forwards `up/<id>/**` to `gcs/in/<id>/**` and `gcs/out/<id>/**` to `down/<id>/**` only
-while `LinkGate` says the drone's link is open, and never drone to drone. It forwards bytes as
-they are (a radio does not parse), counts what it passes and withholds per drone, and can add
-loss and latency for tests. On start it prints `READY <endpoint>` so a launcher that asked for
-port 0 learns the real one.
+The relay forwards the uplink topics from `up/<id>/` to `gcs/in/<id>/` and the downlink topics
+from `gcs/out/<id>/` to `down/<id>/` (`protocol/topics.py`) only while `LinkGate` says the drone's
+link is open, and never drone to drone; a key of no link topic is withheld and counted as a
+rejection. It forwards bytes as they are (a radio does not parse), counts what it passes and
+withholds per drone, and can add loss and latency for tests. On start it prints
+`READY <endpoint>` so a launcher that asked for port 0 learns the real one.
 
     python -m sim.router --run RUN --scenario FILE [--listen tcp/127.0.0.1:0]
 """
@@ -22,10 +23,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from protocol import keys
+from protocol import keys, topics
+from protocol.errors import DecodeError
 from protocol.keys import RunNamespace
-from protocol.messages import DRONE_ID_PATTERN, LinkCount, RelayStats, VehicleState
+from protocol.messages import DRONE_ID_PATTERN, LinkCount, RelayStats
 from protocol.scenario import Scenario, load_scenario
+from protocol.topics import Route
 from protocol.transport.bus import Bus, open_router_bus, router_locators
 from protocol.transport.runtime import (
     CLOCK,
@@ -53,9 +56,9 @@ class Relay:
         self._cfg = cfg
         self._rng = rng
         ns = bus.ns
-        self._truth = bus.subscribe(keys.truth(ns, "*"), VehicleState, capacity=1024)
-        self._up = bus.subscribe_raw(f"{ns.root}/up/*/**", capacity=4096)
-        self._down = bus.subscribe_raw(f"{ns.root}/gcs/out/*/**", capacity=4096)
+        self._truth = bus.subscribe(topics.TRUTH, capacity=1024)
+        self._up = bus.subscribe_raw(keys.up(ns, "*", "**"), capacity=4096)
+        self._down = bus.subscribe_raw(keys.gcs_out(ns, "*", "**"), capacity=4096)
         self._delayed: list[tuple[float, int, str, bytes]] = []
         self._seq = 0
         self.counts: dict[str, list[int]] = defaultdict(lambda: [0, 0, 0, 0])  # up fwd/drop, down fwd/drop
@@ -75,9 +78,13 @@ class Relay:
         parts = keys.split_link_key(self._bus.ns, key)
         if parts is None:
             return
-        _side, drone_id, topic = parts
-        ns = self._bus.ns
-        out_key = keys.gcs_in(ns, drone_id, topic) if upward else keys.down(ns, drone_id, topic)
+        _side, drone_id, name = parts
+        try:
+            topic = topics.on_link(Route.UP if upward else Route.DOWN, name)
+        except ValueError as err:  # not the radio's traffic: never forwarded
+            self._bus.note_reject(key, DecodeError("unknown_topic", str(err)))
+            return
+        out_key = topic.sub_key(self._bus.ns, drone_id)
         counts = self.counts[drone_id]
         base = 0 if upward else 2
         if not self._gate.is_open(drone_id, wall_s) or (
@@ -130,7 +137,7 @@ def run(run_id: str, scenario: Scenario, listen: str, cfg: RelayConfig, seed: in
                 if now >= next_stats:
                     next_stats = now + _STATS_PERIOD_S
                     t_s = CLOCK.clock.now_s() if CLOCK.clock is not None else 0.0
-                    bus.publish(keys.relay_stats(ns), relay.stats(t_s, now))
+                    bus.publish(topics.RELAY_STATS, relay.stats(t_s, now))
                 time.sleep(_LOOP_SLEEP_S)
         finally:
             clock_thread_stop.set()
