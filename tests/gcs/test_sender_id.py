@@ -163,5 +163,6 @@ def test_a_message_on_another_topics_key_is_refused_and_changes_nothing(node, to
     before = _snapshot(node)
     assert node.bus.deliver(key, make(owner)) == 1
     node.step(NOW_S)
-    assert node.bus.take() == [] and _snapshot(node) == before
+    assert node.bus.take() == [], "no ack, no order: the GCS answers nothing"
+    assert _snapshot(node) == before, "ledger, events and outbox unchanged"
     assert node.bus.rejected == {(key, "wrong_topic"): 1}

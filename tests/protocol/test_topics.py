@@ -125,8 +125,8 @@ def test_a_message_of_the_wrong_type_on_a_topic_is_rejected_counted_and_the_next
     key = topics.DETECTIONS.sub_key(NS, DRONE)
     bus.publish_raw(key, encode(_status()))  # a status on the detections topic (raw: publish refuses it)
     bus.publish_raw(key, encode(_report("r1")))
-    got = _drain_until(inbox, lambda g: len(g) == 1, "the good report after the bad one")
-    assert got == [(key, _report("r1"))]
+    got = _drain_until(inbox, lambda g: len(g) + sum(bus.rejected.values()) == 2, "both taken or rejected")
+    assert got == [(key, _report("r1"))], "the status on the detections topic was taken"
     assert bus.rejected == {(key, "wrong_topic"): 1}
 
 
@@ -138,12 +138,8 @@ def test_a_wildcard_inbox_checks_each_key_against_its_own_topic(bus):
     bus.publish_raw(report_key, encode(_status()))  # a type the inbox takes, on another topic's key
     bus.publish_raw(bogus_key, encode(_status()))  # a key of no topic
     bus.publish_raw(status_key, encode(_status()))
-    got = _drain_until(
-        inbox,
-        lambda g: len(g) == 1 and set(bus.rejected) == {(report_key, "wrong_topic"), (bogus_key, "unknown_topic")},
-        "the status on its own topic, the other two rejected",
-    )
-    assert got == [(status_key, _status())]
+    got = _drain_until(inbox, lambda g: len(g) + sum(bus.rejected.values()) == 3, "all three taken or rejected")
+    assert got == [(status_key, _status())], "a message off its topic was taken"
     assert bus.rejected == {(report_key, "wrong_topic"): 1, (bogus_key, "unknown_topic"): 1}
 
 
