@@ -12,7 +12,7 @@ from __future__ import annotations
 import logging
 
 from agents.node import AgentContext
-from protocol import keys
+from protocol import keys, topics
 from protocol.messages import CaptureRequest, PhotoRecord
 
 log = logging.getLogger(__name__)
@@ -40,6 +40,6 @@ class Camera:
                 continue
             self._asked.discard(photo.photo_id)
             if photo.pois:
-                self.ctx.link.queue("photo", photo.photo_id, keys.PHOTO, photo)
+                self.ctx.link.queue(topics.PHOTO, photo.photo_id, photo)
             got.append(photo)
         return got

@@ -34,7 +34,7 @@ from agents.core.actions import (
 from agents.node import AgentContext, CoreStatus
 from agents.pilot import Pilot
 from agents.vehicle import Setpoint
-from protocol import keys
+from protocol import topics
 from protocol.geometry import yaw_of_quat
 from protocol.messages import AssignmentProgress, PhotoRecord, TrafficEntry
 from protocol.transport.runtime import Stopped
@@ -163,7 +163,7 @@ class Driver:
             compute_s=r.compute_s,
             detail=r.detail,
         )
-        self.ctx.link.queue("progress", rid, keys.PROGRESS, progress)
+        self.ctx.link.queue(topics.PROGRESS, rid, progress)
 
     def _land(self) -> None:
         self.ctx.board.set(self.core.status())
