@@ -118,6 +118,8 @@ class Driver:
         self._carry_out(core.tick(now, pose_of(ctx.vehicle)))
 
     def _collect_plans(self) -> None:
+        if not self._plans:  # (the explorer never asks: it must not load the SCP stack)
+            return
         from agents.planning_process import failed_plan, result_of  # the SCP stack only where it is used
 
         for rid, (future, asked) in list(self._plans.items()):
