@@ -26,7 +26,7 @@ import numpy as np
 from agents.core.actions import Pose, position_yaw
 from agents.core.flight_context import FlightContext
 from agents.core.give_way import GiveWay, Outcome
-from agents.core.steps import HoldUntil, settle_at, stop_ahead
+from agents.core.steps import Chained, HoldUntil, settle_at, stop_ahead
 from agents.pilot import legs_along
 from agents.planners.astar import PathPlanner
 from agents.trajectory import Run, planned_path
@@ -50,7 +50,10 @@ class State(Enum):
     DONE = "done"
 
 
-class FlyPath:
+class FlyPath(Chained):
+    resting = (State.WAITING, State.FLYING)
+    final = State.DONE
+
     def __init__(
         self,
         fc: FlightContext,
@@ -85,19 +88,6 @@ class FlyPath:
         self._i = 0
         if self.publish:
             self.fc.controls.publish(planned_path(self.legs, now_s))
-
-    @property
-    def done(self) -> bool:
-        return self.state is State.DONE
-
-    def tick(self, now_s: float, pose: Pose) -> bool:
-        # A step may lead straight into the next within one tick (a clear way: set off at once).
-        for _ in range(8):
-            before = self.state
-            self._step(now_s, pose)
-            if self.state is before or self.state in (State.WAITING, State.FLYING, State.DONE):
-                break
-        return self.done
 
     def _step(self, now_s: float, pose: Pose) -> None:
         s = self.state

@@ -10,7 +10,8 @@ from __future__ import annotations
 import dataclasses
 import logging
 from collections.abc import Callable
-from typing import Protocol
+from enum import Enum
+from typing import ClassVar, Protocol
 
 import numpy as np
 
@@ -28,6 +29,31 @@ DEPARTURE_LATE_S = 4.0  # [s] others may fall this much further behind their pla
 
 class Step(Protocol):
     def tick(self, now_s: float, pose: Pose) -> bool: ...
+
+
+class Chained:
+    """A step as an explicit machine (`state`, one of an Enum) whose states may lead straight into
+    the next within one tick (a clear way: set off at once): `_step` runs again, at most 8 times,
+    until the state stays, or becomes one that waits for time to pass (`resting`) or `final`."""
+
+    state: Enum
+    resting: ClassVar[tuple[Enum, ...]] = ()
+    final: ClassVar[Enum]
+
+    @property
+    def done(self) -> bool:
+        return self.state is self.final
+
+    def tick(self, now_s: float, pose: Pose) -> bool:
+        for _ in range(8):
+            before = self.state
+            self._step(now_s, pose)
+            if self.state is before or self.state in self.resting or self.state is self.final:
+                break
+        return self.done
+
+    def _step(self, now_s: float, pose: Pose) -> None:
+        raise NotImplementedError
 
 
 class HoldUntil:
