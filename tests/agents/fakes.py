@@ -1,7 +1,8 @@
 """Fakes shared by the agents' tests: a sim clock the tests move by hand, a pilot that puts the
 vehicle exactly on each setpoint as that clock advances, a vehicle that is wherever that pilot put
 it, an in-memory bus (encoding and decoding every message, as the real one does), a world camera
-answering on that bus, and an AgentContext built of them."""
+answering on that bus, and an AgentContext built of them; `StepCore`, one flight step as a core
+(for tests.agents.core_harness)."""
 
 from __future__ import annotations
 
@@ -10,8 +11,11 @@ from collections.abc import Callable
 
 import numpy as np
 
+from agents.core.actions import Pose
+from agents.core.flight_context import FlightContext
+from agents.core.steps import Step
 from agents.link import GcsLink
-from agents.node import AgentConfig, AgentContext, StatusBoard, drone_status
+from agents.node import AgentConfig, AgentContext, CoreStatus, StatusBoard, drone_status
 from agents.vehicle import Setpoint
 from protocol import keys
 from protocol.geometry import quat_from_yaw
@@ -198,3 +202,35 @@ def agent_context(drone_id: str, scenario_path: str, start_W=None, planner: str 
     vehicle, board = FakeVehicle(pilot), StatusBoard()
     link = GcsLink(bus, drone_id, clock, lambda: drone_status(drone_id, clock, vehicle, board.get(), link.pending()))
     return AgentContext(cfg, scenario, bus, clock, vehicle, link, threading.Event(), board)  # type: ignore[arg-type]
+
+
+class StepCore:
+    """One flight step (agents/core: FlyPath, FlyRun, SetOff...) as a core, for
+    tests.agents.core_harness.CoreHarness to drive alone: `make_step(now)` builds it at the start
+    (hovering where the vehicle is first); the traffic it sees then is whatever the test put in `fc`."""
+
+    def __init__(self, fc: FlightContext, make_step: Callable[[float], Step]) -> None:
+        self.fc, self.controls, self.make_step = fc, fc.controls, make_step
+        self.step: Step | None = None
+        self.done = False
+
+    def start(self, now_s: float, pose: Pose, took_off_at_s: float) -> None:
+        self.fc.controls.hover(pose.p_W, pose.yaw_rad, now_s)
+        self.step = self.make_step(now_s)
+
+    def on_order(self, order, now_s: float) -> None:
+        pass
+
+    def on_traffic(self, others: tuple) -> None:
+        self.fc.traffic = others
+
+    def on_landed(self, now_s: float) -> None:
+        pass
+
+    def tick(self, now_s: float, pose: Pose) -> list:
+        if self.step is not None and not self.done:
+            self.done = self.step.tick(now_s, pose)
+        return self.fc.controls.take()
+
+    def status(self) -> CoreStatus:
+        return CoreStatus(activity="step", plan=self.fc.controls.plan, giving_way_to=self.fc.giving_way_to)
