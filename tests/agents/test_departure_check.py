@@ -1,31 +1,25 @@
 """Before a flight that leaves comm, a drone waits while its stretches out of comm would meet
-another drone's plan, that plan heard before the other left comm (agents.traffic_flight
-TrafficAwareFlight.wait_for_plan), with the pilot, clock and GCS traffic faked (sim time only)."""
-
-import threading
-from types import SimpleNamespace
+another drone's plan, that plan heard before the other left comm (agents.core.steps.SetOff),
+the step driven alone (fakes.StepCore) by the shared CoreHarness in hand-moved sim time, the
+traffic made by hand."""
 
 import numpy as np
 
+from agents.core.actions import Controls
+from agents.core.flight_context import CommGeometry, FlightContext
+from agents.core.give_way import GiveWay
+from agents.core.steps import DEPARTURE_LATE_S, SetOff
 from agents.planners.astar import PathPlanner
-from agents.traffic_flight import DEPARTURE_LATE_S, TrafficAwareFlight
 from agents.trajectory import Run, planned_path
 from protocol.messages import TrafficEntry
-from tests.agents.fakes import FakeClock, FakePilot
+from tests.agents.core_harness import CoreHarness
+from tests.agents.fakes import StepCore
 
 SPEED_M_S = 10.0
 RADIUS_M = 4.0
 # The antenna at the origin with a 50 m range (45 m counted on); we fly +x from it to x = 100 m
 # at 10 m/s (rest to rest, 10 m/s^2): out of comm past x = 45.
 OUT = Run(np.array([[0.0, 0.0, 10.0], [100.0, 0.0, 10.0]]), np.zeros(2), SPEED_M_S, 10.0)
-
-
-class Link:
-    def __init__(self, entries: list[TrafficEntry]) -> None:
-        self.entries = entries
-
-    def traffic(self, now_s: float, max_age_s: float) -> list[TrafficEntry]:
-        return self.entries
 
 
 def crossing(x_m: float, at_x_s: float, heard_s: float) -> TrafficEntry:
@@ -39,21 +33,22 @@ def crossing(x_m: float, at_x_s: float, heard_s: float) -> TrafficEntry:
 
 
 def departure(entries: list[TrafficEntry]) -> tuple[float, list]:
-    clock = FakeClock()
-    ctx = SimpleNamespace(
-        drone_id="photographer-2",
-        link=Link(entries),
-        clock=clock,
-        stop=threading.Event(),
-        cfg=SimpleNamespace(team=("photographer-1", "photographer-2")),
-        scenario=SimpleNamespace(boxes=lambda: [], antenna_W=(0.0, 0.0, 5.0), comm=SimpleNamespace(d_max_m=50.0)),
-    )
-    pilot = FakePilot(clock)
-    pilot.last = OUT.sample(0.0)
+    """When it set off (sim time from 0), and the drones still in the way then."""
     planner = PathPlanner([], np.array([-10.0, -70.0, 0.0]), np.array([110.0, 70.0, 20.0]), 1.0, 2.0)
-    flight = TrafficAwareFlight(ctx, pilot, planner, SPEED_M_S, 10.0)
-    left = flight.wait_for_plan(planned_path([OUT], clock.t), RADIUS_M)
-    return clock.t, left
+    comm = CommGeometry(np.array([0.0, 0.0, 5.0]), 50.0, ())
+    fc = FlightContext("photographer-2", ("photographer-1", "photographer-2"), Controls(), planner, comm)
+    core = StepCore(fc, lambda now: SetOff(fc, GiveWay(fc), [OUT], RADIUS_M, now))
+    h = CoreHarness(core, OUT.sample(0.0).p_W)
+    h.traffic = lambda t, pose: tuple(entries)
+    fc.traffic = tuple(entries)
+    h.start()
+    assert h.run_until(lambda h: core.done, 60.0), "never set off"
+    # It told the others the flight once, timed from the moment it set off.
+    ((t_told, told),) = h.published
+    assert t_told == told.t0_s == h.t and fc.controls.plan is told
+    assert told.points_W == planned_path([OUT], h.t).points_W
+    assert isinstance(core.step, SetOff)
+    return h.t, core.step.left
 
 
 def test_it_waits_for_a_plan_crossing_its_way_out_of_comm_to_be_past():
