@@ -1,8 +1,8 @@
 """Fakes shared by the agents' tests: a sim clock the tests move by hand, a pilot that puts the
 vehicle exactly on each setpoint as that clock advances, a vehicle that is wherever that pilot put
 it, an in-memory bus (encoding and decoding every message, as the real one does), a world camera
-answering on that bus, and an AgentContext built of them; `StepCore`, one flight step as a core
-(for tests.agents.core_harness)."""
+answering on that bus, and an AgentContext built of them; `SimStop`, which runs a driver's loop in
+sim time; `StepCore`, one flight step as a core (for tests.agents.core_harness)."""
 
 from __future__ import annotations
 
@@ -47,6 +47,8 @@ class FakePilot:
         self.streaming = False  # between start() and halt()
         self.on_step: Callable[[], None] | None = None  # what else runs as sim time advances (a test's world)
         self._hold: np.ndarray | None = None
+        self.leg = None
+        self.leg_t0_s = 0.0
 
     def _step(self, sp: Setpoint, on_tick) -> None:
         self.clock.t += DT_S
@@ -66,9 +68,12 @@ class FakePilot:
         self.leg_t0_s += dt_s
 
     def follow(self) -> None:
-        """Put the vehicle on the streamed leg's setpoint at the clock's time."""
-        if getattr(self, "leg", None) is not None:
+        """Put the vehicle on the streamed leg's setpoint at the clock's time (while streaming:
+        once halted, it stays where the landing put it), and record it."""
+        if self.streaming and self.leg is not None:
             self.last = self.leg.sample(self.clock.t - self.leg_t0_s)
+            self.track.append((self.clock.t, np.asarray(self.last.p_W, float).copy()))
+            self.speeds.append((self.clock.t, float(np.linalg.norm(self.last.v_W))))
 
     def start(self, p_W, yaw_rad) -> None:
         self.streaming = True
@@ -183,9 +188,32 @@ def answer_photos(bus: FakeBus, vehicle: FakeVehicle, views: dict[str, np.ndarra
     bus.answer(keys.camera_capture(bus.ns, "*"), photo)
 
 
-def agent_context(drone_id: str, scenario_path: str, start_W=None, planner: str = "scp") -> AgentContext:
+class SimStop(threading.Event):
+    """The stop event of a driver loop (agents/driver.py) run in sim time, on the test's thread:
+    each `wait` (the loop's pause between two passes) moves the clock DT_S on instead of waiting,
+    puts the vehicle on the streamed setpoint (FakePilot.follow) and runs `on_wait` (the test's
+    world: the GCS, the link's thread)."""
+
+    def __init__(self, clock: FakeClock, pilot: FakePilot) -> None:
+        super().__init__()
+        self.clock, self.pilot = clock, pilot
+        self.on_wait: list[Callable[[], None]] = []
+
+    def wait(self, timeout: float | None = None) -> bool:
+        if not self.is_set():
+            self.clock.t += DT_S
+            self.pilot.follow()
+            for f in self.on_wait:
+                f()
+        return self.is_set()
+
+
+def agent_context(
+    drone_id: str, scenario_path: str, start_W=None, planner: str = "scp", sim_stop: bool = False
+) -> AgentContext:
     """A real AgentContext (and GcsLink, not started: a test steps it) over the fakes above: the
-    drone starts at `start_W` (default: its scenario start), the clock at 0."""
+    drone starts at `start_W` (default: its scenario start), the clock at 0. With `sim_stop`, its
+    stop event is a SimStop (the driver's loop then runs in sim time)."""
     scenario = load_scenario(scenario_path)
     clock = FakeClock()
     pilot = FakePilot(clock, scenario.drone(drone_id).start_W if start_W is None else start_W)
@@ -201,7 +229,8 @@ def agent_context(drone_id: str, scenario_path: str, start_W=None, planner: str 
     )
     vehicle, board = FakeVehicle(pilot), StatusBoard()
     link = GcsLink(bus, drone_id, clock, lambda: drone_status(drone_id, clock, vehicle, board.get(), link.pending()))
-    return AgentContext(cfg, scenario, bus, clock, vehicle, link, threading.Event(), board)  # type: ignore[arg-type]
+    stop = SimStop(clock, pilot) if sim_stop else threading.Event()
+    return AgentContext(cfg, scenario, bus, clock, vehicle, link, stop, board)  # type: ignore[arg-type]
 
 
 class StepCore:

@@ -1,20 +1,21 @@
-"""The explorer agent (agents.explorer.fly_coverage) on the small scenario, over the shared fakes:
-it takes off, flies its ring round the structure, reports what its camera detects through the GCS
-link (each POI once, in reports kept until acknowledged), flies home, lands at its waiting slot,
-and on its ring keeps clear of a drone the GCS's traffic shows there. The agent runs on a thread
-of its own (as in its process); the test waits for it to report itself landed, then stops it."""
+"""The explorer agent (agents.explorer.fly_coverage: its driver over ExplorerCore) on the small
+scenario, over the shared fakes: it takes off, flies its ring round the structure, reports what its
+camera detects through the GCS link (each POI once, in reports kept until acknowledged), flies
+home, lands at its waiting slot, and on its ring keeps clear of a drone the GCS's traffic shows
+there. The driver's loop runs on the test's thread in sim time (fakes.SimStop: each of its pauses
+moves the clock one step on); the test lets it run a while after it reports itself landed, then
+stops it."""
 
 from __future__ import annotations
 
 import math
-import threading
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from agents import explorer as ex
+from agents.core.explorer import CRUISE_M_S
 from agents.planners.deconflict import DeconflictConfig
 from protocol import keys
 from protocol.messages import Ack, AssignmentProgress, Command, DetectedPoi, PoiDetections, Traffic, TrafficEntry
@@ -28,24 +29,28 @@ TICK_S = DT_S + 1e-9  # [s]
 BLOCK_HALF_M = 6.0  # [m] the small scenario's block: 12 m cube centred on (0, 0, 6)
 
 
+LANDED_PASSES = 20  # [-] loop passes it runs on the ground before the test stops it
+
+
 def fly(monkeypatch, before=None):
-    """Run the explorer until it reports itself landed; returns its context and exit code."""
-    ctx = agent_context(ME, SMALL)
+    """Run the explorer until it has been landed LANDED_PASSES loop passes; returns its context."""
+    ctx = agent_context(ME, SMALL, sim_stop=True)
     monkeypatch.setattr(ex, "Pilot", lambda vehicle, clock, stop: ctx.vehicle.pilot)
     if before is not None:
         before(ctx)
-    code: list[int] = []
-    agent = threading.Thread(target=lambda: code.append(ex.fly_coverage(ctx)), daemon=True)
-    agent.start()
-    deadline = time.monotonic() + 60.0
-    while ctx.activity != "landed" and agent.is_alive() and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert ctx.activity == "landed", f"the explorer never landed (activity {ctx.activity})"
-    # Landed, it stays up (reporting) until told to stop.
-    assert agent.is_alive()
-    ctx.stop.set()
-    agent.join(5.0)
-    assert not agent.is_alive() and code == [0]
+    landed = [0]
+
+    def stop_a_while_after_landing() -> None:
+        assert ctx.clock.t < 600.0, f"the explorer never landed (activity {ctx.board.get().activity})"
+        if ctx.board.get().activity == "landed":
+            landed[0] += 1
+            if landed[0] >= LANDED_PASSES:
+                ctx.stop.set()
+
+    ctx.stop.on_wait.append(stop_a_while_after_landing)
+    assert ex.fly_coverage(ctx) == 0
+    # Landed, it stayed up (its loop going on, reporting) until told to stop.
+    assert landed[0] == LANDED_PASSES
     return ctx
 
 
@@ -88,12 +93,12 @@ def test_it_takes_off_flies_right_round_the_block_and_lands_at_its_slot(plain):
     assert sectors_visited(pts) == set(range(36))
     outside = np.max(np.abs(pts[:, :2]), axis=1) - BLOCK_HALF_M
     assert np.all((outside >= 2.0) | (pts[:, 2] >= 12.0 + 2.0))
-    assert max(v for _t, v in ctx.vehicle.pilot.speeds) == pytest.approx(ex.CRUISE_M_S, abs=1e-6)
+    assert max(v for _t, v in ctx.vehicle.pilot.speeds) == pytest.approx(CRUISE_M_S, abs=1e-6)
     # Home: settled at its waiting slot, then landed straight below it.
     slot = np.asarray(home_slots(ctx.scenario, ctx.cfg.team)[ME])
     assert np.allclose(pts[-1], slot, atol=1e-6)
     assert np.allclose(ctx.vehicle.position_W, [slot[0], slot[1], 0.0])
-    assert ctx.coverage_done and ctx.status().coverage_done
+    assert ctx.board.get().coverage_done and ctx.status().coverage_done
 
 
 def test_it_reports_each_phase_of_its_coverage(plain):
@@ -171,7 +176,7 @@ def test_on_its_ring_it_keeps_clear_of_a_drone_the_traffic_shows_there(monkeypat
                 )
                 ctx.link._poll(now)
 
-        ctx.vehicle.pilot.on_step = gcs_and_link
+        ctx.stop.on_wait.append(gcs_and_link)
 
     ctx = fly(monkeypatch, traffic)
     pts = track(ctx)
@@ -193,12 +198,12 @@ def test_a_land_order_mid_ring_ends_the_coverage_and_it_lands_at_its_slot(monkey
         def link() -> None:  # the link's own thread, stepped with the flight
             ctx.link._poll(ctx.clock.now_s())
 
-        ctx.vehicle.pilot.on_step = link
+        ctx.stop.on_wait.append(link)
 
     ctx = fly(monkeypatch, gcs)
     pts = track(ctx)
     # It did not finish the ring: far fewer bearings than the whole way round, and no coverage_done.
-    assert len(sectors_visited(pts)) < 30 and not ctx.coverage_done
+    assert len(sectors_visited(pts)) < 30 and not ctx.status().coverage_done
     assert len(pts) < 0.75 * len(ring)
     # It stopped, flew home and landed there, reporting as a finished coverage does.
     slot = np.asarray(home_slots(ctx.scenario, ctx.cfg.team)[ME])
