@@ -65,6 +65,10 @@ def test_it_waits_for_a_plan_crossing_its_way_out_of_comm_to_be_past():
 def test_a_plan_crossing_only_where_we_are_in_comm_is_left_to_the_checks_in_flight():
     waited, left = departure([crossing(30.0, at_x_s=3.0, heard_s=-5.0)])  # x = 30: in comm
     assert waited == 0.0 and left == []
+    # Even one heard on its plan just now, through x = 30 as we pass it (5 m accelerating in 1 s,
+    # then 25 m at 10 m/s: at 3.5 s), which a check of the whole flight would wait for.
+    waited, left = departure([crossing(30.0, at_x_s=3.5, heard_s=-1.0)])
+    assert waited == 0.0 and left == []
 
 
 def test_a_plan_long_flown_is_no_reason_to_wait():
