@@ -46,7 +46,7 @@ from benchmarks.heldout import DEPTH_M, sample_box_pois
 from benchmarks.scp_tally import tally
 from deploy.stats import median
 from gcs.clustering import compact_clusters, open_tsp_order
-from gcs.core import GcsConfig
+from gcs.records import GcsConfig
 from protocol.geometry import OrientedBox
 from protocol.scenario import Scenario, home_slots, load_scenario
 from sim.world.scene import Scene

@@ -1,7 +1,9 @@
 """The GCS's decisions, with no I/O: POI registry, clustering, assignment, crediting, mission end.
 
 `GcsCore` takes decoded messages and the sim time and returns what to send (`Outgoing`); the GCS
-node (gcs/node.py) does the bus, the outbox and the ledger file. Rules, per the paper:
+node (gcs/node.py) does the bus, the outbox and the ledger file. It keeps the registry (records in
+gcs/records.py), applies the batching and clustering rules of gcs/assignment.py, and reports through
+gcs/ledger.py. Rules, per the paper:
 - POIs accumulate until at least `cluster_size` are pending (any number once every explorer has
   finished its coverage, or once the oldest has waited `max_wait_s`); then all pending POIs are
   clustered (clusters of at most `cluster_size`, or of an even share per photographer up to
@@ -24,17 +26,15 @@ node (gcs/node.py) does the bus, the outbox and the ledger file. Rules, per the 
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from gcs.clustering import centroid, compact_clusters, merge_neighbours, nearest, open_tsp_order
+from gcs import ledger as figures
+from gcs.assignment import batch_due, busy_points, plan_batch, too_close
+from gcs.records import AssignmentRecord, DroneRecord, GcsConfig, Outgoing, PoiRecord, Site
 from protocol import keys
-from protocol.errors import ConfigError
 from protocol.messages import (
-    BATCH_CLUSTER_POIS,
     GOOD_PHOTO_Q,
     Ack,
     AssignedPoi,
@@ -48,115 +48,8 @@ from protocol.messages import (
     PoiDetections,
     Traffic,
     TrafficEntry,
-    Vec3,
 )
 from protocol.scenario import role_of
-
-
-@dataclass(frozen=True, slots=True)
-class GcsConfig:
-    cluster_size: int = 3  # [-] N_C: POIs per cluster (and the pending count that triggers one)
-    max_cluster_size: int = (
-        BATCH_CLUSTER_POIS  # [-] a batch shared among the photographers may fill clusters up to this
-    )
-    comm_timeout_s: float = 3.0  # [s] a drone unheard for this long is out of comm
-    ack_timeout_s: float = 60.0  # [s] an assignment not acknowledged by then is failed
-    assignment_timeout_s: float = 600.0  # [s] no progress report for this long fails it
-    photo_wait_s: float = 120.0  # [s] after completion, wait this long for captured photos
-    max_attempts: int = 3  # [-] assignments per POI before it is given up
-    mission_timeout_s: float = 3600.0  # [s] sim time after which the mission is wound up
-    land_grace_s: float = 180.0  # [s] after the land orders, end anyway after this
-    exclusion_radius_m: float = 7.0  # [m] no two photographers work on POIs closer than this
-    max_wait_s: float = 20.0  # [s] a POI pending this long goes out even in a partial cluster
-    batch_settle_s: float = 1.5  # [s] after a new POI, wait this long for the rest of a burst of reports...
-    batch_settle_max_s: float = 4.0  # [s] ...but never hold a POI back longer than this for it
-
-    def __post_init__(self) -> None:
-        if not 1 <= self.cluster_size <= 64:
-            raise ConfigError(f"gcs.cluster_size: must be in [1, 64], got {self.cluster_size}")
-        if not self.cluster_size <= self.max_cluster_size <= 64:
-            raise ConfigError(f"gcs.max_cluster_size: must be in [cluster_size, 64], got {self.max_cluster_size}")
-        if not 0 <= self.batch_settle_s <= self.batch_settle_max_s:
-            raise ConfigError("gcs.batch_settle_s: must be in [0, batch_settle_max_s]")
-        for name in (
-            "comm_timeout_s",
-            "ack_timeout_s",
-            "assignment_timeout_s",
-            "photo_wait_s",
-            "mission_timeout_s",
-            "land_grace_s",
-            "exclusion_radius_m",
-            "max_wait_s",
-        ):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"gcs.{name}: must be > 0, got {getattr(self, name)}")
-        if self.max_attempts < 1:
-            raise ConfigError(f"gcs.max_attempts: must be >= 1, got {self.max_attempts}")
-
-
-@dataclass(frozen=True, slots=True)
-class Site:
-    """What the GCS knows of the site and team before the mission."""
-
-    antenna_W: Vec3  # [m] [frame ENU]
-    d_comm_m: float  # [m] return-sphere radius
-    homes_W: dict[str, Vec3]  # [m] per drone id: where it waits near the GCS
-    team: tuple[str, ...]  # [-] every drone id expected in the mission
-
-
-@dataclass(frozen=True, slots=True)
-class Outgoing:
-    """A message for one drone's downlink; `queue` = (kind, id) when it must be acknowledged."""
-
-    drone_id: str
-    topic: str
-    msg: Any
-    queue: tuple[str, str] | None = None
-
-
-@dataclass
-class PoiRecord:
-    poi_id: str
-    p_W: Vec3
-    n_W: Vec3
-    detected_s: float
-    reported_by: str
-    registered_s: float = 0.0  # [s] when the GCS heard of it
-    reported: bool = True  # an explorer's report has given its side (False: known from a photo only)
-    state: str = "pending"  # pending | assigned | credited | given_up | photographed (not yet reported)
-    attempts: int = 0
-    best_q: float = 0.0
-    credited_s: float | None = None
-    photos: list[str] = field(default_factory=list)
-    history: list[tuple[float, float]] = field(default_factory=list)  # (sim time, best q) at each gain
-
-
-@dataclass
-class AssignmentRecord:
-    assignment_id: str
-    drone_id: str
-    poi_ids: list[str]
-    created_s: float
-    state: str = "sent"  # sent | active | completed | failed
-    acked_s: float | None = None
-    last_progress_s: float = 0.0
-    phases: dict[str, float] = field(default_factory=dict)  # phase -> sim time it began
-    captured: list[str] = field(default_factory=list)
-    compute_s: float = 0.0
-    ended_s: float | None = None
-    detail: str = ""
-
-
-@dataclass
-class DroneRecord:
-    drone_id: str
-    status: DroneStatus | None = None
-    heard_s: float = -math.inf  # [s] sim time the last status arrived
-    first_in_air_s: float | None = None  # [s] time of the first status heard in the air
-    takeoff_s: float | None = None  # [s] the drone's own report of its take-off
-    returned_s: float | None = None  # [s] explorer: back home after its coverage
-    landed_ack: bool = False
-    phases: list[tuple[float, str, str]] = field(default_factory=list)  # (t_s, phase, assignment id)
 
 
 class GcsCore:
@@ -281,30 +174,12 @@ class GcsCore:
         return out
 
     def _assign(self, now_s: float) -> list[Outgoing]:
-        busy = [
-            np.asarray(self.pois[pid].p_W)
-            for a in self.assignments.values()
-            if a.state in ("sent", "active")
-            for pid in a.poi_ids
-            if pid in self.pois
-        ]
+        busy = busy_points(self.pois, self.assignments)
         # A POI next to one another photographer works on waits its turn alone: clustered with the
         # others it would hold them back too.
-        pending = [p for p in self.pois.values() if p.state == "pending" and not self._too_close([p], busy)]
-        if not pending:
-            return []
-        # A full cluster, or any number once exploration is done or the oldest pending POI has waited
-        # `max_wait_s` (no photographer should idle while POIs wait for company that may not come).
-        oldest = min(p.detected_s for p in pending)
-        patient = now_s - oldest < self.cfg.max_wait_s
-        threshold = self.cfg.cluster_size if patient and not self.exploration_done() else 1
-        if len(pending) < threshold:
-            return []
-        # Explorers report in bursts (one coming back into comm, then the other): wait for the rest
-        # of a burst so the batch is clustered whole, but not for long.
-        newest_s = max(p.registered_s for p in pending)
-        first_s = min(p.registered_s for p in pending)
-        if now_s - newest_s < self.cfg.batch_settle_s and now_s - first_s < self.cfg.batch_settle_max_s:
+        radius_m = self.cfg.exclusion_radius_m
+        pending = [p for p in self.pois.values() if p.state == "pending" and not too_close([p], busy, radius_m)]
+        if not pending or not batch_due(pending, now_s, self.cfg, self.exploration_done()):
             return []
         free = {
             d: np.asarray(r.status.p_W)
@@ -313,49 +188,13 @@ class GcsCore:
         }  # available implies a status
         if not free:
             return []
-        points = np.array([p.p_W for p in pending])
-        clusters = compact_clusters(
-            [p.poi_id for p in pending],
-            points,
-            [p.detected_s for p in pending],
-            self._batch_cluster_size(len(pending), now_s),
+        n_photographers = sum(
+            1 for r in self.drones.values() if role_of(r.drone_id) == "photographer" and self.in_comm(r, now_s)
         )
-        clusters = merge_neighbours(
-            clusters,
-            {p.poi_id: np.asarray(p.p_W) for p in pending},
-            self.cfg.exclusion_radius_m,
-            self.cfg.max_cluster_size,
-        )
-        out = []
-        # Once enough are pending, every cluster of the batch goes out (a partial one too) while
-        # photographers are free: an idle photographer is the costliest thing in the mission.
-        for cluster in clusters:
-            if not free:
-                break
-            members = [self.pois[i] for i in cluster]
-            if self._too_close(members, busy):
-                continue  # another photographer works there now: this cluster waits its turn
-            drone_id = nearest(centroid(np.array([m.p_W for m in members])), free)
-            assert drone_id is not None  # `free` is not empty
-            start = free.pop(drone_id)
-            order = open_tsp_order(start, np.array([m.p_W for m in members]))
-            out.append(self._make_assignment(drone_id, [members[i] for i in order], now_s))
-            busy += [np.asarray(m.p_W) for m in members]
-        return out
-
-    def _batch_cluster_size(self, n_pending: int, now_s: float) -> int:
-        """N_C, or more (up to `max_cluster_size`) when a batch has more POIs than N_C per
-        photographer in comm: one trip each beats a second round for some (the paper's N_C is a
-        minimum). Busy ones count: they are free again before long, and smaller clusters stay compact."""
-        n = sum(1 for r in self.drones.values() if role_of(r.drone_id) == "photographer" and self.in_comm(r, now_s))
-        share = -(-n_pending // max(n, 1))
-        return min(max(self.cfg.cluster_size, share), self.cfg.max_cluster_size)
-
-    def _too_close(self, members: list[PoiRecord], busy: list[np.ndarray]) -> bool:
-        """Whether any POI of a candidate cluster lies within the exclusion radius of a POI that
-        another photographer is working on (their viewpoints would be within metres)."""
-        r = self.cfg.exclusion_radius_m
-        return any(float(np.linalg.norm(np.asarray(m.p_W) - b)) < r for m in members for b in busy)
+        return [
+            self._make_assignment(drone_id, members, now_s)
+            for drone_id, members in plan_batch(pending, busy, free, n_photographers, self.cfg)
+        ]
 
     def _make_assignment(self, drone_id: str, members: list[PoiRecord], now_s: float) -> Outgoing:
         self._seq += 1
@@ -473,7 +312,7 @@ class GcsCore:
         return out
 
     def quality_sum(self) -> float:
-        return sum(p.best_q for p in self.pois.values())
+        return figures.quality_sum(self.pois)
 
     def status(self, now_s: float) -> MissionStatus:
         in_comm = tuple(sorted(d for d, r in self.drones.items() if self.in_comm(r, now_s)))
@@ -489,69 +328,15 @@ class GcsCore:
         )
 
     def ledger(self) -> dict:
-        """Everything the GCS knows, for the results folder."""
-        first_detection = min((p.detected_s for p in self.pois.values()), default=None)
-        takeoffs = [
-            t
-            for r in self.drones.values()
-            if (t := r.takeoff_s if r.takeoff_s is not None else r.first_in_air_s) is not None
-        ]
-        # Photographers return home at the end of each assignment (the paper's phase 3); the score
-        # is final at their last return. Explorers return after their coverage.
-        photo_returns = [a.phases["completed"] for a in self.assignments.values() if "completed" in a.phases]
-        returns = photo_returns + [r.returned_s for r in self.drones.values() if r.returned_s is not None]
-        return {
-            "state": self.state,
-            "end_reason": self.end_reason,
-            "ended_s": self.ended_s,
-            "first_detection_s": first_detection,
-            "first_takeoff_s": min(takeoffs, default=None),
-            "last_return_s": max(returns, default=None),
-            "last_photographer_return_s": max(photo_returns, default=None),
-            "quality_sum": self.quality_sum(),
-            "pois": [
-                {
-                    "poi_id": p.poi_id,
-                    "p_W": list(p.p_W),
-                    "n_W": list(p.n_W),
-                    "state": p.state,
-                    "detected_s": p.detected_s,
-                    "reported_by": p.reported_by,
-                    "attempts": p.attempts,
-                    "best_q": p.best_q,
-                    "credited_s": p.credited_s,
-                    "photos": p.photos,
-                    "history": p.history,
-                }
-                for p in sorted(self.pois.values(), key=lambda p: p.poi_id)
-            ],
-            "assignments": [
-                {
-                    "assignment_id": a.assignment_id,
-                    "drone_id": a.drone_id,
-                    "pois": a.poi_ids,
-                    "state": a.state,
-                    "created_s": a.created_s,
-                    "acked_s": a.acked_s,
-                    "phases": a.phases,
-                    "captured": a.captured,
-                    "compute_s": a.compute_s,
-                    "ended_s": a.ended_s,
-                    "detail": a.detail,
-                }
-                for a in self.assignments.values()
-            ],
-            "drones": {
-                d: {
-                    "first_in_air_s": r.first_in_air_s,
-                    "returned_s": r.returned_s,
-                    "last_activity": r.status.activity if r.status else None,
-                    "work_s": self.work_by_phase(d, self.ended_s),
-                    "assignments": sum(1 for a in self.assignments.values() if a.drone_id == d),
-                }
-                for d, r in sorted(self.drones.items())
-            },
-        }
+        """Everything the GCS knows, for the results folder (gcs.ledger)."""
+        return figures.ledger(
+            self.pois,
+            self.assignments,
+            self.drones,
+            state=self.state,
+            end_reason=self.end_reason,
+            ended_s=self.ended_s,
+        )
 
     def _register(self, poi: DetectedPoi, drone_id: str, now_s: float) -> bool:
         rec = self.pois.get(poi.poi_id)
@@ -574,16 +359,6 @@ class GcsCore:
         self.events.append({"t_s": round(now_s, 3), "event": what, **details})
 
     def work_by_phase(self, drone_id: str, end_s: float | None = None) -> dict[str, float]:
-        """Seconds a drone spent in each reported phase (a phase lasts until the next report;
-        "completed" and "failed" end the work). The last open phase runs to `end_s`."""
+        """Seconds a drone spent in each reported phase (gcs.ledger.work_by_phase)."""
         rec = self.drones.get(drone_id)
-        out: dict[str, float] = {}
-        if rec is None:
-            return out
-        for (t0, phase, _a), nxt in zip(rec.phases, rec.phases[1:] + [None]):
-            if phase in ("completed", "failed", "accepted", "takeoff"):
-                continue
-            t1 = nxt[0] if nxt is not None else end_s
-            if t1 is not None and t1 > t0:
-                out[phase] = out.get(phase, 0.0) + (t1 - t0)
-        return out
+        return {} if rec is None else figures.work_by_phase(rec.phases, end_s)

@@ -16,7 +16,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from gcs.core import GcsConfig, GcsCore, Outgoing, Site
+from gcs.core import GcsCore
+from gcs.records import GcsConfig, Outgoing, Site
 from protocol import keys, topics
 from protocol.errors import ConfigError, DecodeError
 from protocol.keys import RunNamespace

@@ -4,7 +4,8 @@ import dataclasses
 
 import pytest
 
-from gcs.core import GcsConfig, GcsCore, Site
+from gcs.core import GcsCore
+from gcs.records import GcsConfig, Site
 from protocol.messages import (
     Ack,
     AssignmentProgress,

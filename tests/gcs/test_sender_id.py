@@ -11,8 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from gcs.core import GcsConfig, GcsCore
+from gcs.core import GcsCore
 from gcs.node import GcsNode, site_from_scenario
+from gcs.records import GcsConfig
 from protocol import keys, topics
 from protocol.messages import (
     Ack,
