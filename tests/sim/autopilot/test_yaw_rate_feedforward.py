@@ -14,24 +14,12 @@ from sim.autopilot import controller as ctl
 from sim.autopilot import dynamics as dyn
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.mavlink_link import mavlink
-from sim.autopilot.mavlink_server import MavlinkServer
+from sim.autopilot.mavlink_setpoints import decode_position_target
 from sim.autopilot.modes import FlightModeMachine
 from sim.autopilot.params import ParamStore
 
 
-class FakeCore:
-    t_s = 3.0
-
-    def __init__(self) -> None:
-        self.got = []
-
-    def offboard_setpoint(self, sp) -> None:
-        self.got.append(sp)
-
-
 def test_the_autopilot_decodes_heading_and_rate_and_flies_the_rate_forward():
-    srv = MavlinkServer.__new__(MavlinkServer)  # only the decoder: no sockets
-    srv.core, srv.link, srv._for_us = FakeCore(), SimpleNamespace(log_once=lambda *a: None), lambda m: True
     msg = SimpleNamespace(
         type_mask=0,
         coordinate_frame=mavlink.MAV_FRAME_LOCAL_NED,
@@ -47,8 +35,9 @@ def test_the_autopilot_decodes_heading_and_rate_and_flies_the_rate_forward():
         yaw=math.pi / 2 - 0.45,
         yaw_rate=-0.1,
     )
-    srv._on_position_target(msg)
-    sp = srv.core.got[-1]
+    warnings = []
+    sp = decode_position_target(msg, 3.0, lambda *a: warnings.append(a))
+    assert warnings == [] and sp is not None and sp.t_s == 3.0
     assert sp.p_W == pytest.approx((9.0, 0.0, 5.0)) and sp.v_W == pytest.approx((2.0, 0.0, 0.0))
     assert sp.yaw_rad == pytest.approx(0.45) and sp.yaw_rate_rad_s == pytest.approx(0.1)
 
