@@ -9,9 +9,9 @@ States and what they command (``tick`` returns a `Demand` for the controller eac
 - AUTO_LOITER (hold) / POSCTL: hold the stopping point reached when the mode began.
 - OFFBOARD: track the latest external setpoint, propagated with its own velocity and
   acceleration for up to `stale_carry_s` (0.4 s), then brought to rest along its velocity at
-  `stale_brake_m_s2` (8 m/s^2) if no newer one came. Entry is denied unless a setpoint arrived
-  within `offboard_start_age_s` (0.5 s); after COM_OF_LOSS_T (1 s) without setpoints the vehicle
-  falls back to AUTO_LOITER.
+  `stale_brake_m_s2` (8 m/s^2) if no newer one came (the setpoint stream: offboard_input.py). Entry is
+  denied unless a setpoint arrived within `offboard_start_age_s` (0.5 s); after COM_OF_LOSS_T
+  (1 s) without setpoints the vehicle falls back to AUTO_LOITER.
 - AUTO_LAND: hold x/y, descend (MPC_Z_V_AUTO_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below),
   detect touchdown, disarm COM_DISARM_LAND seconds later.
 - AUTO_RTL: climb to RTL_RETURN_ALT, fly to home at the position-feedback speed, then land.
@@ -28,9 +28,10 @@ from dataclasses import dataclass
 from enum import Enum
 
 from protocol.errors import ConfigError
-from protocol.geometry import wrap_angle, yaw_of_quat
-from sim.autopilot.controller import NAN, TrajectorySetpoint, carry_forward, estimate_jerk
+from protocol.geometry import yaw_of_quat
+from sim.autopilot.controller import NAN, TrajectorySetpoint
 from sim.autopilot.dynamics import GROUND_Z_M, at_rest_on_ground
+from sim.autopilot.offboard_input import OffboardInput
 from sim.autopilot.params import ParamStore
 
 
@@ -146,12 +147,7 @@ class FlightModeMachine:
         self._land_xy = (float(x0[0]), float(x0[1]))
         self._land_yaw = self._hold_yaw
         self._rtl_phase = 0  # 0 climb, 1 return, 2 descend
-        # Offboard: motion (p, v, a) and heading are tracked separately so that a repeated
-        # sample refreshes freshness without restarting the propagation.
-        self._motion: TrajectorySetpoint | None = None  # origin + p/v/a of the latest distinct sample
-        self._yaw_cmd: tuple[float, float, float] | None = None  # (t_origin, yaw_rad, yaw_rate_rad_s or NaN)
-        self._yaw_in: tuple | None = None  # the heading fields as last received
-        self._sp_rx_t: float | None = None  # arrival time of the newest setpoint message
+        self._offboard = OffboardInput(timings)
 
     # ---- queries -------------------------------------------------------------------------
     @property
@@ -165,7 +161,7 @@ class FlightModeMachine:
         return LandedState.IN_AIR
 
     def setpoint_age_s(self, t_s: float) -> float:
-        return math.inf if self._sp_rx_t is None else t_s - self._sp_rx_t
+        return self._offboard.age_s(t_s)
 
     # ---- commands ------------------------------------------------------------------------
     def arm(self, t_s: float, x) -> tuple[CommandResult, str]:
@@ -213,9 +209,9 @@ class FlightModeMachine:
         if mode is NavMode.OFFBOARD:
             age = self.setpoint_age_s(t_s)
             if age > self.timings.offboard_start_age_s:
-                return CommandResult.DENIED, (
-                    "no offboard setpoint" if self._sp_rx_t is None else f"newest offboard setpoint is {age:.2f} s old"
-                )
+                if not self._offboard.received:
+                    return CommandResult.DENIED, "no offboard setpoint"
+                return CommandResult.DENIED, f"newest offboard setpoint is {age:.2f} s old"
             if self.mode is not NavMode.OFFBOARD:
                 self._set_mode(t_s, NavMode.OFFBOARD)
             return CommandResult.ACCEPTED, ""
@@ -238,38 +234,7 @@ class FlightModeMachine:
 
     def offboard_setpoint(self, t_s: float, sp: TrajectorySetpoint, x) -> None:
         """Record an external setpoint that arrived at `t_s` (in any mode, as PX4 does)."""
-        self._sp_rx_t = t_s
-        if self._yaw_cmd is not None and not math.isnan(self._yaw_cmd[2]):
-            # A heading rate keeps integrating while setpoints keep coming: re-anchor it here so
-            # the propagation horizon counts from the newest message, not from the rate command.
-            self._yaw_cmd = (t_s, self._yaw_at(t_s), self._yaw_cmd[2])
-        if self._motion is None or not sp.same_motion(self._motion):
-            new = TrajectorySetpoint(t_s=t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W)
-            # A sample at rest (zero velocity and acceleration) means "stop there": no jerk is
-            # extrapolated from the step down to zero acceleration, or the hold would drift away.
-            if self._motion is not None and not _at_rest(new):
-                jerk = estimate_jerk(self._motion, new, self.timings.jerk_window_s, self.timings.jerk_max_m_s3)
-                # Extrapolate the jerk for 1.5 sample intervals: one late sample is covered, a
-                # lost stream soon continues at constant acceleration only.
-                new = TrajectorySetpoint(
-                    t_s=t_s, p_W=sp.p_W, v_W=sp.v_W, a_W=sp.a_W, j_W=jerk, j_horizon_s=1.5 * (t_s - self._motion.t_s)
-                )
-            self._motion = new
-        yaw_in = (sp.yaw_rad, sp.yaw_rate_rad_s)
-        yaw_given = not math.isnan(sp.yaw_rad)
-        rate_given = not math.isnan(sp.yaw_rate_rad_s)
-        if not yaw_given and not rate_given:
-            if self._yaw_cmd is None:
-                self._yaw_cmd = (t_s, yaw_of_quat(x[6:10]), NAN)
-            return  # keep the current heading command
-        if self._yaw_in is not None and _same(yaw_in, self._yaw_in) and self._yaw_cmd is not None:
-            return  # a repeat: keep its origin
-        self._yaw_in = yaw_in
-        if yaw_given:
-            self._yaw_cmd = (t_s, float(sp.yaw_rad), float(sp.yaw_rate_rad_s))
-        else:
-            start = self._yaw_at(t_s) if self._yaw_cmd is not None else yaw_of_quat(x[6:10])
-            self._yaw_cmd = (t_s, start, float(sp.yaw_rate_rad_s))
+        self._offboard.receive(t_s, sp, x)
 
     # ---- the step ------------------------------------------------------------------------
     def tick(self, t_s: float, x) -> Demand:
@@ -286,7 +251,7 @@ class FlightModeMachine:
             return Demand(DemandKind.OFF)
         mode = self.mode
         if mode is NavMode.OFFBOARD:
-            return Demand(DemandKind.TRACK, self._offboard_setpoint(t_s, x))
+            return Demand(DemandKind.TRACK, self._offboard.setpoint(t_s, x))
         if mode is NavMode.AUTO_TAKEOFF:
             return self._takeoff_demand(t_s, x)
         if mode is NavMode.AUTO_RTL:
@@ -337,37 +302,6 @@ class FlightModeMachine:
         p[2] = max(p[2], GROUND_Z_M)
         self._hold = (p[0], p[1], p[2])
         self._hold_yaw = yaw_of_quat(x[6:10])
-
-    def _yaw_at(self, t_s: float) -> float:
-        assert self._yaw_cmd is not None, "offboard is entered only with a setpoint"
-        t0, yaw, rate = self._yaw_cmd
-        if math.isnan(rate):
-            return yaw
-        dt = min(max(t_s - t0, 0.0), self.timings.propagation_horizon_s)
-        return yaw + rate * dt
-
-    def _offboard_setpoint(self, t_s: float, x) -> TrajectorySetpoint:
-        tm = self.timings
-        assert self._motion is not None and self._yaw_cmd is not None, "offboard is entered only with a setpoint"
-        sp = carry_forward(self._motion, t_s, tm.stale_carry_s, tm.propagation_horizon_s, tm.stale_brake_m_s2)
-        t0, yaw, rate = self._yaw_cmd
-        if not math.isnan(rate):
-            vehicle_yaw = yaw_of_quat(x[6:10])
-            yaw_t = self._yaw_at(t_s)
-            err = wrap_angle(yaw_t - vehicle_yaw)
-            if abs(err) > 1.0:  # the vehicle cannot keep up: do not wind the heading up
-                yaw_t = vehicle_yaw + math.copysign(1.0, err)
-                self._yaw_cmd = (t_s, yaw_t, rate)
-            yaw = yaw_t
-        return TrajectorySetpoint(
-            t_s=t_s,
-            p_W=sp.p_W,
-            v_W=sp.v_W,
-            a_W=sp.a_W,
-            yaw_rad=yaw,
-            yaw_rate_rad_s=0.0 if math.isnan(rate) else rate,
-            j_W=sp.j_W,
-        )
 
     def _takeoff_demand(self, t_s: float, x) -> Demand:
         assert self._takeoff is not None, "AUTO_TAKEOFF is entered only through takeoff()"
@@ -434,13 +368,3 @@ def _climb_profile(t_s: float, dist_m: float, speed_m_s: float, acc_m_s2: float)
     if tau >= t_a:
         return dist_m, 0.0, 0.0
     return d_a + v * t_c + v * tau - 0.5 * acc_m_s2 * tau * tau, v - acc_m_s2 * tau, -acc_m_s2
-
-
-def _same(a: tuple, b: tuple) -> bool:
-    return all(x == y or (math.isnan(x) and math.isnan(y)) for x, y in zip(a, b))
-
-
-def _at_rest(sp: TrajectorySetpoint) -> bool:
-    """Every given velocity and acceleration component is zero (and at least one is given)."""
-    given = [c for c in (*sp.v_W, *sp.a_W) if not math.isnan(c)]
-    return bool(given) and all(c == 0.0 for c in given)
