@@ -13,6 +13,7 @@ One thread, no fork. Each loop iteration:
 from __future__ import annotations
 
 import logging
+import math
 import select
 import threading
 import time
@@ -87,7 +88,6 @@ def run(
     stop = stop or threading.Event()
     core = AutopilotCore(cfg, t0_s=clock.now_s())
     alog = _SimTimeLog(log, cfg.drone_id, core)
-    prefix = cfg.drone_id
     if link is None:
         try:
             link = open_link(cfg)
@@ -102,46 +102,8 @@ def run(
         else f"sending to udp {cfg.host}:{link.target[1]} from port {link.local_port}"
     )
     alog.info("autopilot up: sysid %d, model %s, %s, speed %g", cfg.sysid, cfg.model.value, where, clock.speed)
-    max_steps = max(1, int(_MAX_CATCH_UP_SIM_S / core.dt_s))
-    state_interval = 1.0 / cfg.state_rate_hz
-    next_state = time.monotonic()
-    behind_logged = False
-    state_errors = 0
     try:
-        server.send_heartbeat()
-        link.flush()
-        while not stop.is_set():
-            target = clock.now_s()
-            core.advance_to(target, max_steps)
-            behind = target - core.t_s > 2.0 * core.dt_s
-            if behind and not behind_logged and target - core.t_s > 1.0:
-                alog.warning("physics %.2f s behind the clock (CPU starved?)", target - core.t_s)
-                behind_logged = True
-            _drain_events(core, prefix)
-            server.handle(link.receive())
-            _drain_events(core, prefix)
-            now = time.monotonic()
-            server.send_due(now)
-            link.flush()
-            if on_state is not None and now >= next_state:
-                next_state = max(next_state + state_interval, now)
-                try:
-                    on_state(core.t_s, core.snapshot())
-                except Exception as exc:  # the integrator's callback must not kill the vehicle
-                    state_errors += 1
-                    if state_errors == 1:
-                        alog.exception("on_state raised (logged once): %r", exc)
-            if behind:
-                continue
-            deadline = server.next_due()
-            if on_state is not None:
-                deadline = min(deadline, next_state)
-            timeout = min(max(deadline - time.monotonic(), 0.0), _MAX_SLEEP_S)
-            if timeout > 0.0:
-                try:
-                    select.select([link.sock], [], [], timeout)
-                except InterruptedError:
-                    pass
+        _serve(core, server, link, clock, _StateReports(on_state, cfg.state_rate_hz, alog), stop, alog)
     finally:
         link.close()
         c = link.counters
@@ -154,6 +116,68 @@ def run(
             {k: v for k, v in c.items() if k not in ("rx", "tx", "bad", "send_errors")},
         )
     return 0
+
+
+class _StateReports:
+    """Hands the ground truth to `on_state` every 1/rate_hz of wall time; an exception in it is
+    logged once and the loop goes on (the integrator's callback must not kill the vehicle)."""
+
+    def __init__(self, on_state: OnState | None, rate_hz: float, alog: logging.LoggerAdapter) -> None:
+        self._on_state = on_state
+        self._interval_s = 1.0 / rate_hz
+        self.next_s = time.monotonic() if on_state is not None else math.inf  # [s] wall, time.monotonic
+        self._errors = 0
+        self._log = alog
+
+    def report_if_due(self, now_wall: float, core: AutopilotCore) -> None:
+        if self._on_state is None or now_wall < self.next_s:
+            return
+        self.next_s = max(self.next_s + self._interval_s, now_wall)
+        try:
+            self._on_state(core.t_s, core.snapshot())
+        except Exception as exc:
+            self._errors += 1
+            if self._errors == 1:
+                self._log.exception("on_state raised (logged once): %r", exc)
+
+
+def _serve(
+    core: AutopilotCore,
+    server: MavlinkServer,
+    link: MavlinkLink,
+    clock: SimClock,
+    reports: _StateReports,
+    stop: threading.Event,
+    alog: logging.LoggerAdapter,
+) -> None:
+    """The loop of the module docstring, until `stop` is set."""
+    max_steps = max(1, int(_MAX_CATCH_UP_SIM_S / core.dt_s))
+    behind_logged = False
+    server.send_heartbeat()
+    link.flush()
+    while not stop.is_set():
+        target = clock.now_s()
+        core.advance_to(target, max_steps)
+        behind = target - core.t_s > 2.0 * core.dt_s
+        if behind and not behind_logged and target - core.t_s > 1.0:
+            alog.warning("physics %.2f s behind the clock (CPU starved?)", target - core.t_s)
+            behind_logged = True
+        _drain_events(core, core.cfg.drone_id)
+        server.handle(link.receive())
+        _drain_events(core, core.cfg.drone_id)
+        now = time.monotonic()
+        server.send_due(now)
+        link.flush()
+        reports.report_if_due(now, core)
+        if behind:
+            continue  # catch up before sleeping
+        deadline = min(server.next_due(), reports.next_s)
+        timeout = min(max(deadline - time.monotonic(), 0.0), _MAX_SLEEP_S)
+        if timeout > 0.0:
+            try:
+                select.select([link.sock], [], [], timeout)
+            except InterruptedError:
+                pass
 
 
 def _drain_events(core: AutopilotCore, drone_id: str) -> None:
