@@ -8,11 +8,11 @@ then SIGKILL after a grace period), by the PIDs it started. If a child dies befo
 ends, or the router, the agents or the mission take longer than their timeouts, the launcher names
 it, tears everything down and fails. Every child carries the run id in its environment
 (`protocol.transport.runtime.RUN_ENV`), and so do the processes it starts in turn.
+`run_mission` then writes the results folder's summary (deploy/summary.py) and plots.
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import secrets
@@ -26,12 +26,12 @@ from pathlib import Path
 from typing import IO
 
 from deploy.plots import write_plots
-from deploy.stats import median
+from deploy.summary import print_summary, read_json, summarize
 from protocol import keys
 from protocol.errors import ConfigError, FlockSightError
 from protocol.keys import RunNamespace
 from protocol.messages import AgentReady, MissionStatus
-from protocol.scenario import Scenario, poi_id, role_of
+from protocol.scenario import Scenario, role_of
 from protocol.transport.bus import BusConfig, open_bus
 from protocol.transport.ports import udp_endpoint_port
 from protocol.transport.runtime import RUN_ENV, write_json_atomic
@@ -112,94 +112,57 @@ class Launcher:
 
     def start(self, stop: threading.Event | None = None) -> None:
         """Start every process; returns early (the world not started) if `stop` is set meanwhile."""
-        cfg = self.cfg
         stop = stop if stop is not None else threading.Event()
-        scenario_path = cfg.scenario.path
-        common = ["--run", self.run_id, "--log-level", cfg.log_level]
         self.started_wall_s = time.time()
-        router = self._spawn(
-            "router",
-            "sim.router",
-            [
-                "--run",
-                self.run_id,
-                "--scenario",
-                scenario_path,
-                "--listen",
-                "tcp/127.0.0.1:0",
-                "--seed",
-                str(cfg.seed),
-                "--loss",
-                str(cfg.relay_loss),
-                "--log-level",
-                cfg.log_level,
-            ],
-            capture_stdout=True,
-        )
-        self.router_endpoint = self._read_ready(router)
-        common += ["--router", self.router_endpoint]
-        pois = ["--pois", cfg.poi_set] if cfg.poi_set else []
-        team = ",".join(cfg.team)
-        self._spawn(
-            "gcs",
-            "gcs",
-            common
-            + [
-                "--scenario",
-                scenario_path,
-                "--team",
-                team,
-                "--out",
-                str(cfg.out_dir),
-                "--mission-timeout",
-                str(cfg.mission_timeout_s),
-            ],
-        )
+        self.router_endpoint = self._read_ready(self._start_router())
+        common = ["--run", self.run_id, "--log-level", self.cfg.log_level, "--router", self.router_endpoint]
+        self._start_gcs(common)
         # Each autopilot binds a free MAVLink port itself, keeps it and reports it (READY), and its
         # agent sends to it: a port chosen by binding it cannot be taken before the agent comes.
-        autopilots = []
-        for index, drone_id in enumerate(cfg.team):
-            spec = cfg.scenario.drone(drone_id)
-            start = ",".join(f"{c:.3f}" for c in spec.start_W)
-            autopilots.append(
-                self._spawn(
-                    f"autopilot-{drone_id}",
-                    "sim.autopilot.node",
-                    common
-                    + [
-                        "--drone-id",
-                        drone_id,
-                        "--mavlink-listen",
-                        "0",
-                        f"--start={start}",
-                        f"--yaw-rad={spec.yaw_rad:.6f}",
-                        f"--sysid={index + 1}",
-                    ],
-                    capture_stdout=True,
-                )
-            )
-        for drone_id, autopilot in zip(cfg.team, autopilots):
+        autopilots = [self._start_autopilot(common, index, drone_id) for index, drone_id in enumerate(self.cfg.team)]
+        for drone_id, autopilot in zip(self.cfg.team, autopilots):
             try:
                 port = udp_endpoint_port(self._read_ready(autopilot))
             except ValueError as exc:
                 raise LaunchError(f"{autopilot.name}: {exc}") from None
-            planner = ["--planner", cfg.planner] if role_of(drone_id) == "photographer" else []
-            self._spawn(
-                drone_id,
-                f"agents.{role_of(drone_id)}",
-                common
-                + ["--id", drone_id, "--autopilot-port", str(port), "--scenario", scenario_path, "--team", team]
-                + planner,
-            )
+            self._start_agent(common, drone_id, port)
         # The clock starts with the world: only once every agent has prepared (e.g. compiled its
         # planner), so no drone spends mission time getting ready.
         if not self._wait_until_ready(stop):
             return
-        self._spawn(
-            "world",
-            "sim.world",
-            common + ["--scenario", scenario_path, "--speed", str(cfg.speed), "--out", str(cfg.out_dir)] + pois,
-        )
+        self._start_world(common)
+
+    def _start_router(self) -> Child:
+        cfg = self.cfg
+        args = ["--run", self.run_id, "--scenario", cfg.scenario.path, "--listen", "tcp/127.0.0.1:0"]
+        args += ["--seed", str(cfg.seed), "--loss", str(cfg.relay_loss), "--log-level", cfg.log_level]
+        return self._spawn("router", "sim.router", args, capture_stdout=True)
+
+    def _start_gcs(self, common: list[str]) -> Child:
+        cfg = self.cfg
+        args = ["--scenario", cfg.scenario.path, "--team", ",".join(cfg.team), "--out", str(cfg.out_dir)]
+        return self._spawn("gcs", "gcs", common + args + ["--mission-timeout", str(cfg.mission_timeout_s)])
+
+    def _start_autopilot(self, common: list[str], index: int, drone_id: str) -> Child:
+        spec = self.cfg.scenario.drone(drone_id)
+        start = ",".join(f"{c:.3f}" for c in spec.start_W)
+        args = ["--drone-id", drone_id, "--mavlink-listen", "0", f"--start={start}"]
+        args += [f"--yaw-rad={spec.yaw_rad:.6f}", f"--sysid={index + 1}"]
+        return self._spawn(f"autopilot-{drone_id}", "sim.autopilot.node", common + args, capture_stdout=True)
+
+    def _start_agent(self, common: list[str], drone_id: str, autopilot_port: int) -> Child:
+        cfg = self.cfg
+        args = ["--id", drone_id, "--autopilot-port", str(autopilot_port), "--scenario", cfg.scenario.path]
+        args += ["--team", ",".join(cfg.team)]
+        if role_of(drone_id) == "photographer":
+            args += ["--planner", cfg.planner]
+        return self._spawn(drone_id, f"agents.{role_of(drone_id)}", common + args)
+
+    def _start_world(self, common: list[str]) -> Child:
+        cfg = self.cfg
+        args = ["--scenario", cfg.scenario.path, "--speed", str(cfg.speed), "--out", str(cfg.out_dir)]
+        pois = ["--pois", cfg.poi_set] if cfg.poi_set else []
+        return self._spawn("world", "sim.world", common + args + pois)
 
     def _wait_until_ready(self, stop: threading.Event) -> bool:
         """Wait for every agent's AgentReady; False if stopped first. The wall timeout counts too."""
@@ -309,137 +272,6 @@ class Launcher:
             if child.popen.stdout is not None:
                 child.popen.stdout.close()
         return codes
-
-
-def read_json(path: Path) -> dict:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):  # missing, not UTF-8, not JSON
-        return {}
-    return data if isinstance(data, dict) else {}
-
-
-def read_world_report(path: Path) -> tuple[dict | None, str]:
-    """(the world's report, "") or (None, one line saying why it cannot be used)."""
-    try:
-        report = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        return None, f"world report missing: {path}"
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        return None, f"world report unreadable: {path} ({type(exc).__name__})"
-    if not isinstance(report, dict) or not isinstance(report.get("collisions"), list):
-        return None, f"world report unreadable: {path} (no list of collisions)"
-    return report, ""
-
-
-def summarize(
-    cfg: MissionConfig, run_id: str, exit_codes: dict[str, int | None], wall_s: float, error: str = ""
-) -> dict:
-    """summary.json from the GCS ledger (what was delivered) and the world report (what happened).
-
-    Without a usable world report nothing is known of collisions and separation: those figures are
-    None (never 0) and `error` says why, so the run fails."""
-    ledger = read_json(cfg.out_dir / "gcs_ledger.json")
-    report, problem = read_world_report(cfg.out_dir / "world_report.json")
-    world = report or {}
-    if error and "world" not in exit_codes:
-        problem = ""  # the run failed before the world started: no report is its consequence, not news
-    error = "; ".join(e for e in (error, problem) if e)
-    truth = cfg.scenario.pois(cfg.poi_set)
-    credited = {p["poi_id"]: p for p in ledger.get("pois", [])}
-    pois = []
-    for i, p in enumerate(truth):
-        rec = credited.get(poi_id(i), {})
-        pois.append(
-            {
-                "id": poi_id(i),
-                "position": list(p),
-                "best_q": rec.get("best_q", 0.0),
-                "credited_at": rec.get("credited_s"),
-            }
-        )
-    quality = sum(p["best_q"] for p in pois)
-    first_det, first_to, last_ret = (
-        ledger.get("first_detection_s"),
-        ledger.get("first_takeoff_s"),
-        ledger.get("last_return_s"),
-    )
-    last_photo = ledger.get("last_photographer_return_s")
-    assignments = ledger.get("assignments", [])
-    series = world.get("separation_series", [])
-    means = [row[2] for row in series if row[2] is not None]
-    per_drone = {}
-    for drone in cfg.team:
-        rec = ledger.get("drones", {}).get(drone, {})
-        per_drone[drone] = {
-            "work_s": rec.get("work_s", {}),
-            "assignments": rec.get("assignments", 0),
-            "distance_m": world.get("distance_m", {}).get(drone),
-            "takeoff_s": world.get("takeoff_s", {}).get(drone),
-            "landing_s": world.get("landing_s", {}).get(drone),
-        }
-    return {
-        "run": run_id,
-        "scenario": cfg.scenario.name,
-        "poi_set": cfg.poi_set or cfg.scenario.default_poi_set,
-        "planner": cfg.planner,
-        "pois_total": len(truth),
-        "team": list(cfg.team),
-        "speed": cfg.speed,
-        "seed": cfg.seed,
-        "score": quality / len(truth) if truth else 0.0,
-        "pois_credited": sum(1 for p in pois if p["best_q"] > 0),
-        # Scoring: first detection -> the photographers' last return home (the score is final then).
-        # Mission: first take-off -> the last drone home, explorers included.
-        "scoring_duration_s": (last_photo - first_det) if first_det is not None and last_photo is not None else None,
-        "mission_duration_s": (last_ret - first_to) if first_to is not None and last_ret is not None else None,
-        "collisions": None if report is None else len(report["collisions"]),
-        "collision_events": None if report is None else report["collisions"],
-        "min_separation_m": world.get("min_separation_m"),
-        "min_photographer_separation_m": world.get("min_photographer_separation_m"),
-        "mean_separation_m": sum(means) / len(means) if means else None,
-        "compute_per_assignment_s": [a.get("compute_s", 0.0) for a in assignments],
-        "assignments": len(assignments),
-        "assignments_failed": sum(1 for a in assignments if a.get("state") == "failed"),
-        "per_drone": per_drone,
-        "photos_taken": world.get("photos_taken"),
-        "end_reason": ledger.get("end_reason", ""),
-        "error": error,
-        "wall_time_s": round(wall_s, 1),
-        "exit_codes": exit_codes,
-        "pois": pois,
-    }
-
-
-def print_summary(summary: dict) -> None:
-    def fmt(v, unit="") -> str:
-        return "n/a" if v is None else (f"{v:.2f}{unit}" if isinstance(v, float) else f"{v}{unit}")
-
-    print(f"\nFlockSight mission {summary['run']} — {summary['scenario']} ({summary['pois_total']} POIs)")
-    credited = f"{summary['pois_credited']}/{summary['pois_total']} POIs credited"
-    print(f"  score               {summary['score']:.3f}  ({credited})")
-    print(f"  scoring duration    {fmt(summary['scoring_duration_s'], ' s')}")
-    print(f"  mission duration    {fmt(summary['mission_duration_s'], ' s')}")
-    print(f"  collisions          {'unknown' if summary['collisions'] is None else summary['collisions']}")
-    print(
-        f"  min separation      {fmt(summary['min_separation_m'], ' m')} (photographers "
-        f"{fmt(summary['min_photographer_separation_m'], ' m')})"
-    )
-    compute = summary["compute_per_assignment_s"]
-    print(
-        f"  assignments         {summary['assignments']} ({summary['assignments_failed']} failed), planner "
-        f"{summary['planner']}, compute per assignment "
-        f"{'n/a' if not compute else f'median {median(compute):.3f} s'}"
-    )
-    print(f"  ended because       {summary['end_reason'] or 'n/a'}")
-    if summary["error"]:
-        print(f"  error               {summary['error']}")
-    bad = {k: v for k, v in summary["exit_codes"].items() if v not in (0, None)}
-    print(
-        f"  processes           {len(summary['exit_codes'])} started, "
-        f"{'all exited cleanly' if not bad else 'non-zero exits: ' + ', '.join(f'{k}={v}' for k, v in bad.items())}"
-    )
-    print(f"  wall time           {summary['wall_time_s']} s")
 
 
 def run_mission(cfg: MissionConfig) -> int:

@@ -47,7 +47,7 @@ def test_spread_is_min_and_max():
 
 
 def test_the_mission_summary_prints_the_true_median_compute(capsys):
-    from deploy.launcher import print_summary
+    from deploy.summary import print_summary
 
     summary = {
         "run": "r1",

@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 
 import deploy.launcher as launcher
-from deploy.launcher import MissionConfig, print_summary, run_mission, summarize
+from deploy.launcher import MissionConfig, run_mission
+from deploy.summary import print_summary, summarize
 from protocol.messages import MissionStatus
 from protocol.scenario import load_scenario
 
