@@ -21,18 +21,20 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from agents.node import AgentContext, agent_main, known_boxes
+from agents.node import AgentContext, agent_main
 from agents.pilot import Pilot
 from agents.planners.astar import PathPlanner, PlanningError
 from agents.planners.coverage import CoverageConfig, coverage_layers
 from agents.planners.deconflict import DeconflictConfig
+from agents.site import known_boxes, parking_boxes
 from agents.traffic_flight import TrafficAwareFlight
 from agents.vehicle import Setpoint
 from protocol import keys, topics
 from protocol.camera import EXPLORER_CAMERA
 from protocol.geometry import yaw_of_quat
+from protocol.home_slots import home_slots
 from protocol.messages import Command, DetectedPoi, PoiDetections
-from protocol.scenario import home_slots, parking_boxes, role_of
+from protocol.scenario import role_of
 from protocol.transport.runtime import Stopped
 
 log = logging.getLogger(__name__)

@@ -21,7 +21,7 @@ from agents.link import GcsLink
 from protocol import keys, topics
 from protocol.clock import SimClock
 from protocol.errors import ConfigError
-from protocol.geometry import OrientedBox, yaw_of_quat
+from protocol.geometry import yaw_of_quat
 from protocol.keys import RunNamespace
 from protocol.messages import (
     DRONE_ID_PATTERN,
@@ -154,19 +154,6 @@ class AgentContext:
             plan=self.plan,
             giving_way_to=self.giving_way_to,
         )
-
-
-def known_boxes(scenario: Scenario) -> list[OrientedBox]:
-    """The structure model the agents plan against: every box the site description gives."""
-    return scenario.boxes() + [b.box() for b in scenario.planner_obstacles]
-
-
-def planning_bounds(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """The box the planners' grids cover: the workspace and 25 m round it, from the ground up."""
-    lo = np.asarray(scenario.workspace_min_W) - 25.0
-    hi = np.asarray(scenario.workspace_max_W) + 25.0
-    lo[2], hi[2] = 0.0, max(hi[2], 10.0)
-    return lo, hi
 
 
 def build_parser(role: str, doc: str) -> argparse.ArgumentParser:

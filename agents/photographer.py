@@ -22,18 +22,20 @@ from collections.abc import Sequence
 import numpy as np
 
 from agents.camera import Camera
-from agents.node import AgentConfig, AgentContext, agent_main, known_boxes, planning_bounds
+from agents.node import AgentConfig, AgentContext, agent_main
 from agents.pilot import Pilot, legs_along
 from agents.planners.astar import PathPlanner, PlanningError
 from agents.planners.scp import TRACKABLE, PoiRequest, ScpPlan
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
 from agents.planning_process import PlanningProcess
+from agents.site import known_boxes, parking_boxes, planning_bounds
 from agents.traffic_flight import TrafficAwareFlight
 from agents.trajectory import BrakeAlong, Hold, Sampled
 from agents.vehicle import Setpoint
 from protocol.geometry import yaw_of_quat
+from protocol.home_slots import home_slots
 from protocol.messages import BATCH_CLUSTER_POIS, GOOD_PHOTO_Q, Assignment, Command
-from protocol.scenario import Scenario, home_slots, parking_boxes
+from protocol.scenario import Scenario
 from protocol.transport.runtime import Stopped
 
 log = logging.getLogger(__name__)

@@ -25,9 +25,9 @@ from concurrent.futures import Future, ProcessPoolExecutor
 
 import numpy as np
 
-from agents.node import known_boxes, planning_bounds
 from agents.planners.scp import PoiRequest, ScpConfig, ScpPlan, ScpPlanner, ScpStatus
-from protocol.scenario import load_scenario, parking_boxes
+from agents.site import known_boxes, parking_boxes, planning_bounds
+from protocol.scenario import load_scenario
 
 log = logging.getLogger(__name__)
 

@@ -36,11 +36,11 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.node import known_boxes, planning_bounds
 from agents.pilot import legs_along
 from agents.planners.astar import PathPlanner
 from agents.planners.scp import TRACKABLE, PoiRequest, ScpConfig, ScpPlanner
 from agents.planners.viewpoints import Viewpoint, viewpoint_for
+from agents.site import known_boxes, planning_bounds
 from benchmarks import openscvx_phase1
 from benchmarks.heldout import DEPTH_M, sample_box_pois
 from benchmarks.scp_tally import tally
@@ -48,7 +48,8 @@ from deploy.stats import median
 from gcs.clustering import compact_clusters, open_tsp_order
 from gcs.records import GcsConfig
 from protocol.geometry import OrientedBox
-from protocol.scenario import Scenario, home_slots, load_scenario
+from protocol.home_slots import home_slots
+from protocol.scenario import Scenario, load_scenario
 from sim.world.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]

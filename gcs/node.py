@@ -20,9 +20,10 @@ from gcs.core import GcsCore
 from gcs.records import GcsConfig, Outgoing, Site
 from protocol import keys, topics
 from protocol.errors import ConfigError, DecodeError
+from protocol.home_slots import home_slots
 from protocol.keys import RunNamespace
 from protocol.messages import Ack, AssignmentProgress, DroneStatus, PhotoRecord, PoiDetections
-from protocol.scenario import Scenario, home_slots, load_scenario
+from protocol.scenario import Scenario, load_scenario
 from protocol.topics import Route
 from protocol.transport.bus import Bus, BusConfig, open_bus
 from protocol.transport.outbox import Outbox

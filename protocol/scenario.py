@@ -28,7 +28,6 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -316,71 +315,3 @@ def _poi_sets(raw: Any) -> dict[str, tuple[Vec3, ...]]:
             raise ConfigError(f"poi_sets.{name}: expected a non-empty list of [x, y, z]")
         out[str(name)] = tuple(_vec3(p, f"poi_sets.{name}[{i}]") for i, p in enumerate(pois))
     return out
-
-
-HOME_ALT_M = 6.0  # [m] height of the waiting slots near the GCS
-HOME_SPACING_M = 8.0  # [m] between neighbouring slots (a drone flying between two keeps 4 m)
-
-
-# A column kept clear round a waiting slot: with the planners' margins (SCP 1.5 m, A* 2 m) paths
-# keep >= 4 m from a drone parked there, the distance at which a photographer on an SCP flight
-# would stop for it (agents/photographer.py SCP_CONFLICT_RADIUS_M).
-PARKING_WIDTH_M = 5.0  # [m] square footprint
-PARKING_HEADROOM_M = 2.5  # [m] above the slot's altitude
-
-
-def parking_boxes(scenario: Scenario, team: Sequence[str], me: str) -> list[OrientedBox]:
-    """Columns (ground to just above the slot) round every other drone's waiting slot: drones wait
-    or land there, so paths home keep off them instead of stopping for whoever is parked."""
-    boxes = []
-    for drone, (x, y, z) in sorted(home_slots(scenario, team).items()):
-        if drone == me:
-            continue
-        height = z + PARKING_HEADROOM_M
-        boxes.append(
-            OrientedBox.from_size(
-                (x, y, height / 2.0), (PARKING_WIDTH_M, PARKING_WIDTH_M, height), 0.0, f"parking-{drone}"
-            )
-        )
-    return boxes
-
-
-def home_slots(
-    scenario: Scenario, team: Sequence[str], hover_alt_m: float = HOME_ALT_M, spacing_m: float = HOME_SPACING_M
-) -> dict[str, Vec3]:
-    """Where each drone waits near the GCS: one slot each, on arcs round the antenna.
-
-    The arcs face away from the structure, so drones waiting at home stay clear of the explorers'
-    ring round it. Photographers (and any other role) wait on the inner arc, radius 0.7 d_COMM,
-    inside the return sphere; explorers on an arc `spacing_m` farther out, so an explorer coming
-    home from its ring never crosses the photographers' way to and from the structure. Slots are
-    `spacing_m` apart along an arc (fewer metres only if the whole circle is too small). Drones take
-    slots in the order of their starts across the arc, so nobody crosses anybody on the way. The
-    GCS and every agent compute the same slots from the scenario and the team.
-    """
-    a = np.asarray(scenario.antenna_W, float)
-    centre = np.mean([b.center_W[:2] for b in scenario.structure_boxes()] or [a[:2]], axis=0)
-    away = a[:2] - centre
-    theta0 = math.atan2(away[1], away[0]) if np.linalg.norm(away) > 1e-6 else -math.pi / 2
-    across = np.array([-math.sin(theta0), math.cos(theta0)])
-    inner = 0.7 * scenario.comm.d_comm_m
-    slots: dict[str, Vec3] = {}
-    for members, radius in (
-        ([d for d in team if role_of(d) != "explorer"], inner),
-        ([d for d in team if role_of(d) == "explorer"], inner + spacing_m),
-    ):
-        n = len(members)
-        step = min(2 * math.asin(min(1.0, spacing_m / (2 * radius))), 2 * math.pi / max(n, 1))  # chord = spacing
-        angles = [theta0 + (k - (n - 1) / 2) * step for k in range(n)]
-        # Order drones by where they start across the arc's axis: slot k lies that way too, so the
-        # flights from the starts to the slots do not cross.
-        ordered = sorted(
-            members, key=lambda d: (float(np.dot(np.asarray(scenario.drone(d).start_W)[:2] - a[:2], across)), d)
-        )
-        slots.update(
-            {
-                d: (float(a[0] + radius * math.cos(t)), float(a[1] + radius * math.sin(t)), float(hover_alt_m))
-                for d, t in zip(ordered, angles)
-            }
-        )
-    return slots

@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.node import known_boxes
 from agents.planners.astar import PathPlanner, VoxelGrid, astar, grid_distance, shortcut
+from agents.site import known_boxes
 from protocol.geometry import OrientedBox, segment_blocked
 from protocol.scenario import load_scenario
 

@@ -17,8 +17,8 @@ import pytest
 from agents import explorer as ex
 from agents.planners.deconflict import DeconflictConfig
 from protocol import keys
+from protocol.home_slots import home_slots
 from protocol.messages import Ack, AssignmentProgress, Command, DetectedPoi, PoiDetections, Traffic, TrafficEntry
-from protocol.scenario import home_slots
 from tests.agents.fakes import DT_S, agent_context
 
 SCENARIOS = Path(__file__).parents[2] / "deploy" / "scenarios"

@@ -12,11 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.node import known_boxes
 from agents.planners.scp import TRACKABLE, PoiRequest, ScpStatus
 from agents.planners.viewpoints import viewpoint_for
 from agents.planning_process import PlanningProcess, result_of
-from protocol.scenario import home_slots, load_scenario
+from agents.site import known_boxes
+from protocol.home_slots import home_slots
+from protocol.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 SMALL = ROOT / "deploy" / "scenarios" / "small.json"

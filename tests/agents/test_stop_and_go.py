@@ -16,14 +16,15 @@ import numpy as np
 import pytest
 
 from agents import photographer as ph
-from agents.node import known_boxes
 from agents.planners.scp import ScpPlan, ScpStatus
 from agents.planners.viewpoints import viewpoint_for
 from agents.planning_process import result_of
+from agents.site import known_boxes
 from agents.traffic_flight import TrafficAwareFlight
 from protocol import keys
+from protocol.home_slots import home_slots
 from protocol.messages import AssignedPoi, Assignment, AssignmentProgress, PhotoRecord
-from protocol.scenario import home_slots, load_scenario
+from protocol.scenario import load_scenario
 from protocol.transport.runtime import Stopped
 from tests.agents.fakes import agent_context, answer_photos
 

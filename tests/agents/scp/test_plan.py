@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.node import known_boxes, planning_bounds
 from agents.planners.scp import PoiRequest, ScpConfig, ScpPlanner, ScpStatus
 from agents.planners.scp.model import IQ, IT
 from agents.planners.scp.problem import fov_violation_rad
 from agents.planners.viewpoints import Viewpoint
+from agents.site import known_boxes, planning_bounds
 from protocol.geometry import OrientedBox, quat_from_yaw
 from protocol.scenario import load_scenario
 
