@@ -127,11 +127,16 @@ class _StateReports:
         self._interval_s = 1.0 / rate_hz
         self.next_s = time.monotonic() if on_state is not None else math.inf  # [s] wall, time.monotonic
         self._errors = 0
+        self._calls = 0
         self._log = alog
 
     def report_if_due(self, now_wall: float, core: AutopilotCore) -> None:
         if self._on_state is None or now_wall < self.next_s:
             return
+        if self._calls == 0:
+            self.next_s = now_wall  # the schedule starts at the first call, however late that came
+        self._calls += 1
+        # Whole periods on from the first call (never faster), skipping those a stall missed.
         self.next_s = max(self.next_s + self._interval_s, now_wall)
         try:
             self._on_state(core.t_s, core.snapshot())
