@@ -127,25 +127,27 @@ def physical_rates(x: np.ndarray, u: np.ndarray, vp: VehicleParams) -> np.ndarra
 
 def _rates_T(xT: np.ndarray, uT: np.ndarray, vp: VehicleParams) -> np.ndarray:
     """Row-wise (transposed, (13, n)) rates: a few dozen numpy operations on contiguous rows."""
-    w, qx, qy, qz = xT[6], xT[7], xT[8], xT[9]
-    wx, wy, wz = xT[10], xT[11], xT[12]
-    f0, f1, f2 = uT[0], uT[1], uT[2]
+    w, qx, qy, qz = xT[IQ]
+    wx, wy, wz = xT[IW]
+    f0, f1, f2 = uT[IF]
+    m0, m1, m2 = uT[IM]
     xx, yy, zz, xy, xz, yz = qx * qx, qy * qy, qz * qz, qx * qy, qx * qz, qy * qz
     wxq, wyq, wzq = w * qx, w * qy, w * qz
     im = 1.0 / vp.mass_kg
     J0, J1, J2 = vp.inertia_kg_m2
-    out = np.empty((13,) + xT.shape[1:])
-    out[0:3] = xT[3:6]
-    out[3] = ((1 - 2 * (yy + zz)) * f0 + 2 * (xy - wzq) * f1 + 2 * (xz + wyq) * f2) * im
-    out[4] = (2 * (xy + wzq) * f0 + (1 - 2 * (xx + zz)) * f1 + 2 * (yz - wxq) * f2) * im
-    out[5] = (2 * (xz - wyq) * f0 + 2 * (yz + wxq) * f1 + (1 - 2 * (xx + yy)) * f2) * im - vp.gravity_m_s2
-    out[6] = 0.5 * (-wx * qx - wy * qy - wz * qz)
-    out[7] = 0.5 * (wx * w + wz * qy - wy * qz)
-    out[8] = 0.5 * (wy * w - wz * qx + wx * qz)
-    out[9] = 0.5 * (wz * w + wy * qx - wx * qy)
-    out[10] = (uT[3] - (J2 - J1) * wy * wz) / J0
-    out[11] = (uT[4] - (J0 - J2) * wz * wx) / J1
-    out[12] = (uT[5] - (J1 - J0) * wx * wy) / J2
+    out = np.empty((IRATE.stop,) + xT.shape[1:])
+    out[IP] = xT[IV]
+    v_dot, q_dot, w_dot = out[IV], out[IQ], out[IW]  # views: rows of `out`
+    v_dot[0] = ((1 - 2 * (yy + zz)) * f0 + 2 * (xy - wzq) * f1 + 2 * (xz + wyq) * f2) * im
+    v_dot[1] = (2 * (xy + wzq) * f0 + (1 - 2 * (xx + zz)) * f1 + 2 * (yz - wxq) * f2) * im
+    v_dot[2] = (2 * (xz - wyq) * f0 + 2 * (yz + wxq) * f1 + (1 - 2 * (xx + yy)) * f2) * im - vp.gravity_m_s2
+    q_dot[0] = 0.5 * (-wx * qx - wy * qy - wz * qz)
+    q_dot[1] = 0.5 * (wx * w + wz * qy - wy * qz)
+    q_dot[2] = 0.5 * (wy * w - wz * qx + wx * qz)
+    q_dot[3] = 0.5 * (wz * w + wy * qx - wx * qy)
+    w_dot[0] = (m0 - (J2 - J1) * wy * wz) / J0
+    w_dot[1] = (m1 - (J0 - J2) * wz * wx) / J1
+    w_dot[2] = (m2 - (J1 - J0) * wx * wy) / J2
     return out
 
 
@@ -166,9 +168,9 @@ def jacobians(x: np.ndarray, u: np.ndarray, vp: VehicleParams) -> tuple[np.ndarr
     """
     xT, uT = np.asarray(x, float).T, np.asarray(u, float).T
     n = xT.shape[1]
-    w, qx, qy, qz = xT[6], xT[7], xT[8], xT[9]
-    wx, wy, wz = xT[10], xT[11], xT[12]
-    f0, f1, f2 = uT[0], uT[1], uT[2]
+    w, qx, qy, qz = xT[IQ]
+    wx, wy, wz = xT[IW]
+    f0, f1, f2 = uT[IF]
     s = uT[IS]
     J0, J1, J2 = vp.inertia_kg_m2
     sm = s / vp.mass_kg
@@ -176,54 +178,57 @@ def jacobians(x: np.ndarray, u: np.ndarray, vp: VehicleParams) -> tuple[np.ndarr
     rates = _rates_T(xT, uT, vp)
     A = np.zeros((NX, NX, n))
     B = np.zeros((NX, NU, n))
-    A[0, 3] = A[1, 4] = A[2, 5] = s
+    # the non-zero blocks, as views named by the slices they cover (entries local to the block)
+    A_pv, A_vq, A_qq, A_qw, A_ww = A[IP, IV], A[IV, IQ], A[IQ, IQ], A[IQ, IW], A[IW, IW]
+    B_vf, B_wm = B[IV, IF], B[IW, IM]
+    A_pv[0, 0] = A_pv[1, 1] = A_pv[2, 2] = s
     # d(C(q) f)/dq, scaled by s/m (columns w, x, y, z)
     a2, b2, c2 = 2 * sm * f0, 2 * sm * f1, 2 * sm * f2
-    A[3, 6] = -qz * b2 + qy * c2
-    A[3, 7] = qy * b2 + qz * c2
-    A[3, 8] = -2 * qy * a2 + qx * b2 + w * c2
-    A[3, 9] = -2 * qz * a2 - w * b2 + qx * c2
-    A[4, 6] = qz * a2 - qx * c2
-    A[4, 7] = qy * a2 - 2 * qx * b2 - w * c2
-    A[4, 8] = qx * a2 + qz * c2
-    A[4, 9] = w * a2 - 2 * qz * b2 + qy * c2
-    A[5, 6] = -qy * a2 + qx * b2
-    A[5, 7] = qz * a2 + w * b2 - 2 * qx * c2
-    A[5, 8] = -w * a2 + qz * b2 - 2 * qy * c2
-    A[5, 9] = qx * a2 + qy * b2
+    A_vq[0, 0] = -qz * b2 + qy * c2
+    A_vq[0, 1] = qy * b2 + qz * c2
+    A_vq[0, 2] = -2 * qy * a2 + qx * b2 + w * c2
+    A_vq[0, 3] = -2 * qz * a2 - w * b2 + qx * c2
+    A_vq[1, 0] = qz * a2 - qx * c2
+    A_vq[1, 1] = qy * a2 - 2 * qx * b2 - w * c2
+    A_vq[1, 2] = qx * a2 + qz * c2
+    A_vq[1, 3] = w * a2 - 2 * qz * b2 + qy * c2
+    A_vq[2, 0] = -qy * a2 + qx * b2
+    A_vq[2, 1] = qz * a2 + w * b2 - 2 * qx * c2
+    A_vq[2, 2] = -w * a2 + qz * b2 - 2 * qy * c2
+    A_vq[2, 3] = qx * a2 + qy * b2
     # 1/2 Omega(w) and 1/2 Xi(q), scaled by s
     hwx, hwy, hwz = hs * wx, hs * wy, hs * wz
-    A[6, 7], A[6, 8], A[6, 9] = -hwx, -hwy, -hwz
-    A[7, 6], A[7, 8], A[7, 9] = hwx, hwz, -hwy
-    A[8, 6], A[8, 7], A[8, 9] = hwy, -hwz, hwx
-    A[9, 6], A[9, 7], A[9, 8] = hwz, hwy, -hwx
+    A_qq[0, 1], A_qq[0, 2], A_qq[0, 3] = -hwx, -hwy, -hwz
+    A_qq[1, 0], A_qq[1, 2], A_qq[1, 3] = hwx, hwz, -hwy
+    A_qq[2, 0], A_qq[2, 1], A_qq[2, 3] = hwy, -hwz, hwx
+    A_qq[3, 0], A_qq[3, 1], A_qq[3, 2] = hwz, hwy, -hwx
     hw, hx, hy, hz = hs * w, hs * qx, hs * qy, hs * qz
-    A[6, 10], A[6, 11], A[6, 12] = -hx, -hy, -hz
-    A[7, 10], A[7, 11], A[7, 12] = hw, -hz, hy
-    A[8, 10], A[8, 11], A[8, 12] = hz, hw, -hx
-    A[9, 10], A[9, 11], A[9, 12] = -hy, hx, hw
+    A_qw[0, 0], A_qw[0, 1], A_qw[0, 2] = -hx, -hy, -hz
+    A_qw[1, 0], A_qw[1, 1], A_qw[1, 2] = hw, -hz, hy
+    A_qw[2, 0], A_qw[2, 1], A_qw[2, 2] = hz, hw, -hx
+    A_qw[3, 0], A_qw[3, 1], A_qw[3, 2] = -hy, hx, hw
     # gyroscopic term -J^-1 (w x J w) for diagonal J
     k0, k1, k2 = -(J2 - J1) / J0 * s, -(J0 - J2) / J1 * s, -(J1 - J0) / J2 * s
-    A[10, 11], A[10, 12] = k0 * wz, k0 * wy
-    A[11, 10], A[11, 12] = k1 * wz, k1 * wx
-    A[12, 10], A[12, 11] = k2 * wy, k2 * wx
+    A_ww[0, 1], A_ww[0, 2] = k0 * wz, k0 * wy
+    A_ww[1, 0], A_ww[1, 2] = k1 * wz, k1 * wx
+    A_ww[2, 0], A_ww[2, 1] = k2 * wy, k2 * wx
     # inputs: C(q)/m, J^-1, and the dilation column (the physical rates)
     xx, yy, zz, xy, xz, yz = qx * qx, qy * qy, qz * qz, qx * qy, qx * qz, qy * qz
     wxq, wyq, wzq = w * qx, w * qy, w * qz
-    B[3, 0] = (1 - 2 * (yy + zz)) * sm
-    B[3, 1] = 2 * (xy - wzq) * sm
-    B[3, 2] = 2 * (xz + wyq) * sm
-    B[4, 0] = 2 * (xy + wzq) * sm
-    B[4, 1] = (1 - 2 * (xx + zz)) * sm
-    B[4, 2] = 2 * (yz - wxq) * sm
-    B[5, 0] = 2 * (xz - wyq) * sm
-    B[5, 1] = 2 * (yz + wxq) * sm
-    B[5, 2] = (1 - 2 * (xx + yy)) * sm
-    B[10, 3], B[11, 4], B[12, 5] = s / J0, s / J1, s / J2
-    B[:13, IS] = rates
+    B_vf[0, 0] = (1 - 2 * (yy + zz)) * sm
+    B_vf[0, 1] = 2 * (xy - wzq) * sm
+    B_vf[0, 2] = 2 * (xz + wyq) * sm
+    B_vf[1, 0] = 2 * (xy + wzq) * sm
+    B_vf[1, 1] = (1 - 2 * (xx + zz)) * sm
+    B_vf[1, 2] = 2 * (yz - wxq) * sm
+    B_vf[2, 0] = 2 * (xz - wyq) * sm
+    B_vf[2, 1] = 2 * (yz + wxq) * sm
+    B_vf[2, 2] = (1 - 2 * (xx + yy)) * sm
+    B_wm[0, 0], B_wm[1, 1], B_wm[2, 2] = s / J0, s / J1, s / J2
+    B[IRATE, IS] = rates
     B[IT, IS] = 1.0
     xdot = np.empty((NX, n))
-    xdot[:13] = rates * s
+    xdot[IRATE] = rates * s
     xdot[IT] = s
     return xdot.T, A.transpose(2, 0, 1), B.transpose(2, 0, 1)
 

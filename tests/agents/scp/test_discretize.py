@@ -3,22 +3,22 @@
 import numpy as np
 
 from agents.planners.scp.discretize import linearize, propagate
-from agents.planners.scp.model import NU, NX, VehicleParams
+from agents.planners.scp.model import IFZ, IM, IP, IQ, IS, IV, IW, NU, NX, VehicleParams
 
 VP = VehicleParams()
 
 
 def _trajectory(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
     X = np.zeros((n, NX))
-    X[:, 0:3] = rng.normal(size=(n, 3)) * 3
-    X[:, 3:6] = rng.normal(size=(n, 3))
+    X[:, IP] = rng.normal(size=(n, 3)) * 3
+    X[:, IV] = rng.normal(size=(n, 3))
     q = np.tile([1.0, 0, 0, 0], (n, 1)) + 0.1 * rng.normal(size=(n, 4))
-    X[:, 6:10] = q / np.linalg.norm(q, axis=1, keepdims=True)
-    X[:, 10:13] = 0.3 * rng.normal(size=(n, 3))
+    X[:, IQ] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    X[:, IW] = 0.3 * rng.normal(size=(n, 3))
     U = np.zeros((n, NU))
-    U[:, 2] = VP.hover_thrust_n + rng.normal(size=n)
-    U[:, 3:6] = 0.05 * rng.normal(size=(n, 3))
-    U[:, 6] = 6.0 + rng.random(n)
+    U[:, IFZ] = VP.hover_thrust_n + rng.normal(size=n)
+    U[:, IM] = 0.05 * rng.normal(size=(n, 3))
+    U[:, IS] = 6.0 + rng.random(n)
     return X, U
 
 

@@ -4,7 +4,7 @@ import numpy as np
 
 from agents.planners.scp import ScpConfig
 from agents.planners.scp.guess import build_guess
-from agents.planners.scp.model import IQ, rot
+from agents.planners.scp.model import IP, IQ, IV, rot
 
 
 def test_a_steep_descent_keeps_every_node_upright():
@@ -14,6 +14,6 @@ def test_a_steep_descent_keeps_every_node_upright():
     body_z_up = np.array([rot(q)[2, 2] for q in X[:, IQ]])
     assert np.all(body_z_up > 0.0), body_z_up
     # and the guess still gets there, from rest to rest
-    np.testing.assert_allclose(X[0, 0:3], leg[0], atol=1e-9)
-    np.testing.assert_allclose(X[-1, 0:3], leg[-1], atol=1e-6)
-    assert np.linalg.norm(X[-1, 3:6]) < 1e-6
+    np.testing.assert_allclose(X[0, IP], leg[0], atol=1e-9)
+    np.testing.assert_allclose(X[-1, IP], leg[-1], atol=1e-6)
+    assert np.linalg.norm(X[-1, IV]) < 1e-6

@@ -4,6 +4,18 @@ import numpy as np
 import pytest
 
 from agents.planners.scp.model import (
+    IF,
+    IFZ,
+    IM,
+    IP,
+    IQ,
+    IQ_TILT,
+    IRATE,
+    IS,
+    IT,
+    IV,
+    IW,
+    IZ,
     NU,
     NX,
     VehicleParams,
@@ -24,10 +36,22 @@ VP = VehicleParams()
 def _random_states(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
     x = rng.normal(size=(n, NX))
     q = rng.normal(size=(n, 4))
-    x[:, 6:10] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    x[:, IQ] = q / np.linalg.norm(q, axis=1, keepdims=True)
     u = rng.normal(size=(n, NU)) * np.array([3, 3, 20, 0.5, 0.5, 0.2, 1.0])
-    u[:, 6] = np.abs(u[:, 6]) + 2.0
+    u[:, IS] = np.abs(u[:, IS]) + 2.0
     return x, u
+
+
+def test_the_named_slices_are_the_documented_layout():
+    """x = [p(3), v(3), q(4), w(3), t], u = [f_B(3), M_B(3), s]: the one place the numbers are
+    written out, so every module indexing by name indexes this layout."""
+    x = np.arange(NX)
+    assert NX == 14 and NU == 7
+    assert x[IP].tolist() == [0, 1, 2] and x[IV].tolist() == [3, 4, 5]
+    assert x[IQ].tolist() == [6, 7, 8, 9] and x[IW].tolist() == [10, 11, 12] and IT == 13
+    assert x[IZ] == 2 and x[IQ_TILT].tolist() == [7, 8] and x[IRATE].tolist() == list(range(13))
+    u = np.arange(NU)
+    assert u[IF].tolist() == [0, 1, 2] and u[IFZ] == 2 and u[IM].tolist() == [3, 4, 5] and IS == 6
 
 
 def test_jacobians_match_central_differences():
@@ -61,26 +85,26 @@ def test_dynamics_are_the_paper_equations():
     rates = physical_rates(x, u, VP)
     J = np.diag(VP.inertia_kg_m2)
     for k in range(4):
-        q, w = x[k, 6:10], x[k, 10:13]
+        q, w = x[k, IQ], x[k, IW]
         C = quat_to_rot(q)
-        np.testing.assert_allclose(rates[k, 0:3], x[k, 3:6])
-        np.testing.assert_allclose(rates[k, 3:6], C @ u[k, 0:3] / VP.mass_kg + np.array([0, 0, -9.81]), atol=1e-12)
+        np.testing.assert_allclose(rates[k, IP], x[k, IV])
+        np.testing.assert_allclose(rates[k, IV], C @ u[k, IF] / VP.mass_kg + np.array([0, 0, -9.81]), atol=1e-12)
         qw, qv = q[0], q[1:]
         qdot = 0.5 * np.concatenate([[-qv @ w], qw * w + np.cross(qv, w)])  # q (x) [0, w]
-        np.testing.assert_allclose(rates[k, 6:10], qdot, atol=1e-12)
-        np.testing.assert_allclose(rates[k, 10:13], np.linalg.solve(J, u[k, 3:6] - np.cross(w, J @ w)), atol=1e-10)
-    s = u[:, 6:7]
-    np.testing.assert_allclose(dynamics(x, u, VP)[:, :13], s * rates)
-    np.testing.assert_allclose(dynamics(x, u, VP)[:, 13], u[:, 6])
+        np.testing.assert_allclose(rates[k, IQ], qdot, atol=1e-12)
+        np.testing.assert_allclose(rates[k, IW], np.linalg.solve(J, u[k, IM] - np.cross(w, J @ w)), atol=1e-10)
+    s = u[:, IS : IS + 1]
+    np.testing.assert_allclose(dynamics(x, u, VP)[:, IRATE], s * rates)
+    np.testing.assert_allclose(dynamics(x, u, VP)[:, IT], u[:, IS])
 
 
 def test_hover_is_an_equilibrium():
     x = np.zeros((1, NX))
-    x[0, 6:10] = quat_from_yaw(0.7)
+    x[0, IQ] = quat_from_yaw(0.7)
     u = np.zeros((1, NU))
-    u[0, 2] = VP.hover_thrust_n
-    u[0, 6] = 5.0
-    np.testing.assert_allclose(dynamics(x, u, VP)[0, :13], 0.0, atol=1e-12)
+    u[0, IFZ] = VP.hover_thrust_n
+    u[0, IS] = 5.0
+    np.testing.assert_allclose(dynamics(x, u, VP)[0, IRATE], 0.0, atol=1e-12)
 
 
 def test_rotation_helpers():

@@ -11,7 +11,7 @@ import pytest
 
 from agents.planners.scp.config import ScpConfig
 from agents.planners.scp.discretize import NZ, Linearization
-from agents.planners.scp.model import IFZ, IM, IP, IS, IT, IV, IW, NU, NX
+from agents.planners.scp.model import IFZ, IM, IP, IQ, IS, IT, IV, IW, NU, NX
 from agents.planners.scp.problem import cube_region, rest_state
 from agents.planners.scp.subproblem import Dims, PenaltyWeights, ScpSubproblem
 
@@ -33,7 +33,7 @@ def test_set_phase_scales_the_start_and_places_the_end_and_capture_boxes(sub):
         eps_pos_m=math.sqrt(3.0),
     )
     np.testing.assert_allclose(sub.p_x0.value[IP], [1.0, -2.0, 0.5])  # metres / 10
-    np.testing.assert_allclose(sub.p_x0.value[6:10], [1.0, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(sub.p_x0.value[IQ], [1.0, 0.0, 0.0, 0.0])
     # the cube of half size 1 about (30, 0, 5): lo + R c, hi + R c with R = I (metres)
     np.testing.assert_allclose(sub.p_end_lo.value, [29.0, -1.0, 4.0])
     np.testing.assert_allclose(sub.p_end_hi.value, [31.0, 1.0, 6.0])
