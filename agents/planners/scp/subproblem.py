@@ -102,41 +102,69 @@ class QpSolution:
     piqp_s: float  # [s] PIQP's own time
 
 
+def _state_bounds(n_nodes: int, cfg: ScpConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Box limits (N, NX) on the states at the nodes, physical units."""
+    xl = np.full((n_nodes, NX), -np.inf)
+    xu = np.full((n_nodes, NX), np.inf)
+    xl[:, IV], xu[:, IV] = -cfg.v_max_m_s, cfg.v_max_m_s
+    xl[:, IQ], xu[:, IQ] = -1.05, 1.05
+    q_tilt = math.sin(min(cfg.tilt_max_rad, math.pi) / 2.0)
+    xl[:, IQ_TILT], xu[:, IQ_TILT] = -q_tilt, q_tilt
+    xl[:, IW], xu[:, IW] = -np.asarray(cfg.omega_max_rad_s), np.asarray(cfg.omega_max_rad_s)
+    xl[:, IZ] = cfg.z_min_m
+    xl[:, IT], xu[:, IT] = 0.0, cfg.max_phase_time_s
+    return xl, xu
+
+
+def _input_bounds(cfg: ScpConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Box limits (NU,) on the full input, physical units: body force, moment, dilation."""
+    lo, hi = np.empty(NU), np.empty(NU)
+    lo[IF], hi[IF] = -cfg.thrust_max_n, cfg.thrust_max_n
+    lo[IFZ] = cfg.thrust_min_n  # body z pushes up only
+    lo[IM], hi[IM] = [-t for t in cfg.torque_max_n_m], cfg.torque_max_n_m
+    lo[IS], hi[IS] = cfg.min_phase_time_s, cfg.max_phase_time_s
+    return lo, hi
+
+
+def scaled_defect(defect: np.ndarray) -> float:
+    """Largest multiple-shooting defect in the QP's scaled units (one yardstick for all states)."""
+    return float(np.max(np.abs(defect / X_SCALE)))
+
+
 class ScpSubproblem:
     """Built once per `Dims`; `set_phase` and `update` only write Parameter values (physical units
-    in, the scaling is this class's business); `solve` runs PIQP."""
+    in, the scaling is this class's business); `solve` runs PIQP.
+
+    The construction order (Variables, Parameters, constraints) fixes the compiled QP's layout:
+    keep it when editing the builders below."""
 
     def __init__(self, dims: Dims, cfg: ScpConfig) -> None:
         self.dims = dims
         self.cfg = cfg
-        N, K, nuq, nzq = dims.n_nodes, dims.n_nodes - 1, dims.nuq, dims.nzq
-        vp = cfg.vehicle
         self.free = np.asarray(dims.free_inputs)
         self.u_scale = U_SCALE_FULL[self.free]
         self.zeta_scale = np.concatenate([X_SCALE, self.u_scale, self.u_scale])
-        # ---- variable bounds (scaled) ----
-        xl = np.full((N, NX), -np.inf)
-        xu = np.full((N, NX), np.inf)
-        xl[:, IV], xu[:, IV] = -cfg.v_max_m_s, cfg.v_max_m_s
-        xl[:, IQ], xu[:, IQ] = -1.05, 1.05
-        q_tilt = math.sin(min(cfg.tilt_max_rad, math.pi) / 2.0)
-        xl[:, IQ_TILT], xu[:, IQ_TILT] = -q_tilt, q_tilt
-        xl[:, IW], xu[:, IW] = -np.asarray(cfg.omega_max_rad_s), np.asarray(cfg.omega_max_rad_s)
-        xl[:, IZ] = cfg.z_min_m
-        xl[:, IT], xu[:, IT] = 0.0, cfg.max_phase_time_s
-        ul_full = np.array(
-            [-cfg.thrust_max_n, -cfg.thrust_max_n, cfg.thrust_min_n]
-            + [-t for t in cfg.torque_max_n_m]
-            + [cfg.min_phase_time_s]
-        )
-        uu_full = np.array(
-            [cfg.thrust_max_n, cfg.thrust_max_n, cfg.thrust_max_n] + list(cfg.torque_max_n_m) + [cfg.max_phase_time_s]
-        )
-        ul = np.tile(ul_full[self.free] / self.u_scale, (N, 1))
-        uu = np.tile(uu_full[self.free] / self.u_scale, (N, 1))
         t0 = time.perf_counter()
+        self._variables()
+        self._parameters()
+        Z = cp.hstack([self.X[:-1], self.U[:-1], self.U[1:]])  # (K, nzq)
+        cons = self._dynamics(Z) + self._boundary()
+        cons += self._obstacles(Z) + self._captures() + self._path_limits(Z)
+        self.problem: cp.Problem = cp.Problem(cp.Minimize(self._objective()), cons)
+        assert self.problem.is_dpp(), "the SCP subproblem must be DPP"
+        self._compile()
+        self.build_s = time.perf_counter() - t0
+
+    # ---- construction ------------------------------------------------------------------------
+    def _variables(self) -> None:
+        """Scaled states and free inputs (box limits as bounds), split virtual control, slack."""
+        dims, N, K = self.dims, self.dims.n_nodes, self.dims.n_nodes - 1
+        xl, xu = _state_bounds(N, self.cfg)
+        u_lo, u_hi = _input_bounds(self.cfg)
+        ul = np.tile(u_lo[self.free] / self.u_scale, (N, 1))
+        uu = np.tile(u_hi[self.free] / self.u_scale, (N, 1))
         self.X = cp.Variable((N, NX), bounds=[xl / X_SCALE, xu / X_SCALE], name="X")
-        self.U = cp.Variable((N, nuq), bounds=[ul, uu], name="U")
+        self.U = cp.Variable((N, dims.nuq), bounds=[ul, uu], name="U")
         self.vp_ = cp.Variable((K, NX), bounds=[np.zeros((K, NX)), np.full((K, NX), np.inf)], name="nu_pos")
         self.vn_ = cp.Variable((K, NX), bounds=[np.zeros((K, NX)), np.full((K, NX), np.inf)], name="nu_neg")
         n_cap = len(dims.cap_nodes)
@@ -148,7 +176,10 @@ class ScpSubproblem:
         self.sl = cp.Variable(
             max(n_sl, 1), bounds=[np.zeros(max(n_sl, 1)), np.full(max(n_sl, 1), np.inf)], name="slack"
         )
-        # ---- parameters ----
+
+    def _parameters(self) -> None:
+        """The Parameters every shape has (the row blocks' own come with their constraints)."""
+        N, K, nuq, nzq = self.dims.n_nodes, self.dims.n_nodes - 1, self.dims.nuq, self.dims.nzq
         self.p_dyn = cp.Parameter((K * NX, nzq), name="G_dyn")
         self.p_c = cp.Parameter((K, NX), name="c_dyn")
         self.p_x0 = cp.Parameter(NX, name="x0")
@@ -161,19 +192,24 @@ class ScpSubproblem:
         self.p_end_lo = cp.Parameter(3, name="end_lo")
         self.p_end_hi = cp.Parameter(3, name="end_hi")
 
-        Z = cp.hstack([self.X[:-1], self.U[:-1], self.U[1:]])  # (K, nzq)
+    def _dynamics(self, Z: cp.Expression) -> list[cp.Constraint]:
+        """x_k+1 = G_k zeta_k + c_k + nu_k for every interval, G_k a row block of one Parameter."""
+        K = self.dims.n_nodes - 1
         rep = sp.kron(sp.eye(K), np.ones((NX, 1)), format="csr")  # row (k, i) -> interval k
         lin = cp.sum(cp.multiply(self.p_dyn, rep @ Z), axis=1)
         nxt = cp.reshape(self.X[1:], (K * NX,), order="C")
         nu = cp.reshape(self.vp_ - self.vn_, (K * NX,), order="C")
-        cons = [nxt == lin + cp.reshape(self.p_c, (K * NX,), order="C") + nu]
-        # boundary: start from x0; end at rest: v = w = 0, level, hover thrust, zero moment
+        return [nxt == lin + cp.reshape(self.p_c, (K * NX,), order="C") + nu]
+
+    def _boundary(self) -> list[cp.Constraint]:
+        """Start from x0; end at rest (v = w = 0, level, hover thrust, zero moment) in the region."""
+        N = self.dims.n_nodes
         hover = np.zeros(NU)
-        hover[IFZ] = vp.hover_thrust_n
+        hover[IFZ] = self.cfg.vehicle.hover_thrust_n
         hover_free = hover[self.free] / self.u_scale
         fixed_u = [i for i, f in enumerate(self.free) if f != IS]
         # the start is a state at rest; its input is free (thrust and moments may step)
-        cons += [
+        cons = [
             self.X[0] == self.p_x0,
             self.U[N - 1, fixed_u] == hover_free[fixed_u],
             self.X[N - 1, IV] == 0,
@@ -181,35 +217,57 @@ class ScpSubproblem:
             self.X[N - 1, IQ_TILT] == 0,
         ]
         p_end = cp.multiply(X_SCALE[IP], self.X[N - 1, IP])
-        cons += [self.p_Rend @ p_end >= self.p_end_lo, self.p_Rend @ p_end <= self.p_end_hi]
-        if dims.n_obs:
-            self.p_gobs = cp.Parameter((dims.n_obs, nzq), name="G_obs")
-            self.p_bobs = cp.Parameter(dims.n_obs, name="b_obs")
-            rep_o = sp.kron(sp.eye(K), np.ones((dims.obs_per_interval, 1)), format="csr")
-            g = cp.sum(cp.multiply(self.p_gobs, rep_o @ Z), axis=1)
-            cons += [g + rep_o @ self.sl[0:K] >= self.p_bobs]
-        if n_cap:
-            caps = list(dims.cap_nodes)
-            self.p_cap_lo = cp.Parameter((n_cap, 3), name="cap_lo")
-            self.p_cap_hi = cp.Parameter((n_cap, 3), name="cap_hi")
-            self.p_gfov = cp.Parameter((4 * n_cap, NX), name="G_fov")
-            self.p_bfov = cp.Parameter(4 * n_cap, name="b_fov")
-            Xc = self.X[caps]
-            ev = cfg.eps_vel_m_s / math.sqrt(3.0) / X_SCALE[IV.start]
-            cons += [Xc[:, IP] >= self.p_cap_lo, Xc[:, IP] <= self.p_cap_hi, Xc[:, IV] <= ev, Xc[:, IV] >= -ev]
-            rep_c = sp.kron(sp.eye(n_cap), np.ones((4, 1)), format="csr")
-            g = cp.sum(cp.multiply(self.p_gfov, rep_c @ Xc), axis=1)
-            sl_fov = self.sl[self._sl_fov : self._sl_fov + 4 * n_cap]
-            cons += [g <= self.p_bfov + sl_fov]
-        if dims.n_path:
-            self.p_gpath = cp.Parameter((dims.n_path, nzq), name="G_path")
-            self.p_bpath = cp.Parameter(dims.n_path, name="b_path")
-            rep_p = sp.kron(sp.eye(K), np.ones((dims.path_per_interval, 1)), format="csr")
-            g = cp.sum(cp.multiply(self.p_gpath, rep_p @ Z), axis=1)
-            o = self._sl_path
-            cons += [g <= self.p_bpath + rep_p @ self.sl[o : o + K]]
-        obj = (
-            self.p_wt * self.X[N - 1, IT]
+        return cons + [self.p_Rend @ p_end >= self.p_end_lo, self.p_Rend @ p_end <= self.p_end_hi]
+
+    def _interval_rows(
+        self, Z: cp.Expression, per_interval: int, name: str
+    ) -> tuple[cp.Parameter, cp.Parameter, sp.csr_matrix, cp.Expression]:
+        """`per_interval` linear rows over zeta_k on every interval: their Parameters (G, b), the
+        map from a row to its interval, and the row values G . zeta."""
+        K = self.dims.n_nodes - 1
+        p_g = cp.Parameter((K * per_interval, self.dims.nzq), name=f"G_{name}")
+        p_b = cp.Parameter(K * per_interval, name=f"b_{name}")
+        rep = sp.kron(sp.eye(K), np.ones((per_interval, 1)), format="csr")
+        return p_g, p_b, rep, cp.sum(cp.multiply(p_g, rep @ Z), axis=1)
+
+    def _obstacles(self, Z: cp.Expression) -> list[cp.Constraint]:
+        """The halfspace rows of every interval, sharing that interval's slack."""
+        dims, K = self.dims, self.dims.n_nodes - 1
+        if not dims.n_obs:
+            return []
+        self.p_gobs, self.p_bobs, rep_o, g = self._interval_rows(Z, dims.obs_per_interval, "obs")
+        return [g + rep_o @ self.sl[0:K] >= self.p_bobs]
+
+    def _captures(self) -> list[cp.Constraint]:
+        """At each capture node: position in its box, speed within eps_vel, the FOV rows (slacked)."""
+        n_cap = len(self.dims.cap_nodes)
+        if not n_cap:
+            return []
+        self.p_cap_lo = cp.Parameter((n_cap, 3), name="cap_lo")
+        self.p_cap_hi = cp.Parameter((n_cap, 3), name="cap_hi")
+        self.p_gfov = cp.Parameter((4 * n_cap, NX), name="G_fov")
+        self.p_bfov = cp.Parameter(4 * n_cap, name="b_fov")
+        Xc = self.X[list(self.dims.cap_nodes)]
+        ev = self.cfg.eps_vel_m_s / math.sqrt(3.0) / X_SCALE[IV.start]
+        cons = [Xc[:, IP] >= self.p_cap_lo, Xc[:, IP] <= self.p_cap_hi, Xc[:, IV] <= ev, Xc[:, IV] >= -ev]
+        rep_c = sp.kron(sp.eye(n_cap), np.ones((4, 1)), format="csr")
+        g = cp.sum(cp.multiply(self.p_gfov, rep_c @ Xc), axis=1)
+        sl_fov = self.sl[self._sl_fov : self._sl_fov + 4 * n_cap]
+        return cons + [g <= self.p_bfov + sl_fov]
+
+    def _path_limits(self, Z: cp.Expression) -> list[cp.Constraint]:
+        """The |v|, |w| rows between the nodes of every interval, sharing that interval's slack."""
+        dims, K = self.dims, self.dims.n_nodes - 1
+        if not dims.n_path:
+            return []
+        self.p_gpath, self.p_bpath, rep_p, g = self._interval_rows(Z, dims.path_per_interval, "path")
+        o = self._sl_path
+        return [g <= self.p_bpath + rep_p @ self.sl[o : o + K]]
+
+    def _objective(self) -> cp.Expression:
+        """Time, trust region as ||Z||^2 - 2 <Z_ref, Z>, L1 virtual control and slack."""
+        return (
+            self.p_wt * self.X[self.dims.n_nodes - 1, IT]
             + cp.sum_squares(self.X)
             + cp.sum_squares(self.U)
             - 2 * cp.sum(cp.multiply(self.p_Xr, self.X))
@@ -217,17 +275,17 @@ class ScpSubproblem:
             + self.p_wvc * cp.sum(self.vp_ + self.vn_)
             + self.p_wsl * cp.sum(self.sl)
         )
-        self.problem: cp.Problem = cp.Problem(cp.Minimize(obj), cons)
-        assert self.problem.is_dpp(), "the SCP subproblem must be DPP"
-        # give every parameter a value and compile (canonicalisation happens once, here)
+
+    def _compile(self) -> None:
+        """Give every Parameter a value and canonicalise (once, here: later solves only restuff)."""
         for p in self.problem.parameters():
             p.value = np.zeros(p.shape) if p.shape else 0.0
         self.p_Rend.value = np.eye(3)
         self.p_end_lo.value = -np.ones(3)
         self.p_end_hi.value = np.ones(3)
         self.problem.get_problem_data(cp.PIQP, canon_backend="COO")
-        self.build_s = time.perf_counter() - t0
 
+    # ---- per phase and per iteration ---------------------------------------------------------
     def set_phase(self, x0: np.ndarray, end: Region, views_W: np.ndarray | None, eps_pos_m: float) -> None:
         """The Parameters fixed over one phase: start state, end region, capture boxes (half size
         eps_pos_m / sqrt 3 about each viewpoint, so the corner is eps_pos_m off)."""
@@ -271,6 +329,11 @@ class ScpSubproblem:
         self.set(self.p_wt, w.time)
         self.set(self.p_wvc, w.virtual)
         self.set(self.p_wsl, w.slack)
+
+    def step_size(self, X: np.ndarray, U: np.ndarray, X_new: np.ndarray, U_new: np.ndarray) -> float:
+        """Largest change from (X, U) to (X_new, U_new) in scaled units, over the inputs it decides."""
+        f = self.free
+        return float(max(np.max(np.abs((X_new - X) / X_SCALE)), np.max(np.abs((U_new[:, f] - U[:, f]) / self.u_scale))))
 
     @staticmethod
     def set(param: cp.Parameter, value: np.ndarray | float) -> None:
