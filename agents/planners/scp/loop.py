@@ -22,7 +22,7 @@ from agents.planners.scp.config import ScpConfig
 from agents.planners.scp.discretize import Linearization, linearize
 from agents.planners.scp.model import IFZ, IM, IP, IQ, IS, IT, IV, IW, NU, NX, continuous_quaternions
 from agents.planners.scp.problem import BoxSet, PhaseProblem, fov_rows, fov_violation_rad
-from agents.planners.scp.subproblem import X_SCALE, Dims, PenaltyWeights, QpStatus, Rows, ScpSubproblem
+from agents.planners.scp.subproblem import Dims, PenaltyWeights, QpStatus, Rows, ScpSubproblem, scaled_defect
 
 
 class ScpStatus(Enum):
@@ -154,7 +154,7 @@ def _obstacle_rows(
     c_sel = np.take_along_axis(c_sel, order[..., None], 2)
     n_sel = np.take_along_axis(n_sel, order[..., None], 2)
     ends = np.stack([np.arange(m) * d, np.arange(m) * d + d], -1)  # (m, 2)
-    S_pos = L.S_sub[:, :, 0:3, :]  # (K, n_sub+1, 3, NZ)
+    S_pos = L.S_sub[:, :, IP, :]  # (K, n_sub+1, 3, NZ)
     S_e = S_pos[:, ends]  # (K, m, 2, 3, NZ)
     P_e = P[:, ends]  # (K, m, 2, 3)
     zeta = np.concatenate([X[:-1], U[:-1], U[1:]], 1)  # (K, NZ)
@@ -194,6 +194,80 @@ def fov_violation(prob: PhaseProblem, X: np.ndarray, cfg: ScpConfig) -> float:
     )
 
 
+@dataclass
+class _Progress:
+    """What the convergence test reads about the last accepted step."""
+
+    step: float = math.inf  # [-] largest scaled change of (X, U)
+    dt_rel: float = math.inf  # [-] relative change of the final time
+    slack_l1: float = math.inf  # [-] scaled L1 of the slack
+    first_defect: float = math.inf  # [-] scaled defect of the guess, the divergence yardstick
+
+
+def _start(prob: PhaseProblem, X0: np.ndarray, U0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The guess, pinned to the start state."""
+    X, U = np.array(X0, float), np.array(U0, float)
+    X[0] = prob.x0
+    # the guess's attitudes on the start's side: the guess knows the start yaw, not its sign
+    X[:, IQ] = continuous_quaternions(X[:, IQ])
+    return X, U
+
+
+def _converged(
+    prob: PhaseProblem, X: np.ndarray, cfg: ScpConfig, pr: _Progress, defect_m: float, defect_s: float
+) -> bool:
+    """A small step (or final time settled), a small defect, no slack, and the true FOV holds."""
+    fov_bad = fov_violation(prob, X, cfg)
+    return (
+        (pr.step < cfg.tol_step or pr.dt_rel < cfg.tol_time_rel)
+        and defect_m < cfg.tol_defect_m
+        and defect_s < cfg.tol_defect
+        and pr.slack_l1 < cfg.tol_slack
+        and fov_bad < 1e-3
+    )
+
+
+def _weights(cfg: ScpConfig, it: int, stiffen: float) -> PenaltyWeights:
+    """The trust region's weight grows geometrically (only the time is down-weighted, so the
+    penalties stay exact); after a rejected step every linear weight is scaled down, which is the
+    same minimiser as a stiffer trust region."""
+    growth = min(cfg.tr_growth**it, cfg.tr_max_growth)
+    return PenaltyWeights(cfg.w_time / growth / stiffen, cfg.w_virtual / stiffen, cfg.w_slack / stiffen)
+
+
+def _update(
+    sub: ScpSubproblem,
+    prob: PhaseProblem,
+    boxes: BoxSet,
+    L: Linearization,
+    X: np.ndarray,
+    U: np.ndarray,
+    w: PenaltyWeights,
+    cfg: ScpConfig,
+) -> None:
+    """Write one iteration's linearisation, reference, rows and weights into the subproblem."""
+    dims = sub.dims
+    kb = min(cfg.boxes_per_segment, len(prob.boxes))
+    sub.update(
+        L,
+        X,
+        U,
+        w,
+        obstacles=_obstacle_rows(L, X, U, boxes, kb, cfg, dims) if dims.n_obs else None,
+        path=_path_rows(L, X, U, cfg, dims) if dims.n_path else None,
+        fov=_fov_rows(prob, X, cfg) if prob.captures else None,
+    )
+
+
+def _out_of_iterations(cfg: ScpConfig, pr: _Progress, defect_s: float) -> tuple[ScpStatus, str]:
+    if pr.slack_l1 > 10 * cfg.tol_slack or defect_s > 10 * cfg.tol_defect:
+        return ScpStatus.INFEASIBLE, (
+            f"after {cfg.max_iter} iterations slack {pr.slack_l1:.3g} and defect "
+            f"{defect_s:.3g} remain: the constraints cannot be met"
+        )
+    return ScpStatus.MAX_ITER, f"not converged in {cfg.max_iter} iterations (step {pr.step:.3g})"
+
+
 def solve_phase(
     prob: PhaseProblem,
     X0: np.ndarray,
@@ -205,94 +279,54 @@ def solve_phase(
 ) -> PhaseSolution:
     """Run SCP on one phase from the guess (X0, U0) until converged, out of iterations or time."""
     t_start = clock()
-    dims = dims_for(prob, cfg)
-    sub, build_s = cache.get(dims)
+    sub, build_s = cache.get(dims_for(prob, cfg))
     boxes = BoxSet.of(prob.boxes)
-    kb = min(cfg.boxes_per_segment, len(prob.boxes))
-    free = sub.free
-    X, U = np.array(X0, float), np.array(U0, float)
-    X[0] = prob.x0
-    # the guess's attitudes on the start's side: the guess knows the start yaw, not its sign
-    X[:, IQ] = continuous_quaternions(X[:, IQ])
+    X, U = _start(prob, X0, U0)
     views = np.stack([c.view_W for c in prob.captures]) if prob.captures else None
     sub.set_phase(prob.x0, prob.end, views, cfg.eps_pos_m)
-    sx_row = X_SCALE
     log: list[IterLog] = []
-    step = math.inf
-    dt_rel = math.inf
-    last_sl = math.inf
+    pr = _Progress()
 
     def done(status: ScpStatus, reason: str, it: int) -> PhaseSolution:
         return PhaseSolution(status, reason, X, U, it, clock() - t_start, build_s, log)
 
     prev: tuple[np.ndarray, np.ndarray, Linearization] | None = None
-    first_defect = math.inf
     stiffen = 1.0  # extra trust-region weight after a rejected step
     for it in range(cfg.max_iter + 1):
         t0 = clock()
         with np.errstate(all="ignore"):
             L = linearize(X, U, cfg.vehicle, cfg.rk4_steps)
         lin_s = clock() - t0
-        defect_s = float(np.max(np.abs(L.defect / X_SCALE)))
+        defect_s = scaled_defect(L.defect)
         if not math.isfinite(defect_s) or defect_s > _REJECT_DEFECT:
             if prev is None:
                 return done(ScpStatus.INVALID, "the initial guess cannot be integrated", it)
             # the step went where the linearisation is meaningless: go back, stiffen the trust region
             X, U, L = prev
             stiffen *= 8.0
-            defect_s = float(np.max(np.abs(L.defect / X_SCALE)))
-            step = dt_rel = math.inf
+            defect_s = scaled_defect(L.defect)
+            pr.step = pr.dt_rel = math.inf
         defect_m = float(np.max(np.abs(L.defect[:, IP])))
-        first_defect = defect_s if it == 0 else first_defect
-        if it >= _DIVERGE_AFTER and defect_s > max(2.0 * first_defect, _DIVERGE_DEFECT):
+        pr.first_defect = defect_s if it == 0 else pr.first_defect
+        if it >= _DIVERGE_AFTER and defect_s > max(2.0 * pr.first_defect, _DIVERGE_DEFECT):
             return done(ScpStatus.INFEASIBLE, f"diverged: the defect grew to {defect_m:.3g} m by iteration {it}", it)
-        if it > 0:
-            fov_bad = fov_violation(prob, X, cfg)
-            if (
-                (step < cfg.tol_step or dt_rel < cfg.tol_time_rel)
-                and defect_m < cfg.tol_defect_m
-                and defect_s < cfg.tol_defect
-                and last_sl < cfg.tol_slack
-                and fov_bad < 1e-3
-            ):
-                return done(ScpStatus.CONVERGED, "", it)
+        if it > 0 and _converged(prob, X, cfg, pr, defect_m, defect_s):
+            return done(ScpStatus.CONVERGED, "", it)
         if it == cfg.max_iter:
             break
         if clock() > deadline_s:
             return done(ScpStatus.TIMEOUT, f"compute budget ran out after {it} iterations", it)
-        # the trust region's weight grows geometrically (only the time is down-weighted, so the
-        # penalties stay exact); after a rejected step every linear weight is scaled down, which is
-        # the same minimiser as a stiffer trust region
-        growth = min(cfg.tr_growth**it, cfg.tr_max_growth)
-        weights = PenaltyWeights(cfg.w_time / growth / stiffen, cfg.w_virtual / stiffen, cfg.w_slack / stiffen)
-        sub.update(
-            L,
-            X,
-            U,
-            weights,
-            obstacles=_obstacle_rows(L, X, U, boxes, kb, cfg, dims) if dims.n_obs else None,
-            path=_path_rows(L, X, U, cfg, dims) if dims.n_path else None,
-            fov=_fov_rows(prob, X, cfg) if prob.captures else None,
-        )
+        _update(sub, prob, boxes, L, X, U, _weights(cfg, it, stiffen), cfg)
         prev = (X, U, L)
         sol = sub.solve()
         if sol.status in (QpStatus.ERROR, QpStatus.INFEASIBLE) or sol.X is None or sol.U is None:
             status = ScpStatus.INFEASIBLE if sol.status == QpStatus.INFEASIBLE else ScpStatus.SOLVER_ERROR
             return done(status, f"subproblem {sol.status.value} at iteration {it}", it)
-        step = float(
-            max(np.max(np.abs((sol.X - X) / sx_row)), np.max(np.abs((sol.U[:, free] - U[:, free]) / sub.u_scale)))
-        )
-        dt_rel = abs(float(sol.X[-1, IT] - X[-1, IT])) / max(float(X[-1, IT]), 1e-6)
+        pr.step = sub.step_size(X, U, sol.X, sol.U)
+        pr.dt_rel = abs(float(sol.X[-1, IT] - X[-1, IT])) / max(float(X[-1, IT]), 1e-6)
         X, U = sol.X, sol.U
         X[0] = prob.x0  # an equality the QP meets to its tolerance (1e-4): the start is where we are
         stiffen = max(1.0, stiffen / 2.0)  # relax again after accepted steps
-        last_sl = sol.slack_l1
-        log.append(IterLog(it, float(X[-1, IT]), step, defect_m, sol.vc_l1, sol.slack_l1, sol.solve_s, lin_s))
-    if last_sl > 10 * cfg.tol_slack or defect_s > 10 * cfg.tol_defect:
-        return done(
-            ScpStatus.INFEASIBLE,
-            f"after {cfg.max_iter} iterations slack {last_sl:.3g} and defect "
-            f"{defect_s:.3g} remain: the constraints cannot be met",
-            cfg.max_iter,
-        )
-    return done(ScpStatus.MAX_ITER, f"not converged in {cfg.max_iter} iterations (step {step:.3g})", cfg.max_iter)
+        pr.slack_l1 = sol.slack_l1
+        log.append(IterLog(it, float(X[-1, IT]), pr.step, defect_m, sol.vc_l1, sol.slack_l1, sol.solve_s, lin_s))
+    return done(*_out_of_iterations(cfg, pr, defect_s), cfg.max_iter)
