@@ -68,6 +68,12 @@ def smooth_polyline(points_W: np.ndarray, passes: int = 2) -> np.ndarray:
     return pts
 
 
+def path_length_m(points_W: np.ndarray) -> float:
+    """Length [m] of a polyline (0 for a single point)."""
+    pts = np.asarray(points_W, float)
+    return float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))) if len(pts) > 1 else 0.0
+
+
 def leg_limits(points_W: np.ndarray, cfg: ScpConfig, speed_frac: float, acc_frac: float) -> tuple[float, float]:
     """Speed and acceleration a polyline allows on every segment: the per-axis speed limit along
     the segment's direction, and the acceleration that the thrust limit leaves after gravity
@@ -155,19 +161,31 @@ def build_guess(
     first steps towards the optimum, taken against a far-off linearisation, went astray; peaks of
     1.6 and more left some phases unconverged."""
     vp = cfg.vehicle
-    N = n_nodes
-    n_legs = len(legs)
-    per = (N - 1) // n_legs
-    counts = [per] * n_legs
-    counts[-1] += (N - 1) - per * n_legs
     legs = [smooth_polyline(leg) for leg in legs]
     profiles = []
     for leg in legs:
         v_leg, a_leg = leg_limits(leg, cfg, speed_frac, acc_frac)
-        length = float(np.sum(np.linalg.norm(np.diff(leg, axis=0), axis=1))) if len(leg) > 1 else 0.0
-        profiles.append(smooth_trapezoid(length, v_leg, a_leg))
-    durations = [p[0] for p in profiles]
-    # dilation per node (constant on each leg, averaged at the joints) and the node times it gives
+        profiles.append(smooth_trapezoid(path_length_m(leg), v_leg, a_leg))
+    s, bounds, t = _node_times(n_nodes, [p[0] for p in profiles])
+    p, v, yaw = _along_legs(legs, profiles, bounds, t, yaws, yaw0)
+    q, w, fz = _flat_attitude(v, t, yaw, cfg, max_tilt_rad)
+    X = np.zeros((n_nodes, NX))
+    X[:, IP], X[:, IV], X[:, IQ], X[:, IW], X[:, IT] = p, v, q, w, t
+    U = np.zeros((n_nodes, NU))
+    U[:, IFZ] = np.clip(fz, cfg.thrust_min_n, cfg.thrust_max_n)
+    U[[0, -1], IFZ] = vp.hover_thrust_n
+    U[:, IS] = s
+    return X, U
+
+
+def _node_times(N: int, durations: list[float]) -> tuple[np.ndarray, list[tuple[int, int]], np.ndarray]:
+    """The legs' share of the N nodes (even, the remainder to the last), the dilation per node
+    (constant on each leg, averaged at the joints) and the node times it gives:
+    (s (N,), node range (first, last) of each leg, t (N,))."""
+    n_legs = len(durations)
+    per = (N - 1) // n_legs
+    counts = [per] * n_legs
+    counts[-1] += (N - 1) - per * n_legs
     s = np.empty(N)
     k0 = 0
     bounds = []
@@ -179,6 +197,20 @@ def build_guess(
         s[b] = 0.5 * (s[b - 1] + s[b + 1])
     dtau = 1.0 / (N - 1)
     t = np.concatenate([[0.0], np.cumsum(dtau * 0.5 * (s[:-1] + s[1:]))])
+    return s, bounds, t
+
+
+def _along_legs(
+    legs: list[np.ndarray],
+    profiles: list[tuple[float, float, float]],
+    bounds: list[tuple[int, int]],
+    t: np.ndarray,
+    yaws: list[float],
+    yaw0: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions, velocities (N, 3) and headings (N,) at the node times: each leg flown on its
+    smooth trapezoid, the heading turning the short way to the leg's yaw (minimum jerk)."""
+    N = len(t)
     p = np.zeros((N, 3))
     v = np.zeros((N, 3))
     yaw = np.zeros(N)
@@ -191,7 +223,16 @@ def build_guess(
         turn = wrap_angle(yaw_end - yaw_prev)
         yaw[a : b + 1] = yaw_prev + turn * _min_jerk(sig)[0]
         yaw_prev += turn
-    # attitude from differential flatness (body z along a - g), tilt capped
+    return p, v, yaw
+
+
+def _flat_attitude(
+    v: np.ndarray, t: np.ndarray, yaw: np.ndarray, cfg: ScpConfig, max_tilt_rad: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Attitude (N, 4), body rates (N, 3) and thrust (N,) that fly the velocities v at the node
+    times t with the headings yaw, by differential flatness: body z along a - g, tilt capped."""
+    vp = cfg.vehicle
+    N = len(t)
     acc = np.asarray(np.gradient(v, t, axis=0))  # one axis: one array (asarray: for the type checker)
     acc[0] = acc[-1] = 0.0
     thrust = vp.mass_kg * (acc - vp.g_W)
@@ -214,13 +255,7 @@ def build_guess(
     w = 2 * _quat_mul(_quat_conj(q), dq)[:, 1:]
     w[0] = w[-1] = 0.0
     w = np.clip(w, -np.asarray(cfg.omega_max_rad_s), np.asarray(cfg.omega_max_rad_s))
-    X = np.zeros((N, NX))
-    X[:, IP], X[:, IV], X[:, IQ], X[:, IW], X[:, IT] = p, v, q, w, t
-    U = np.zeros((N, NU))
-    U[:, IFZ] = np.clip(fz, cfg.thrust_min_n, cfg.thrust_max_n)
-    U[[0, -1], IFZ] = vp.hover_thrust_n
-    U[:, IS] = s
-    return X, U
+    return q, w, fz
 
 
 def _quat_conj(q: np.ndarray) -> np.ndarray:
