@@ -3,17 +3,11 @@
 Public API: `ScpPlanner`, `plan_cluster`, `PoiRequest`, `ScpPlan`, `ScpStatus`, `ScpConfig`.
 """
 
+from agents.planners.scp.api import CaptureInstant, PhaseReport, PoiRequest, ScpPlan
 from agents.planners.scp.config import TRACKABLE, ScpConfig
 from agents.planners.scp.loop import ScpStatus
-from agents.planners.scp.plan import (
-    CaptureInstant,
-    PhaseOutcome,
-    PhaseReport,
-    PoiRequest,
-    ScpPlan,
-    ScpPlanner,
-    plan_cluster,
-)
+from agents.planners.scp.phase import PhaseOutcome
+from agents.planners.scp.plan import ScpPlanner, plan_cluster
 
 __all__ = [
     "ScpConfig",
