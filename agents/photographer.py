@@ -24,13 +24,15 @@ from agents.camera import Camera
 from agents.core.flight_context import CommGeometry
 from agents.core.photographer import PhotographerCore
 from agents.driver import Driver, take_off
-from agents.node import AgentConfig, AgentContext, agent_main, known_boxes, planning_bounds
+from agents.node import AgentConfig, AgentContext, agent_main
 from agents.pilot import Pilot
 from agents.planners.astar import PathPlanner
 from agents.planners.scp import TRACKABLE
 from agents.planning_process import PlanningProcess
+from agents.site import known_boxes, parking_boxes, planning_bounds
+from protocol.home_slots import home_slots
 from protocol.messages import BATCH_CLUSTER_POIS
-from protocol.scenario import Scenario, home_slots, parking_boxes
+from protocol.scenario import Scenario
 
 log = logging.getLogger(__name__)
 

@@ -25,13 +25,15 @@ from agents.core.fly_path import FlyPath
 from agents.core.fly_run import FlyRun
 from agents.core.give_way import GiveWay
 from agents.core.steps import HoldUntil, Step, settle_at, stop_ahead
-from agents.node import CoreStatus, known_boxes
+from agents.node import CoreStatus
 from agents.planners.astar import PathPlanner
 from agents.planners.coverage import CoverageConfig, CoverageLayer, coverage_layers
 from agents.planners.deconflict import DeconflictConfig
+from agents.site import known_boxes, parking_boxes
 from protocol.camera import EXPLORER_CAMERA
+from protocol.home_slots import home_slots
 from protocol.messages import Command, TrafficEntry
-from protocol.scenario import Scenario, home_slots, parking_boxes, role_of
+from protocol.scenario import Scenario, role_of
 
 log = logging.getLogger(__name__)
 

@@ -18,8 +18,9 @@ from agents.planners.astar import PathPlanner
 from agents.planners.coverage import CoverageLayer
 from gcs.core import GcsConfig, GcsCore, Site
 from protocol.geometry import OrientedBox
+from protocol.home_slots import home_slots
 from protocol.messages import NO_PLAN, AssignedPoi, Assignment, Command, DroneStatus, TrafficEntry
-from protocol.scenario import home_slots, load_scenario
+from protocol.scenario import load_scenario
 from tests.agents.core_harness import DT_S, CoreHarness
 
 SMALL = load_scenario(str(Path(__file__).parents[2] / "deploy" / "scenarios" / "small.json"))

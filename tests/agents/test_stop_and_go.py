@@ -17,13 +17,15 @@ import numpy as np
 import pytest
 
 from agents.core import stop_and_go as sg
-from agents.node import AgentConfig, known_boxes
+from agents.node import AgentConfig
 from agents.photographer import photographer_core
 from agents.planners.scp import ScpPlan, ScpStatus
 from agents.planners.viewpoints import viewpoint_for
 from agents.planning_process import result_of
+from agents.site import known_boxes
+from protocol.home_slots import home_slots
 from protocol.messages import AssignedPoi, Assignment, PhotoPoi
-from protocol.scenario import home_slots, load_scenario
+from protocol.scenario import load_scenario
 from tests.agents.core_harness import CoreHarness
 
 SCENARIOS = Path(__file__).parents[2] / "deploy" / "scenarios"
