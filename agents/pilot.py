@@ -12,7 +12,6 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
@@ -21,7 +20,6 @@ from agents.trajectory import Hold, Run
 from agents.vehicle import FlightMode, Setpoint
 from protocol.clock import SimClock
 from protocol.geometry import wrap_angle
-from protocol.transport.runtime import Stopped
 
 log = logging.getLogger(__name__)
 
@@ -124,51 +122,11 @@ class Pilot:
         except Exception as exc:  # next check tries again
             log.warning("could not re-enter offboard: %s", exc)
 
-    # ---- flying ---------------------------------------------------------------------------
-    def fly(self, leg: Leg, on_tick: Callable[[], None] | None = None) -> None:
-        """Fly one leg to its end (raises Stopped on a stop request); `pause_leg` may stretch it."""
-        self.set_leg(leg)
-        while self.clock.now_s() < self._leg_t0_s + leg.duration_s:
-            self._tick(on_tick)
-
     def pause_leg(self, dt_s: float) -> None:
         """Hold the active leg's playback back by `dt_s` (call where its setpoint stands still, in
         a planned pause: the vehicle then stays there that much longer)."""
         with self._lock:
             self._leg_t0_s += dt_s
-
-    def hover(self, p_W: np.ndarray, yaw_rad: float) -> None:
-        """Hold a point from now on (returns at once)."""
-        self.set_leg(Hold(p_W, yaw_rad, 0.0))
-
-    def hold_until(
-        self,
-        p_W: np.ndarray,
-        yaw_rad: float,
-        done: Callable[[], bool],
-        timeout_s: float,
-        on_tick: Callable[[], None] | None = None,
-    ) -> bool:
-        """Hover at a point until `done()` or `timeout_s` of sim time; returns whether done."""
-        self.hover(p_W, yaw_rad)
-        t_end = self.clock.now_s() + timeout_s
-        while self.clock.now_s() < t_end:
-            if done():
-                return True
-            self._tick(on_tick)
-        return done()
-
-    def _tick(self, on_tick: Callable[[], None] | None) -> None:
-        if self.stop.is_set():
-            raise Stopped()
-        if on_tick is not None:
-            on_tick()
-        self.stop.wait(_TICK_S)
-
-    def settled_at(self, p_W: np.ndarray, pos_tol_m: float, speed_tol_m_s: float) -> bool:
-        p = np.asarray(self.vehicle.position_W)
-        v = np.asarray(self.vehicle.velocity_W)
-        return float(np.linalg.norm(p - p_W)) <= pos_tol_m and float(np.linalg.norm(v)) <= speed_tol_m_s
 
 
 def legs_along(

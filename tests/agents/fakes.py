@@ -16,6 +16,7 @@ from agents.core.flight_context import FlightContext
 from agents.core.steps import Step
 from agents.link import GcsLink
 from agents.node import AgentConfig, AgentContext, CoreStatus, StatusBoard, drone_status
+from agents.trajectory import Hold
 from agents.vehicle import Setpoint
 from protocol import keys
 from protocol.geometry import quat_from_yaw
@@ -36,8 +37,9 @@ class FakeClock:
 
 
 class FakePilot:
-    """Puts the vehicle exactly on each setpoint as sim time advances; records where it went
-    (`track`) and how fast its setpoints asked it to go (`speeds`)."""
+    """The driver's setpoint stream (agents.pilot.Pilot's interface): `follow` puts the vehicle
+    exactly on the streamed setpoint at the clock's time; records where it went (`track`) and
+    how fast its setpoints asked it to go (`speeds`)."""
 
     def __init__(self, clock: FakeClock, start_W=(0.0, 0.0, 10.0)) -> None:
         self.clock = clock
@@ -45,20 +47,8 @@ class FakePilot:
         self.track: list[tuple[float, np.ndarray]] = []
         self.speeds: list[tuple[float, float]] = []
         self.streaming = False  # between start() and halt()
-        self.on_step: Callable[[], None] | None = None  # what else runs as sim time advances (a test's world)
-        self._hold: np.ndarray | None = None
         self.leg = None
         self.leg_t0_s = 0.0
-
-    def _step(self, sp: Setpoint, on_tick) -> None:
-        self.clock.t += DT_S
-        self.last = sp
-        self.track.append((self.clock.t, sp.p_W.copy()))
-        self.speeds.append((self.clock.t, float(np.linalg.norm(sp.v_W))))
-        if self.on_step is not None:
-            self.on_step()
-        if on_tick is not None:
-            on_tick()
 
     def set_leg(self, leg, t0_s=None) -> None:
         """The driver's stream: from now on the vehicle follows `leg` from `t0_s` (see `follow`)."""
@@ -77,35 +67,10 @@ class FakePilot:
 
     def start(self, p_W, yaw_rad) -> None:
         self.streaming = True
-        self.hover(p_W, yaw_rad)
-        self._hold = None
+        self.set_leg(Hold(np.asarray(p_W, float), yaw_rad, 0.0))
 
     def halt(self) -> None:
         self.streaming = False
-
-    def fly(self, leg, on_tick=None) -> None:
-        t0 = self.clock.t
-        while self.clock.t - t0 < leg.duration_s:
-            if self._hold is not None:  # a stop was ordered from on_tick
-                return
-            self._step(leg.sample(self.clock.t - t0 + DT_S), on_tick)
-
-    def hover(self, p_W, yaw_rad) -> None:
-        self._hold = np.asarray(p_W, float)
-        self.last = Setpoint(self._hold.copy(), np.zeros(3), np.zeros(3), yaw_rad, 0.0)
-
-    def hold_until(self, p_W, yaw_rad, done, timeout_s, on_tick=None) -> bool:
-        self.hover(p_W, yaw_rad)
-        t_end = self.clock.t + timeout_s
-        while self.clock.t < t_end:
-            if done():
-                break
-            self._step(self.last, on_tick)
-        self._hold = None
-        return done()
-
-    def settled_at(self, p_W, pos_tol_m, speed_tol_m_s) -> bool:
-        return True
 
 
 class FakeVehicle:
