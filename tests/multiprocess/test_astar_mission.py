@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.photographer import CAPTURES_PER_POI, CRUISE_M_S
+from agents.core.stop_and_go import CAPTURES_PER_POI, CRUISE_M_S
 from tests.multiprocess.conftest import assert_nothing_left, finished_mission, load_result
 
 # [s] of sim time: shots further apart than this belong to different viewpoints (the flight between
