@@ -35,6 +35,7 @@ ACTIVITIES = (
     "on_ground",
     "taking_off",
     "idle",
+    "planning",  # a photographer hovering while its SCP plans are computed
     "exploring",
     "to_cluster",
     "in_cluster",

@@ -135,3 +135,13 @@ def test_the_actions_are_only_asked_for_never_carried_out_by_the_core():
     h.run_for(1.0)
     kinds = {type(a) for a in actions}
     assert RequestPlan in kinds and Report in kinds and FlyLeg in kinds
+
+
+def test_every_phase_of_both_cores_is_an_activity_the_status_may_carry():
+    # A status whose activity the GCS does not know is rejected on decode: the drone would vanish
+    # from the traffic while in that phase.
+    from agents.core.explorer import Phase as ExplorerPhase
+    from protocol.messages import ACTIVITIES
+
+    assert {p.value for p in Phase} <= set(ACTIVITIES)
+    assert {p.value for p in ExplorerPhase} <= set(ACTIVITIES)
