@@ -39,21 +39,19 @@ import numpy as np
 from agents.pilot import legs_along
 from agents.planners.astar import PathPlanner
 from agents.planners.scp import TRACKABLE, PoiRequest, ScpConfig, ScpPlanner
-from agents.planners.viewpoints import Viewpoint, viewpoint_for
+from agents.planners.viewpoints import viewpoint_for
 from agents.site import known_boxes, planning_bounds
-from benchmarks import openscvx_phase1
 from benchmarks.heldout import DEPTH_M, sample_box_pois
+from benchmarks.scp_phase1 import openscvx_lines, run_phase1
 from benchmarks.scp_tally import tally
 from deploy.stats import median
 from gcs.clustering import compact_clusters, open_tsp_order
 from gcs.records import GcsConfig
-from protocol.geometry import OrientedBox
 from protocol.home_slots import home_slots
 from protocol.scenario import Scenario, load_scenario
 from sim.world.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
-CASES = ROOT / "tests" / "agents" / "scp" / "data" / "phase1_cases.json"
 CRUISE_M_S, ACCEL_M_S2 = 4.0, 2.0  # the photographer's A* flight (agents/photographer.py)
 SCENARIOS = ("mbs", "powerline")
 TUNED_POI_SETS = ("10", "50")
@@ -216,83 +214,6 @@ def run_clusters(cfg: ScpConfig, max_clusters: int | None, heldout: int, seed: i
             )
             rows += run_set(sc, planner, astar, clusters[:max_clusters], set_name)
     return rows
-
-
-def run_phase1(cfg: ScpConfig, repeats: int = 3, profile: str = "default") -> list[dict]:
-    out = []
-    for case in json.loads(CASES.read_text()):
-        boxes = [OrientedBox.from_size(b["center"], b["size"], b["yaw"], b["name"]) for b in case["boxes"]]
-        c1 = phase1_config(cfg)
-        p0, pv, poi = (np.asarray(case[k], float) for k in ("p0", "pv", "poi"))
-        yaw = math.atan2(poi[1] - pv[1], poi[0] - pv[0])
-        req = PoiRequest(case["name"], poi, Viewpoint(pv, yaw, float(np.linalg.norm(poi - pv))))
-        lo = np.min(np.stack([p0, pv]), 0) - 40.0
-        hi = np.max(np.stack([p0, pv]), 0) + 40.0
-        lo[2] = 0.0
-        planner = ScpPlanner(boxes, c1, lo_W=lo, hi_W=hi)
-        planner.warm_up(1)
-        runs, cpus = [], []
-        for _ in range(repeats):
-            c0 = time.process_time()
-            runs.append(planner.plan_cluster(p0, 0.0, [req], None))
-            cpus.append(time.process_time() - c0)
-        plan = runs[-1]
-        out.append(
-            dict(
-                name=case["name"],
-                profile=profile,
-                status=plan.status.value,
-                ok=plan.ok,
-                compute_s=median(r.compute_s for r in runs),
-                cpu_s=median(cpus),
-                n_nodes=plan.phases[0].n_nodes if plan.phases else 0,
-                iterations=plan.iterations,
-                t_f_s=plan.flight_time_s,
-                defect_m=plan.max_defect_m,
-                viol_fov_deg=math.degrees(plan.capture_violation_fov_rad),
-                collision_free=plan.collision_free,
-            )
-        )
-    return out
-
-
-def phase1_config(cfg: ScpConfig) -> ScpConfig:
-    """`cfg` with the Phase-1 cases' 22.5 deg vertical half-FOV (FACTS.md)."""
-    return ScpConfig(**{**{f: getattr(cfg, f) for f in cfg.field_names()}, "half_fov_y_rad": math.radians(22.5)})
-
-
-def openscvx_lines(cfg: ScpConfig) -> tuple[list[str], list[dict]]:
-    """OpenSCvx on the Phase-1 cases beside ours when it can be imported; else a line that says
-    the figure is a recorded one and where it came from."""
-    ox, version = openscvx_phase1.load_openscvx()
-    if ox is None:
-        return [
-            f"OpenSCvx is not installed here ({version}), so it was not run: the figures it is compared with "
-            f"are recorded ones, not measured in this run: {openscvx_phase1.RECORDED}. "
-            "Install the extra (pip install '.[openscvx]') to run it side by side."
-        ], []
-    rows = openscvx_phase1.run_cases(ox, json.loads(CASES.read_text()), phase1_config(cfg))
-    lines = [
-        f"OpenSCvx {version}, run side by side ({openscvx_phase1.NODES} nodes; compute = solve() after initialize()):"
-    ]
-    for r in rows:
-        lines.append(
-            f"{r['name']:14s} openscvx "
-            + (
-                f"ERROR {r['error']}"
-                if "error" in r
-                else f"{'converged' if r['converged'] else 'NOT converged':13s} compute {r['compute_s']:.3f} s "
-                f"(initialize {r['init_s']:.1f} s)  it {r['iterations']:2d}  t_f {r['t_f_s']:.2f} s"
-            )
-        )
-    ok = [r for r in rows if "error" not in r]
-    failed = len(rows) - sum(1 for r in ok if r["converged"])
-    if ok:
-        lines.append(
-            f"openscvx: compute median {median(r['compute_s'] for r in ok):.3f} s over {len(ok)} cases, "
-            f"{failed} of {len(rows)} failed or not converged"
-        )
-    return lines, rows
 
 
 def fmt(v, spec: str) -> str:
