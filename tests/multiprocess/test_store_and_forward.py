@@ -136,6 +136,11 @@ def test_store_and_forward_delivers_everything_at_30_percent_loss(procs, run_id,
     for drone in POSES_W:
         assert links[drone].up_dropped > 0 and links[drone].down_dropped > 0, f"no loss: {links[drone]}"
 
+    assert_the_gcs_counted_each_once(gcs, out)
+
+
+def assert_the_gcs_counted_each_once(gcs, out: Path) -> None:
+    """Its ledger and events (written as it stops): one detection per POI, one credit per photo."""
     gcs.send_signal(signal.SIGTERM)  # its last ledger and events are written on the way out
     assert gcs.wait(timeout=30.0) == 0
     ledger = _read_json(out / "gcs_ledger.json")
