@@ -69,6 +69,9 @@ def test_small_mission_credits_every_poi_and_cleans_up(mission):
         assert (out / name).exists(), name
     work = summary["per_drone"]["explorer-1"]["work_s"]
     assert work["exploring"] > 0 and work["returning"] > 0
+    # Nothing any drone sent was refused by the GCS: a status in a phase the protocol does not
+    # know (or any message off its topic) would vanish from the traffic silently otherwise.
+    assert load_result(out, "gcs_ledger.json")["rejected_messages"] == {}
 
 
 @pytest.mark.timeout(300)
