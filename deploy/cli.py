@@ -55,7 +55,7 @@ def _run(argv: Sequence[str]) -> int:
         help="photographer trajectory planner: scp (default) or astar (stop-and-go baseline)",
     )
     p.add_argument("--speed", type=positive_float_arg, default=4.0, help="sim seconds per wall second (default 4)")
-    p.add_argument("--seed", type=int, default=0, help="seed of every random choice (relay loss)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every random choice (relay loss, wind gusts)")
     p.add_argument("--out", default="results/latest", help="results folder (default results/latest)")
     p.add_argument("--explorers", type=int, default=None, help="use the first N explorers of the scenario")
     p.add_argument("--photographers", type=int, default=None, help="use the first N photographers")

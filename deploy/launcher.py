@@ -147,7 +147,7 @@ class Launcher:
         spec = self.cfg.scenario.drone(drone_id)
         start = ",".join(f"{c:.3f}" for c in spec.start_W)
         args = ["--drone-id", drone_id, "--mavlink-listen", "0", f"--start={start}"]
-        args += [f"--yaw-rad={spec.yaw_rad:.6f}", f"--sysid={index + 1}"]
+        args += [f"--yaw-rad={spec.yaw_rad:.6f}", f"--sysid={index + 1}", "--seed", str(self.cfg.seed)]
         return self._spawn(f"autopilot-{drone_id}", "sim.autopilot.node", common + args, capture_stdout=True)
 
     def _start_agent(self, common: list[str], drone_id: str, autopilot_port: int) -> Child:

@@ -7,6 +7,7 @@ import json
 import math
 import tomllib
 import typing
+import zlib
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -17,6 +18,12 @@ from sim.autopilot.controller import ControllerGains
 from sim.autopilot.dynamics import GustParams, VehicleModel, VehicleParams
 from sim.autopilot.modes import ModeTimings
 from sim.autopilot.params import ParamStore
+
+
+def gust_seed_for(run_seed: int, drone_id: str) -> int:
+    """The gust generator's seed of one drone in a run seeded `run_seed`: stable across runs and
+    hosts (crc32, not Python's salted hash), different per drone, so no two drones share gusts."""
+    return zlib.crc32(f"{run_seed}/{drone_id}".encode())
 
 
 @dataclass(frozen=True, slots=True)

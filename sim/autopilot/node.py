@@ -34,7 +34,7 @@ from protocol.transport.runtime import (
     vec3_arg,
     wait_for_clock,
 )
-from sim.autopilot.config import AutopilotConfig
+from sim.autopilot.config import AutopilotConfig, gust_seed_for
 from sim.autopilot.core import AutopilotState
 from sim.autopilot.dynamics import VehicleModel
 from sim.autopilot.main import open_link, run
@@ -76,6 +76,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--yaw-rad", type=float, default=0.0, help="start heading [rad] ENU (0 = east)")
     parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id")
     parser.add_argument("--model", choices=[m.value for m in VehicleModel], default=VehicleModel.RIGID_BODY_6DOF.value)
+    parser.add_argument("--seed", type=int, default=0, help="the run's seed (its gusts are drawn from it)")
     args = parser.parse_args(argv)
     mark_run(args.run)
 
@@ -92,6 +93,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             model=VehicleModel(args.model),
             start_W=tuple(args.start),
             yaw_rad=args.yaw_rad,
+            gust_seed=gust_seed_for(args.seed, args.drone_id),
             **port,
         )
         stop = stop_on_signals()

@@ -108,3 +108,12 @@ def test_tracking_with_drag_uses_the_integrator():
         core.advance_to(core.t_s + 0.1)
     assert core.x[3] == pytest.approx(3.0, abs=0.05)
     assert core.x[2] == pytest.approx(3.0, abs=0.05)
+
+
+def test_each_drone_of_a_run_draws_its_gusts_from_the_run_seed_its_own_way():
+    from sim.autopilot.config import gust_seed_for
+
+    # stable across processes and hosts (crc32 by hand, not Python's salted hash)
+    assert gust_seed_for(3, "explorer-1") == 3241979784  # crc32(b"3/explorer-1")
+    seeds = {gust_seed_for(s, d) for s in (0, 1) for d in ("explorer-1", "photographer-1", "photographer-2")}
+    assert len(seeds) == 6  # one per drone and run seed: no two drones share a gust sequence
