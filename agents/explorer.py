@@ -20,12 +20,13 @@ import logging
 import sys
 from collections.abc import Sequence
 
-from agents.core.explorer import explorer_core
+from agents.core.explorer import ExplorerCore, explorer_core
 from agents.driver import Driver, take_off
-from agents.node import AgentContext, agent_main
+from agents.node import AgentConfig, AgentContext, agent_main
 from agents.pilot import Pilot
 from protocol import keys, topics
 from protocol.messages import DetectedPoi, PoiDetections
+from protocol.scenario import Scenario
 from protocol.transport.runtime import Stopped
 
 log = logging.getLogger(__name__)
@@ -62,8 +63,14 @@ class DetectionReporter:
             self._batch = {}
 
 
+def prepare(cfg: AgentConfig, scenario: Scenario) -> ExplorerCore:
+    """Before the mission clock runs: the coverage pattern and the path planner's grid (about half
+    a second of CPU, seconds under load, that would otherwise delay the take-off)."""
+    return explorer_core(cfg.drone_id, cfg.team, scenario)
+
+
 def fly_coverage(ctx: AgentContext) -> int:
-    core = explorer_core(ctx.drone_id, ctx.cfg.team, ctx.scenario)  # before the take-off: it takes a while
+    core: ExplorerCore = ctx.prepared
     reporter = DetectionReporter(ctx)
     try:
         took_off_at_s = take_off(ctx, TAKEOFF_ALT_M)
@@ -75,7 +82,7 @@ def fly_coverage(ctx: AgentContext) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return agent_main("explorer", __doc__, argv, fly_coverage)
+    return agent_main("explorer", __doc__, argv, fly_coverage, prepare)
 
 
 if __name__ == "__main__":

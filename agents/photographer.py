@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -51,21 +52,39 @@ def photographer_core(s: Scenario, cfg: AgentConfig, scp: bool) -> PhotographerC
     return PhotographerCore(cfg.drone_id, cfg.team, home, boxes, planner, comm, scp)
 
 
+@dataclass(frozen=True)
+class Prepared:
+    """What the photographer sets up before the mission clock runs."""
+
+    core: PhotographerCore
+    planning: PlanningProcess | None  # the SCP planner's process (None with --planner astar)
+
+    def close(self) -> None:
+        if self.planning is not None:
+            self.planning.close()
+
+
+def prepare(cfg: AgentConfig, scenario: Scenario) -> Prepared:
+    """Before the mission clock runs: build the core (its path planner's grid) and start the SCP
+    planning process and compile its QPs — seconds of CPU that would otherwise be mission time,
+    hovering or not yet taken off."""
+    planning = None
+    if cfg.planner == "scp":
+        planning = PlanningProcess(cfg.scenario_path, cfg.team, cfg.drone_id, SCP_CONFIG, BATCH_CLUSTER_POIS)
+        log.info("SCP warm-up: %.1f s", planning.warm_up_s)
+    try:
+        return Prepared(photographer_core(scenario, cfg, scp=planning is not None), planning)
+    except BaseException:
+        if planning is not None:
+            planning.close()
+        raise
+
+
 def fly(ctx: AgentContext) -> int:
-    core = photographer_core(ctx.scenario, ctx.cfg, scp=ctx.prepared is not None)
+    prepared: Prepared = ctx.prepared
     pilot = Pilot(ctx.vehicle, ctx.clock, ctx.stop)
     took_off_at = take_off(ctx, TAKEOFF_ALT_M)
-    return Driver(ctx, core, pilot, camera=Camera(ctx), planning=ctx.prepared).run(took_off_at)
-
-
-def prepare(cfg: AgentConfig, scenario: Scenario) -> PlanningProcess | None:
-    """Before the mission clock runs: start the SCP planning process and compile its QPs (seconds
-    of CPU that would otherwise be taken out of the first assignment)."""
-    if cfg.planner != "scp":
-        return None
-    planner = PlanningProcess(cfg.scenario_path, cfg.team, cfg.drone_id, SCP_CONFIG, BATCH_CLUSTER_POIS)
-    log.info("SCP warm-up: %.1f s", planner.warm_up_s)
-    return planner
+    return Driver(ctx, prepared.core, pilot, camera=Camera(ctx), planning=prepared.planning).run(took_off_at)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

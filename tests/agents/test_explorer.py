@@ -8,6 +8,7 @@ stops it."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -35,6 +36,7 @@ LANDED_PASSES = 20  # [-] loop passes it runs on the ground before the test stop
 def fly(monkeypatch, before=None):
     """Run the explorer until it has been landed LANDED_PASSES loop passes; returns its context."""
     ctx = agent_context(ME, SMALL, sim_stop=True)
+    ctx = dataclasses.replace(ctx, prepared=ex.prepare(ctx.cfg, ctx.scenario))  # as agent_main does
     monkeypatch.setattr(ex, "Pilot", lambda vehicle, clock, stop: ctx.vehicle.pilot)
     if before is not None:
         before(ctx)
