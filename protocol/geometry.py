@@ -305,3 +305,36 @@ def link_open(p_W: np.ndarray, antenna_W: np.ndarray, boxes: Iterable[OrientedBo
     if float(np.linalg.norm(p - a)) > d_max_m:
         return False
     return not segment_blocked(p, a, boxes)
+
+
+def _relative_motion(a0_W, a1_W, b0_W, b1_W) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """b's position relative to a at the start, its change over the interval, and that change's
+    squared length (…, 3), (…, 3), (…)."""
+    r0 = np.asarray(b0_W, float) - np.asarray(a0_W, float)
+    dr = np.asarray(b1_W, float) - np.asarray(a1_W, float) - r0
+    return r0, dr, np.einsum("...k,...k->...", dr, dr)
+
+
+def closest_approach(a0_W, a1_W, b0_W, b1_W) -> tuple[np.ndarray, np.ndarray]:
+    """Closest approach of two points moving linearly over one interval, a from a0 to a1 while b
+    goes from b0 to b1: (tau, distance [m]), tau in [0, 1] the fraction of the interval at which
+    they are closest (0 when their distance never changes). Broadcasts over leading axes."""
+    r0, dr, dd = _relative_motion(a0_W, a1_W, b0_W, b1_W)
+    moving = dd > _EPS_LEN_M**2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.where(moving, np.clip(-np.einsum("...k,...k->...", r0, dr) / dd, 0.0, 1.0), 0.0)
+    return tau, np.linalg.norm(r0 + tau[..., None] * dr, axis=-1)
+
+
+def first_within(a0_W, a1_W, b0_W, b1_W, d_m: float) -> np.ndarray:
+    """The first fraction tau in [0, 1] of the interval of `closest_approach` at which the two
+    points are within `d_m` of each other (the smaller root of |r0 + tau dr| = d_m; 0 if they start
+    closer), NaN where they never come closer than `d_m`. Broadcasts over leading axes."""
+    r0, dr, dd = _relative_motion(a0_W, a1_W, b0_W, b1_W)
+    _tau, dist = closest_approach(a0_W, a1_W, b0_W, b1_W)
+    half_b = np.einsum("...k,...k->...", r0, dr)
+    c = np.einsum("...k,...k->...", r0, r0) - d_m * d_m
+    with np.errstate(divide="ignore", invalid="ignore"):
+        root = (-half_b - np.sqrt(np.maximum(half_b * half_b - dd * c, 0.0))) / dd
+    tau = np.where(c < 0.0, 0.0, np.clip(root, 0.0, 1.0))
+    return np.where(dist < d_m, tau, np.nan)

@@ -7,8 +7,10 @@ import pytest
 
 from protocol.geometry import (
     OrientedBox,
+    closest_approach,
     enclosing_faces,
     euler_zyx_of_quat,
+    first_within,
     preferred_view_face,
     quat_from_yaw,
     quat_to_rot,
@@ -183,3 +185,48 @@ def test_crossing_a_convex_polygon():
     assert not segment_crosses_polygon_2d(np.array([-5.0, 12.0]), np.array([15.0, 12.0]), SQUARE_2D)  # passes above
     assert not segment_crosses_polygon_2d(np.array([-5.0, 5.0]), np.array([-1.0, 5.0]), SQUARE_2D)  # stops short
     assert not segment_crosses_polygon_2d(np.array([-5.0, 10.0]), np.array([15.0, 10.0]), SQUARE_2D)  # along an edge
+
+
+# --- two points moving linearly over one interval ----------------------------------------------
+
+
+def test_two_drones_crossing_at_right_angles_are_closest_halfway():
+    # a along x from -1 to 1, b along y from -1 to 1 and 0.2 m higher: b - a = (1 - 2 tau,
+    # 2 tau - 1, 0.2), |b - a|^2 = 2 (2 tau - 1)^2 + 0.04: closest at tau = 0.5, 0.2 m apart.
+    args = ((-1.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, -1.0, 0.2), (0.0, 1.0, 0.2))
+    tau, dist = closest_approach(*args)
+    assert float(tau) == pytest.approx(0.5) and float(dist) == pytest.approx(0.2)
+    # Within 0.6 m when 2 (2 tau - 1)^2 = 0.32: 2 tau - 1 = -0.4, tau = 0.3 (the first root).
+    assert float(first_within(*args, 0.6)) == pytest.approx(0.3)
+    assert math.isnan(float(first_within(*args, 0.2)))  # exactly 0.2 m is not within 0.2 m
+
+
+def test_closest_approach_at_an_end_of_the_interval():
+    # b 3 m ahead of a and pulling away at 1 m per interval: closest at the start, 3 m.
+    tau, dist = closest_approach((0, 0, 0), (1, 0, 0), (3, 0, 0), (5, 0, 0))
+    assert (float(tau), float(dist)) == pytest.approx((0.0, 3.0))
+    # Closing 4 m to 1 m: closest at the end.
+    tau, dist = closest_approach((0, 0, 0), (0, 0, 0), (4, 0, 0), (1, 0, 0))
+    assert (float(tau), float(dist)) == pytest.approx((1.0, 1.0))
+    # Closing from 4 m at 3 m per interval: within 2.5 m after (4 - 2.5) / 3 = 0.5.
+    assert float(first_within((0, 0, 0), (0, 0, 0), (4, 0, 0), (1, 0, 0), 2.5)) == pytest.approx(0.5)
+
+
+def test_parallel_motion_keeps_its_distance():
+    # Side by side at 0.7 m, the same velocity: the distance never changes (tau 0).
+    tau, dist = closest_approach((0, 0, 5), (10, 0, 5), (0, 0.7, 5), (10, 0.7, 5))
+    assert (float(tau), float(dist)) == pytest.approx((0.0, 0.7))
+    assert math.isnan(float(first_within((0, 0, 5), (10, 0, 5), (0, 0.7, 5), (10, 0.7, 5), 0.6)))
+    # Starting within the distance: first within at tau 0.
+    assert float(first_within((0, 0, 5), (10, 0, 5), (0, 0.5, 5), (10, 0.5, 5), 0.6)) == 0.0
+
+
+def test_closest_approach_broadcasts_over_many_pairs():
+    a0 = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    a1 = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    b0 = np.array([[0.0, -1.0, 0.2], [4.0, 0.0, 0.0]])
+    b1 = np.array([[0.0, 1.0, 0.2], [1.0, 0.0, 0.0]])
+    tau, dist = closest_approach(a0, a1, b0, b1)
+    assert tau == pytest.approx([0.5, 1.0]) and dist == pytest.approx([0.2, 1.0])
+    assert first_within(a0, a1, b0, b1, 0.6)[0] == pytest.approx(0.3)
+    assert math.isnan(first_within(a0, a1, b0, b1, 0.6)[1])  # never closer than 1 m
