@@ -50,6 +50,12 @@ _LOOP_PERIOD_S = 0.01  # [wall s]
 _CLOCK_PERIOD_S = 0.5  # [wall s] how often the clock is re-announced
 _REPORT_PERIOD_S = 2.0  # [wall s]
 _STATE_TIMEOUT_S = 1.0  # [wall s] a state older than this is not used by sensors
+# Truth states held between two loops: 4 s of 10 drones at 50 Hz. Beyond, the oldest are dropped
+# and the safety sweep spans the gap with a straight segment between the states that did arrive.
+_TRUTH_CAPACITY = 2048
+# The safety check runs on what arrived since its last run: the sweep makes it exact at any rate,
+# and its cost is mostly per call, so it runs at most this often [wall s].
+_SAFETY_PERIOD_S = 0.05
 
 
 class World:
@@ -69,8 +75,10 @@ class World:
         self.detected: dict[str, float] = {}  # poi id -> first detection sim time
         self.photos = 0
         self._next_detection_s: dict[str, float] = {}
+        self._unchecked: list[VehicleState] = []  # truth states not yet seen by the safety monitor
+        self._next_safety_s = -math.inf  # [wall s]
         ns = bus.ns
-        self._truth = bus.subscribe(keys.truth(ns, "*"), VehicleState, capacity=2048)
+        self._truth = bus.subscribe(keys.truth(ns, "*"), VehicleState, capacity=_TRUTH_CAPACITY)
         self._captures = bus.subscribe(keys.camera_capture(ns, "*"), CaptureRequest, capacity=256)
 
     def step(self, wall_s: float) -> None:
@@ -83,17 +91,26 @@ class World:
             self.flights.update(state)
             self.recorder.state(state)
             self._detect_if_due(state)
+            self._unchecked.append(state)
         fresh = {d: s for d, (s, seen) in self.states.items() if wall_s - seen <= _STATE_TIMEOUT_S}
-        for event in self.safety.update(
-            now_s, {d: np.asarray(s.p_W) for d, s in fresh.items()}, {d: s.in_air for d, s in fresh.items()}
-        ):
-            log.warning("collision: %s with %s at %s", event.drone_id, event.other, event.p_W)
-            self.recorder.event(event.t_s, "collision", drone_id=event.drone_id, other=event.other, p_W=event.p_W)
+        if wall_s >= self._next_safety_s:
+            self._next_safety_s = wall_s + _SAFETY_PERIOD_S
+            # A drone silent past the timeout is forgotten (no contact with where it was last seen).
+            self.safety.forget(d for d in self.states if d not in fresh)
+            self._check_safety()
         for key, req in self._captures.drain():
             if keys.last_segment(key.rsplit("/", 1)[0]) != req.drone_id:
                 self.bus.note_reject(key, DecodeError("sender_mismatch", f"capture claims drone {req.drone_id!r}"))
                 continue
             self._capture(req, fresh.get(req.drone_id), now_s)
+
+    def _check_safety(self) -> None:
+        """Every truth state that arrived, not the latest of each drone: the sweep between
+        consecutive states catches what a slow loop would step over."""
+        states, self._unchecked = self._unchecked, []
+        for event in self.safety.update(states):
+            log.warning("collision: %s with %s at %s", event.drone_id, event.other, event.p_W)
+            self.recorder.event(event.t_s, "collision", drone_id=event.drone_id, other=event.other, p_W=event.p_W)
 
     def _detect_if_due(self, state: VehicleState) -> None:
         """A detection pass on this truth state if one is due by its own time stamp: passes follow
@@ -172,6 +189,7 @@ class World:
         self.bus.publish(keys.camera_photo(self.bus.ns, req.drone_id), photo)
 
     def report(self) -> dict:
+        self._check_safety()  # what arrived since the last check counts in the report
         return {
             "collisions": [
                 {"t_s": c.t_s, "drone_id": c.drone_id, "other": c.other, "p_W": c.p_W} for c in self.safety.collisions
