@@ -94,6 +94,21 @@ def test_a_drone_through_a_thin_box_between_two_slow_loop_iterations_is_counted(
     assert first["p_W"] == pytest.approx([11.5, 0.0, 5.0], abs=1e-3)
 
 
+def into_slab_and_back(t_s: float) -> tuple[float, float, float]:
+    """East at 15 m/s from x = 7 to the slab's middle (x = 12, at t = 1/3), straight back at
+    15 m/s, hovering at x = 7 from t = 2/3."""
+    return (max(7.0, 12.0 - SPEED_M_S * abs(t_s - 1.0 / 3.0)), 0.0, 5.0)
+
+
+def test_a_drone_dipping_into_a_box_and_out_between_two_slow_loop_iterations_is_counted(tmp_path):
+    # The loop's latest states (x = 7, 9.5 and 7 at t = 0, 0.5, 1.0) and the straight segments
+    # between them never come near the slab: only the states in between show the dip.
+    h = WorldHarness(scenario_with(tmp_path, SLAB))
+    h.fly({"explorer-1": into_slab_and_back}, duration_s=1.0, loop_s=SLOW_LOOP_S)
+    assert h.collisions == [("explorer-1", "thin-slab")]
+    assert h.world.report()["collisions"][0]["t_s"] == pytest.approx(0.3, abs=1e-4)  # at x = 11.5
+
+
 def test_states_lost_to_an_overflowing_inbox_are_spanned_by_the_sweep(tmp_path):
     # Only every 25th state arrives (0.5 s apart: x = 7, 14.5, 17): none is near the slab, and
     # the straight segment between the states that did arrive crosses it.
