@@ -9,6 +9,7 @@ collisions and separation, records the mission and keeps `DIR/world_report.json`
 
 from __future__ import annotations
 
+import argparse
 import logging
 import math
 import sys
@@ -230,6 +231,7 @@ def run(
     speed: float,
     out_dir: Path | None,
     stop: threading.Event,
+    loop_period_s: float = _LOOP_PERIOD_S,
 ) -> int:
     scene = Scene(scenario, poi_set)
     ns = RunNamespace(run_id)
@@ -252,7 +254,7 @@ def run(
                 if out_dir is not None and wall >= next_report:
                     next_report = wall + _REPORT_PERIOD_S
                     write_json_atomic(out_dir / "world_report.json", world.report())
-                time.sleep(_LOOP_PERIOD_S)
+                stop.wait(loop_period_s)
         finally:
             if out_dir is not None:
                 write_json_atomic(out_dir / "world_report.json", world.report())
@@ -267,6 +269,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--pois", default=None, help="POI set of the scenario (default: its default set)")
     parser.add_argument("--speed", type=positive_float_arg, default=1.0, help="sim seconds per wall second")
     parser.add_argument("--out", default=None, help="folder for the recording and world_report.json")
+    # Test only: a world made slow (as on an overloaded host), to show safety misses nothing.
+    parser.add_argument("--loop-period-s", type=positive_float_arg, default=_LOOP_PERIOD_S, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     mark_run(args.run)
 
@@ -275,7 +279,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenario = load_scenario(args.scenario)
         scenario.pois(args.pois)  # a missing POI set is a usage error before anything starts
         out = Path(args.out) if args.out else None
-        return run(args.run, args.router, scenario, args.pois, args.speed, out, stop_on_signals())
+        return run(args.run, args.router, scenario, args.pois, args.speed, out, stop_on_signals(), args.loop_period_s)
 
     return run_main(body, "world")
 

@@ -6,8 +6,11 @@ knows: the world is started on a copy of the small scenario with one extra thin 
 explorer-1's take-off column, while the router and the agent get the original file. AUTO_TAKEOFF
 climbs straight up from the start to 3 m, into the slab (its faces at 2.5 and 3.5 m), and the
 explorer hovers there while it plans its way to the coverage ring, so the contact lasts long
-enough for the world to see it even under load. Processes: router, autopilot, explorer, world
-(no GCS, no photographers: the take-off needs neither).
+enough for the world to see it even under load. A second test makes the slab thin (0.1 m, at half
+the take-off height, which the climb crosses in about 0.5 s of sim time) and the world slow (its
+loop every 2 s wall, 4 s sim): the world sees the climb only through every state it drains, so
+the pass is counted although no loop of the world ever ran while the drone was in the slab.
+Processes: router, autopilot, explorer, world (no GCS, no photographers: the take-off needs neither).
 """
 
 from __future__ import annotations
@@ -28,19 +31,23 @@ from tests.multiprocess.conftest import SCENARIOS
 DRONE = "explorer-1"
 SLAB = "hidden-slab"
 SLAB_Z_M = (2.5, 3.5)  # [m] its bottom and top faces; the take-off ends at 3 m
+THIN_SLAB_Z_M = (1.45, 1.55)  # [m] crossed by the climb at 1.5 m/s
+SLOW_LOOP_S = 2.0  # [wall s] the slow world's loop period (4 s of sim time at speed 2)
 RADIUS_M = 0.3  # [m] the monitor's vehicle radius
 FLOWN_PAST_M = 8.0  # [m] of flight after which the take-off through the slab is long over
 
 
-def _world_only_scenario(original: Path, start: tuple[float, float, float], tmp_path: Path) -> Path:
-    """A copy of `original` with a 2 x 2 x 1 m slab over `start`."""
+def _world_only_scenario(
+    original: Path, start: tuple[float, float, float], tmp_path: Path, slab_z_m: tuple[float, float]
+) -> Path:
+    """A copy of `original` with a 2 x 2 m slab over `start`, from slab_z_m[0] to slab_z_m[1] up."""
     raw = json.loads(original.read_text())
     raw["obstacles"].append(
         {
             "name": SLAB,
             "label": "Test only: a box the agents are not told about",
-            "center_W": [start[0], start[1], sum(SLAB_Z_M) / 2],
-            "size_m": [2.0, 2.0, SLAB_Z_M[1] - SLAB_Z_M[0]],
+            "center_W": [start[0], start[1], sum(slab_z_m) / 2],
+            "size_m": [2.0, 2.0, slab_z_m[1] - slab_z_m[0]],
             "yaw_rad": 0.0,
         }
     )
@@ -69,10 +76,23 @@ def _report(path: Path) -> dict:
 
 @pytest.mark.timeout(90)
 def test_a_drone_taking_off_through_a_box_is_counted_as_a_collision(procs, run_id, tmp_path):
+    _first_collision_in_slab(procs, run_id, tmp_path, SLAB_Z_M)
+
+
+@pytest.mark.timeout(90)
+def test_a_drone_climbing_through_a_thin_box_is_counted_by_a_slow_world(procs, run_id, tmp_path):
+    first = _first_collision_in_slab(procs, run_id, tmp_path, THIN_SLAB_Z_M, "--loop-period-s", str(SLOW_LOOP_S))
+    # Judged on the states in the slab, not at the world's loop: first contact on the way up.
+    assert first["p_W"][2] == pytest.approx(THIN_SLAB_Z_M[0] - RADIUS_M, abs=0.05), first
+
+
+def _first_collision_in_slab(procs, run_id: str, tmp_path: Path, slab_z_m: tuple[float, float], *world_args: str):
+    """Fly explorer-1's take-off through a slab only the world knows of; returns the world's first
+    collision, checked to be with the slab, in the take-off column, within its contact band."""
     agents_scenario = SCENARIOS / "small.json"
     spec = load_scenario(agents_scenario).drone(DRONE)
     start = spec.start_W
-    world_scenario = _world_only_scenario(agents_scenario, start, tmp_path)
+    world_scenario = _world_only_scenario(agents_scenario, start, tmp_path, slab_z_m)
     assert SLAB not in {b.name for b in load_scenario(agents_scenario).boxes()}, "the agents must not know it"
     assert SLAB in {b.name for b in load_scenario(world_scenario).boxes()}
 
@@ -98,7 +118,7 @@ def test_a_drone_taking_off_through_a_box_is_counted_as_a_collision(procs, run_i
     _wait_ready(endpoint, run_id, DRONE, timeout_s=45.0)
     out = tmp_path / "world"
     world = procs.start(
-        "world", "sim.world", *common, "--scenario", str(world_scenario), "--speed", "2", "--out", str(out)
+        "world", "sim.world", *common, "--scenario", str(world_scenario), "--speed", "2", "--out", str(out), *world_args
     )
 
     # Until the collision shows, or the drone has flown well past the slab (3 m up, then off
@@ -123,5 +143,6 @@ def test_a_drone_taking_off_through_a_box_is_counted_as_a_collision(procs, run_i
     # Where the take-off column meets the slab's contact band.
     x, y, z = first["p_W"]
     assert abs(x - start[0]) < 0.5 and abs(y - start[1]) < 0.5, first
-    assert SLAB_Z_M[0] - RADIUS_M - 0.05 <= z <= SLAB_Z_M[1] + RADIUS_M, first
+    assert slab_z_m[0] - RADIUS_M - 0.05 <= z <= slab_z_m[1] + RADIUS_M, first
     assert first["t_s"] > 0.0
+    return first
