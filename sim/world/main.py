@@ -60,7 +60,7 @@ _SAFETY_PERIOD_S = 0.05
 
 
 class World:
-    """Sensors, safety and recording over the latest ground-truth state of every drone."""
+    """Sensors and recording over the ground truth of every drone, and safety on every state of it."""
 
     def __init__(self, bus: Bus, scene: Scene, clock: SimClock, out_dir: Path | None) -> None:
         self.bus = bus

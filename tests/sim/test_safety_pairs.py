@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from sim.world.safety import SafetyMonitor
+from sim.world.tracks import AT_END, OUT, SWEPT, Track
 from tests.sim.test_safety import T_ABS, at, fly, pairs, state
 
 
@@ -128,3 +130,18 @@ def test_fewer_than_two_drones_in_the_air_give_no_separation():
     fly(mon, 2.0, explorer_1=at(0.0, 0.0, 5.0), photographer_1=at(4.0, 0.0, 5.0))
     assert mon.min_separation_m == pytest.approx(4.0)
     assert mon.min_photographer_separation_m == math.inf
+
+
+def test_a_track_is_sampled_linearly_and_counts_from_its_first_state_in_the_air():
+    track = Track()
+    for t_s, x, up in ((1.0, 0.0, False), (2.0, 0.0, True), (3.0, 4.0, True)):
+        assert track.add(state("explorer-1", t_s, (x, 0.0, 5.0), up))
+    assert not track.add(state("explorer-1", 3.0, (9.0, 0.0, 5.0)))  # not newer: not kept
+    times = np.array([0.0, 1.0, 1.5, 2.0, 2.5, 3.0])
+    pos, how = track.sample(times)
+    assert pos[:, 0] == pytest.approx([0.0, 0.0, 0.0, 0.0, 2.0, 4.0])  # held before its first state
+    # [0, 1]: ends at its first state, on the ground; [1, 1.5]: on the ground; [1.5, 2]: ends at
+    # its take-off state; [2, 2.5] and [2.5, 3]: in the air throughout.
+    assert how.tolist() == [OUT, OUT, AT_END, SWEPT, SWEPT]
+    track.keep_from(2.7)
+    assert track.t_s == [2.0, 3.0]
