@@ -133,13 +133,15 @@ class _StateReports:
     def report_if_due(self, now_wall: float, core: AutopilotCore) -> None:
         if self._on_state is None or now_wall < self.next_s:
             return
-        if self._calls == 0:
-            self.next_s = now_wall  # the schedule starts at the first call, however late that came
+        state = core.snapshot()
+        # The schedule runs on the wall time of the calls themselves (not of the loop's pass, which
+        # sending and flushing delay by a varying amount): whole periods on from the first call
+        # (never faster), skipping the ones a stall missed.
+        called = time.monotonic()
+        self.next_s = max((called if self._calls == 0 else self.next_s) + self._interval_s, called)
         self._calls += 1
-        # Whole periods on from the first call (never faster), skipping those a stall missed.
-        self.next_s = max(self.next_s + self._interval_s, now_wall)
         try:
-            self._on_state(core.t_s, core.snapshot())
+            self._on_state(core.t_s, state)
         except Exception as exc:
             self._errors += 1
             if self._errors == 1:

@@ -100,8 +100,9 @@ def test_on_state_is_called_at_its_wall_rate_never_faster(speed):
     walls = np.array([w for *_, w in ap.states])
     gaps = np.diff(walls)
     # Never faster: the schedule only moves forward by whole periods, so n calls span at least
-    # n - 1 periods whatever the host does.
-    assert len(walls) - 1 <= 40.0 * (walls[-1] - walls[0]) + 1e-6
+    # n - 1 periods whatever the host does (up to the jitter between the schedule's own time stamp
+    # and this callback's, a preemption between the two on a loaded host: 2 ms allowed).
+    assert (len(walls) - 1) / 40.0 <= walls[-1] - walls[0] + 0.002, (len(walls), walls[-1] - walls[0])
     # About the rate, not much slower: a stall delays a few calls, not the median spacing.
     assert float(np.median(gaps)) <= 2.0 / 40.0, gaps
     # Each state carries the time it was taken at, on the clock it was given (never ahead).
