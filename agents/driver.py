@@ -164,6 +164,7 @@ class Driver:
             pois_captured=r.captured,
             compute_s=r.compute_s,
             detail=r.detail,
+            planning_s=r.planning_s,
         )
         self.ctx.link.queue(topics.PROGRESS, rid, progress)
 

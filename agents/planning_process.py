@@ -102,7 +102,11 @@ def _start(scenario_path: str, team: tuple[str, ...], drone_id: str, cfg: ScpCon
     threading.Thread(target=_end_with_parent, args=(parent_pid,), name="parent-watch", daemon=True).start()
     scenario = load_scenario(scenario_path)
     lo, hi = planning_bounds(scenario)
-    _planner = ScpPlanner(known_boxes(scenario) + parking_boxes(scenario, team, drone_id), cfg, lo_W=lo, hi_W=hi)
+    # The time budget counts this process's CPU seconds, not wall time: a busy host makes a plan
+    # take longer, never fail for want of time (issue 14: compute charged by a model, not by load).
+    _planner = ScpPlanner(
+        known_boxes(scenario) + parking_boxes(scenario, team, drone_id), cfg, lo_W=lo, hi_W=hi, clock=time.process_time
+    )
 
 
 def _end_with_parent(parent_pid: int) -> None:

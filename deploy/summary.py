@@ -105,7 +105,8 @@ def summarize(
         "min_separation_m": world.get("min_separation_m"),
         "min_photographer_separation_m": world.get("min_photographer_separation_m"),
         "mean_separation_m": sum(means) / len(means) if means else None,
-        "compute_per_assignment_s": [a.get("compute_s", 0.0) for a in assignments],
+        "compute_per_assignment_s": [a.get("compute_s", 0.0) for a in assignments],  # CPU seconds
+        "planning_hover_per_assignment_s": [a.get("planning_s", 0.0) for a in assignments],  # sim seconds
         "assignments": len(assignments),
         "assignments_failed": sum(1 for a in assignments if a.get("state") == "failed"),
         "per_drone": per_drone,
@@ -133,10 +134,12 @@ def print_summary(summary: dict) -> None:
         f"{fmt(summary['min_photographer_separation_m'], ' m')})"
     )
     compute = summary["compute_per_assignment_s"]
+    hover = summary.get("planning_hover_per_assignment_s") or []
     print(
         f"  assignments         {summary['assignments']} ({summary['assignments_failed']} failed), planner "
         f"{summary['planner']}, compute per assignment "
-        f"{'n/a' if not compute else f'median {median(compute):.3f} s'}"
+        f"{'n/a' if not compute else f'median {median(compute):.3f} CPU s'}"
+        f"{'' if not hover else f', hovering for it {median(hover):.2f} sim s'}"
     )
     print(f"  ended because       {summary['end_reason'] or 'n/a'}")
     if summary["error"]:

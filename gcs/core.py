@@ -107,6 +107,7 @@ class GcsCore:
             rec.phases.setdefault(msg.phase, msg.t_s)
             rec.last_progress_s = max(rec.last_progress_s, now_s)
             rec.compute_s = max(rec.compute_s, msg.compute_s)
+            rec.planning_s = max(rec.planning_s, msg.planning_s)
             rec.captured = sorted(set(rec.captured) | set(msg.pois_captured))
             if rec.state == "sent":
                 rec.state, rec.acked_s = "active", now_s

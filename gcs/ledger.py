@@ -80,6 +80,7 @@ def assignment_entry(a: AssignmentRecord) -> dict:
         "phases": a.phases,
         "captured": a.captured,
         "compute_s": a.compute_s,
+        "planning_s": a.planning_s,
         "ended_s": a.ended_s,
         "detail": a.detail,
     }

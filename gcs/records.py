@@ -102,7 +102,8 @@ class AssignmentRecord:
     last_progress_s: float = 0.0
     phases: dict[str, float] = field(default_factory=dict)  # phase -> sim time it began
     captured: list[str] = field(default_factory=list)
-    compute_s: float = 0.0
+    compute_s: float = 0.0  # [s] CPU its photographer spent planning it
+    planning_s: float = 0.0  # [s] sim time its photographer hovered while planning it
     ended_s: float | None = None
     detail: str = ""
 

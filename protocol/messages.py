@@ -194,8 +194,9 @@ class AssignmentProgress:
     assignment_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
     phase: str = field(metadata=_m(choices=PHASES))  # [-]
     pois_captured: tuple[str, ...] = field(default=(), metadata=_m(max_len=64))  # [-] so far
-    compute_s: float = field(default=0.0, metadata=_m(rng=(0.0, 1.0e4)))  # [s] wall time spent planning
+    compute_s: float = field(default=0.0, metadata=_m(rng=(0.0, 1.0e4)))  # [s] CPU time spent planning
     detail: str = field(default="", metadata=_m(max_len=256))  # [-] e.g. why it failed
+    planning_s: float = field(default=0.0, metadata=_m(rng=(0.0, 1.0e5)))  # [s] sim time hovered while planning
 
 
 @dataclass(frozen=True, slots=True)

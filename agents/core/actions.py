@@ -76,8 +76,9 @@ class Report:
     phase: str  # protocol.messages.PHASES
     t_s: float  # [s] when the phase began
     captured: tuple[str, ...] = ()
-    compute_s: float = 0.0  # [s] wall time spent planning the assignment so far
+    compute_s: float = 0.0  # [s] CPU time spent planning the assignment so far
     detail: str = ""
+    planning_s: float = 0.0  # [s] sim time hovered so far while its plans were computed
 
 
 @dataclass(frozen=True)

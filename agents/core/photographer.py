@@ -84,7 +84,9 @@ class PhotographerCore:
         self.phase = Phase.TAKING_OFF
         self.assignment: Assignment | None = None
         self.captured: list[str] = []
-        self.compute_s = 0.0
+        self.compute_s = 0.0  # [s] CPU spent planning the assignment: SCP plans, viewpoints, A* routes
+        self.planning_s = 0.0  # [s] sim time it hovered while its SCP plans were computed
+        self._planning_since_s = 0.0
         self.yaw = 0.0
         self.stage = Stage.NONE
         self._orders: deque[Assignment | Command] = deque()
@@ -153,8 +155,9 @@ class PhotographerCore:
     # ---- one assignment ----------------------------------------------------------------------
     def _accept(self, a: Assignment, now_s: float, pose: Pose) -> None:
         self.assignment, self.captured, self.compute_s, self._last_report = a, [], 0.0, ""
+        self.planning_s = 0.0
         self._report(a.assignment_id, "accepted", now_s)
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         views: list[PoiRequest] = []
         for p in a.pois:
             view = viewpoint_for(np.asarray(p.p_W), np.asarray(p.n_W), self.boxes)
@@ -162,7 +165,7 @@ class PhotographerCore:
                 log.warning("%s: no viewpoint for %s; skipping it", a.assignment_id, p.poi_id)
             else:
                 views.append(PoiRequest(p.poi_id, np.asarray(p.p_W), view))
-        self.compute_s += time.perf_counter() - t0
+        self.compute_s += time.thread_time() - t0
         if self.scp:
             self._flight = ScpFlight(self.fc, self.give_way, self.photos, views, self.home_W, self.yaw, a.assignment_id)
             self._flight.begin(now_s, pose)
@@ -290,6 +293,10 @@ class PhotographerCore:
         """The one place the phase changes; a reported phase the GCS has not heard yet is reported."""
         if captured is not None:
             self.captured = sorted(set(self.captured) | set(captured))
+        if self.phase is Phase.PLANNING and phase is not Phase.PLANNING:
+            self.planning_s += now_s - self._planning_since_s
+        elif phase is Phase.PLANNING and self.phase is not Phase.PLANNING:
+            self._planning_since_s = now_s
         self.phase = phase
         a = self.assignment
         if a is not None and phase in _REPORTED and phase.value != self._last_report:
@@ -298,7 +305,9 @@ class PhotographerCore:
     def _report(self, assignment_id: str, phase: str, t_s: float, detail: str = "") -> None:
         if assignment_id == (self.assignment.assignment_id if self.assignment else None):
             self._last_report = phase
-        self.controls.actions.append(Report(assignment_id, phase, t_s, tuple(self.captured), self.compute_s, detail))
+        self.controls.actions.append(
+            Report(assignment_id, phase, t_s, tuple(self.captured), self.compute_s, detail, self.planning_s)
+        )
 
 
 class _Then:

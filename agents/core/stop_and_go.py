@@ -73,7 +73,7 @@ class StopAndGo:
         self.yaw = yaw_rad
         self.captured: list[str] = []
         self.reached_cluster = self.returning = False
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         # The whole route is planned first, to tell the others (out of comm they cannot hear us).
         self.route: list[tuple[str, Viewpoint, list[np.ndarray]]] = []
         here = np.asarray(here_W, float)
@@ -86,7 +86,7 @@ class StopAndGo:
             here = view.p_W
         self.way_home = fc.planner.plan(here, self.home_W) or []
         self.no_way_home = not self.way_home
-        self.compute_s = time.perf_counter() - t0
+        self.compute_s = time.thread_time() - t0
         self._k = 0  # the route's stop being flown to
         self._shots_left = 0
         self._step: Step = SetOff(fc, give_way, self._route_legs(), give_way.cfg.radius_m, now_s)

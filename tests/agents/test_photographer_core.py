@@ -41,6 +41,8 @@ def test_every_phase_of_an_scp_assignment_in_order_then_idle():
     assert [r.phase for r in reports] == ["accepted", "to_cluster", "in_cluster", "returning", "completed"]
     assert reports[1].captured == () and reports[-1].captured == ("poi-000", "poi-001", "poi-002")
     assert reports[-1].compute_s >= 0.2  # the two plans' 0.1 s each, and the viewpoints
+    # the sim time it hovered for its two plans (0.5 s each here), to a tick
+    assert abs(reports[-1].planning_s - 2 * h.plan_delay_s) <= 2 * h.dt_s
     assert h.core.status().plan.points_W == () and h.core.status().assignment_id == ""
 
 

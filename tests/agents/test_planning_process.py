@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from agents.core.actions import PlanRequest
 from agents.planners.scp import TRACKABLE, PoiRequest, ScpStatus
 from agents.planners.viewpoints import viewpoint_for
 from agents.planning_process import PlanningProcess, result_of
@@ -114,3 +115,26 @@ def test_the_child_ends_soon_after_its_parent_is_killed():
         if parent.poll() is None:
             parent.kill()
             parent.wait(10)
+
+
+@pytest.mark.timeout(180)
+def test_the_time_budget_counts_the_planners_cpu_not_a_stalled_host(planner):
+    # The child is stopped (SIGSTOP) mid-plan for longer than the whole 3 s budget, as a host too
+    # busy to run it would stall it: the plan still converges, its compute_s the CPU it used.
+    # (Whether the stop landed mid-plan shows in the plan's wall time; tried until it did.)
+    pois, home = requests()
+    for delay_s in (0.05, 0.02, 0.1, 0.01, 0.2):
+        future = planner.submit(PlanRequest(1, "onward", home, 0.0, tuple(pois), home))
+        time.sleep(delay_s)  # let the child start on it
+        os.kill(planner.child_pid, signal.SIGSTOP)
+        try:
+            time.sleep(TRACKABLE.time_budget_s + 1.0)  # the stall itself is what is tested
+        finally:
+            os.kill(planner.child_pid, signal.SIGCONT)
+        plan = result_of(future)
+        if plan.wall_s > TRACKABLE.time_budget_s + 0.5:
+            break
+    else:
+        pytest.fail("the stop never landed while the child was planning")
+    assert plan.ok, f"{plan.status.name}: {plan.reason}"
+    assert plan.compute_s < TRACKABLE.time_budget_s

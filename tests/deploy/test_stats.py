@@ -61,6 +61,7 @@ def test_the_mission_summary_prints_the_true_median_compute(capsys):
         "min_separation_m": 3.0,
         "min_photographer_separation_m": 3.0,
         "compute_per_assignment_s": [0.9, 0.1, 0.5, 0.3],
+        "planning_hover_per_assignment_s": [4.0, 1.0, 2.0, 3.0],
         "assignments": 4,
         "assignments_failed": 0,
         "planner": "scp",
@@ -70,4 +71,6 @@ def test_the_mission_summary_prints_the_true_median_compute(capsys):
         "wall_time_s": 1.0,
     }
     print_summary(summary)
-    assert "compute per assignment median 0.400 s" in capsys.readouterr().out  # (0.3 + 0.5) / 2, not 0.5
+    out = capsys.readouterr().out
+    assert "compute per assignment median 0.400 CPU s" in out  # (0.3 + 0.5) / 2, not 0.5
+    assert "hovering for it 2.50 sim s" in out  # (2 + 3) / 2

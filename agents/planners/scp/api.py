@@ -45,8 +45,8 @@ class PhaseReport:
     n_nodes: int
     iterations: int
     duration_s: float  # [s] flight time of the phase
-    compute_s: float  # [s] SCP + verification wall time, refinements included
-    build_s: float  # [s] part of compute_s spent compiling new subproblems
+    compute_s: float  # [s] SCP + verification on the planner's clock (ScpPlan.compute_s), refinements included
+    build_s: float  # [s] wall time spent compiling new subproblems (within compute_s)
     refinements: int  # [-] re-solves with more nodes after a collision
     retries: int  # [-] cautious re-solves after an infeasible / unconverged attempt
     max_defect_m: float  # [m] position defect of the re-integrated nonlinear model
@@ -70,7 +70,9 @@ class ScpPlan:
     yaw_rate_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (M,) [rad/s]
     captures: list[CaptureInstant] = field(default_factory=list)
     phases: list[PhaseReport] = field(default_factory=list)
-    compute_s: float = 0.0  # [s] wall time of the whole assignment
+    compute_s: float = 0.0  # [s] the whole request on the planner's clock (its time budget's: wall by
+    #                             default, the planning process's CPU time in agents/planning_process.py)
+    wall_s: float = 0.0  # [s] the whole request in wall time
     capture_violation_m: float = 0.0  # [m] max(|p - viewpoint| - eps_pos, 0) over capture nodes
     capture_violation_m_s: float = 0.0  # [m/s] max(|v| - eps_vel, 0)
     capture_violation_fov_rad: float = 0.0  # [rad] how far a POI lies outside the real FOV

@@ -58,7 +58,7 @@ class ScpPlanner:
         paths: PathPlanner | None = None,
         lo_W: np.ndarray | None = None,
         hi_W: np.ndarray | None = None,
-        clock: Callable[[], float] = time.perf_counter,
+        clock: Callable[[], float] = time.perf_counter,  # what the time budget and compute_s count
     ) -> None:
         self.cfg = cfg
         self.boxes = list(boxes)
@@ -125,12 +125,13 @@ class ScpPlanner:
         )
 
     def _guarded(self, plan_from: Callable[[float], ScpPlan]) -> ScpPlan:
-        t0 = self.clock()
+        t0, wall0 = self.clock(), time.perf_counter()
         try:
             plan = plan_from(t0)
         except Exception as exc:  # a bug or a numerical failure must not take the photographer down
             plan = ScpPlan(ScpStatus.SOLVER_ERROR, f"{type(exc).__name__}: {exc}")
         plan.compute_s = self.clock() - t0
+        plan.wall_s = time.perf_counter() - wall0
         return plan
 
     def _check_point(self, p: np.ndarray, what: str, need_m: float) -> str:
