@@ -6,7 +6,7 @@
 Runs each cell (scenario x planner) `--repeat` times, one mission after the other on this
 machine (run k with `--seed k`), and prints per cell: the median and spread (min-max) of the score
 and of the scoring duration over the runs, the median mission duration, the median compute per
-assignment (all the cell's assignments), collisions (all runs) and the closest photographer
+assignment (CPU seconds, all the cell's assignments), collisions (all runs) and the closest photographer
 separation, and how many runs failed. Then per scenario the SCP / A* ratios of the medians.
 
 A run fails when its mission exits non-zero, its summary has an error, or it has no score or no
