@@ -50,6 +50,7 @@ class Core(Protocol):
     def on_order(self, order, now_s: float) -> None: ...
     def on_traffic(self, others: tuple[TrafficEntry, ...]) -> None: ...
     def on_landed(self, now_s: float) -> None: ...
+    def on_late(self, delay_s: float) -> None: ...
     def tick(self, now_s: float, pose: Pose) -> list[Action]: ...
     def status(self) -> CoreStatus: ...
 
@@ -99,8 +100,9 @@ class Driver:
         pose = pose_of(ctx.vehicle)
         ctx.vehicle.offboard_start(Setpoint.position(pose.p_W, yaw_rad=pose.yaw_rad))
         self.pilot.start(pose.p_W, pose.yaw_rad)
-        self.core.start(ctx.clock.now_s(), pose, took_off_at_s)
-        self._carry_out(self.core.tick(ctx.clock.now_s(), pose))
+        now = ctx.clock.now_s()
+        self.core.start(now, pose, took_off_at_s)
+        self._tick(now, pose)
 
     def step(self) -> None:
         """One pass: events in, tick, actions out."""
@@ -115,7 +117,17 @@ class Driver:
         self._collect_plans()
         if self.on_pass is not None:
             self.on_pass()
-        self._carry_out(core.tick(now, pose_of(ctx.vehicle)))
+        self._tick(now, pose_of(ctx.vehicle))
+
+    def _tick(self, now: float, pose: Pose) -> None:
+        actions = self.core.tick(now, pose)
+        # A tick that computed for long (an A* search, a path round a drone) hands over its legs
+        # late: each starts when the stream gets it, not at the tick's `now` (the setpoint would
+        # jump that far along it, and the vehicle cut corners chasing it).
+        late_s = max(0.0, self.ctx.clock.now_s() - now)
+        self._carry_out(actions, late_s)
+        if late_s > 0.0:
+            self.core.on_late(late_s)
 
     def _collect_plans(self) -> None:
         if not self._plans:  # (the explorer never asks: it must not load the SCP stack)
@@ -131,10 +143,10 @@ class Driver:
                 future.cancel()
                 self.core.on_plan(rid, failed_plan(f"no plan within {PLAN_TIMEOUT_S:.0f} s: hung"))  # type: ignore[attr-defined]
 
-    def _carry_out(self, actions: list[Action]) -> None:
+    def _carry_out(self, actions: list[Action], late_s: float = 0.0) -> None:
         for a in actions:
             if isinstance(a, FlyLeg):
-                self.pilot.set_leg(a.leg, a.t0_s)
+                self.pilot.set_leg(a.leg, a.t0_s + late_s)
             elif isinstance(a, PauseLeg):
                 self.pilot.pause_leg(a.dt_s)
             elif isinstance(a, Trigger):

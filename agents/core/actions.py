@@ -121,10 +121,20 @@ class Controls:
     plan: PlannedPath = NO_PLAN  # what we told the others last
     _photos: int = 0
     _requests: int = 0
+    _started: bool = False  # a leg was commanded in the tick under way...
+    _started_last_tick: bool = False  # ...or in the last one taken
 
     def fly(self, leg: Leg, now_s: float) -> None:
         self.leg, self.leg_t0_s = leg, now_s
+        self._started = True
         self.actions.append(FlyLeg(leg, now_s))
+
+    def started_late(self, delay_s: float) -> None:
+        """The driver began streaming the legs of the last tick `delay_s` after that tick's `now`
+        (the tick itself took that long, e.g. an A* search): the leg commanded last runs from
+        then, so the setpoint does not jump `delay_s` ahead along it."""
+        if self._started_last_tick:
+            self.leg_t0_s += delay_s
 
     def hover(self, p_W: np.ndarray, yaw_rad: float, now_s: float) -> None:
         self.fly(Hold(np.asarray(p_W, float).copy(), float(yaw_rad), 0.0), now_s)
@@ -167,4 +177,5 @@ class Controls:
 
     def take(self) -> list[Action]:
         out, self.actions = self.actions, []
+        self._started_last_tick, self._started = self._started, False
         return out

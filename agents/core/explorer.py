@@ -129,6 +129,10 @@ class ExplorerCore:
     def on_traffic(self, others: tuple[TrafficEntry, ...]) -> None:
         self.fc.traffic = others
 
+    def on_late(self, delay_s: float) -> None:
+        """The actions of the last tick were carried out `delay_s` after its `now`."""
+        self.controls.started_late(delay_s)
+
     def on_landed(self, now_s: float) -> None:
         self._enter(Phase.LANDED, Stage.NONE)
         self._report(self.coverage_id, "completed", now_s)

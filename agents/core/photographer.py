@@ -117,6 +117,10 @@ class PhotographerCore:
         if self._flight is not None:
             self._flight.on_plan(request_id, plan, self._now if now_s is None else now_s)
 
+    def on_late(self, delay_s: float) -> None:
+        """The actions of the last tick were carried out `delay_s` after its `now`."""
+        self.controls.started_late(delay_s)
+
     def on_landed(self, now_s: float) -> None:
         self._enter(Phase.LANDED, now_s)
 

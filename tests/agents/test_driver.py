@@ -48,11 +48,17 @@ class ScriptedCore:
     def on_plan(self, request_id, plan):
         self.events.append(("plan", request_id, plan.status))
 
+    def on_late(self, delay_s):
+        self.events.append(("late", delay_s))
+
     def on_landed(self, now_s):
         self.events.append(("landed", now_s))
         self.activity = "landed"
 
+    compute_s = 0.0  # [s] of the fake clock each tick takes (an A* search, say)
+
     def tick(self, now_s, pose: Pose):
+        self.clock.t += self.compute_s
         out, self.next = self.next, []
         return out
 
@@ -72,6 +78,7 @@ class Planning:
 def driver():
     ctx = agent_context(ME, str(SMALL))
     core, planning = ScriptedCore(), Planning()
+    core.clock = ctx.clock
     d = drv.Driver(ctx, core, ctx.vehicle.pilot, camera=Camera(ctx), planning=planning)
     d.begin(took_off_at_s=0.5)
     return ctx, core, planning, d
@@ -183,3 +190,29 @@ def test_a_stop_request_ends_the_loop_and_nothing_is_reported_failed():
     ctx.link._poll(ctx.clock.now_s())
     phases = [m.phase for k, m in ctx.bus.published if k == keys.up(ctx.bus.ns, ME, keys.PROGRESS)]
     assert "failed" not in phases
+
+
+def test_legs_from_a_tick_that_computed_long_start_when_streamed_and_the_core_is_told():
+    # A tick that took 1.5 s (an A* search at speed 4, say) hands its leg over late: streamed from
+    # its own t0 the setpoint would jump 1.5 s along it, and the vehicle cut corners chasing it.
+    ctx, core, _planning, d = driver()
+    core.compute_s = 1.5
+    t0 = ctx.clock.now_s()
+    leg = Hold(np.array([1.0, 2.0, 3.0]), 0.0, 2.0)
+    core.next = [FlyLeg(leg, t0)]
+    d.step()
+    assert ctx.vehicle.pilot.leg is leg and ctx.vehicle.pilot.leg_t0_s == t0 + 1.5
+    assert core.events[-1] == ("late", 1.5)
+
+
+def test_controls_shift_only_a_leg_started_in_the_late_tick():
+    from agents.core.actions import Controls
+
+    c = Controls()
+    c.fly(Hold(np.zeros(3), 0.0, 5.0), 10.0)
+    c.take()
+    c.started_late(1.5)
+    assert c.leg_t0_s == 11.5  # the leg runs from when it was streamed
+    c.take()  # a tick that commanded nothing
+    c.started_late(2.0)
+    assert c.leg_t0_s == 11.5  # the leg flying since is not moved
