@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 import time
 from concurrent.futures import Future
-from typing import Protocol
+from typing import Protocol, cast
 
 import numpy as np
 
@@ -113,7 +113,7 @@ class Driver:
         core.on_traffic(ctx.link.latest_traffic())
         if self.camera is not None:
             for photo in self.camera.poll():
-                core.on_photo(photo)  # type: ignore[attr-defined]
+                cast(PhotoCore, core).on_photo(photo)  # a camera only comes with a photographer's core
         self._collect_plans()
         if self.on_pass is not None:
             self.on_pass()
@@ -137,11 +137,12 @@ class Driver:
         for rid, (future, asked) in list(self._plans.items()):
             if future.done():
                 del self._plans[rid]
-                self.core.on_plan(rid, result_of(future, 0.0))  # type: ignore[attr-defined]
+                cast(PhotoCore, self.core).on_plan(rid, result_of(future, 0.0))
             elif time.monotonic() - asked > PLAN_TIMEOUT_S:
                 del self._plans[rid]
                 future.cancel()
-                self.core.on_plan(rid, failed_plan(f"no plan within {PLAN_TIMEOUT_S:.0f} s: hung"))  # type: ignore[attr-defined]
+                hung = failed_plan(f"no plan within {PLAN_TIMEOUT_S:.0f} s: hung")
+                cast(PhotoCore, self.core).on_plan(rid, hung)
 
     def _carry_out(self, actions: list[Action], late_s: float = 0.0) -> None:
         for a in actions:

@@ -96,6 +96,7 @@ class PhotographerCore:
         self._sng: StopAndGo | None = None
         self._last_report = ""
         self._land_ordered = False
+        self._now = 0.0  # the last tick's time (a plan's answer is taken at it)
 
     # ---- events ------------------------------------------------------------------------------
     def start(self, now_s: float, pose: Pose, took_off_at_s: float) -> None:

@@ -228,3 +228,22 @@ def finished_mission(out: Path, *args: str, timeout_s: float = 280.0):
 def load_result(out: Path, name: str) -> dict:
     """A JSON file of a results folder (summary.json, gcs_ledger.json, world_report.json)."""
     return json.loads((out / name).read_text())
+
+
+SMALL_TEAM_PROCESSES = {
+    "router",
+    "world",
+    "gcs",
+    "autopilot-explorer-1",
+    "explorer-1",
+    "autopilot-photographer-1",
+    "photographer-1",
+    "autopilot-photographer-2",
+    "photographer-2",
+}  # every process a mission of the small scenario starts
+
+
+def assert_every_process_exited_cleanly(summary: dict, expected: set[str] = SMALL_TEAM_PROCESSES) -> None:
+    """The summary names exactly the processes the launcher started, each exited 0 by itself."""
+    assert set(summary["exit_codes"]) == expected
+    assert all(code == 0 for code in summary["exit_codes"].values()), summary["exit_codes"]

@@ -14,6 +14,7 @@ import pytest
 
 from agents.core.stop_and_go import CAPTURES_PER_POI, CRUISE_M_S
 from tests.multiprocess.conftest import assert_nothing_left, finished_mission, load_result
+from tests.multiprocess.mission import assert_every_process_exited_cleanly
 
 # [s] of sim time: shots further apart than this belong to different viewpoints (the flight between
 # two of this scenario's viewpoints takes >= 6.6 s; a burst's shots are 0.3 s apart, or up to ~2 s
@@ -58,18 +59,7 @@ def test_astar_mission_credits_every_poi_and_cleans_up(mission):
     # The collision count is the world's own (its report must exist and list none).
     assert load_result(out, "world_report.json")["collisions"] == [] and summary["collisions"] == 0
     assert summary["assignments"] >= 1 and summary["assignments_failed"] == 0
-    assert set(summary["exit_codes"]) == {
-        "router",
-        "world",
-        "gcs",
-        "autopilot-explorer-1",
-        "explorer-1",
-        "autopilot-photographer-1",
-        "photographer-1",
-        "autopilot-photographer-2",
-        "photographer-2",
-    }
-    assert all(code == 0 for code in summary["exit_codes"].values()), summary["exit_codes"]
+    assert_every_process_exited_cleanly(summary)
     assert_nothing_left(summary["run"], within_s=10)
     assert "all exited cleanly" in mission.stdout
 

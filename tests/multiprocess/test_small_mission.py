@@ -11,6 +11,7 @@ import pytest
 from protocol.geometry import link_open
 from protocol.scenario import load_scenario
 from tests.multiprocess.conftest import SCENARIOS, assert_nothing_left, finished_mission, load_result
+from tests.multiprocess.mission import assert_every_process_exited_cleanly
 
 
 @pytest.fixture(scope="module")
@@ -41,18 +42,7 @@ def test_small_mission_credits_every_poi_and_cleans_up(mission):
     assert summary["scoring_duration_s"] > 0 and summary["mission_duration_s"] > 0
     assert summary["end_reason"] == "every detected POI is credited"
     # Every process exited by itself on SIGTERM (code 0), and none is left running.
-    assert set(summary["exit_codes"]) == {
-        "router",
-        "world",
-        "gcs",
-        "autopilot-explorer-1",
-        "explorer-1",
-        "autopilot-photographer-1",
-        "photographer-1",
-        "autopilot-photographer-2",
-        "photographer-2",
-    }
-    assert all(code == 0 for code in summary["exit_codes"].values()), summary["exit_codes"]
+    assert_every_process_exited_cleanly(summary)
     assert summary["run"] == mission.run
     assert_nothing_left(mission.run, within_s=10.0)  # the launcher's own teardown, planning children included
     assert "score" in mission.stdout and "all exited cleanly" in mission.stdout
