@@ -3,11 +3,17 @@
     took_off_at = take_off(ctx, altitude)          # blocking MAVSDK calls, before the loop
     Driver(ctx, core, pilot, camera, planning).run(took_off_at)
 
-Every pass (`LOOP_S` of wall time): the GCS's orders and traffic, the camera's photos and the
-planning process's finished plans go into the core; `core.tick(now, pose)` returns the actions of
-that instant, which go to the setpoint stream, the camera, the link, the planning process or the
-vehicle. The core's status snapshot is published for the link's heartbeat thread as one immutable
-value. A plan request is a future: the loop never waits for it.
+Every pass (`LOOP_S` of wall time, or one lockstep tick): the GCS's orders and traffic, the
+camera's photos and the planning process's finished plans go into the core; `core.tick(now, pose)`
+returns the actions of that instant, which go to the setpoint stream, the camera, the link, the
+planning process or the vehicle. The core's status snapshot is published for the link's heartbeat
+thread as one immutable value. A plan request is a future: the loop never waits for it.
+
+Under the lockstep (protocol/lockstep.py) a pass is a tick: it starts once the autopilot's
+position of that tick has arrived, steps the link and sends the tick's setpoint itself, and is
+done only when the compute model (agents/compute.py) allows: a plan being computed holds the
+run's clock at its start + CPU so far x factor, and its result reaches the core at its start +
+its CPU x factor, so the drone hovers for what the plan really cost, whatever the host's load.
 """
 
 from __future__ import annotations
@@ -15,10 +21,12 @@ from __future__ import annotations
 import logging
 import time
 from concurrent.futures import Future
+from dataclasses import dataclass
 from typing import Protocol, cast
 
 import numpy as np
 
+from agents.compute import charged_s, process_cpu_s
 from agents.core.actions import (
     Action,
     FlyLeg,
@@ -36,6 +44,7 @@ from agents.pilot import Pilot
 from agents.vehicle import Setpoint
 from protocol import topics
 from protocol.geometry import yaw_of_quat
+from protocol.lockstep import LockstepClock
 from protocol.messages import AssignmentProgress, PhotoRecord, TrafficEntry
 from protocol.transport.runtime import Stopped
 
@@ -43,6 +52,16 @@ log = logging.getLogger(__name__)
 
 LOOP_S = 0.02  # [wall s] between two passes of the loop
 PLAN_TIMEOUT_S = 30.0  # [wall s] a plan taking longer than this (budget: ScpConfig.time_budget_s) has hung
+TELEMETRY_WAIT_S = 5.0  # [wall s] under the lockstep: the tick's position should come within this
+
+
+@dataclass
+class PendingPlan:
+    future: Future
+    asked_wall_s: float  # [wall s] time.monotonic() when submitted
+    asked_s: float  # [sim s]
+    cpu0_s: float  # [CPU s] the planning process's CPU time when submitted
+    cpu_s: float | None = None  # [CPU s] what it used, once done
 
 
 class Core(Protocol):
@@ -68,10 +87,11 @@ def take_off(ctx: AgentContext, altitude_m: float) -> float:
     """Arm, take off and start offboard streaming a hover there; the sim time of the take-off (the
     mission duration starts at the first)."""
     ctx.board.set_activity("taking_off")
-    ctx.vehicle.wait_healthy(timeout_s=30.0)  # health, position and home known before arming
-    ctx.vehicle.arm()
-    t_s = ctx.clock.now_s()
-    ctx.vehicle.take_off(altitude_m)
+    with ctx.blocking():
+        ctx.vehicle.wait_healthy(timeout_s=30.0)  # health, position and home known before arming
+        ctx.vehicle.arm()
+        t_s = ctx.clock.now_s()
+        ctx.vehicle.take_off(altitude_m)
     return t_s
 
 
@@ -79,8 +99,10 @@ class Driver:
     def __init__(self, ctx: AgentContext, core: Core, pilot: Pilot, camera=None, planning=None, on_pass=None) -> None:
         self.ctx, self.core, self.pilot = ctx, core, pilot
         self.camera, self.planning, self.on_pass = camera, planning, on_pass
-        self._plans: dict[int, tuple[Future, float]] = {}  # request id -> (future, wall time asked)
+        self._plans: dict[int, PendingPlan] = {}
         self._reports = 0
+        self._lockstep = ctx.clock if isinstance(ctx.clock, LockstepClock) else None
+        self._stamp_misses = 0
 
     def run(self, took_off_at_s: float) -> int:
         """Until the stop event (SIGTERM, SIGINT): after landing too, the link keeps delivering
@@ -88,8 +110,13 @@ class Driver:
         try:
             self.begin(took_off_at_s)
             while not self.ctx.stop.is_set():
+                if self._lockstep is not None:
+                    self._hold_for_compute(self._lockstep)
+                    self._lockstep.advance(self.ctx.stop)
+                    self._wait_telemetry()
+                else:
+                    self.ctx.stop.wait(LOOP_S)
                 self.step()
-                self.ctx.stop.wait(LOOP_S)
         except Stopped:
             pass
         return 0
@@ -98,7 +125,11 @@ class Driver:
         """Offboard, streaming a hover where the take-off left the vehicle; the core starts."""
         ctx = self.ctx
         pose = pose_of(ctx.vehicle)
-        ctx.vehicle.offboard_start(Setpoint.position(pose.p_W, yaw_rad=pose.yaw_rad))
+        with ctx.blocking():
+            ctx.vehicle.offboard_start(Setpoint.position(pose.p_W, yaw_rad=pose.yaw_rad))
+        if self._lockstep is not None:
+            self._wait_telemetry()
+            pose = pose_of(ctx.vehicle)
         self.pilot.start(pose.p_W, pose.yaw_rad)
         now = ctx.clock.now_s()
         self.core.start(now, pose, took_off_at_s)
@@ -108,6 +139,8 @@ class Driver:
         """One pass: events in, tick, actions out."""
         ctx, core = self.ctx, self.core
         now = ctx.clock.now_s()
+        if self._lockstep is not None:
+            ctx.link.step(now)
         while (order := ctx.link.next_order()) is not None:
             core.on_order(order, now)
         core.on_traffic(ctx.link.latest_traffic())
@@ -118,13 +151,21 @@ class Driver:
         if self.on_pass is not None:
             self.on_pass()
         self._tick(now, pose_of(ctx.vehicle))
+        if self._lockstep is not None:
+            self.pilot.send(now)
 
     def _tick(self, now: float, pose: Pose) -> None:
+        cpu0 = time.thread_time()
         actions = self.core.tick(now, pose)
         # A tick that computed for long (an A* search, a path round a drone) hands over its legs
         # late: each starts when the stream gets it, not at the tick's `now` (the setpoint would
-        # jump that far along it, and the vehicle cut corners chasing it).
-        late_s = max(0.0, self.ctx.clock.now_s() - now)
+        # jump that far along it, and the vehicle cut corners chasing it). Under the lockstep no
+        # sim time passes while it computes: the compute model says how late (beyond one tick).
+        if self._lockstep is not None:
+            cost = charged_s(time.thread_time() - cpu0)
+            late_s = cost if cost > self._lockstep.tick_s else 0.0
+        else:
+            late_s = max(0.0, self.ctx.clock.now_s() - now)
         self._carry_out(actions, late_s)
         if late_s > 0.0:
             self.core.on_late(late_s)
@@ -134,15 +175,54 @@ class Driver:
             return
         from agents.planning_process import failed_plan, result_of  # the SCP stack only where it is used
 
-        for rid, (future, asked) in list(self._plans.items()):
+        now = self.ctx.clock.now_s()
+        for rid, pending in list(self._plans.items()):
+            future = pending.future
             if future.done():
+                if self._lockstep is not None:
+                    if pending.cpu_s is None:
+                        pending.cpu_s = self._planner_cpu_s() - pending.cpu0_s
+                    if now < pending.asked_s + charged_s(pending.cpu_s) - 1e-9:
+                        continue  # still "computing" onboard: the drone hovers for what it cost
                 del self._plans[rid]
                 cast(PhotoCore, self.core).on_plan(rid, result_of(future, 0.0))
-            elif time.monotonic() - asked > PLAN_TIMEOUT_S:
+            elif time.monotonic() - pending.asked_wall_s > PLAN_TIMEOUT_S:
                 del self._plans[rid]
                 future.cancel()
                 hung = failed_plan(f"no plan within {PLAN_TIMEOUT_S:.0f} s: hung")
                 cast(PhotoCore, self.core).on_plan(rid, hung)
+
+    def _planner_cpu_s(self) -> float:
+        pid = getattr(self.planning, "child_pid", None)
+        return process_cpu_s(pid) if pid is not None else 0.0
+
+    def _hold_for_compute(self, clock: LockstepClock) -> None:
+        """Under the lockstep, before this tick is done: while a plan is still being computed, the
+        next tick may come only once the planner has used enough CPU to pay for it."""
+        next_s = clock.now_s() + clock.tick_s
+        next_alive = time.monotonic() + 1.0
+        for pending in self._plans.values():
+            while not pending.future.done() and not self.ctx.stop.is_set():
+                used = charged_s(self._planner_cpu_s() - pending.cpu0_s)
+                if next_s <= pending.asked_s + used + 1e-9:
+                    break
+                if time.monotonic() - pending.asked_wall_s > PLAN_TIMEOUT_S:
+                    break  # hung: _collect_plans gives up on it
+                if time.monotonic() >= next_alive:
+                    next_alive = time.monotonic() + 1.0
+                    clock.keep_alive()
+                time.sleep(0.002)
+
+    def _wait_telemetry(self) -> None:
+        """Under the lockstep: the autopilot's position of this tick (it sends it before it is
+        done with the tick; MAVSDK hands it over on its own thread, a moment later)."""
+        tick_ms = int(round(self.ctx.clock.now_s() * 1000.0)) - 1
+        if not self.ctx.vehicle.telemetry.wait_position_stamp(tick_ms, TELEMETRY_WAIT_S):
+            self._stamp_misses += 1
+            if self._stamp_misses <= 3:
+                log.warning(
+                    "no position of tick t=%.2f s from the autopilot within %.0f s", tick_ms / 1e3, TELEMETRY_WAIT_S
+                )
 
     def _carry_out(self, actions: list[Action], late_s: float = 0.0) -> None:
         for a in actions:
@@ -163,7 +243,9 @@ class Driver:
         self.ctx.board.set(self.core.status())
 
     def _request(self, req: PlanRequest) -> None:
-        self._plans[req.request_id] = (self.planning.submit(req), time.monotonic())
+        cpu0 = self._planner_cpu_s()
+        future = self.planning.submit(req)
+        self._plans[req.request_id] = PendingPlan(future, time.monotonic(), self.ctx.clock.now_s(), cpu0)
 
     def _report(self, r: Report) -> None:
         self._reports += 1
@@ -184,7 +266,8 @@ class Driver:
     def _land(self) -> None:
         self.ctx.board.set(self.core.status())
         self.pilot.halt()
-        self.ctx.vehicle.offboard_stop()
-        self.ctx.vehicle.land()
-        self.ctx.vehicle.wait_landed(timeout_s=120.0)
+        with self.ctx.blocking():
+            self.ctx.vehicle.offboard_stop()
+            self.ctx.vehicle.land()
+            self.ctx.vehicle.wait_landed(timeout_s=120.0)
         self.core.on_landed(self.ctx.clock.now_s())

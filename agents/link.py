@@ -1,6 +1,8 @@
 """A drone's side of the GCS link: heartbeat, store-and-forward outbox, and the downlink inbox.
 
-Runs on its own thread so a blocking flight command never stalls the link. The GCS's traffic
+In real time it runs on its own thread so a blocking flight command never stalls the link; under
+the lockstep it has no thread: `step(now)` runs once per tick, from the driver's loop (or, while a
+flight command blocks, from the thread that answers the ticks). The GCS's traffic
 reports (where the other drones are) are kept as the latest value. Everything queued
 stays in the outbox, re-sent every `resend_interval_s` of sim time, until the GCS acknowledges it;
 out of comm the relay drops the copies and nothing is lost. Downlink orders (assignments,
@@ -18,11 +20,11 @@ from typing import Any
 
 from agents.planners.deconflict import heard
 from protocol import keys, topics
-from protocol.clock import SimClock
 from protocol.messages import Ack, Assignment, Command, DroneStatus, Traffic, TrafficEntry
 from protocol.topics import Route, Topic
 from protocol.transport.bus import Bus
 from protocol.transport.outbox import Outbox
+from protocol.transport.runtime import Clock
 
 log = logging.getLogger(__name__)
 
@@ -32,7 +34,7 @@ class GcsLink:
         self,
         bus: Bus,
         drone_id: str,
-        clock: SimClock,
+        clock: Clock,
         status_fn: Callable[[], DroneStatus | None],
         status_period_s: float = 0.5,
         resend_interval_s: float = 1.0,
@@ -51,9 +53,12 @@ class GcsLink:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name=f"link-{drone_id}", daemon=True)
         self.acked = 0
+        self._next_status = -1e18
 
     def start(self) -> GcsLink:
-        self._thread.start()
+        """In real time, start the link's thread (under the lockstep the driver steps it)."""
+        if not getattr(self.clock, "lockstep", False):
+            self._thread.start()
         return self
 
     def queue(self, topic: Topic, msg_id: str, msg: Any) -> None:
@@ -85,18 +90,20 @@ class GcsLink:
             return None
 
     def _loop(self) -> None:
-        next_status = -1e18
         while not self._stop.wait(0.02):
-            now = self.clock.now_s()
-            try:
-                self._poll(now)
-                if now >= next_status:
-                    next_status = now + self._status_period_s
-                    status = self._status_fn()
-                    if status is not None:  # no heartbeat before the vehicle knows where it is
-                        self.bus.publish(topics.STATUS, status, drone_id=self.drone_id)
-            except Exception:  # the link must outlive any single bad step; say what happened
-                log.exception("link step failed")
+            self.step(self.clock.now_s())
+
+    def step(self, now: float) -> None:
+        """Inbox in, acks and due resends out, the heartbeat if due."""
+        try:
+            self._poll(now)
+            if now >= self._next_status - 1e-9:
+                self._next_status = now + self._status_period_s
+                status = self._status_fn()
+                if status is not None:  # no heartbeat before the vehicle knows where it is
+                    self.bus.publish(topics.STATUS, status, drone_id=self.drone_id)
+        except Exception:  # the link must outlive any single bad step; say what happened
+            log.exception("link step failed")
 
     def _poll(self, now_s: float) -> None:
         for key, msg in self._inbox.drain():

@@ -7,6 +7,7 @@ An agent's `run` gets an `AgentContext` with all of these open, and closes nothi
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import re
 import threading
@@ -19,10 +20,10 @@ import numpy as np
 
 from agents.link import GcsLink
 from protocol import keys
-from protocol.clock import SimClock
 from protocol.errors import ConfigError
 from protocol.geometry import yaw_of_quat
 from protocol.keys import RunNamespace
+from protocol.lockstep import LockstepClock
 from protocol.messages import (
     DRONE_ID_PATTERN,
     NO_PLAN,
@@ -34,6 +35,8 @@ from protocol.messages import (
 from protocol.scenario import Scenario, load_scenario, role_of
 from protocol.transport.bus import Bus, BusConfig, open_bus
 from protocol.transport.runtime import (
+    CLOCK,
+    Clock,
     OneLineArgumentParser,
     add_common_args,
     mark_run,
@@ -109,7 +112,7 @@ class AgentContext:
     cfg: AgentConfig
     scenario: Scenario
     bus: Bus
-    clock: SimClock
+    clock: Clock
     vehicle: Vehicle
     link: GcsLink
     stop: threading.Event
@@ -123,8 +126,19 @@ class AgentContext:
     def status(self) -> DroneStatus | None:
         return drone_status(self.drone_id, self.clock, self.vehicle, self.board.get(), self.link.pending())
 
+    @property
+    def lockstep(self) -> bool:
+        return isinstance(self.clock, LockstepClock)
 
-def drone_status(drone_id: str, clock: SimClock, vehicle, core: CoreStatus, outbox_pending: int) -> DroneStatus | None:
+    def blocking(self) -> contextlib.AbstractContextManager[None]:
+        """Around a call that blocks on the vehicle (arm, take-off, land): under the lockstep the
+        ticks go on meanwhile (the link stepped on each), else nothing to do."""
+        if isinstance(self.clock, LockstepClock):
+            return self.clock.passive(self.stop, on_tick=self.link.step)
+        return contextlib.nullcontext()
+
+
+def drone_status(drone_id: str, clock: Clock, vehicle, core: CoreStatus, outbox_pending: int) -> DroneStatus | None:
     """The heartbeat for the GCS; None until the vehicle's telemetry has a position."""
     p, vel, q = np.asarray(vehicle.position_W), np.asarray(vehicle.velocity_W), np.asarray(vehicle.q_BW)
     if not (np.all(np.isfinite(p)) and np.all(np.isfinite(vel)) and np.all(np.isfinite(q))):
@@ -208,12 +222,17 @@ def agent_main(
             try:
                 ready = AgentReady(t_s=0.0, drone_id=cfg.drone_id, prepare_s=time.perf_counter() - t0)
                 clock = wait_for_clock(
-                    bus, stop, while_waiting=lambda: bus.publish(keys.ready(bus.ns, cfg.drone_id), ready)
+                    bus,
+                    stop,
+                    while_waiting=lambda: bus.publish(keys.ready(bus.ns, cfg.drone_id), ready),
+                    member=cfg.drone_id,
                 )
-                if cfg.autopilot_listens:
-                    vehicle = Vehicle.connect(autopilot_port=cfg.mavlink_port, timeout_s=cfg.connect_timeout_s)
-                else:
-                    vehicle = Vehicle.connect(port=cfg.mavlink_port, timeout_s=cfg.connect_timeout_s)
+                passive = clock.passive(stop) if isinstance(clock, LockstepClock) else contextlib.nullcontext()
+                with passive:  # (under the lockstep the run goes on while MAVSDK connects)
+                    if cfg.autopilot_listens:
+                        vehicle = Vehicle.connect(autopilot_port=cfg.mavlink_port, timeout_s=cfg.connect_timeout_s)
+                    else:
+                        vehicle = Vehicle.connect(port=cfg.mavlink_port, timeout_s=cfg.connect_timeout_s)
                 board = StatusBoard()
                 link: GcsLink | None = None
                 try:
@@ -232,5 +251,7 @@ def agent_main(
                 close = getattr(prepared, "close", None)
                 if close is not None:  # e.g. the photographer's planning process
                     close()
+                if isinstance(CLOCK.clock, LockstepClock):
+                    CLOCK.clock.close()
 
     return run_main(run, role)

@@ -1,7 +1,8 @@
 """Flies planned legs: streams their setpoints to the autopilot through the vehicle facade.
 
 A streamer thread samples the active leg by sim time and sends it at `rate_hz` of wall time, and
-after the leg's end keeps sending its final setpoint (a hover). So the setpoint stream never
+after the leg's end keeps sending its final setpoint (a hover); under the lockstep there is no
+thread: the driver's loop calls `send(now)` once per tick (a tick is the stream's period). So the setpoint stream never
 pauses while the agent plans, waits for a photo or talks to the GCS: an autopilot left without
 setpoints carries the last one forward and then falls back to hold, which is not what we want in
 the middle of a manoeuvre. The only module of the agents that commands the vehicle in flight.
@@ -18,12 +19,10 @@ import numpy as np
 
 from agents.trajectory import Hold, Run
 from agents.vehicle import FlightMode, Setpoint
-from protocol.clock import SimClock
 from protocol.geometry import wrap_angle
 
 log = logging.getLogger(__name__)
 
-_TICK_S = 0.02  # [wall s] how often the flying thread checks progress
 _MODE_CHECK_S = 0.5  # [wall s] how often the stream checks the autopilot is still in offboard
 _STALL_S = 0.15  # [wall s] a gap between two setpoints this long is logged (the autopilot carries
 #                  the last one forward meanwhile: in a hard manoeuvre the vehicle leaves its plan)
@@ -36,7 +35,7 @@ class Leg(Protocol):
 
 
 class Pilot:
-    def __init__(self, vehicle, clock: SimClock, stop: threading.Event, rate_hz: float = 50.0) -> None:
+    def __init__(self, vehicle, clock, stop: threading.Event, rate_hz: float = 50.0) -> None:
         self.vehicle = vehicle
         self.clock = clock
         self.stop = stop
@@ -50,19 +49,23 @@ class Pilot:
         self.stalls = 0  # [-] gaps in the stream longer than _STALL_S
         self.max_gap_s = 0.0  # [wall s] the longest gap between two setpoints sent
         self._thread: threading.Thread | None = None
+        self._last_sent: float | None = None  # [wall s] when the last setpoint went out
+        self._next_mode_check = 0.0  # [sim s] under the lockstep
 
     # ---- the stream -----------------------------------------------------------------------
     def start(self, p_W: np.ndarray, yaw_rad: float) -> None:
         """Begin streaming a hover at p_W (call once offboard is active)."""
         self.set_leg(Hold(p_W, yaw_rad, 0.0))
+        if getattr(self.clock, "lockstep", False):
+            return  # the driver sends, once per tick
         self._thread = threading.Thread(target=self._stream, name="setpoints", daemon=True)
         self._thread.start()
 
     def halt(self) -> None:
         """Stop streaming (before leaving offboard)."""
         thread, self._thread = self._thread, None
+        self._leg = None
         if thread is not None:
-            self._leg = None
             thread.join(timeout=2.0)
 
     def set_leg(self, leg: Leg, t0_s: float | None = None) -> None:
@@ -70,44 +73,63 @@ class Pilot:
         with self._lock:
             self._leg, self._leg_t0_s = leg, self.clock.now_s() if t0_s is None else t0_s
 
+    def send(self, now_s: float) -> None:
+        """One setpoint of the active leg at sim time `now_s` (and, every `_MODE_CHECK_S` of sim
+        time, the check that the autopilot is still in offboard). Under the lockstep, per tick."""
+        if self._leg is None:
+            return
+        self._send_one(now_s)
+        if now_s >= self._next_mode_check:
+            self._next_mode_check = now_s + _MODE_CHECK_S
+            self._keep_offboard()
+
     def _stream(self) -> None:
         next_mode_check = time.monotonic() + _MODE_CHECK_S
-        last_sent = None
         while self._thread is not None and not self.stop.is_set():
-            with self._lock:
-                leg, t0 = self._leg, self._leg_t0_s
-            if leg is None:
+            if self._leg is None or not self._send_one(self.clock.now_s()):
                 return
-            sp = leg.sample(self.clock.now_s() - t0)
-            try:
-                if isinstance(leg, Hold):  # hovering: a plain position setpoint, no feed-forward
-                    self.vehicle.set_position(sp.p_W, sp.yaw_rad)
-                else:
-                    # the heading and its rate: the autopilot feeds the rate forward (a turn
-                    # tracked without the lag of a pure heading loop)
-                    self.vehicle.set_pva(sp.p_W, sp.v_W, sp.a_W, sp.yaw_rad, sp.yaw_rate_rad_s)
-                self.last = sp
-                now = time.monotonic()
-                if last_sent is not None:
-                    gap = now - last_sent
-                    self.max_gap_s = max(self.max_gap_s, gap)
-                    if gap > _STALL_S:
-                        self.stalls += 1
-                        log.warning(
-                            "setpoint stream stalled %.0f ms of wall time (%.2f s of sim time) at %.1f m/s",
-                            1e3 * gap,
-                            gap * self.clock.speed,
-                            0.0 if sp.v_W is None else float(np.linalg.norm(sp.v_W)),
-                        )
-                last_sent = now
-            except Exception as exc:  # a transient MAVSDK failure must not end the stream
-                self.send_errors += 1
-                if self.send_errors == 1 or self.send_errors % 100 == 0:
-                    log.warning("setpoint not sent (%d so far): %s", self.send_errors, exc)
             if time.monotonic() >= next_mode_check:
                 next_mode_check = time.monotonic() + _MODE_CHECK_S
                 self._keep_offboard()
             self.stop.wait(self.period_s)
+
+    def _send_one(self, now_s: float) -> bool:
+        """Sample the leg at `now_s` and send it; False if there is no leg."""
+        with self._lock:
+            leg, t0 = self._leg, self._leg_t0_s
+        if leg is None:
+            return False
+        sp = leg.sample(now_s - t0)
+        try:
+            if isinstance(leg, Hold):  # hovering: a plain position setpoint, no feed-forward
+                self.vehicle.set_position(sp.p_W, sp.yaw_rad)
+            else:
+                # the heading and its rate: the autopilot feeds the rate forward (a turn
+                # tracked without the lag of a pure heading loop)
+                self.vehicle.set_pva(sp.p_W, sp.v_W, sp.a_W, sp.yaw_rad, sp.yaw_rate_rad_s)
+            self.last = sp
+            self._note_gap(sp)
+        except Exception as exc:  # a transient MAVSDK failure must not end the stream
+            self.send_errors += 1
+            if self.send_errors == 1 or self.send_errors % 100 == 0:
+                log.warning("setpoint not sent (%d so far): %s", self.send_errors, exc)
+        return True
+
+    def _note_gap(self, sp: Setpoint) -> None:
+        now = time.monotonic()
+        last, self._last_sent = self._last_sent, now
+        if last is None or getattr(self.clock, "lockstep", False):  # (a tick is a tick, however long it took)
+            return
+        gap = now - last
+        self.max_gap_s = max(self.max_gap_s, gap)
+        if gap > _STALL_S:
+            self.stalls += 1
+            log.warning(
+                "setpoint stream stalled %.0f ms of wall time (%.2f s of sim time) at %.1f m/s",
+                1e3 * gap,
+                gap * self.clock.speed,
+                0.0 if sp.v_W is None else float(np.linalg.norm(sp.v_W)),
+            )
 
     def _keep_offboard(self) -> None:
         """Re-enter offboard if the autopilot fell back to hold while we stream (its setpoint-loss

@@ -17,7 +17,7 @@ from pathlib import Path
 from agents.node import PLANNERS
 from protocol.errors import ConfigError
 from protocol.scenario import Scenario, load_scenario
-from protocol.transport.runtime import EXIT_USAGE, OneLineArgumentParser, positive_float_arg
+from protocol.transport.runtime import EXIT_USAGE, OneLineArgumentParser, positive_float_arg, speed_arg
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 
@@ -43,7 +43,7 @@ def resolve_scenario(name_or_path: str) -> Scenario:
 
 
 def _run(argv: Sequence[str]) -> int:
-    from deploy.launcher import MissionConfig, run_mission
+    from deploy.launcher import CLOCKS, MissionConfig, run_mission
 
     p = OneLineArgumentParser(prog="flocksight run", description="Run a whole mission on this machine.")
     p.add_argument("--scenario", default="mbs", help="bundled name (mbs, powerline, small) or a scenario file")
@@ -54,7 +54,18 @@ def _run(argv: Sequence[str]) -> int:
         default="scp",
         help="photographer trajectory planner: scp (default) or astar (stop-and-go baseline)",
     )
-    p.add_argument("--speed", type=positive_float_arg, default=4.0, help="sim seconds per wall second (default 4)")
+    p.add_argument(
+        "--speed",
+        type=speed_arg,
+        default="max",
+        help="at most this many sim seconds per wall second, or max (default): results do not depend on it",
+    )
+    p.add_argument(
+        "--clock",
+        choices=CLOCKS,
+        default="lockstep",
+        help="lockstep (default): sim time waits for every process; realtime: sim time = wall time x speed",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of every random choice (relay loss, wind gusts)")
     p.add_argument("--out", default="results/latest", help="results folder (default results/latest)")
     p.add_argument("--explorers", type=int, default=None, help="use the first N explorers of the scenario")
@@ -80,6 +91,7 @@ def _run(argv: Sequence[str]) -> int:
         scenario=scenario,
         poi_set=args.pois,
         speed=args.speed,
+        clock=args.clock,
         seed=args.seed,
         out_dir=Path(args.out),
         team=tuple(team),

@@ -34,11 +34,12 @@ from protocol.messages import AgentReady, MissionStatus
 from protocol.scenario import Scenario, role_of
 from protocol.transport.bus import BusConfig, open_bus
 from protocol.transport.ports import udp_endpoint_port
-from protocol.transport.runtime import RUN_ENV, write_json_atomic
+from protocol.transport.runtime import RUN_ENV, speed_label, write_json_atomic
 
 log = logging.getLogger(__name__)
 
 _TERM_GRACE_S = 8.0  # [wall s] between SIGTERM and SIGKILL
+CLOCKS = ("lockstep", "realtime")
 
 
 class LaunchError(FlockSightError):
@@ -49,7 +50,8 @@ class LaunchError(FlockSightError):
 class MissionConfig:
     scenario: Scenario
     poi_set: str | None = None
-    speed: float = 1.0
+    speed: float = 0.0  # [-] at most this many sim s per wall s; 0: as fast as the processes go (lockstep only)
+    clock: str = "lockstep"  # "lockstep": results independent of host and speed; "realtime": sim = wall x speed
     seed: int = 0
     out_dir: Path = Path("results/latest")
     team: tuple[str, ...] = ()
@@ -63,8 +65,10 @@ class MissionConfig:
     agents_ready_timeout_s: float = 300.0  # [wall s] for every agent to prepare (compile its planner)
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.speed <= 100.0:
-            raise ConfigError(f"--speed: must be in (0, 100], got {self.speed}")
+        if self.clock not in CLOCKS:
+            raise ConfigError(f"--clock: must be one of {', '.join(CLOCKS)}, got {self.clock!r}")
+        if not 0.0 <= self.speed <= 100.0 or (self.speed == 0.0 and self.clock == "realtime"):
+            raise ConfigError(f"--speed: must be in (0, 100] (or max, under the lockstep clock), got {self.speed}")
         if not self.wall_timeout_s > 0:
             raise ConfigError(f"--timeout: must be > 0, got {self.wall_timeout_s}")
         if not self.mission_timeout_s > 0:
@@ -136,6 +140,8 @@ class Launcher:
         cfg = self.cfg
         args = ["--run", self.run_id, "--scenario", cfg.scenario.path, "--listen", "tcp/127.0.0.1:0"]
         args += ["--seed", str(cfg.seed), "--loss", str(cfg.relay_loss), "--log-level", cfg.log_level]
+        if cfg.clock == "lockstep":
+            args += ["--lockstep", speed_label(cfg.speed), "--out", str(cfg.out_dir)]
         return self._spawn("router", "sim.router", args, capture_stdout=True)
 
     def _start_gcs(self, common: list[str]) -> Child:
@@ -160,7 +166,8 @@ class Launcher:
 
     def _start_world(self, common: list[str]) -> Child:
         cfg = self.cfg
-        args = ["--scenario", cfg.scenario.path, "--speed", str(cfg.speed), "--out", str(cfg.out_dir)]
+        args = ["--scenario", cfg.scenario.path, "--out", str(cfg.out_dir)]
+        args += ["--lockstep"] if cfg.clock == "lockstep" else ["--speed", str(cfg.speed)]
         pois = ["--pois", cfg.poi_set] if cfg.poi_set else []
         return self._spawn("world", "sim.world", common + args + pois)
 
@@ -296,8 +303,8 @@ def run_mission(cfg: MissionConfig) -> int:
     t0 = time.time()
     try:
         print(
-            f"FlockSight run {launcher.run_id}: {cfg.scenario.name}, team {', '.join(cfg.team)}, speed x{cfg.speed:g}, "
-            f"results in {cfg.out_dir}",
+            f"FlockSight run {launcher.run_id}: {cfg.scenario.name}, team {', '.join(cfg.team)}, "
+            f"{cfg.clock} clock, speed {speed_label(cfg.speed)}, results in {cfg.out_dir}",
             flush=True,
         )
         launcher.start(stop)

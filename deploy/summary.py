@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 from deploy.stats import median
 from protocol.scenario import poi_id
+from protocol.transport.runtime import speed_label
 
 if TYPE_CHECKING:
     from deploy.launcher import MissionConfig
@@ -92,7 +93,8 @@ def summarize(
         "planner": cfg.planner,
         "pois_total": len(truth),
         "team": list(cfg.team),
-        "speed": cfg.speed,
+        "speed": speed_label(cfg.speed),
+        "clock": cfg.clock,
         "seed": cfg.seed,
         "score": quality / len(truth) if truth else 0.0,
         "pois_credited": sum(1 for p in pois if p["best_q"] > 0),

@@ -22,6 +22,7 @@ from protocol import keys, topics
 from protocol.errors import ConfigError, DecodeError
 from protocol.home_slots import home_slots
 from protocol.keys import RunNamespace
+from protocol.lockstep import LockstepClock
 from protocol.messages import Ack, AssignmentProgress, DroneStatus, PhotoRecord, PoiDetections
 from protocol.scenario import Scenario, load_scenario
 from protocol.topics import Route
@@ -29,6 +30,7 @@ from protocol.transport.bus import Bus, BusConfig, open_bus
 from protocol.transport.outbox import Outbox
 from protocol.transport.runtime import (
     OneLineArgumentParser,
+    Stopped,
     add_common_args,
     mark_run,
     run_main,
@@ -41,7 +43,7 @@ from protocol.transport.runtime import (
 log = logging.getLogger(__name__)
 
 _LOOP_PERIOD_S = 0.02  # [wall s]
-_STATUS_PERIOD_S = 0.5  # [wall s]
+_STATUS_PERIOD_S = 0.5  # [wall s; sim s under the lockstep]
 _LEDGER_PERIOD_S = 2.0  # [wall s]
 TRAFFIC_PERIOD_S = 0.5  # [sim s] how often drones in comm hear where the others are
 
@@ -132,30 +134,39 @@ def run(
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
     with open_bus(BusConfig(router_endpoint=router), ns) as bus:
-        clock = wait_for_clock(bus, stop)
+        clock = wait_for_clock(bus, stop, member="gcs")
         node = GcsNode(bus, core, out_dir)
+        lockstep = isinstance(clock, LockstepClock)
+        # Status on sim time under the lockstep (a tick is the GCS's loop), else on wall time.
+        status_time = clock.now_s if lockstep else time.time
         next_status = next_ledger = 0.0
         last_state = core.state
         try:
             while not stop.is_set():
-                wall = time.time()
                 now_s = clock.now_s()
                 node.step(now_s)
                 if core.state != last_state:
                     log.info("mission %s -> %s %s", last_state, core.state, core.end_reason)
                     last_state = core.state
                     next_status = 0.0
-                if wall >= next_status:
-                    next_status = wall + _STATUS_PERIOD_S
+                if status_time() >= next_status:
+                    next_status = status_time() + _STATUS_PERIOD_S
                     bus.publish(topics.GCS_STATUS, core.status(now_s))
-                if wall >= next_ledger:
-                    next_ledger = wall + _LEDGER_PERIOD_S
+                if time.time() >= next_ledger:  # files for people: on wall time
+                    next_ledger = time.time() + _LEDGER_PERIOD_S
                     node.write_ledger()
                     node.write_events()
-                time.sleep(_LOOP_PERIOD_S)
+                if isinstance(clock, LockstepClock):
+                    clock.advance(stop)
+                else:
+                    time.sleep(_LOOP_PERIOD_S)
+        except Stopped:
+            pass
         finally:
             node.write_ledger()
             node.write_events()
+            if isinstance(clock, LockstepClock):
+                clock.close()
     return 0
 
 

@@ -42,6 +42,19 @@ def clock(ns: RunNamespace) -> str:
     return f"{ns.root}/clock"
 
 
+def lockstep_tick(ns: RunNamespace) -> str:
+    return f"{ns.root}/lockstep/tick"
+
+
+def lockstep_done(ns: RunNamespace, name: str) -> str:
+    return f"{ns.root}/lockstep/done/{name}"
+
+
+def lockstep_member(ns: RunNamespace, name: str) -> str:
+    """Liveliness token of a lockstep participant (its presence; gone when it exits or dies)."""
+    return f"{ns.root}/lockstep/member/{name}"
+
+
 def truth(ns: RunNamespace, drone_id: str) -> str:
     return f"{ns.root}/sim/truth/{drone_id}"
 

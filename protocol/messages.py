@@ -77,7 +77,11 @@ class ClockInfo:
     t_s: float = field(metadata=_m(rng=_T_S))  # [s] sim time when sent
     run: str = field(metadata=_m(pattern=RUN_PATTERN))  # [-] run namespace
     epoch_wall_s: float = field(metadata=_m(rng=(0.0, 1.0e11)))  # [s] wall time of sim t = 0
-    speed: float = field(metadata=_m(rng=(1e-3, 100.0)))  # [-] sim seconds per wall second
+    speed: float = field(metadata=_m(rng=(0.0, 100.0)))  # [-] sim s per wall s (lockstep: the cap, 0: none)
+    # Lockstep (protocol/lockstep.py): sim time advances in ticks of `tick_s` granted by the router
+    # once every participant is done; `speed` is then at most that many sim s per wall s (0: max).
+    lockstep: bool = False
+    tick_s: float = field(default=0.0, metadata=_m(rng=(0.0, 1.0)))  # [s] sim time of one tick
 
 
 @dataclass(frozen=True, slots=True)
@@ -309,6 +313,29 @@ class MissionStatus:
     detail: str = field(default="", metadata=_m(max_len=256))  # [-]
 
 
+LOCKSTEP_NAME_PATTERN = r"^[a-z][a-z0-9-]{0,47}$"
+
+
+@dataclass(frozen=True, slots=True)
+class Tick:
+    """The router's grant of lockstep tick `k` (sim time `t_s` = k x tick) on `lockstep/tick`."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s] sim time of the tick
+    k: int = field(metadata=_m(rng=_COUNT))  # [-] tick number
+
+
+@dataclass(frozen=True, slots=True)
+class TickDone:
+    """A participant is done with tick `k` (k = -1: still working, alive) on `lockstep/done/<name>`."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s] sim time of the tick
+    name: str = field(metadata=_m(pattern=LOCKSTEP_NAME_PATTERN))  # [-] participant, e.g. autopilot-explorer-1
+    k: int = field(metadata=_m(rng=(-1, 2**31 - 1)))  # [-] tick done; -1: a keep-alive
+    late: int = field(default=0, metadata=_m(rng=_COUNT))  # [-] messages that reached it after their tick so far
+
+
 @dataclass(frozen=True, slots=True)
 class AgentReady:
     """An agent has finished preparing (loading its planner, compiling its QPs) and waits for the
@@ -344,6 +371,8 @@ class RelayStats:
 
 MESSAGE_TYPES: tuple[type, ...] = (
     ClockInfo,
+    Tick,
+    TickDone,
     VehicleState,
     DroneStatus,
     PoiDetections,

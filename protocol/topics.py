@@ -40,6 +40,8 @@ from protocol.messages import (
     PhotoRecord,
     PoiDetections,
     RelayStats,
+    Tick,
+    TickDone,
     Traffic,
     VehicleState,
 )
@@ -129,6 +131,8 @@ TRAFFIC = _link(keys.TRAFFIC, Traffic, Delivery.LATEST, Route.DOWN)
 ACK_DOWN = _link(keys.ACK, Ack, Delivery.ONCE, Route.DOWN)  # the GCS's receipt for a report
 # not over the radio
 CLOCK = _local(keys.clock, ClockInfo, Delivery.LATEST, per_drone=False)
+LOCKSTEP_TICK = _local(keys.lockstep_tick, Tick, Delivery.ONCE, per_drone=False)
+LOCKSTEP_DONE = _local(keys.lockstep_done, TickDone, Delivery.ONCE)  # per participant (its name)
 TRUTH = _local(keys.truth, VehicleState, Delivery.LATEST)
 SENSOR_DETECTIONS = _local(keys.sensor_detections, PoiDetections, Delivery.ONCE)
 CAMERA_CAPTURE = _local(keys.camera_capture, CaptureRequest, Delivery.ONCE)
@@ -148,6 +152,8 @@ TOPICS: tuple[Topic, ...] = (
     TRAFFIC,
     ACK_DOWN,
     CLOCK,
+    LOCKSTEP_TICK,
+    LOCKSTEP_DONE,
     TRUTH,
     SENSOR_DETECTIONS,
     CAMERA_CAPTURE,

@@ -20,13 +20,15 @@ import threading
 import time
 from collections import defaultdict
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
 from protocol import keys, topics
 from protocol.errors import DecodeError
 from protocol.keys import RunNamespace
-from protocol.messages import DRONE_ID_PATTERN, LinkCount, RelayStats
+from protocol.lockstep import TICK_S, TickMaster
+from protocol.messages import DRONE_ID_PATTERN, ClockInfo, LinkCount, RelayStats
 from protocol.scenario import Scenario, load_scenario
 from protocol.topics import Route
 from protocol.transport.bus import Bus, open_router_bus, router_locators
@@ -36,8 +38,10 @@ from protocol.transport.runtime import (
     mark_run,
     run_main,
     setup_logging,
+    speed_arg,
     stop_on_signals,
     wait_for_clock,
+    write_json_atomic,
 )
 from sim.relay import LinkGate, RelayConfig
 
@@ -45,6 +49,7 @@ log = logging.getLogger(__name__)
 
 _LOOP_SLEEP_S = 0.002  # relay polling period [wall s]: sub-ms forwarding cost, ~2 ms added latency
 _STATS_PERIOD_S = 1.0  # [wall s]
+_STATS_TICKS = 50  # under the lockstep: relay stats every 50 ticks (1 sim s)
 
 
 class Relay:
@@ -119,30 +124,88 @@ def _valid_id(drone_id: str) -> bool:
     return re.fullmatch(DRONE_ID_PATTERN, drone_id) is not None
 
 
-def run(run_id: str, scenario: Scenario, listen: str, cfg: RelayConfig, seed: int, stop: threading.Event) -> int:
+def run(
+    run_id: str,
+    scenario: Scenario,
+    listen: str,
+    cfg: RelayConfig,
+    seed: int,
+    stop: threading.Event,
+    lockstep_speed: float | None = None,
+    out_dir: Path | None = None,
+) -> int:
+    """The router until `stop`; with `lockstep_speed` (0: as fast as the processes go) it is also
+    the lockstep's master, and the relay forwards each tick's traffic at the tick's end."""
     ns = RunNamespace(run_id)
     gate = LinkGate(np.asarray(scenario.antenna_W), scenario.boxes(), cfg)
     with open_router_bus(listen, ns) as bus:
         locators = router_locators(bus.session)
         print(f"READY {locators[0] if locators else listen}", flush=True)
         relay = Relay(bus, gate, cfg, np.random.default_rng(seed))
-        clock_thread_stop = threading.Event()
-        # The router starts before the world, so sim time is learnt in the background.
-        threading.Thread(target=_learn_clock, args=(bus, clock_thread_stop), daemon=True).start()
-        next_stats = time.time() + _STATS_PERIOD_S
         try:
-            while not stop.is_set():
-                now = time.time()
-                relay.step(now)
-                if now >= next_stats:
-                    next_stats = now + _STATS_PERIOD_S
-                    t_s = CLOCK.clock.now_s() if CLOCK.clock is not None else 0.0
-                    bus.publish(topics.RELAY_STATS, relay.stats(t_s, now))
-                time.sleep(_LOOP_SLEEP_S)
+            if lockstep_speed is None:
+                _relay_in_real_time(bus, relay, stop)
+            else:
+                _relay_in_lockstep(bus, relay, stop, run_id, lockstep_speed, out_dir)
         finally:
-            clock_thread_stop.set()
             log.info("relay counts (up fwd, up drop, down fwd, down drop): %s", dict(relay.counts))
     return 0
+
+
+def _relay_in_real_time(bus: Bus, relay: Relay, stop: threading.Event) -> None:
+    clock_thread_stop = threading.Event()
+    # The router starts before the world, so sim time is learnt in the background.
+    threading.Thread(target=_learn_clock, args=(bus, clock_thread_stop), daemon=True).start()
+    next_stats = time.time() + _STATS_PERIOD_S
+    try:
+        while not stop.is_set():
+            now = time.time()
+            relay.step(now)
+            if now >= next_stats:
+                next_stats = now + _STATS_PERIOD_S
+                t_s = CLOCK.clock.now_s() if CLOCK.clock is not None else 0.0
+                bus.publish(topics.RELAY_STATS, relay.stats(t_s, now))
+            time.sleep(_LOOP_SLEEP_S)
+    finally:
+        clock_thread_stop.set()
+
+
+def _relay_in_lockstep(
+    bus: Bus, relay: Relay, stop: threading.Event, run_id: str, speed: float, out_dir: Path | None
+) -> None:
+    """The master grants ticks from the world's joining on; at each tick's end the relay forwards
+    what was sent in it (gated on the poses of that tick), before the next grant."""
+
+    def at_tick_end(k: int) -> None:
+        now_s = k * TICK_S
+        relay.step(now_s)
+        if k % _STATS_TICKS == 0:
+            bus.publish(topics.RELAY_STATS, relay.stats(now_s, now_s))
+
+    master = TickMaster(bus, TICK_S, speed, start_when="world", at_tick_end=at_tick_end)
+    CLOCK.clock = master
+    announcing = threading.Event()
+    announcer = threading.Thread(target=_announce, args=(bus, master, run_id, speed, announcing), daemon=True)
+    announcer.start()
+    try:
+        master.run(stop)
+    finally:
+        announcing.set()
+        announcer.join(timeout=2.0)
+        master.close()
+        report = master.report()
+        log.info("lockstep: %s", report)
+        if out_dir is not None:
+            write_json_atomic(out_dir / "lockstep.json", report)
+
+
+def _announce(bus: Bus, master: TickMaster, run_id: str, speed: float, stop: threading.Event) -> None:
+    """ClockInfo on wall time: how every process learns that this run is in lockstep."""
+    epoch = time.time()
+    while not stop.is_set():
+        info = ClockInfo(t_s=master.now_s(), run=run_id, epoch_wall_s=epoch, speed=speed, lockstep=True, tick_s=TICK_S)
+        bus.publish(topics.CLOCK, info)
+        stop.wait(0.5)
 
 
 def _learn_clock(bus: Bus, stop: threading.Event) -> None:
@@ -161,6 +224,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--loss", type=float, default=0.0, help="extra drop probability for tests")
     parser.add_argument("--latency", type=float, default=0.0, help="extra latency [wall s] for tests")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default=None, help="folder for lockstep.json (the clock's report)")
+    parser.add_argument(
+        "--lockstep",
+        type=speed_arg,
+        default=None,
+        metavar="SPEED",
+        help="be the lockstep clock's master: at most SPEED sim s per wall s ('max': no cap)",
+    )
     parser.add_argument("--log-level", default="warning")
     args = parser.parse_args(argv)
     mark_run(args.run)
@@ -173,7 +244,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             loss_prob=args.loss,
             latency_s=args.latency,
         )
-        return run(args.run, scenario, args.listen, cfg, args.seed, stop_on_signals())
+        return run(
+            args.run,
+            scenario,
+            args.listen,
+            cfg,
+            args.seed,
+            stop_on_signals(),
+            args.lockstep,
+            Path(args.out) if args.out else None,
+        )
 
     return run_main(body, "router")
 

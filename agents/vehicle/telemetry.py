@@ -5,13 +5,15 @@ MAVSDK calls the subscription callbacks on its own thread; each callback only co
 as immutable values. Before the first sample a vector reads as NaN.
 
 Sources: position/velocity from LOCAL_POSITION_NED (the autopilot's local frame is the world
-frame), attitude from ATTITUDE_QUATERNION, rates from ATTITUDE, armed and flight mode from
+frame), read raw through MavlinkDirect with its time stamp (under the lockstep the agent waits for
+the position of the current tick), attitude from ATTITUDE_QUATERNION, rates from ATTITUDE, armed and flight mode from
 HEARTBEAT, in-air from EXTENDED_SYS_STATE, battery from BATTERY_STATUS/SYS_STATUS, health from
 SYS_STATUS and HOME_POSITION.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import threading
 import time
@@ -21,6 +23,7 @@ from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
+from mavsdk.plugins.mavlink_direct.mavlink_direct import MavlinkDirect
 from mavsdk.plugins.telemetry.telemetry import FlightMode as _MavFlightMode
 from mavsdk.plugins.telemetry.telemetry import Telemetry
 
@@ -103,11 +106,13 @@ class VehicleTelemetry:
         self._health = Health()
         self._home_W = _NAN3
         self._position_wall_s = math.nan
+        self._position_ms = -1  # [ms] sim time stamp (time_boot_ms) of the latest position
         self._recording: deque | None = None
         self._subs = []
         t = self._tel
+        self._direct = MavlinkDirect(system)
+        self._direct_sub = self._direct.subscribe_message("LOCAL_POSITION_NED", self._on_local_position)
         for subscribe, cb in (
-            (t.subscribe_position_velocity_ned, self._on_position_velocity),
             (t.subscribe_attitude_quaternion, self._on_quaternion),
             (t.subscribe_attitude_angular_velocity_body, self._on_rates),
             (t.subscribe_armed, self._on_armed),
@@ -131,15 +136,15 @@ class VehicleTelemetry:
                 setattr(self, name, value)
             self._cond.notify_all()
 
-    def _on_position_velocity(self, pv, _ud) -> None:
-        p, v = pv.position, pv.velocity
+    def _on_local_position(self, msg, _ud) -> None:
+        f = json.loads(msg.fields_json)
         now = time.monotonic()
-        p_W = tuple(frames.ned_to_enu((p.north_m, p.east_m, p.down_m)).tolist())
-        v_W = tuple(frames.ned_to_enu((v.north_m_s, v.east_m_s, v.down_m_s)).tolist())
+        p_W = tuple(frames.ned_to_enu((f["x"], f["y"], f["z"])).tolist())
+        v_W = tuple(frames.ned_to_enu((f["vx"], f["vy"], f["vz"])).tolist())
         rec = self._recording
         if rec is not None:
             rec.append((now, p_W, v_W))
-        self._store(_p_W=p_W, _v_W=v_W, _position_wall_s=now)
+        self._store(_p_W=p_W, _v_W=v_W, _position_wall_s=now, _position_ms=int(f["time_boot_ms"]))
 
     def _on_quaternion(self, q, _ud) -> None:
         if not all(math.isfinite(c) for c in (q.w, q.x, q.y, q.z)):
@@ -253,6 +258,11 @@ class VehicleTelemetry:
         rec = self._recording
         return list(rec) if rec is not None else []
 
+    def wait_position_stamp(self, min_ms: int, timeout_s: float) -> bool:
+        """Block until a position stamped `min_ms` (sim ms) or later has come (True) or
+        `timeout_s` wall seconds pass (False)."""
+        return self.wait_for(lambda tel: tel._position_ms >= min_ms, timeout_s)
+
     def wait_for(self, predicate: Callable[[VehicleTelemetry], bool], timeout_s: float) -> bool:
         """Block until `predicate(self)` holds (re-checked on every sample) or `timeout_s` wall
         seconds pass; returns whether it held."""
@@ -268,10 +278,12 @@ class VehicleTelemetry:
     def close(self) -> None:
         """Stop the subscriptions (the plugin itself goes with its MAVSDK instance)."""
         t = self._tel
+        if self._direct_sub is not None:
+            self._direct.unsubscribe_message(self._direct_sub)
+            self._direct_sub = None
         for handle, unsub in zip(
             self._subs,
             (
-                t.unsubscribe_position_velocity_ned,
                 t.unsubscribe_attitude_quaternion,
                 t.unsubscribe_attitude_angular_velocity_body,
                 t.unsubscribe_armed,

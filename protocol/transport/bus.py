@@ -29,6 +29,7 @@ from protocol import topics
 from protocol.codec import decode, encode
 from protocol.errors import ConfigError, DecodeError
 from protocol.keys import RunNamespace
+from protocol.lockstep import TickGate, direct_callback, tag_bytes, tag_of
 from protocol.topics import Topic
 
 log = logging.getLogger(__name__)
@@ -89,20 +90,41 @@ def router_locators(session: zenoh.Session) -> list[str]:
 
 
 class RawInbox:
-    """A subscription that hands over payload bytes undecoded (the relay forwards, never parses)."""
+    """A subscription that hands over payload bytes undecoded (the relay forwards, never parses).
+
+    It keeps the newest `capacity` samples (older ones are dropped, as a ring channel would). Under
+    the lockstep (`bus.gate` set) it hands over only what was sent before the current tick and
+    holds the rest for the next drain; see protocol/lockstep.py."""
 
     def __init__(self, bus: Bus, key_expr: str, capacity: int) -> None:
         self.key_expr = key_expr
-        self._sub = bus.session.declare_subscriber(key_expr, zenoh.handlers.RingChannel(capacity))
+        self._bus_gate = lambda: bus.gate
+        self._queue: collections.deque[tuple[str, bytes, int | None]] = collections.deque(maxlen=capacity)
+        self._held: list[tuple[str, bytes, int | None]] = []
+        self._sub = bus.session.declare_subscriber(key_expr, direct_callback(self._on_sample))
+
+    def _on_sample(self, sample) -> None:
+        key, tag = str(sample.key_expr), tag_of(sample.attachment)
+        gate = self._bus_gate()
+        if gate is not None:
+            gate.note_arrival(key, tag)
+        self._queue.append((key, sample.payload.to_bytes(), tag))
 
     def drain(self, max_items: int = 10_000) -> list[tuple[str, bytes]]:
         """Every (key, payload) waiting now, oldest first."""
+        items, self._held = self._held, []
+        q = self._queue
+        while q and len(items) < max_items:
+            items.append(q.popleft())
+        gate = self._bus_gate()
+        if gate is None:
+            return [(key, payload) for key, payload, _tag in items]
         out: list[tuple[str, bytes]] = []
-        for _ in range(max_items):
-            sample = self._sub.try_recv()
-            if sample is None:
-                break
-            out.append((str(sample.key_expr), sample.payload.to_bytes()))
+        for item in items:
+            if item[2] is None or item[2] < gate.accept_below:
+                out.append((item[0], item[1]))
+            else:  # sent in this very tick by a faster process: its receivers see it next tick
+                self._held.append(item)
         return out
 
     def close(self) -> None:
@@ -142,6 +164,7 @@ class Bus:
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._inboxes: list[RawInbox] = []
         self._lock = threading.Lock()  # agents publish from their flight and link threads
+        self.gate: TickGate | None = None  # set by a lockstep clock: tags what is sent, gates what is handed over
 
     def publish(self, where: str | Topic, msg: Any, drone_id: str = "") -> None:
         """Send `msg` on a key, or on a topic's sending key (of `drone_id` where per drone)."""
@@ -152,7 +175,11 @@ class Bus:
             pub = self._publishers.get(key)
             if pub is None:
                 pub = self._publishers[key] = self.session.declare_publisher(key)
-        pub.put(payload)
+        gate = self.gate
+        if gate is None:
+            pub.put(payload)
+        else:
+            pub.put(payload, attachment=tag_bytes(gate.tag))
 
     def subscribe(
         self,

@@ -17,11 +17,12 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import NoReturn
+from typing import NoReturn, Protocol
 
 from protocol import keys, topics
 from protocol.clock import SimClock
 from protocol.errors import ConfigError, FlockSightError
+from protocol.lockstep import LockstepClock
 from protocol.transport.bus import Bus
 
 EXIT_OK = 0
@@ -61,6 +62,21 @@ def positive_float_arg(text: str) -> float:
     return v
 
 
+def speed_arg(text: str) -> float:
+    """--speed: sim seconds per wall second, in (0, 100], or 'max' (0.0: as fast as the run goes)."""
+    if text.strip().lower() == "max":
+        return 0.0
+    v = positive_float_arg(text)
+    if v > 100.0:
+        raise argparse.ArgumentTypeError(f"must be at most 100 or 'max', got {text}")
+    return v
+
+
+def speed_label(speed: float) -> str:
+    """--speed as a user writes it: 'max' for 0 (no cap)."""
+    return "max" if speed == 0.0 else f"{speed:g}"
+
+
 class _SimTimeFilter(logging.Filter):
     def __init__(self, tag: str, clock_ref: ClockRef) -> None:
         super().__init__()
@@ -74,10 +90,18 @@ class _SimTimeFilter(logging.Filter):
         return True
 
 
-class ClockRef:
-    """The process's clock once known (logging reads it to stamp each line with sim time)."""
+Clock = SimClock | LockstepClock  # what every process reads sim time from (`now_s()`)
 
-    clock: SimClock | None = None
+
+class ReadsSimTime(Protocol):
+    def now_s(self) -> float: ...
+
+
+class ClockRef:
+    """The process's clock once known (logging reads it to stamp each line with sim time; the
+    router's is the lockstep's master)."""
+
+    clock: ReadsSimTime | None = None
 
 
 CLOCK = ClockRef()
@@ -109,27 +133,52 @@ def stop_on_signals() -> threading.Event:
 
 
 def wait_for_clock(
-    bus: Bus, stop: threading.Event, timeout_s: float = 600.0, while_waiting: Callable[[], None] | None = None
-) -> SimClock:
-    """The run's sim clock, from the world's ClockInfo announcements on the bus (the launcher
-    starts the world once every agent is ready, so this can take a while)."""
+    bus: Bus,
+    stop: threading.Event,
+    timeout_s: float = 600.0,
+    while_waiting: Callable[[], None] | None = None,
+    member: str | None = None,
+) -> Clock:
+    """The run's sim clock, from the ClockInfo announcements on the bus (the world's, in real
+    time; the router's, under the lockstep).
+
+    Under the lockstep a `member` joins as a participant and the call returns once the first tick
+    is granted (the router grants it when the world joins, which the launcher starts once every
+    agent is ready, so this can take a while); `while_waiting()` is called every 0.5 wall s until
+    then. Without a `member` (a process that only stamps logs) the lockstep clock is not joined."""
     inbox = bus.subscribe(topics.CLOCK, capacity=4)
     deadline = time.monotonic() + timeout_s
     next_call = 0.0
+    info = None
     try:
-        while not stop.is_set() and time.monotonic() < deadline:
+        while info is None and not stop.is_set() and time.monotonic() < deadline:
             for _key, info in inbox.drain():
-                CLOCK.clock = SimClock(info.epoch_wall_s, info.speed)
-                return CLOCK.clock
-            if while_waiting is not None and time.monotonic() >= next_call:
-                next_call = time.monotonic() + 0.5
-                while_waiting()
-            time.sleep(0.02)
+                break
+            if info is None:
+                if while_waiting is not None and time.monotonic() >= next_call:
+                    next_call = time.monotonic() + 0.5
+                    while_waiting()
+                time.sleep(0.02)
     finally:
         inbox.close()
     if stop.is_set():
         raise Stopped()
-    raise TimeoutError(f"no sim clock announced on {keys.clock(bus.ns)} within {timeout_s:.0f} s")
+    if info is None:
+        raise TimeoutError(f"no sim clock announced on {keys.clock(bus.ns)} within {timeout_s:.0f} s")
+    if not info.lockstep:
+        CLOCK.clock = SimClock(info.epoch_wall_s, info.speed)
+        return CLOCK.clock
+    if member is None:
+        raise ConfigError("this process cannot run under the lockstep clock")
+    clock = LockstepClock(bus, member, info.tick_s, info.speed)
+    if not clock.wait_grant(stop, timeout_s=max(1.0, deadline - time.monotonic()), while_waiting=while_waiting):
+        clock.close()
+        if stop.is_set():
+            raise Stopped()
+        raise TimeoutError(f"no lockstep tick granted within {timeout_s:.0f} s")
+    clock.take()
+    CLOCK.clock = clock
+    return clock
 
 
 def run_main(body: Callable[[], int], tag: str) -> int:

@@ -21,6 +21,7 @@ from collections.abc import Callable
 
 from protocol.clock import SimClock
 from protocol.errors import FlockSightError
+from protocol.lockstep import LockstepClock
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.core import AutopilotCore, AutopilotState
 from sim.autopilot.mavlink_link import MavlinkLink
@@ -67,7 +68,7 @@ class _SimTimeLog(logging.LoggerAdapter):
 
 def run(
     cfg: AutopilotConfig,
-    clock: SimClock,
+    clock: SimClock | LockstepClock,
     on_state: OnState | None = None,
     stop: threading.Event | None = None,
     link: MavlinkLink | None = None,
@@ -95,7 +96,8 @@ def run(
             alog.error("%s", exc)
             return 1
     link.set_log_prefix(lambda: f"[{cfg.drone_id} t={core.t_s:.2f}] ")
-    server = MavlinkServer(core, link, cfg, alog)
+    lockstep = isinstance(clock, LockstepClock)
+    server = MavlinkServer(core, link, cfg, alog, schedule_clock=(lambda: core.t_s) if lockstep else time.monotonic)
     where = (
         f"listening on udp {cfg.host}:{link.local_port}"
         if link.target is None
@@ -103,7 +105,10 @@ def run(
     )
     alog.info("autopilot up: sysid %d, model %s, %s, speed %g", cfg.sysid, cfg.model.value, where, clock.speed)
     try:
-        _serve(core, server, link, clock, _StateReports(on_state, cfg.state_rate_hz, alog), stop, alog)
+        if isinstance(clock, LockstepClock):
+            _serve_lockstep(core, server, link, clock, on_state, stop, alog)
+        else:
+            _serve(core, server, link, clock, _StateReports(on_state, cfg.state_rate_hz, alog), stop, alog)
     finally:
         link.close()
         c = link.counters
@@ -185,6 +190,55 @@ def _serve(
                 select.select([link.sock], [], [], timeout)
             except InterruptedError:
                 pass
+
+
+def _serve_lockstep(
+    core: AutopilotCore,
+    server: MavlinkServer,
+    link: MavlinkLink,
+    clock: LockstepClock,
+    on_state: OnState | None,
+    stop: threading.Event,
+    alog: logging.LoggerAdapter,
+) -> None:
+    """Under the lockstep: at each grant, act on what the agent sent in the last tick, integrate
+    the physics up to the tick, send its telemetry and truth, done. Between grants, serve MAVLink
+    on wall time (heartbeats, command ACKs: MAVSDK's own timeouts run on wall time) at the sim
+    time the vehicle stands at, so a sim that waits on a busy process never looks like a dead
+    link to the client. PX4's own timeouts (setpoint loss) are judged on the core's sim time."""
+    state_period_s = 1.0 / core.cfg.state_rate_hz
+    next_state_s = -math.inf
+    server.send_heartbeat()
+    link.flush()
+    errors = 0
+    first = True  # the tick granted before the loop (wait_for_clock took it) is done here
+    while not stop.is_set():
+        if first or clock.granted():
+            server.handle(link.receive())  # the agent's setpoints of the last tick are in
+            t_s = clock.now_s() if first else clock.take()
+            first = False
+            core.advance_to(t_s)
+            _drain_events(core, core.cfg.drone_id)
+            server.send_due(time.monotonic())
+            link.flush()
+            if on_state is not None and t_s >= next_state_s - 1e-9:
+                next_state_s = max(next_state_s + state_period_s, t_s + state_period_s - 1e-9)
+                try:
+                    on_state(core.t_s, core.snapshot())
+                except Exception as exc:  # the integrator's callback must not kill the vehicle
+                    errors += 1
+                    if errors == 1:
+                        alog.exception("on_state raised (logged once): %r", exc)
+            clock.done()
+            continue
+        server.handle(link.receive())
+        _drain_events(core, core.cfg.drone_id)
+        server.send_due(time.monotonic())  # (only the heartbeat is due between ticks)
+        link.flush()
+        try:
+            select.select([link.sock.fileno(), clock.wake_fd], [], [], _MAX_SLEEP_S)
+        except InterruptedError:
+            pass
 
 
 def _drain_events(core: AutopilotCore, drone_id: str) -> None:

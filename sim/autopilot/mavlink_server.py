@@ -15,6 +15,7 @@ All MAVLink time fields carry SIM time. NED/FRD conversion goes through protocol
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable
 
 from sim.autopilot.config import AutopilotConfig
@@ -37,13 +38,14 @@ class MavlinkServer:
         link: MavlinkLink,
         cfg: AutopilotConfig,
         logger: logging.LoggerAdapter | logging.Logger | None = None,
+        schedule_clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.core = core
         self.link = link
         self.cfg = cfg
         self.mav = link.mav
         self.log = logger or log
-        self.telemetry = Telemetry(core, link, cfg)
+        self.telemetry = Telemetry(core, link, cfg, schedule_clock)
         commands = CommandService(core, link, cfg, self.telemetry, self.log)
         params = ParamService(core, link, self.log)
         # kind -> (handler, whether it is addressed: then it must name us or everyone)

@@ -8,8 +8,10 @@
   (`Telemetry.set_interval`); AUTOPILOT_VERSION and every stream can be asked for once
   (REQUEST_MESSAGE, `Telemetry.sender_for`).
 
-Schedules run on wall time (time.monotonic); every MAVLink time field carries SIM time. NED/FRD
-conversion goes through protocol.frames only.
+Schedules run on wall time (time.monotonic), or under the lockstep on sim time, except the
+HEARTBEAT, which stays on wall time: MAVSDK judges the link by it on its own clock, whatever the
+sim's pace. Every MAVLink time field carries SIM time. NED/FRD conversion goes through
+protocol.frames only.
 """
 
 from __future__ import annotations
@@ -56,7 +58,6 @@ _FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255  # reports as PX4 v
 # Streams: message id -> default interval [s wall] (None = telemetry_rate_hz).
 _STREAM_DEFAULTS = {
     mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
-    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: None,
     mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: None,
     mavlink.MAVLINK_MSG_ID_ATTITUDE: None,
     mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: None,
@@ -65,22 +66,32 @@ _STREAM_DEFAULTS = {
     mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
     mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 0.2,
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: 2.0,
+    # last: under the lockstep an agent takes a position stamped with the tick as the sign that the
+    # tick's telemetry has all arrived
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: None,
 }
 
 
 class Telemetry:
     """The outgoing streams of one `AutopilotCore` on one `MavlinkLink`. Call `send_due` each loop."""
 
-    def __init__(self, core: AutopilotCore, link: MavlinkLink, cfg: AutopilotConfig) -> None:
+    def __init__(
+        self,
+        core: AutopilotCore,
+        link: MavlinkLink,
+        cfg: AutopilotConfig,
+        schedule_clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.core = core
+        self._clock = schedule_clock  # the streams' schedule (the heartbeat's is wall time)
         self.link = link
         self.cfg = cfg
         self.mav = link.mav
         fast = 1.0 / cfg.telemetry_rate_hz
         self._default_interval = {mid: (fast if iv is None else iv) for mid, iv in _STREAM_DEFAULTS.items()}
         self._interval = dict(self._default_interval)  # msg id -> [s] or None (disabled)
-        now = time.monotonic()
-        self._due = {mid: now for mid in self._interval}
+        now, sched = time.monotonic(), schedule_clock()
+        self._due = {mid: now if mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT else sched for mid in self._interval}
         self._senders: dict[int, Callable[[], None]] = {
             mavlink.MAVLINK_MSG_ID_HEARTBEAT: self.send_heartbeat,
             mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self._send_local_position,
@@ -124,7 +135,7 @@ class Telemetry:
             self._interval[msg_id] = self._default_interval[msg_id]
         else:
             self._interval[msg_id] = min(max(interval_us * 1e-6, 0.005), 60.0)
-        self._due[msg_id] = time.monotonic()
+        self._due[msg_id] = self._clock()
         return CommandResult.ACCEPTED, ""
 
     # ---- sending -------------------------------------------------------------------------
@@ -135,16 +146,18 @@ class Telemetry:
         )
 
     def send_due(self, now_wall: float) -> None:
+        sched = self._clock()
         for mid, due in self._due.items():
             interval = self._interval[mid]
-            if interval is None or now_wall < due:
+            now = now_wall if mid == mavlink.MAVLINK_MSG_ID_HEARTBEAT else sched
+            if interval is None or now < due - 1e-9:  # (ticks are float multiples: no tick skipped)
                 continue
             try:
                 self._senders[mid]()
             except Exception as exc:  # a bad value must not stop the telemetry or the vehicle
                 self.link.log_once(f"send_error:{mid}", logging.ERROR, f"could not send message {mid}: {exc!r}")
             nxt = due + interval
-            self._due[mid] = nxt if nxt > now_wall else now_wall + interval
+            self._due[mid] = nxt if nxt > now else now + interval
 
     def notify_changes(self) -> None:
         """HEARTBEAT at once on an arm/mode change; EXTENDED_SYS_STATE on a landed change."""

@@ -102,13 +102,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             if link.target is None:
                 print(ready_line(cfg.host, link.local_port), flush=True)
             with open_bus(BusConfig(router_endpoint=args.router), RunNamespace(args.run)) as bus:
-                clock = wait_for_clock(bus, stop)
+                clock = wait_for_clock(bus, stop, member=f"autopilot-{args.drone_id}")
                 key = keys.truth(bus.ns, args.drone_id)
 
                 def publish(_t_s: float, state: AutopilotState) -> None:
                     bus.publish(key, to_vehicle_state(args.drone_id, state))
 
-                return run(cfg, clock, on_state=publish, stop=stop, link=link)
+                try:
+                    return run(cfg, clock, on_state=publish, stop=stop, link=link)
+                finally:
+                    close = getattr(clock, "close", None)
+                    if close is not None:  # the lockstep's membership
+                        close()
         finally:
             link.close()
 

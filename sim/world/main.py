@@ -25,18 +25,22 @@ from protocol.camera import EXPLORER_CAMERA, PHOTOGRAPHER_CAMERA
 from protocol.clock import SimClock
 from protocol.errors import DecodeError
 from protocol.keys import RunNamespace
+from protocol.lockstep import LockstepClock
 from protocol.messages import CaptureRequest, ClockInfo, DetectedPoi, PhotoPoi, PhotoRecord, PoiDetections, VehicleState
 from protocol.scenario import Scenario, load_scenario, role_of
 from protocol.transport.bus import Bus, BusConfig, open_bus
 from protocol.transport.runtime import (
     CLOCK,
+    Clock,
     OneLineArgumentParser,
+    Stopped,
     add_common_args,
     mark_run,
     positive_float_arg,
     run_main,
     setup_logging,
     stop_on_signals,
+    wait_for_clock,
     write_json_atomic,
 )
 from sim.world.detection import DetectionConfig, detect_pois
@@ -62,7 +66,7 @@ _SAFETY_PERIOD_S = 0.05
 class World:
     """Sensors and recording over the ground truth of every drone, and safety on every state of it."""
 
-    def __init__(self, bus: Bus, scene: Scene, clock: SimClock, out_dir: Path | None) -> None:
+    def __init__(self, bus: Bus, scene: Scene, clock: Clock, out_dir: Path | None) -> None:
         self.bus = bus
         self.scene = scene
         self.clock = clock
@@ -232,34 +236,64 @@ def run(
     out_dir: Path | None,
     stop: threading.Event,
     loop_period_s: float = _LOOP_PERIOD_S,
+    lockstep: bool = False,
 ) -> int:
+    """The world until `stop`: in real time it owns the clock (announces it at `speed`); under
+    the lockstep it joins the router's (its joining starts the ticks) and steps once per tick."""
     scene = Scene(scenario, poi_set)
     ns = RunNamespace(run_id)
-    clock = SimClock.starting_now(speed)
-    CLOCK.clock = clock
     with open_bus(BusConfig(router_endpoint=router), ns) as bus:
+        if lockstep:
+            clock: Clock = wait_for_clock(bus, stop, member="world")
+        else:
+            clock = SimClock.starting_now(speed)
+            CLOCK.clock = clock
         world = World(bus, scene, clock, out_dir)
-        world.recorder.event(0.0, "world_start", scenario=scenario.name, pois=len(scene.pois), speed=speed)
-        next_clock = next_report = 0.0
+        speed_label = "max" if math.isinf(clock.speed) else clock.speed
+        world.recorder.event(0.0, "world_start", scenario=scenario.name, pois=len(scene.pois), speed=speed_label)
+        reports = _Reports(world, out_dir)
         try:
-            while not stop.is_set():
-                wall = time.time()
-                if wall >= next_clock:
-                    next_clock = wall + _CLOCK_PERIOD_S
-                    bus.publish(
-                        keys.clock(ns),
-                        ClockInfo(t_s=clock.now_s(), run=run_id, epoch_wall_s=clock.epoch_wall_s, speed=speed),
-                    )
-                world.step(wall)
-                if out_dir is not None and wall >= next_report:
-                    next_report = wall + _REPORT_PERIOD_S
-                    write_json_atomic(out_dir / "world_report.json", world.report())
-                stop.wait(loop_period_s)
+            if isinstance(clock, LockstepClock):
+                while not stop.is_set():
+                    world.step(clock.now_s())  # freshness and safety periods in sim time
+                    reports.write_if_due()
+                    clock.advance(stop)
+            else:
+                next_clock = 0.0
+                while not stop.is_set():
+                    wall = time.time()
+                    if wall >= next_clock:
+                        next_clock = wall + _CLOCK_PERIOD_S
+                        info = ClockInfo(t_s=clock.now_s(), run=run_id, epoch_wall_s=clock.epoch_wall_s, speed=speed)
+                        bus.publish(keys.clock(ns), info)
+                    world.step(wall)
+                    reports.write_if_due()
+                    stop.wait(loop_period_s)
+        except Stopped:
+            pass
         finally:
-            if out_dir is not None:
-                write_json_atomic(out_dir / "world_report.json", world.report())
+            reports.write()
             world.close()
+            if isinstance(clock, LockstepClock):
+                log.info("lockstep: %d messages arrived late %s", clock.gate.late, clock.gate.late_keys)
+                clock.close()
     return 0
+
+
+class _Reports:
+    """world_report.json, rewritten every `_REPORT_PERIOD_S` of wall time (a file for people)."""
+
+    def __init__(self, world: World, out_dir: Path | None) -> None:
+        self.world, self.out_dir, self._next = world, out_dir, 0.0
+
+    def write_if_due(self) -> None:
+        if self.out_dir is not None and time.monotonic() >= self._next:
+            self._next = time.monotonic() + _REPORT_PERIOD_S
+            self.write()
+
+    def write(self) -> None:
+        if self.out_dir is not None:
+            write_json_atomic(self.out_dir / "world_report.json", self.world.report())
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -268,6 +302,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--scenario", required=True, help="scenario file")
     parser.add_argument("--pois", default=None, help="POI set of the scenario (default: its default set)")
     parser.add_argument("--speed", type=positive_float_arg, default=1.0, help="sim seconds per wall second")
+    parser.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="join the router's lockstep clock (its --lockstep) instead of owning one",
+    )
     parser.add_argument("--out", default=None, help="folder for the recording and world_report.json")
     # Test only: a world made slow (as on an overloaded host), to show safety misses nothing.
     parser.add_argument("--loop-period-s", type=positive_float_arg, default=_LOOP_PERIOD_S, help=argparse.SUPPRESS)
@@ -279,7 +318,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenario = load_scenario(args.scenario)
         scenario.pois(args.pois)  # a missing POI set is a usage error before anything starts
         out = Path(args.out) if args.out else None
-        return run(args.run, args.router, scenario, args.pois, args.speed, out, stop_on_signals(), args.loop_period_s)
+        stop = stop_on_signals()
+        return run(args.run, args.router, scenario, args.pois, args.speed, out, stop, args.loop_period_s, args.lockstep)
 
     return run_main(body, "world")
 
