@@ -64,9 +64,11 @@ class Pilot:
     def halt(self) -> None:
         """Stop streaming (before leaving offboard)."""
         thread, self._thread = self._thread, None
-        self._leg = None
+        was_streaming, self._leg = self._leg is not None, None
         if thread is not None:
             thread.join(timeout=2.0)
+        if was_streaming and getattr(self.clock, "lockstep", False):
+            self._mark(-1)  # the autopilot stops waiting for a tick's setpoint
 
     def set_leg(self, leg: Leg, t0_s: float | None = None) -> None:
         """Stream `leg` from sim time `t0_s` (its t = 0; default now), then hold its last setpoint."""
@@ -79,9 +81,17 @@ class Pilot:
         if self._leg is None:
             return
         self._send_one(now_s)
+        self._mark(int(round(now_s * 1000.0)))
         if now_s >= self._next_mode_check:
             self._next_mode_check = now_s + _MODE_CHECK_S
             self._keep_offboard()
+
+    def _mark(self, tick_ms: int) -> None:
+        try:
+            self.vehicle.mark_tick(tick_ms)
+        except Exception as exc:  # the autopilot then waits its timeout for the setpoint, no more
+            self.send_errors += 1
+            log.warning("tick mark not sent: %s", exc)
 
     def _stream(self) -> None:
         next_mode_check = time.monotonic() + _MODE_CHECK_S

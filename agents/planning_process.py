@@ -25,6 +25,7 @@ from concurrent.futures import Future, ProcessPoolExecutor
 
 import numpy as np
 
+from agents.compute import charged_s
 from agents.core.actions import PlanRequest
 from agents.planners.scp import PoiRequest, ScpConfig, ScpPlan, ScpPlanner, ScpStatus
 from agents.site import known_boxes, parking_boxes, planning_bounds
@@ -102,10 +103,15 @@ def _start(scenario_path: str, team: tuple[str, ...], drone_id: str, cfg: ScpCon
     threading.Thread(target=_end_with_parent, args=(parent_pid,), name="parent-watch", daemon=True).start()
     scenario = load_scenario(scenario_path)
     lo, hi = planning_bounds(scenario)
-    # The time budget counts this process's CPU seconds, not wall time: a busy host makes a plan
-    # take longer, never fail for want of time (issue 14: compute charged by a model, not by load).
+    # The time budget counts this process's CPU seconds as the compute model charges them
+    # (agents/compute.py), not wall time: a busy host makes a plan take longer, never fail for
+    # want of time.
     _planner = ScpPlanner(
-        known_boxes(scenario) + parking_boxes(scenario, team, drone_id), cfg, lo_W=lo, hi_W=hi, clock=time.process_time
+        known_boxes(scenario) + parking_boxes(scenario, team, drone_id),
+        cfg,
+        lo_W=lo,
+        hi_W=hi,
+        clock=lambda: charged_s(time.process_time()),
     )
 
 

@@ -1,7 +1,7 @@
 """SCP against the A* stop-and-go baseline on whole missions, side by side in one run.
 
     python -m benchmarks.compare_planners [--scenarios mbs,powerline] [--pois SET] [--repeat 3]
-                                          [--speed 1] [--out DIR]
+                                          [--speed max] [--out DIR]
 
 Runs each cell (scenario x planner) `--repeat` times, one mission after the other on this
 machine (run k with `--seed k`), and prints per cell: the median and spread (min-max) of the score
@@ -14,10 +14,10 @@ scoring duration. A cell with a failed run gets no ratio (a median over the runs
 would flatter whichever planner failed), and the script then exits 1. Missions are real process
 trees (`flocksight run`); the results folders stay in --out.
 
-By default in real time (speed 1), as the drones would fly: sped up, the sim clock runs on while
-the two cores plan, so each second of planning costs `speed` seconds of hovering (an SCP
-assignment takes about 1 s of compute here: 4 s of hovering at speed 4). A mission of MBS-10
-takes a few minutes of wall time; the default 2 scenarios x 2 planners x 3 runs about 40 minutes.
+With `flocksight run`'s defaults: the lockstep clock at `--speed max` (docs/design.md, "Sim time"),
+so a plan costs the hovering its CPU seconds buy (x the onboard compute factor), not what the
+host's load makes of it, and the result does not depend on the speed. A mission of MBS-10 takes
+about a minute of wall time; the default 2 scenarios x 2 planners x 3 runs about 15 minutes.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PLANNERS = ("scp", "astar")
 
 
-def run_mission(scenario: str, pois: str | None, planner: str, speed: float, seed: int, out: Path) -> dict:
+def run_mission(scenario: str, pois: str | None, planner: str, speed: str, seed: int, out: Path) -> dict:
     folder = out / f"{scenario}-{pois or 'default'}-{planner}-seed{seed}"
     t0 = time.time()
     cmd = [
@@ -48,7 +48,7 @@ def run_mission(scenario: str, pois: str | None, planner: str, speed: float, see
         "--planner",
         planner,
         "--speed",
-        str(speed),
+        speed,
         "--seed",
         str(seed),
         "--out",
@@ -171,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenarios", default="mbs,powerline")
     p.add_argument("--pois", default=None, help="POI set (default: each scenario's default set)")
     p.add_argument("--repeat", type=int, default=3, help="runs per scenario and planner; run k uses --seed k")
-    p.add_argument("--speed", type=float, default=1.0)
+    p.add_argument("--speed", default="max", help="flocksight run --speed (default max: results do not depend on it)")
     p.add_argument("--out", default="results/compare")
     args = p.parse_args(argv)
     if args.repeat < 1:
@@ -188,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
         rows.append((scenario, results))
     lines, code = report(
         rows,
-        f"SCP vs A* stop-and-go, POI set {args.pois or 'default'}, speed x{args.speed:g}, "
+        f"SCP vs A* stop-and-go, POI set {args.pois or 'default'}, lockstep clock, speed {args.speed}, "
         f"{args.repeat} run(s) per cell (sim seconds)",
     )
     print("\n".join(lines))

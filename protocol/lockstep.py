@@ -21,6 +21,7 @@ next tick is counted (`late`) and reported: the guarantee is checked on every me
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import logging
 import math
@@ -249,6 +250,8 @@ class TickMaster:
         self.members: set[str] = set()
         self.dropped: list[str] = []
         self.late: dict[str, int] = {}  # participant -> messages that reached it after their tick
+        self.last_done: collections.Counter[str] = collections.Counter()  # who the ticks waited for, last
+        self._last_done = ""
         self.gate = TickGate()
         bus.gate = self.gate
         self._cond = threading.Condition()
@@ -289,6 +292,8 @@ class TickMaster:
             self.late[msg.name] = msg.late
             if msg.k >= 0:
                 self._done[msg.name] = max(msg.k, self._done.get(msg.name, -1))
+                if msg.k == self.k:
+                    self._last_done = msg.name
             self._cond.notify_all()
 
     def run(self, stop: threading.Event) -> None:
@@ -334,6 +339,7 @@ class TickMaster:
                 waiting &= self.members  # one that left is not waited for
                 pending = [n for n in waiting if self._done.get(n, -1) < self.k]
                 if not pending:
+                    self.last_done[self._last_done] += 1
                     return True
                 if stop.is_set():
                     return False
@@ -363,6 +369,8 @@ class TickMaster:
             "wall_s": round(self.wall_s, 3),
             "sim_s_per_wall_s": round(sim_s / self.wall_s, 3) if self.wall_s > 0 else None,
             "dropped": list(self.dropped),
+            # what bounds the pace: how often each participant was the last one a tick waited for
+            "last_done_share": {n: round(c / max(1, self.k + 1), 3) for n, c in self.last_done.most_common()},
             "late_messages": dict(self.late, router=self.gate.late),
         }
 

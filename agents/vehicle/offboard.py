@@ -35,6 +35,7 @@ from protocol import frames
 # the yaw too when only its rate is given.
 _KIND_MASK = {SetpointKind.POSITION: 0x01F8, SetpointKind.VELOCITY: 0x01C7, SetpointKind.PVA: 0x0000}
 _IGNORE_YAW = 0x0400
+TICK_MARK = "tick"  # NAMED_VALUE_INT name of the lockstep's setpoint mark (sim/autopilot reads it)
 
 
 def rate_type_mask(sp: Setpoint) -> int:
@@ -123,6 +124,24 @@ class OffboardControl:
             self._direct.send_message(msg)
         except Exception as exc:  # MavlinkDirectError
             raise FlightError(FlightResult.NO_LINK, "set_yaw_rate()", str(exc)) from None
+
+    def mark_tick(self, tick_ms: int) -> None:
+        """Under the lockstep: NAMED_VALUE_INT "tick" = `tick_ms` after the tick's setpoint (-1:
+        the stream ends). MAVSDK sends a connection's messages in the order given (measured), so
+        the autopilot knows, once the mark is in, that the tick's setpoint is too."""
+        if self._direct is None:
+            self._direct = MavlinkDirect(self._system)
+        fields = {"time_boot_ms": max(tick_ms, 0), "name": TICK_MARK, "value": int(tick_ms)}
+        msg = MavlinkMessage(
+            message_name="NAMED_VALUE_INT",
+            target_system_id=self._sysid,
+            target_component_id=1,
+            fields_json=json.dumps(fields),
+        )
+        try:
+            self._direct.send_message(msg)
+        except Exception as exc:  # MavlinkDirectError
+            raise FlightError(FlightResult.NO_LINK, "mark_tick()", str(exc)) from None
 
     def start(self, initial: Setpoint | None = None) -> None:
         """Enter offboard. With `initial`, send it first; without it, a setpoint must have been

@@ -164,6 +164,10 @@ class Vehicle:
         """Position [m] + velocity [m/s] + acceleration [m/s^2] setpoint, world ENU."""
         self.offboard.set(Setpoint.pva(p_W, v_W, a_W, yaw_rad, yaw_rate_rad_s))
 
+    def mark_tick(self, tick_ms: int) -> None:
+        """Under the lockstep: this tick's setpoints are all sent (-1: no more will come)."""
+        self.offboard.mark_tick(tick_ms)
+
     # ---- lifetime ------------------------------------------------------------------------
     def close(self) -> None:
         """Release MAVSDK (its socket, threads, the setpoint stream). Idempotent."""

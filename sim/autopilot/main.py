@@ -12,6 +12,7 @@ One thread, no fork. Each loop iteration:
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import select
@@ -30,6 +31,7 @@ from sim.autopilot.mavlink_server import MavlinkServer
 log = logging.getLogger(__name__)
 
 _MAX_SLEEP_S = 0.02  # [s] wall: longest select timeout (bounds stop latency)
+_MARK_TIMEOUT_S = 2.0  # [wall s] under the lockstep: the longest wait for the agent's setpoint mark
 _MAX_CATCH_UP_SIM_S = 0.25  # [s] sim: most physics done per iteration before serving I/O again
 
 OnState = Callable[[float, AutopilotState], None]
@@ -212,9 +214,11 @@ def _serve_lockstep(
     link.flush()
     errors = 0
     first = True  # the tick granted before the loop (wait_for_clock took it) is done here
+    waits = _SetpointWaits(alog)
     while not stop.is_set():
         if first or clock.granted():
-            server.handle(link.receive())  # the agent's setpoints of the last tick are in
+            server.handle(link.receive())
+            waits.until_marked(server, link, clock.now_s())  # the agent's setpoints of the last tick are in
             t_s = clock.now_s() if first else clock.take()
             first = False
             core.advance_to(t_s)
@@ -239,6 +243,34 @@ def _serve_lockstep(
             select.select([link.sock.fileno(), clock.wake_fd], [], [], _MAX_SLEEP_S)
         except InterruptedError:
             pass
+
+
+class _SetpointWaits:
+    """Under the lockstep, before the physics move on from tick t: while the agent streams, wait
+    (on wall time, serving MAVLink) for its mark that tick t's setpoints are sent. MAVSDK sends
+    on a thread of its own, so they can still be on their way when the next tick is granted."""
+
+    def __init__(self, alog: logging.LoggerAdapter) -> None:
+        self.alog = alog
+        self.waited = 0  # [-] ticks that had to wait
+        self.timeouts = 0  # [-] marks that never came (the agent stopped without saying so)
+
+    def until_marked(self, server: MavlinkServer, link: MavlinkLink, t_s: float) -> None:
+        tick_ms = int(round(t_s * 1000.0))
+        if server.marked_tick_ms is None or server.marked_tick_ms >= tick_ms:
+            return
+        self.waited += 1
+        deadline = time.monotonic() + _MARK_TIMEOUT_S
+        while server.marked_tick_ms is not None and server.marked_tick_ms < tick_ms:
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                self.timeouts += 1
+                self.alog.warning("no setpoint mark for t=%.2f s within %.1f s: not waiting", t_s, _MARK_TIMEOUT_S)
+                server.marked_tick_ms = None
+                return
+            with contextlib.suppress(InterruptedError):
+                select.select([link.sock.fileno()], [], [], min(left, _MAX_SLEEP_S))
+            server.handle(link.receive())
 
 
 def _drain_events(core: AutopilotCore, drone_id: str) -> None:

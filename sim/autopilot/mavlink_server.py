@@ -28,6 +28,8 @@ from sim.autopilot.mavlink_telemetry import Telemetry
 
 log = logging.getLogger(__name__)
 
+TICK_MARK = "tick"  # NAMED_VALUE_INT name of the agents' lockstep mark (agents/vehicle/offboard.py)
+
 
 class MavlinkServer:
     """Speaks for one `AutopilotCore` over one `MavlinkLink`. Call `handle` and `send_due`."""
@@ -59,7 +61,11 @@ class MavlinkServer:
             "TIMESYNC": (self._on_timesync, False),
             "PING": (self._on_ping, False),
             "HEARTBEAT": None,  # only marks the peer alive (done by the link)
+            "NAMED_VALUE_INT": (self._on_named_int, False),
         }
+        # Under the lockstep: the sim ms of the last tick whose setpoints the agent has marked
+        # sent (NAMED_VALUE_INT "tick"), None while it does not stream (none yet, or it ended).
+        self.marked_tick_ms: int | None = None
 
     # ---- receiving -----------------------------------------------------------------------
     def handle(self, msgs) -> None:
@@ -89,6 +95,11 @@ class MavlinkServer:
         sp = decode_position_target(msg, self.core.t_s, self.link.log_once)
         if sp is not None:
             self.core.offboard_setpoint(sp)
+
+    def _on_named_int(self, msg) -> None:
+        name = msg.name.decode(errors="replace") if isinstance(msg.name, bytes) else str(msg.name)
+        if name.rstrip("\x00") == TICK_MARK:
+            self.marked_tick_ms = None if msg.value < 0 else int(msg.value)
 
     def _on_ping(self, msg) -> None:
         if msg.target_system == 0:  # a request (replies name their target)

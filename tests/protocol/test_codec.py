@@ -26,6 +26,8 @@ from protocol.messages import (
     PlannedPath,
     PoiDetections,
     RelayStats,
+    Tick,
+    TickDone,
     Traffic,
     TrafficEntry,
     VehicleState,
@@ -116,6 +118,10 @@ SAMPLES = [
         ),
     ),
     AgentReady(t_s=0.0, drone_id="photographer-3", prepare_s=6.5),
+    ClockInfo(t_s=3.0, run="r1", epoch_wall_s=1.7e9, speed=0.0, lockstep=True, tick_s=0.02),
+    Tick(t_s=0.4, k=20),
+    TickDone(t_s=0.4, name="autopilot-explorer-1", k=20, late=0),
+    TickDone(t_s=0.4, name="world", k=-1),
 ]
 
 

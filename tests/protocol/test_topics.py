@@ -20,7 +20,7 @@ from protocol.transport.bus import Bus, open_router_bus
 NS = RunNamespace("topics")
 DRONE = "explorer-1"
 _LINK_SIDES = {"up", "down", "gcs_in", "gcs_out"}  # keys helpers taking (ns, drone_id, topic)
-_NOT_KEYS = {"split_link_key", "last_segment"}
+_NOT_KEYS = {"split_link_key", "last_segment", "lockstep_member"}  # (the last: a liveliness token's key, not a topic's)
 
 
 def _key_helpers() -> list:
