@@ -9,7 +9,7 @@ returns the actions of that instant, which go to the setpoint stream, the camera
 planning process or the vehicle. The core's status snapshot is published for the link's heartbeat
 thread as one immutable value. A plan request is a future: the loop never waits for it.
 
-Under the lockstep (protocol/lockstep.py) a pass is a tick: it starts once the autopilot's
+Under the lockstep (protocol/transport/lockstep.py) a pass is a tick: it starts once the autopilot's
 position of that tick has arrived, steps the link and sends the tick's setpoint itself, and is
 done only when the compute model (agents/compute.py) allows: a plan being computed holds the
 run's clock at its start + CPU so far x factor, and its result reaches the core at its start +
@@ -44,8 +44,8 @@ from agents.pilot import Pilot
 from agents.vehicle import Setpoint
 from protocol import topics
 from protocol.geometry import yaw_of_quat
-from protocol.lockstep import LockstepClock
 from protocol.messages import AssignmentProgress, PhotoRecord, TrafficEntry
+from protocol.transport.lockstep import LockstepClock
 from protocol.transport.runtime import Stopped
 
 log = logging.getLogger(__name__)

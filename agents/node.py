@@ -23,7 +23,6 @@ from protocol import keys
 from protocol.errors import ConfigError
 from protocol.geometry import yaw_of_quat
 from protocol.keys import RunNamespace
-from protocol.lockstep import LockstepClock
 from protocol.messages import (
     DRONE_ID_PATTERN,
     NO_PLAN,
@@ -34,6 +33,7 @@ from protocol.messages import (
 )
 from protocol.scenario import Scenario, load_scenario, role_of
 from protocol.transport.bus import Bus, BusConfig, open_bus
+from protocol.transport.lockstep import LockstepClock
 from protocol.transport.runtime import (
     CLOCK,
     Clock,

@@ -22,11 +22,11 @@ from protocol import keys, topics
 from protocol.errors import ConfigError, DecodeError
 from protocol.home_slots import home_slots
 from protocol.keys import RunNamespace
-from protocol.lockstep import LockstepClock
 from protocol.messages import Ack, AssignmentProgress, DroneStatus, PhotoRecord, PoiDetections
 from protocol.scenario import Scenario, load_scenario
 from protocol.topics import Route
 from protocol.transport.bus import Bus, BusConfig, open_bus
+from protocol.transport.lockstep import LockstepClock
 from protocol.transport.outbox import Outbox
 from protocol.transport.runtime import (
     OneLineArgumentParser,

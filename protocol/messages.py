@@ -78,7 +78,7 @@ class ClockInfo:
     run: str = field(metadata=_m(pattern=RUN_PATTERN))  # [-] run namespace
     epoch_wall_s: float = field(metadata=_m(rng=(0.0, 1.0e11)))  # [s] wall time of sim t = 0
     speed: float = field(metadata=_m(rng=(0.0, 100.0)))  # [-] sim s per wall s (lockstep: the cap, 0: none)
-    # Lockstep (protocol/lockstep.py): sim time advances in ticks of `tick_s` granted by the router
+    # Lockstep (protocol/transport/lockstep.py): sim time advances in ticks of `tick_s` granted by the router
     # once every participant is done; `speed` is then at most that many sim s per wall s (0: max).
     lockstep: bool = False
     tick_s: float = field(default=0.0, metadata=_m(rng=(0.0, 1.0)))  # [s] sim time of one tick

@@ -27,11 +27,11 @@ import numpy as np
 from protocol import keys, topics
 from protocol.errors import DecodeError
 from protocol.keys import RunNamespace
-from protocol.lockstep import TICK_S, TickMaster
 from protocol.messages import DRONE_ID_PATTERN, ClockInfo, LinkCount, RelayStats
 from protocol.scenario import Scenario, load_scenario
 from protocol.topics import Route
 from protocol.transport.bus import Bus, open_router_bus, router_locators
+from protocol.transport.lockstep import TICK_S, TickMaster
 from protocol.transport.runtime import (
     CLOCK,
     OneLineArgumentParser,

@@ -29,8 +29,8 @@ from protocol import topics
 from protocol.codec import decode, encode
 from protocol.errors import ConfigError, DecodeError
 from protocol.keys import RunNamespace
-from protocol.lockstep import TickGate, direct_callback, tag_bytes, tag_of
 from protocol.topics import Topic
+from protocol.transport.lockstep import TickGate, direct_callback, tag_bytes, tag_of
 
 log = logging.getLogger(__name__)
 
@@ -94,7 +94,7 @@ class RawInbox:
 
     It keeps the newest `capacity` samples (older ones are dropped, as a ring channel would). Under
     the lockstep (`bus.gate` set) it hands over only what was sent before the current tick and
-    holds the rest for the next drain; see protocol/lockstep.py."""
+    holds the rest for the next drain; see protocol/transport/lockstep.py."""
 
     def __init__(self, bus: Bus, key_expr: str, capacity: int) -> None:
         self.key_expr = key_expr

@@ -22,8 +22,8 @@ from typing import NoReturn, Protocol
 from protocol import keys, topics
 from protocol.clock import SimClock
 from protocol.errors import ConfigError, FlockSightError
-from protocol.lockstep import LockstepClock
 from protocol.transport.bus import Bus
+from protocol.transport.lockstep import LockstepClock
 
 EXIT_OK = 0
 EXIT_FAILURE = 1

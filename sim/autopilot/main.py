@@ -22,7 +22,7 @@ from collections.abc import Callable
 
 from protocol.clock import SimClock
 from protocol.errors import FlockSightError
-from protocol.lockstep import LockstepClock
+from protocol.transport.lockstep import LockstepClock
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.core import AutopilotCore, AutopilotState
 from sim.autopilot.mavlink_link import MavlinkLink

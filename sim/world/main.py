@@ -25,10 +25,10 @@ from protocol.camera import EXPLORER_CAMERA, PHOTOGRAPHER_CAMERA
 from protocol.clock import SimClock
 from protocol.errors import DecodeError
 from protocol.keys import RunNamespace
-from protocol.lockstep import LockstepClock
 from protocol.messages import CaptureRequest, ClockInfo, DetectedPoi, PhotoPoi, PhotoRecord, PoiDetections, VehicleState
 from protocol.scenario import Scenario, load_scenario, role_of
 from protocol.transport.bus import Bus, BusConfig, open_bus
+from protocol.transport.lockstep import LockstepClock
 from protocol.transport.runtime import (
     CLOCK,
     Clock,

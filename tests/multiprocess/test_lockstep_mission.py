@@ -56,12 +56,13 @@ def test_a_mission_gives_the_same_result_on_an_idle_and_on_a_loaded_host(tmp_pat
     )
     assert abs(idle["score"] - loaded["score"]) <= 0.01, what
     assert loaded["scoring_duration_s"] == pytest.approx(idle["scoring_duration_s"], rel=0.03), what
-    assert idle["assignments"]["total"] == loaded["assignments"]["total"], what
+    assert idle["assignments"] == loaded["assignments"], what
 
 
 FROZEN = """
 import sys, threading
 from protocol.keys import RunNamespace
+from protocol.transport.bus import BusConfig, open_bus
 from protocol.transport.runtime import wait_for_clock
 with open_bus(BusConfig(router_endpoint=sys.argv[1]), RunNamespace(sys.argv[2])) as bus:
     clock = wait_for_clock(bus, threading.Event(), member="observer-1")
@@ -73,8 +74,7 @@ with open_bus(BusConfig(router_endpoint=sys.argv[1]), RunNamespace(sys.argv[2]))
 @pytest.mark.timeout(600)
 def test_a_participant_that_stops_answering_is_named_and_dropped_and_the_mission_ends(tmp_path):
     with Mission(tmp_path / "results", *SMALL, "--explorers", "1", "--photographers", "1") as m:
-        m.wait_for_line(r"every agent ready", timeout_s=300)
-        endpoint = _router_endpoint(m)
+        endpoint = _router_endpoint(m)  # (it joins while the team prepares, or later: either is a member)
         frozen = subprocess.Popen([sys.executable, "-c", FROZEN, endpoint, m.run], stdout=subprocess.PIPE, text=True)
         try:
             assert m.wait(timeout_s=400) == 0, m.stdout[-2000:] + m.stderr[-2000:]
@@ -98,4 +98,4 @@ def _router_endpoint(m: Mission) -> str:
                 return parts[parts.index("--router") + 1]
         return None
 
-    return str(wait_for(find, 30.0, "the run's GCS"))
+    return str(wait_for(find, 60.0, "the run's GCS"))

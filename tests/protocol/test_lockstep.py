@@ -12,9 +12,9 @@ import pytest
 
 from protocol import topics
 from protocol.keys import RunNamespace
-from protocol.lockstep import TickMaster
 from protocol.messages import Traffic
 from protocol.transport.bus import Bus, BusConfig, open_bus, open_router_bus, router_locators
+from protocol.transport.lockstep import TickMaster
 from protocol.transport.runtime import wait_for_clock
 
 NS = RunNamespace("lockstep")
