@@ -40,13 +40,35 @@ def encode(msg: Any) -> bytes:
 
 
 def _to_plain(obj: Any) -> Any:
-    if dataclasses.is_dataclass(obj):
-        return {f.name: _to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    names = _FIELD_NAMES.get(type(obj))
+    if names is not None:
+        return {n: _to_plain(getattr(obj, n)) for n in names}
     if isinstance(obj, (tuple, list)):
         return [_to_plain(x) for x in obj]
     if hasattr(obj, "tolist") and not isinstance(obj, (str, bytes)):  # numpy array or scalar
         return obj.tolist()
+    if dataclasses.is_dataclass(obj):  # (every protocol message is in _FIELD_NAMES: a stray dataclass)
+        return {f.name: _to_plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
     return obj
+
+
+def _all_dataclasses(roots: tuple[type, ...]) -> dict[type, tuple[str, ...]]:
+    """Every message class and the dataclasses nested in it: their field names, in order."""
+    out: dict[type, tuple[str, ...]] = {}
+    todo = list(roots)
+    while todo:
+        cls = todo.pop()
+        if cls in out:
+            continue
+        out[cls] = tuple(f.name for f in dataclasses.fields(cls))
+        for hint in typing.get_type_hints(cls).values():
+            for t in (hint, *typing.get_args(hint)):
+                if isinstance(t, type) and dataclasses.is_dataclass(t):
+                    todo.append(t)
+    return out
+
+
+_FIELD_NAMES = _all_dataclasses(MESSAGE_TYPES)
 
 
 def decode(data: bytes, expected: type[T] | tuple[type, ...] | None = None) -> T:
@@ -77,85 +99,132 @@ def decode(data: bytes, expected: type[T] | tuple[type, ...] | None = None) -> T
     return _build(cls, body, name)
 
 
+Checker = typing.Callable[[Any, str], Any]  # (value, where it sits) -> the checked value
+
+
 @functools.cache
-def _hints(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
+def _plan(cls: type) -> tuple[frozenset[str], tuple[tuple[str, bool, Checker], ...]]:
+    """How to check a class's body, worked out once: its field names, and per field whether it
+    is required and its checker."""
+    hints = typing.get_type_hints(cls)
+    fields = dataclasses.fields(cls)
+    plan = tuple(
+        (
+            f.name,
+            f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING,
+            _checker(hints[f.name], dict(f.metadata)),
+        )
+        for f in fields
+    )
+    return frozenset(f.name for f in fields), plan
 
 
 def _build(cls: type, body: Any, path: str) -> Any:
     if not isinstance(body, dict):
         raise DecodeError("bad_field", f"{path}: expected a map")
-    fields = dataclasses.fields(cls)
-    names = {f.name for f in fields}
-    extra = set(body) - names
-    if extra:
+    names, plan = _plan(cls)
+    if len(body) > len(names) or not names.issuperset(body):
+        extra = set(body) - names
         raise DecodeError("bad_field", f"{path}: unknown field {sorted(map(str, extra))[0]}")
-    hints = _hints(cls)
     values = {}
-    for f in fields:
-        where = f"{path}.{f.name}"
-        if f.name not in body:
-            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                raise DecodeError("bad_field", f"{where}: missing")
+    for name, required, check in plan:
+        if name not in body:
+            if required:
+                raise DecodeError("bad_field", f"{path}.{name}: missing")
             continue
-        values[f.name] = _check(hints[f.name], body[f.name], f.metadata, where)
+        values[name] = check(body[name], f"{path}.{name}")
     return cls(**values)
 
 
-def _check(hint: Any, value: Any, meta: typing.Mapping[str, Any], where: str) -> Any:
-    origin = typing.get_origin(hint)
+def _checker(hint: Any, meta: dict[str, Any]) -> Checker:
+    """The checker of one field: its type, finite numbers, the bounds of its metadata."""
+    rng = meta.get("rng")
     if hint is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise DecodeError("bad_field", f"{where}: expected a number")
-        value = float(value)
-        if not math.isfinite(value):
-            raise DecodeError("bad_field", f"{where}: not finite")
-        _check_range(value, meta, where)
-        return value
+
+        def check_float(value: Any, where: str) -> float:
+            if value.__class__ is not float:
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise DecodeError("bad_field", f"{where}: expected a number")
+                value = float(value)
+            if not math.isfinite(value):
+                raise DecodeError("bad_field", f"{where}: not finite")
+            if rng is not None and not (rng[0] <= value <= rng[1]):
+                raise DecodeError("out_of_range", f"{where}: {value} not in [{rng[0]}, {rng[1]}]")
+            return value
+
+        return check_float
     if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise DecodeError("bad_field", f"{where}: expected an integer")
-        _check_range(value, meta, where)
-        return value
+
+        def check_int(value: Any, where: str) -> int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise DecodeError("bad_field", f"{where}: expected an integer")
+            if rng is not None and not (rng[0] <= value <= rng[1]):
+                raise DecodeError("out_of_range", f"{where}: {value} not in [{rng[0]}, {rng[1]}]")
+            return value
+
+        return check_int
     if hint is bool:
-        if not isinstance(value, bool):
-            raise DecodeError("bad_field", f"{where}: expected true/false")
-        return value
+
+        def check_bool(value: Any, where: str) -> bool:
+            if not isinstance(value, bool):
+                raise DecodeError("bad_field", f"{where}: expected true/false")
+            return value
+
+        return check_bool
     if hint is str:
+        return _str_checker(meta)
+    if typing.get_origin(hint) is tuple:
+        return _tuple_checker(typing.get_args(hint), meta)
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+        return lambda value, where: _build(hint, value, where)
+    raise TypeError(f"codec cannot check {hint!r}")  # a programming error, not bad input
+
+
+def _str_checker(meta: dict[str, Any]) -> Checker:
+    max_len = meta.get("max_len", _DEFAULT_MAX_STR)
+    choices = meta.get("choices")
+    pattern = re.compile(meta["pattern"]) if "pattern" in meta else None
+
+    def check_str(value: Any, where: str) -> str:
         if not isinstance(value, str):
             raise DecodeError("bad_field", f"{where}: expected a string")
-        if len(value) > meta.get("max_len", _DEFAULT_MAX_STR):
+        if len(value) > max_len:
             raise DecodeError("bad_field", f"{where}: string too long")
-        choices = meta.get("choices")
-        if callable(choices):
-            choices = choices()
-        if choices is not None and value not in choices:
-            raise DecodeError("bad_field", f"{where}: {value[:32]!r} not one of {choices}")
-        if "pattern" in meta and not re.fullmatch(meta["pattern"], value):
+        allowed = choices() if callable(choices) else choices
+        if allowed is not None and value not in allowed:
+            raise DecodeError("bad_field", f"{where}: {value[:32]!r} not one of {allowed}")
+        if pattern is not None and not pattern.fullmatch(value):
             raise DecodeError("bad_field", f"{where}: {value[:32]!r} is not a valid id")
         return value
-    if origin is tuple:
-        args = typing.get_args(hint)
+
+    return check_str
+
+
+def _tuple_checker(args: tuple, meta: dict[str, Any]) -> Checker:
+    if len(args) == 2 and args[1] is Ellipsis:
+        max_len = meta.get("max_len", _DEFAULT_MAX_LIST)
+        item = _checker(args[0], {k: v for k, v in meta.items() if k != "max_len"})
+
+        def check_list(value: Any, where: str) -> tuple:
+            if not isinstance(value, list):
+                raise DecodeError("bad_field", f"{where}: expected a list")
+            if len(value) > max_len:
+                raise DecodeError("bad_field", f"{where}: too many items ({len(value)})")
+            return tuple([item(v, f"{where}[{i}]") for i, v in enumerate(value)])
+
+        return check_list
+    items = [_checker(a, {k: v for k, v in meta.items() if k != "unit_norm"}) for a in args]
+    unit_norm = bool(meta.get("unit_norm"))
+    n = len(args)
+
+    def check_fixed(value: Any, where: str) -> tuple:
         if not isinstance(value, list):
             raise DecodeError("bad_field", f"{where}: expected a list")
-        if len(args) == 2 and args[1] is Ellipsis:
-            if len(value) > meta.get("max_len", _DEFAULT_MAX_LIST):
-                raise DecodeError("bad_field", f"{where}: too many items ({len(value)})")
-            item_meta = {k: v for k, v in meta.items() if k != "max_len"}
-            return tuple(_check(args[0], v, item_meta, f"{where}[{i}]") for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise DecodeError("bad_field", f"{where}: expected {len(args)} items, got {len(value)}")
-        item_meta = {k: v for k, v in meta.items() if k != "unit_norm"}
-        out = tuple(_check(a, v, item_meta, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
-        if meta.get("unit_norm") and abs(math.sqrt(sum(x * x for x in out)) - 1.0) > _UNIT_NORM_TOL:
+        if len(value) != n:
+            raise DecodeError("bad_field", f"{where}: expected {n} items, got {len(value)}")
+        out = tuple([c(v, where) for c, v in zip(items, value)])
+        if unit_norm and abs(math.sqrt(sum(x * x for x in out)) - 1.0) > _UNIT_NORM_TOL:
             raise DecodeError("bad_field", f"{where}: not a unit vector")
         return out
-    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
-        return _build(hint, value, where)
-    raise TypeError(f"codec cannot check {hint!r} at {where}")  # a programming error, not bad input
 
-
-def _check_range(value: float | int, meta: typing.Mapping[str, Any], where: str) -> None:
-    rng = meta.get("rng")
-    if rng is not None and not (rng[0] <= value <= rng[1]):
-        raise DecodeError("out_of_range", f"{where}: {value} not in [{rng[0]}, {rng[1]}]")
+    return check_fixed

@@ -181,9 +181,28 @@ def wait_for_clock(
     return clock
 
 
+PROFILE_ENV = "FLOCKSIGHT_PROFILE"  # a folder: every process writes a cProfile of its main thread there
+
+
 def run_main(body: Callable[[], int], tag: str) -> int:
-    """Run an entry point's body, turning expected failures into one line and an exit code."""
+    """Run an entry point's body, turning expected failures into one line and an exit code.
+    With FLOCKSIGHT_PROFILE=DIR the body runs under cProfile (its main thread), written to
+    DIR/<tag>-<pid>.prof on the way out (to see what bounds the lockstep's pace)."""
     log = logging.getLogger(tag)
+    profile_dir = os.environ.get(PROFILE_ENV)
+    if profile_dir:
+        import cProfile
+
+        profiler = cProfile.Profile()
+        try:
+            return _guarded(lambda: profiler.runcall(body), tag, log)
+        finally:
+            Path(profile_dir).mkdir(parents=True, exist_ok=True)
+            profiler.dump_stats(str(Path(profile_dir) / f"{tag}-{os.getpid()}.prof"))
+    return _guarded(body, tag, log)
+
+
+def _guarded(body: Callable[[], int], tag: str, log: logging.Logger) -> int:
     try:
         return body()
     except ConfigError as exc:

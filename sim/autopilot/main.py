@@ -25,7 +25,7 @@ from protocol.errors import FlockSightError
 from protocol.transport.lockstep import LockstepClock
 from sim.autopilot.config import AutopilotConfig
 from sim.autopilot.core import AutopilotCore, AutopilotState
-from sim.autopilot.mavlink_link import MavlinkLink
+from sim.autopilot.mavlink_link import MavlinkLink, mavlink
 from sim.autopilot.mavlink_server import MavlinkServer
 
 log = logging.getLogger(__name__)
@@ -33,6 +33,12 @@ log = logging.getLogger(__name__)
 _MAX_SLEEP_S = 0.02  # [s] wall: longest select timeout (bounds stop latency)
 _MARK_TIMEOUT_S = 2.0  # [wall s] under the lockstep: the longest wait for the agent's setpoint mark
 _MAX_CATCH_UP_SIM_S = 0.25  # [s] sim: most physics done per iteration before serving I/O again
+# Under the lockstep every message costs the whole run time (each process waits for the slowest):
+# the truth at 25 Hz (the world's safety check sweeps between states, so none is missed), and
+# the telemetry the agent does not read each tick (rates, the geodetic position) at 10 Hz.
+_LOCKSTEP_STATE_PERIOD_S = 0.04  # [sim s]
+_LOCKSTEP_SLOW_PERIOD_S = 0.1  # [sim s]
+_LOCKSTEP_SLOW_STREAMS = (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
 
 OnState = Callable[[float, AutopilotState], None]
 
@@ -208,8 +214,10 @@ def _serve_lockstep(
     on wall time (heartbeats, command ACKs: MAVSDK's own timeouts run on wall time) at the sim
     time the vehicle stands at, so a sim that waits on a busy process never looks like a dead
     link to the client. PX4's own timeouts (setpoint loss) are judged on the core's sim time."""
-    state_period_s = 1.0 / core.cfg.state_rate_hz
+    state_period_s = max(1.0 / core.cfg.state_rate_hz, _LOCKSTEP_STATE_PERIOD_S)
     next_state_s = -math.inf
+    for msg_id in _LOCKSTEP_SLOW_STREAMS:  # what the agent does not read each tick
+        server.telemetry.set_interval(msg_id, _LOCKSTEP_SLOW_PERIOD_S * 1e6)
     server.send_heartbeat()
     link.flush()
     errors = 0

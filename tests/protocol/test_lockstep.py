@@ -62,14 +62,17 @@ def router() -> Iterator[Router]:
             r.close()
 
 
-def _member(endpoint: str, name: str, stop: threading.Event, body) -> threading.Thread:
-    """A participant on a thread of its own: joins, then `body(bus, clock)` until it returns."""
+def _member(endpoint: str, name: str, stop: threading.Event, body, before_join=None) -> threading.Thread:
+    """A participant on a thread of its own: `before_join(bus)` (e.g. its subscriptions: one
+    declared during a tick hears what is sent from the next tick on), joins, then
+    `body(bus, clock, *what before_join returned)` until it returns."""
 
     def run() -> None:
         with open_bus(BusConfig(router_endpoint=endpoint), NS) as bus:
+            ready = () if before_join is None else (before_join(bus),)
             clock = wait_for_clock(bus, stop, timeout_s=20.0, member=name)
             try:
-                body(bus, clock)
+                body(bus, clock, *ready)
             finally:
                 clock.close()
 
@@ -95,8 +98,7 @@ def test_a_message_sent_in_tick_k_is_handed_over_in_tick_k_plus_1_on_every_tick(
             bus.publish(topics.TRAFFIC.sub_key(NS, "explorer-1"), _traffic("explorer-1", clock.k))
             clock.advance(stop)
 
-    def receiver(bus, clock):
-        inbox = bus.subscribe(topics.TRAFFIC, capacity=64)
+    def receiver(bus, clock, inbox):
         while clock.k < n_ticks and not stop.is_set():
             seen[clock.k] = [round(msg.t_s / TICK) for _key, msg in inbox.drain()]
             if clock.k % 2:
@@ -104,7 +106,7 @@ def test_a_message_sent_in_tick_k_is_handed_over_in_tick_k_plus_1_on_every_tick(
             clock.advance(stop)
         seen[-1] = [clock.gate.late]
 
-    threads = [_member(router.endpoint, "gcs", stop, receiver)]
+    threads = [_member(router.endpoint, "gcs", stop, receiver, lambda bus: bus.subscribe(topics.TRAFFIC, capacity=64))]
     time.sleep(0.5)  # the GCS is a member before the world starts the ticks
     threads.append(_member(router.endpoint, "world", stop, sender))
     for t in threads:
