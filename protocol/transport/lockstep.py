@@ -42,8 +42,8 @@ log = logging.getLogger(__name__)
 
 # [s] sim time of one tick: the agents' control period (setpoints, telemetry, core) is 25 Hz; the
 # autopilots integrate 8 physics steps of 5 ms per tick. Every tick wakes every process of the run,
-# so its size sets the pace: measured on MBS-10 SCP, 2 cores, 1.9 sim s per wall s at 20 ms
-# (every process busy, mostly on per-tick work), about 3 at 40 ms.
+# so its size sets the pace: measured on MBS-10 SCP, 2 cores, 1.3-1.9 sim s per wall s at 20 ms,
+# 1.9-3.2 at 40 ms (docs/results.md).
 TICK_S = 0.04
 KEEPALIVE_S = 1.0  # [wall s] how often a participant busy inside one tick says it is alive
 DROP_AFTER_S = 15.0  # [wall s] a participant silent this long inside one tick is dropped
