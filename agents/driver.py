@@ -11,7 +11,7 @@ thread as one immutable value. A plan request is a future: the loop never waits 
 
 Under the lockstep (protocol/transport/lockstep.py) a pass is a tick: it starts once the autopilot's
 position of that tick has arrived, steps the link and sends the tick's setpoint itself, and is
-done only when the compute model (agents/compute.py) allows: a plan being computed holds the
+done only when the compute model (protocol/compute.py) allows: a plan being computed holds the
 run's clock at its start + CPU so far x factor, and its result reaches the core at its start +
 its CPU x factor, so the drone hovers for what the plan really cost, whatever the host's load.
 """
@@ -26,7 +26,6 @@ from typing import Protocol, cast
 
 import numpy as np
 
-from agents.compute import charged_s, process_cpu_s
 from agents.core.actions import (
     Action,
     FlyLeg,
@@ -43,6 +42,7 @@ from agents.node import AgentContext, CoreStatus
 from agents.pilot import Pilot
 from agents.vehicle import Setpoint
 from protocol import topics
+from protocol.compute import charged_s, process_cpu_s
 from protocol.geometry import yaw_of_quat
 from protocol.messages import AssignmentProgress, PhotoRecord, TrafficEntry
 from protocol.transport.lockstep import LockstepClock

@@ -25,10 +25,10 @@ from concurrent.futures import Future, ProcessPoolExecutor
 
 import numpy as np
 
-from agents.compute import charged_s
 from agents.core.actions import PlanRequest
 from agents.planners.scp import PoiRequest, ScpConfig, ScpPlan, ScpPlanner, ScpStatus
 from agents.site import known_boxes, parking_boxes, planning_bounds
+from protocol.compute import charged_s
 from protocol.scenario import load_scenario
 
 log = logging.getLogger(__name__)
@@ -104,7 +104,7 @@ def _start(scenario_path: str, team: tuple[str, ...], drone_id: str, cfg: ScpCon
     scenario = load_scenario(scenario_path)
     lo, hi = planning_bounds(scenario)
     # The time budget counts this process's CPU seconds as the compute model charges them
-    # (agents/compute.py), not wall time: a busy host makes a plan take longer, never fail for
+    # (protocol/compute.py), not wall time: a busy host makes a plan take longer, never fail for
     # want of time.
     _planner = ScpPlanner(
         known_boxes(scenario) + parking_boxes(scenario, team, drone_id),

@@ -24,7 +24,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from agents.compute import process_cpu_s
+from protocol.compute import process_cpu_s
 from protocol.transport.runtime import RUN_ENV
 
 ROOT = Path(__file__).resolve().parents[1]

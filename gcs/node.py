@@ -19,6 +19,7 @@ from pathlib import Path
 from gcs.core import GcsCore
 from gcs.records import GcsConfig, Outgoing, Site
 from protocol import keys, topics
+from protocol.compute import charged_s
 from protocol.errors import ConfigError, DecodeError
 from protocol.home_slots import home_slots
 from protocol.keys import RunNamespace
@@ -58,16 +59,39 @@ def site_from_scenario(scenario: Scenario, team: Sequence[str]) -> Site:
 
 
 class GcsNode:
-    def __init__(self, bus: Bus, core: GcsCore, out_dir: Path | None) -> None:
+    """`step(now)` once per loop; with `tick_s` (under the lockstep) a step whose CPU time, as the
+    compute model charges it (protocol/compute.py), is more than a tick keeps what it decided
+    until that much sim time has passed, as a real GCS's computer would (clustering a large
+    batch): the GCS takes no new input meanwhile."""
+
+    def __init__(self, bus: Bus, core: GcsCore, out_dir: Path | None, tick_s: float | None = None) -> None:
         self.bus = bus
         self.core = core
         self.out_dir = out_dir
+        self.tick_s = tick_s
+        self._held: list[Outgoing] = []  # decided, still "being computed"
+        self._busy_until_s = -1.0
+        self.charged_s = 0.0  # [sim s] steps that cost more than a tick, in total
         self.outbox = Outbox(resend_interval_s=1.0)
         self._events_written = 0
         self._next_traffic_s = 0.0
         self._inbox = bus.subscribe(keys.gcs_in(bus.ns, "*", "*"), topics.carried(topics.UPLINK), capacity=4096)
 
     def step(self, now_s: float) -> None:
+        if now_s < self._busy_until_s - 1e-9:
+            return
+        cpu0 = time.thread_time()
+        out, self._held = self._held, []
+        out += self._decide(now_s)
+        cost = charged_s(time.thread_time() - cpu0)
+        if self.tick_s is not None and cost > self.tick_s:
+            self._busy_until_s = now_s + cost
+            self._held = out
+            self.charged_s += cost
+            return
+        self._send(out, now_s)
+
+    def _decide(self, now_s: float) -> list[Outgoing]:
         out: list[Outgoing] = []
         for key, msg in self._inbox.drain():
             parts = keys.split_link_key(self.bus.ns, key)
@@ -92,6 +116,9 @@ class GcsNode:
         if now_s >= self._next_traffic_s:
             self._next_traffic_s = now_s + TRAFFIC_PERIOD_S
             out += self.core.traffic(now_s)
+        return out
+
+    def _send(self, out: list[Outgoing], now_s: float) -> None:
         for o in out:
             topic = topics.on_link(Route.DOWN, o.topic)
             key = topic.pub_key(self.bus.ns, o.drone_id)
@@ -135,8 +162,8 @@ def run(
         out_dir.mkdir(parents=True, exist_ok=True)
     with open_bus(BusConfig(router_endpoint=router), ns) as bus:
         clock = wait_for_clock(bus, stop, member="gcs")
-        node = GcsNode(bus, core, out_dir)
         lockstep = isinstance(clock, LockstepClock)
+        node = GcsNode(bus, core, out_dir, clock.tick_s if isinstance(clock, LockstepClock) else None)
         # Status on sim time under the lockstep (a tick is the GCS's loop), else on wall time.
         status_time = clock.now_s if lockstep else time.time
         next_status = next_ledger = 0.0
