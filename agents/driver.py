@@ -53,6 +53,7 @@ log = logging.getLogger(__name__)
 LOOP_S = 0.02  # [wall s] between two passes of the loop
 PLAN_TIMEOUT_S = 30.0  # [wall s] a plan taking longer than this (budget: ScpConfig.time_budget_s) has hung
 TELEMETRY_WAIT_S = 5.0  # [wall s] under the lockstep: the tick's position should come within this
+TELEMETRY_LOST_WAIT_S = 0.05  # [wall s] ... and once it did not, until positions come again
 
 
 @dataclass
@@ -217,12 +218,15 @@ class Driver:
         """Under the lockstep: the autopilot's position of this tick (it sends it before it is
         done with the tick; MAVSDK hands it over on its own thread, a moment later)."""
         tick_ms = int(round(self.ctx.clock.now_s() * 1000.0)) - 1
-        if not self.ctx.vehicle.telemetry.wait_position_stamp(tick_ms, TELEMETRY_WAIT_S):
-            self._stamp_misses += 1
-            if self._stamp_misses <= 3:
-                log.warning(
-                    "no position of tick t=%.2f s from the autopilot within %.0f s", tick_ms / 1e3, TELEMETRY_WAIT_S
-                )
+        # After a miss (the autopilot died or froze) wait only briefly until positions come
+        # again: the whole run waits for this process, and a lost vehicle must not slow it.
+        wait_s = TELEMETRY_WAIT_S if self._stamp_misses == 0 else TELEMETRY_LOST_WAIT_S
+        if self.ctx.vehicle.telemetry.wait_position_stamp(tick_ms, wait_s):
+            self._stamp_misses = 0
+            return
+        self._stamp_misses += 1
+        if self._stamp_misses == 1:
+            log.warning("no position of tick t=%.2f s from the autopilot within %.1f s", tick_ms / 1e3, wait_s)
 
     def _carry_out(self, actions: list[Action], late_s: float = 0.0) -> None:
         for a in actions:

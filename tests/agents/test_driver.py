@@ -216,3 +216,26 @@ def test_controls_shift_only_a_leg_started_in_the_late_tick():
     c.take()  # a tick that commanded nothing
     c.started_late(2.0)
     assert c.leg_t0_s == 11.5  # the leg flying since is not moved
+
+
+def test_under_the_lockstep_a_lost_autopilot_is_waited_for_briefly_until_positions_come_again():
+    """Each tick waits for its position; once one did not come (the autopilot died or froze) the
+    next ticks wait only briefly, since the whole run waits for this process, until one comes."""
+    from types import SimpleNamespace
+
+    from agents.driver import TELEMETRY_LOST_WAIT_S, TELEMETRY_WAIT_S, Driver
+
+    answers = iter([True, False, False, False, True, True])
+    waits: list[float] = []
+
+    def wait_position_stamp(min_ms: int, timeout_s: float) -> bool:
+        waits.append(timeout_s)
+        return next(answers)
+
+    telemetry = SimpleNamespace(wait_position_stamp=wait_position_stamp)
+    ctx = SimpleNamespace(clock=SimpleNamespace(now_s=lambda: 1.0), vehicle=SimpleNamespace(telemetry=telemetry))
+    driver = Driver(ctx, core=None, pilot=None)  # type: ignore[arg-type]
+    for _ in range(6):
+        driver._wait_telemetry()
+    full, lost = TELEMETRY_WAIT_S, TELEMETRY_LOST_WAIT_S
+    assert waits == [full, full, lost, lost, lost, full]
