@@ -90,8 +90,6 @@ class OffboardControl:
 
     def _send_yaw_rate(self, sp: Setpoint) -> None:
         assert sp.yaw_rate_rad_s is not None  # sent only with a yaw rate
-        if self._direct is None:
-            self._direct = MavlinkDirect(self._system)
         z3 = (0.0, 0.0, 0.0)
         p = frames.enu_to_ned(sp.p_W if sp.p_W is not None else z3).tolist()
         v = frames.enu_to_ned(sp.v_W if sp.v_W is not None else z3).tolist()
@@ -114,34 +112,26 @@ class OffboardControl:
             "yaw": 0.0 if sp.yaw_rad is None else frames.yaw_enu_to_ned(sp.yaw_rad),
             "yaw_rate": frames.yaw_rate_enu_to_ned(sp.yaw_rate_rad_s),
         }
-        msg = MavlinkMessage(
-            message_name="SET_POSITION_TARGET_LOCAL_NED",
-            target_system_id=self._sysid,
-            target_component_id=1,
-            fields_json=json.dumps(fields),
-        )
-        try:
-            self._direct.send_message(msg)
-        except Exception as exc:  # MavlinkDirectError
-            raise FlightError(FlightResult.NO_LINK, "set_yaw_rate()", str(exc)) from None
+        self._send_raw("SET_POSITION_TARGET_LOCAL_NED", fields, "set_yaw_rate()")
 
     def mark_tick(self, tick_ms: int) -> None:
         """Under the lockstep: NAMED_VALUE_INT "tick" = `tick_ms` after the tick's setpoint (-1:
         the stream ends). MAVSDK sends a connection's messages in the order given (measured), so
         the autopilot knows, once the mark is in, that the tick's setpoint is too."""
+        fields = {"time_boot_ms": max(tick_ms, 0), "name": TICK_MARK, "value": int(tick_ms)}
+        self._send_raw("NAMED_VALUE_INT", fields, "mark_tick()")
+
+    def _send_raw(self, name: str, fields: dict, what: str) -> None:
+        """One MAVLink message to the autopilot through MavlinkDirect; FlightError(NO_LINK)."""
         if self._direct is None:
             self._direct = MavlinkDirect(self._system)
-        fields = {"time_boot_ms": max(tick_ms, 0), "name": TICK_MARK, "value": int(tick_ms)}
         msg = MavlinkMessage(
-            message_name="NAMED_VALUE_INT",
-            target_system_id=self._sysid,
-            target_component_id=1,
-            fields_json=json.dumps(fields),
+            message_name=name, target_system_id=self._sysid, target_component_id=1, fields_json=json.dumps(fields)
         )
         try:
             self._direct.send_message(msg)
         except Exception as exc:  # MavlinkDirectError
-            raise FlightError(FlightResult.NO_LINK, "mark_tick()", str(exc)) from None
+            raise FlightError(FlightResult.NO_LINK, what, str(exc)) from None
 
     def start(self, initial: Setpoint | None = None) -> None:
         """Enter offboard. With `initial`, send it first; without it, a setpoint must have been
