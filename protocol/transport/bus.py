@@ -3,9 +3,11 @@
 Every process opens the bus with `with open_bus(cfg, ns) as bus:` (sessions are closed on every
 path; an unclosed session can hang interpreter exit). Agents, the GCS and the sim processes are
 clients of one router; multicast scouting and gossip are off so parallel runs never find each
-other. Subscriptions use ring channels (a full FIFO would block the session's other subscribers):
-latest-value keys need only the newest sample, must-deliver keys are re-sent by the sender's
-outbox until acknowledged, so a ring drop costs a retry, never a loss.
+other. Subscriptions keep the newest samples in a bounded ring, filled on Zenoh's receiving thread
+(a full FIFO would block the session's other subscribers; a Python thread per subscriber, the
+binding's default, would lose the order across keys that the lockstep needs): latest-value keys
+need only the newest sample, must-deliver keys are re-sent by the sender's outbox until
+acknowledged, so a ring drop costs a retry, never a loss.
 
 Every key is a topic's (`protocol/topics.py`): publishing on a key of no topic, or a message its
 topic does not carry, is a ValueError; a received message off its topic is rejected and counted.
