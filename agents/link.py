@@ -23,6 +23,7 @@ from protocol import keys, topics
 from protocol.messages import Ack, Assignment, Command, DroneStatus, Traffic, TrafficEntry
 from protocol.topics import Route, Topic
 from protocol.transport.bus import Bus
+from protocol.transport.lockstep import LockstepClock
 from protocol.transport.outbox import Outbox
 from protocol.transport.runtime import Clock
 
@@ -57,7 +58,7 @@ class GcsLink:
 
     def start(self) -> GcsLink:
         """In real time, start the link's thread (under the lockstep the driver steps it)."""
-        if not getattr(self.clock, "lockstep", False):
+        if not isinstance(self.clock, LockstepClock):
             self._thread.start()
         return self
 

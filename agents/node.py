@@ -126,10 +126,6 @@ class AgentContext:
     def status(self) -> DroneStatus | None:
         return drone_status(self.drone_id, self.clock, self.vehicle, self.board.get(), self.link.pending())
 
-    @property
-    def lockstep(self) -> bool:
-        return isinstance(self.clock, LockstepClock)
-
     def blocking(self) -> contextlib.AbstractContextManager[None]:
         """Around a call that blocks on the vehicle (arm, take-off, land): under the lockstep the
         ticks go on meanwhile (the link stepped on each), else nothing to do."""

@@ -20,6 +20,7 @@ import numpy as np
 from agents.trajectory import Hold, Run
 from agents.vehicle import FlightMode, Setpoint
 from protocol.geometry import wrap_angle
+from protocol.transport.lockstep import LockstepClock
 
 log = logging.getLogger(__name__)
 
@@ -51,12 +52,13 @@ class Pilot:
         self._thread: threading.Thread | None = None
         self._last_sent: float | None = None  # [wall s] when the last setpoint went out
         self._next_mode_check = 0.0  # [sim s] under the lockstep
+        self._lockstep = isinstance(clock, LockstepClock)  # no thread: the driver sends once per tick
 
     # ---- the stream -----------------------------------------------------------------------
     def start(self, p_W: np.ndarray, yaw_rad: float) -> None:
         """Begin streaming a hover at p_W (call once offboard is active)."""
         self.set_leg(Hold(p_W, yaw_rad, 0.0))
-        if getattr(self.clock, "lockstep", False):
+        if self._lockstep:
             return  # the driver sends, once per tick
         self._thread = threading.Thread(target=self._stream, name="setpoints", daemon=True)
         self._thread.start()
@@ -67,7 +69,7 @@ class Pilot:
         was_streaming, self._leg = self._leg is not None, None
         if thread is not None:
             thread.join(timeout=2.0)
-        if was_streaming and getattr(self.clock, "lockstep", False):
+        if was_streaming and self._lockstep:
             self._mark(-1)  # the autopilot stops waiting for a tick's setpoint
 
     def set_leg(self, leg: Leg, t0_s: float | None = None) -> None:
@@ -128,7 +130,7 @@ class Pilot:
     def _note_gap(self, sp: Setpoint) -> None:
         now = time.monotonic()
         last, self._last_sent = self._last_sent, now
-        if last is None or getattr(self.clock, "lockstep", False):  # (a tick is a tick, however long it took)
+        if last is None or self._lockstep:  # (a tick is a tick, however long it took)
             return
         gap = now - last
         self.max_gap_s = max(self.max_gap_s, gap)

@@ -71,6 +71,15 @@ def tag_of(attachment) -> int | None:
     return _TAG.unpack(raw)[0] if len(raw) == _TAG.size else None
 
 
+def _decoded(bus, sample, cls):
+    """The clock message in a sample, or None (rejected and counted, as any inbox would)."""
+    try:
+        return decode(sample.payload.to_bytes(), cls)
+    except DecodeError as err:
+        bus.note_reject(str(sample.key_expr), err)
+        return None
+
+
 class TickGate:
     """What a bus needs of the lockstep: the tag for what it sends, the bound for what it hands
     over (messages sent before tick `accept_below`), and the count of messages that came late."""
@@ -97,7 +106,6 @@ class LockstepClock:
     def __init__(self, bus, name: str, tick_s: float, speed: float = 0.0) -> None:
         self.bus, self.name, self.tick_s = bus, name, tick_s
         self.speed = speed if speed > 0.0 else math.inf  # [-] the cap (inf: as fast as the processes go)
-        self.lockstep = True
         self.k = -1  # the tick this participant works on (-1: none granted yet)
         self._granted = -1
         self._cond = threading.Condition()
@@ -126,10 +134,8 @@ class LockstepClock:
 
     # ---- grants --------------------------------------------------------------------------
     def _on_tick(self, sample) -> None:
-        try:
-            tick = decode(sample.payload.to_bytes(), Tick)
-        except DecodeError as err:
-            self.bus.note_reject(str(sample.key_expr), err)
+        tick = _decoded(self.bus, sample, Tick)
+        if tick is None:
             return
         with self._cond:
             if tick.k > self._granted:
@@ -286,10 +292,8 @@ class TickMaster:
             self._cond.notify_all()
 
     def _on_done(self, sample) -> None:
-        try:
-            msg = decode(sample.payload.to_bytes(), TickDone)
-        except DecodeError as err:
-            self.bus.note_reject(str(sample.key_expr), err)
+        msg = _decoded(self.bus, sample, TickDone)
+        if msg is None:
             return
         with self._cond:
             self._heard[msg.name] = time.monotonic()
