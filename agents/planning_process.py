@@ -27,6 +27,7 @@ import numpy as np
 
 from agents.core.actions import PlanRequest
 from agents.planners.scp import PoiRequest, ScpConfig, ScpPlan, ScpPlanner, ScpStatus
+from agents.planners.scp.compiled_store import CompiledStore
 from agents.site import known_boxes, parking_boxes, planning_bounds
 from protocol.compute import charged_s
 from protocol.scenario import load_scenario
@@ -125,7 +126,7 @@ def _end_with_parent(parent_pid: int) -> None:
 def _warm_up(max_pois: int) -> float:
     assert _planner is not None
     try:
-        return _planner.warm_up(max_pois)
+        return _planner.warm_up(max_pois, CompiledStore.default(_planner.cfg))
     except Exception:  # a cold planner is slower, not wrong
         log.exception("SCP warm-up failed")
         return 0.0

@@ -18,6 +18,7 @@ from enum import Enum
 
 import numpy as np
 
+from agents.planners.scp.compiled_store import CompiledStore
 from agents.planners.scp.config import ScpConfig
 from agents.planners.scp.discretize import Linearization, linearize
 from agents.planners.scp.model import IFZ, IM, IP, IQ, IS, IT, IV, IW, NU, NX, continuous_quaternions
@@ -77,6 +78,18 @@ class SubproblemCache:
         sub = ScpSubproblem(dims, self.cfg)
         self._by_dims[dims] = sub
         return sub, sub.build_s
+
+    def warm(self, dims: Dims, store: CompiledStore | None = None) -> str:
+        """Have `dims` compiled ahead of time, from `store` when it holds it: "loaded", "built"
+        or "had"."""
+        if dims in self._by_dims:
+            return "had"
+        if store is None:
+            self.get(dims)
+            return "built"
+        sub, how = store.load_or_build(dims, lambda: ScpSubproblem(dims, self.cfg))
+        self._by_dims[dims] = sub
+        return how
 
     def __len__(self) -> int:
         return len(self._by_dims)

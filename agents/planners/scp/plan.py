@@ -26,6 +26,7 @@ from agents.planners.astar import PathPlanner
 from agents.planners.scp import layout
 from agents.planners.scp.api import CaptureInstant, PhaseReport, PoiRequest, ScpPlan, not_requests
 from agents.planners.scp.assemble import assemble
+from agents.planners.scp.compiled_store import CompiledStore
 from agents.planners.scp.config import ScpConfig
 from agents.planners.scp.loop import ScpStatus, SubproblemCache, dims_for
 from agents.planners.scp.model import IP, IQ
@@ -78,12 +79,13 @@ class ScpPlanner:
         self.paths = paths
         self.phases = PhaseSolver(cfg, self.cache, self.checker, self.boxes, clock)
 
-    def warm_up(self, max_pois: int = 3) -> float:
+    def warm_up(self, max_pois: int = 3, store: CompiledStore | None = None) -> float:
         """Compile the subproblems of clusters of up to `max_pois` POIs ahead of time (cvxpy's
-        one-off canonicalisation, about a second each); returns the seconds it took."""
+        one-off canonicalisation, about a second each), or load them from `store`; returns the
+        seconds it took."""
         t0 = self.clock()
         for prob in layout.warm_up_shapes(self.cfg, self.plan_boxes, max_pois):
-            self.cache.get(dims_for(prob, self.cfg))
+            self.cache.warm(dims_for(prob, self.cfg), store)
         return self.clock() - t0
 
     # ---- the assignment -------------------------------------------------------------------------
