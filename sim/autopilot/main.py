@@ -243,14 +243,18 @@ def _serve_lockstep(
                         alog.exception("on_state raised (logged once): %r", exc)
             clock.done()
             continue
-        server.handle(link.receive())
-        _drain_events(core, core.cfg.drone_id)
-        server.send_due(time.monotonic())  # (only the heartbeat is due between ticks)
-        link.flush()
+        # Between grants, wake for the next one; serve MAVLink only when it is _MAX_SLEEP_S in
+        # coming. Each grant reads the socket anyway: waking for every packet the agent sends
+        # cost a fifth of the autopilot's CPU at a tick per 10 wall ms, for nothing.
         try:
-            select.select([link.sock.fileno(), clock.wake_fd], [], [], _MAX_SLEEP_S)
+            woken, _, _ = select.select([clock.wake_fd], [], [], _MAX_SLEEP_S)
         except InterruptedError:
-            pass
+            woken = []
+        if not woken:
+            server.handle(link.receive())
+            _drain_events(core, core.cfg.drone_id)
+            server.send_due(time.monotonic())  # (only the heartbeat is due between ticks)
+            link.flush()
 
 
 class _SetpointWaits:
