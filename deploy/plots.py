@@ -14,6 +14,8 @@ import matplotlib
 matplotlib.use("Agg")  # files only: no display on CI or over ssh
 import matplotlib.pyplot as plt  # noqa: E402
 
+from protocol.separation import NEAR_MISS_M, R_SEP_M  # noqa: E402
+
 _PHASE_COLOURS = {
     "exploring": "tab:green",
     "to_cluster": "tab:blue",
@@ -71,6 +73,8 @@ def write_plots(out_dir: Path, ledger: dict, world: dict, pois_total: int, title
         t = [row[0] for row in series]
         for col, label in ((1, "min, all drones"), (2, "mean, all drones"), (3, "min, photographers")):
             ax.plot(t, [row[col] if row[col] is not None else float("nan") for row in series], label=label)
+        for level, style, label in ((R_SEP_M, "--", "R_sep (planned)"), (NEAR_MISS_M, ":", "near miss")):
+            ax.axhline(level, color="tab:red", linestyle=style, linewidth=1.0, label=f"{label}, {level:g} m")
         ax.legend(fontsize="small")
     ax.set(xlabel="sim time [s]", ylabel="separation [m]", title=f"{title}: separation of airborne drones")
     ax.grid(alpha=0.3)

@@ -106,6 +106,8 @@ def summarize(
         "collision_events": None if report is None else report["collisions"],
         "min_separation_m": world.get("min_separation_m"),
         "min_photographer_separation_m": world.get("min_photographer_separation_m"),
+        "closest_approach": world.get("closest_approach"),  # {t_s, pair, distance_m} or None
+        "closest_photographer_approach": world.get("closest_photographer_approach"),
         "mean_separation_m": sum(means) / len(means) if means else None,
         "compute_per_assignment_s": [a.get("compute_s", 0.0) for a in assignments],  # CPU seconds
         "planning_hover_per_assignment_s": [a.get("planning_s", 0.0) for a in assignments],  # sim seconds
@@ -135,6 +137,10 @@ def print_summary(summary: dict) -> None:
         f"  min separation      {fmt(summary['min_separation_m'], ' m')} (photographers "
         f"{fmt(summary['min_photographer_separation_m'], ' m')})"
     )
+    closest = summary.get("closest_photographer_approach")
+    if closest:
+        a, b = closest["pair"]
+        print(f"  closest approach    {a} and {b}, {closest['distance_m']:.2f} m at t={closest['t_s']:.2f} s")
     compute = summary["compute_per_assignment_s"]
     hover = summary.get("planning_hover_per_assignment_s") or []
     print(

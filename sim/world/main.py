@@ -45,7 +45,7 @@ from protocol.transport.runtime import (
 )
 from sim.world.detection import DetectionConfig, detect_pois
 from sim.world.recorder import FlightTimes, Recorder
-from sim.world.safety import SafetyMonitor
+from sim.world.safety import ClosestApproach, SafetyMonitor
 from sim.world.scene import Scene
 from sim.world.scoring import ScoringConfig, photo_quality
 
@@ -201,6 +201,8 @@ class World:
             ],
             "min_separation_m": self.safety.min_separation_m,
             "min_photographer_separation_m": self.safety.min_photographer_separation_m,
+            "closest_approach": _approach(self.safety.closest),
+            "closest_photographer_approach": _approach(self.safety.closest_photographers),
             "takeoff_s": self.flights.takeoff_s,
             "landing_s": self.flights.landing_s,
             "distance_m": {k: round(v, 2) for k, v in self.flights.distance_m.items()},
@@ -211,6 +213,10 @@ class World:
 
     def close(self) -> None:
         self.recorder.close()
+
+
+def _approach(a: ClosestApproach | None) -> dict | None:
+    return None if a is None else {"t_s": round(a.t_s, 3), "pair": list(a.pair), "distance_m": round(a.distance_m, 3)}
 
 
 def _tup(v: np.ndarray) -> tuple[float, float, float]:

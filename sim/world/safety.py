@@ -45,6 +45,15 @@ class SeparationSample:
     min_photographers_m: float  # closest approach of two airborne photographers over that stretch
 
 
+@dataclass(frozen=True, slots=True)
+class ClosestApproach:
+    """The closest two airborne drones came: when (the instant on their linear motion), who, how near."""
+
+    t_s: float  # [s] sim time
+    pair: tuple[str, str]  # [-] the two drone ids, sorted
+    distance_m: float  # [m] centre to centre
+
+
 @dataclass
 class SafetyMonitor:
     boxes: list[OrientedBox]
@@ -52,6 +61,8 @@ class SafetyMonitor:
     collisions: list[CollisionEvent] = field(default_factory=list)
     min_separation_m: float = math.inf
     min_photographer_separation_m: float = math.inf
+    closest: ClosestApproach | None = None  # of any two airborne drones
+    closest_photographers: ClosestApproach | None = None  # of two airborne photographers
     samples: list[SeparationSample] = field(default_factory=list)
     _in_contact: set[tuple[str, str]] = field(default_factory=set)
     _tracks: dict[str, Track] = field(default_factory=dict)
@@ -156,7 +167,7 @@ class SafetyMonitor:
         a1, b1 = pa[:, 1:], pb[:, 1:]
         a0, b0 = np.where(at_end, a1, pa[:, :-1]), np.where(at_end, b1, pb[:, :-1])
         contact_m = 2.0 * self.vehicle_radius_m
-        _tau, closest_m = closest_approach(a0, a1, b0, b1)
+        tau_closest, closest_m = closest_approach(a0, a1, b0, b1)
         first = first_within(a0, a1, b0, b1, contact_m)
         end_m = np.linalg.norm(b1 - a1, axis=-1)
         touch = judged & (closest_m < contact_m)
@@ -174,20 +185,52 @@ class SafetyMonitor:
                 self._in_contact.add(name)
             else:
                 self._in_contact.discard(name)
-        self._note_separation(names, float(times[-1]), np.where(judged, closest_m, np.inf), end_m, judged[:, -1])
+        # the instant of each interval's closest approach (at its end when one drone only arrives)
+        t_closest = np.where(mode == AT_END, times[1:], times[:-1] + tau_closest * np.diff(times))
+        self._note_separation(names, times, np.where(judged, closest_m, np.inf), t_closest, end_m, judged[:, -1])
         return new
 
     def _note_separation(
-        self, names: list[tuple[str, str]], t_s: float, closest_m: np.ndarray, end_m: np.ndarray, up_at_end: np.ndarray
+        self,
+        names: list[tuple[str, str]],
+        times: np.ndarray,
+        closest_m: np.ndarray,
+        t_closest: np.ndarray,
+        end_m: np.ndarray,
+        up_at_end: np.ndarray,
     ) -> None:
-        """One sample for the stretch just judged: closest approaches (P, K; inf where not judged)."""
+        """One sample for the stretch just judged: closest approaches (P, K; inf where not judged)
+        and their instants (P, K)."""
         photo = np.array([role_of(a) == role_of(b) == "photographer" for a, b in names], dtype=bool)
-        overall = float(closest_m.min(initial=math.inf))
-        photographers = float(closest_m[photo].min(initial=math.inf))
-        self.min_separation_m = min(self.min_separation_m, overall)
-        self.min_photographer_separation_m = min(self.min_photographer_separation_m, photographers)
+        overall = _closest_of(names, closest_m, t_closest, np.ones(len(names), bool))
+        photographers = _closest_of(names, closest_m, t_closest, photo)
+        if overall is not None and overall.distance_m < self.min_separation_m:
+            self.min_separation_m, self.closest = overall.distance_m, overall
+        if photographers is not None and photographers.distance_m < self.min_photographer_separation_m:
+            self.min_photographer_separation_m, self.closest_photographers = photographers.distance_m, photographers
         mean = float(end_m[up_at_end].mean()) if up_at_end.any() else math.inf
-        self.samples.append(SeparationSample(t_s, overall, mean, photographers))
+        self.samples.append(
+            SeparationSample(
+                float(times[-1]),
+                math.inf if overall is None else overall.distance_m,
+                mean,
+                math.inf if photographers is None else photographers.distance_m,
+            )
+        )
+
+
+def _closest_of(
+    names: list[tuple[str, str]], closest_m: np.ndarray, t_closest: np.ndarray, among: np.ndarray
+) -> ClosestApproach | None:
+    """The closest approach of the pairs `among` (P,) over the stretch; None if none was judged."""
+    if not among.any():
+        return None
+    d = np.where(among[:, None], closest_m, np.inf)
+    p, k = np.unravel_index(int(np.argmin(d)), d.shape)
+    if not math.isfinite(float(d[p, k])):
+        return None
+    pair = tuple(sorted(names[p]))
+    return ClosestApproach(float(t_closest[p, k]), (pair[0], pair[1]), float(d[p, k]))
 
 
 def _first_contact(box: OrientedBox, a_W: np.ndarray, b_W: np.ndarray, radius_m: float) -> tuple[float, bool] | None:

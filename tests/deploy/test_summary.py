@@ -33,6 +33,8 @@ REPORT = {
     "collisions": [{"t_s": 12.5, "drone_id": "photographer-1", "other": "block", "p_W": [6.1, 0.0, 5.0]}],
     "min_separation_m": 4.25,
     "min_photographer_separation_m": 5.5,
+    "closest_approach": {"t_s": 31.2, "pair": ["explorer-1", "photographer-2"], "distance_m": 4.25},
+    "closest_photographer_approach": {"t_s": 40.0, "pair": ["photographer-1", "photographer-2"], "distance_m": 5.5},
     "takeoff_s": {"explorer-1": 2.0},
     "landing_s": {"explorer-1": 90.0},
     "distance_m": {"explorer-1": 310.5},
@@ -45,6 +47,8 @@ WORLD_FIGURES = (
     "collision_events",
     "min_separation_m",
     "min_photographer_separation_m",
+    "closest_approach",
+    "closest_photographer_approach",
     "mean_separation_m",
     "photos_taken",
 )
@@ -71,6 +75,8 @@ def test_a_readable_report_gives_its_figures(cfg):
     assert s["collisions"] == 1 and s["collision_events"] == REPORT["collisions"]
     assert (s["min_separation_m"], s["min_photographer_separation_m"]) == (4.25, 5.5)
     assert s["mean_separation_m"] == pytest.approx(7.0)
+    assert s["closest_photographer_approach"] == REPORT["closest_photographer_approach"]
+    assert s["closest_approach"]["pair"] == ["explorer-1", "photographer-2"]
     assert s["photos_taken"] == 7
     assert s["per_drone"]["explorer-1"]["distance_m"] == 310.5
     assert s["score"] == pytest.approx(0.8 / 4)  # ledger side untouched: one POI of four at 0.8

@@ -145,3 +145,42 @@ def test_a_track_is_sampled_linearly_and_counts_from_its_first_state_in_the_air(
     assert how.tolist() == [OUT, OUT, AT_END, SWEPT, SWEPT]
     track.keep_from(2.7)
     assert track.t_s == [2.0, 3.0]
+
+
+def test_the_closest_approach_is_reported_with_its_instant_and_pair_on_aligned_states():
+    # Two photographers crossing, each heard at its own instants (a at 0, 1, 2; b at 0.25, 0.75,
+    # 1.25): a(t) = (-1 + 2t, 0, 5), b(t) = (0, 2t - 1, 5.2), b - a = (1 - 2t, 2t - 1, 0.2) is
+    # shortest at t = 0.5, 0.2 m. Compared state by state instead (a at 1 against b at 0.75 or
+    # 1.25) the nearest would be 0.54 m, at a time neither drone was there.
+    mon = SafetyMonitor([], vehicle_radius_m=0.05)
+    a = [state("photographer-2", t, (-1.0 + 2.0 * t, 0.0, 5.0)) for t in (0.0, 1.0, 2.0)]
+    b = [state("photographer-1", t, (0.0, 2.0 * t - 1.0, 5.2)) for t in (0.25, 0.75, 1.25)]
+    mon.update(a + b)
+    closest = mon.closest_photographers
+    assert closest is not None and closest.pair == ("photographer-1", "photographer-2")
+    assert closest.t_s == pytest.approx(0.5) and closest.distance_m == pytest.approx(0.2)
+    assert mon.closest == closest and mon.min_photographer_separation_m == pytest.approx(0.2)
+
+
+def test_an_explorer_pair_closer_than_the_photographers_is_the_overall_closest_only():
+    mon = SafetyMonitor([], vehicle_radius_m=0.05)
+    fly(
+        mon,
+        0.0,
+        explorer_1=at(0.0, 0.0, 5.0),
+        explorer_2=at(1.0, 0.0, 5.0),
+        photographer_1=at(0.0, 9.0, 5.0),
+        photographer_2=at(5.0, 9.0, 5.0),
+    )
+    fly(
+        mon,
+        1.0,
+        explorer_1=at(0.0, 0.0, 5.0),
+        explorer_2=at(2.0, 0.0, 5.0),
+        photographer_1=at(0.0, 9.0, 5.0),
+        photographer_2=at(6.0, 9.0, 5.0),
+    )
+    assert mon.closest is not None and mon.closest.pair == ("explorer-1", "explorer-2")
+    assert mon.closest.distance_m == pytest.approx(1.0) and mon.closest.t_s == pytest.approx(0.0)
+    cp = mon.closest_photographers
+    assert cp is not None and cp.pair == ("photographer-1", "photographer-2") and cp.distance_m == pytest.approx(5.0)
