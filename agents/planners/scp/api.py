@@ -54,6 +54,7 @@ class PhaseReport:
     collision_free: bool
     min_clearance_m: float  # [m] smallest distance of the dense trajectory to any box
     n_checked: int  # [-] dense samples tested with fcl
+    keepout_shortfall_m: float = 0.0  # [m] how far the dense trajectory comes inside a keep-out (0: clear)
 
 
 @dataclass

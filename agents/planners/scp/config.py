@@ -41,6 +41,7 @@ class ScpConfig:
     segments_per_interval: int = 2  # [-] sub-segments per node interval carrying obstacle rows
     verify_step_m: float = 0.05  # [m] dense sampling of the continuous trajectory for the fcl check
     max_refinements: int = 2  # [-] re-solves with more nodes after a collision
+    keepout_tolerance_m: float = 0.2  # [m] the verified trajectory may enter another drone's keep-out this far
     # ---- discretisation ----
     nodes_transfer: int = 12  # [-] nodes of phases 1 and 3
     nodes_transfer_long: int = 20  # [-] the same when the guiding path is longer than long_transfer_m
@@ -95,6 +96,7 @@ class ScpConfig:
             "long_transfer_turn_rad",
             "very_long_transfer_m",
             "verify_step_m",
+            "keepout_tolerance_m",
             "max_phase_time_s",
             "min_phase_time_s",
             "w_time",

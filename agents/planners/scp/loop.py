@@ -104,6 +104,7 @@ def dims_for(prob: PhaseProblem, cfg: ScpConfig) -> Dims:
         2 * len(_PATH_COMPONENTS),
         tuple(c.node for c in prob.captures),
         free,
+        len(prob.keepouts),
     )
 
 
@@ -178,6 +179,43 @@ def _obstacle_rows(
     nc = np.einsum("kmbi,kmbi->kmb", n_sel, c_sel)[..., None]
     b = nc + cfg.margin_m - nP + lin0
     return G.reshape(K * dims.obs_per_interval, -1), b.reshape(-1)
+
+
+def _keepout_rows(L: Linearization, X: np.ndarray, U: np.ndarray, prob: PhaseProblem) -> Rows:
+    """One row per interval and other drone's flight: at the interval's sample (of the propagated
+    reference) nearest that drone at the same instant, the distance along the line between them
+    stays at least its radius, linearised in position and time: n . (p - o(t)) >= R with
+    o(t) = o(T) + v_o (t - T), both p and t through the state sensitivities there."""
+    K = L.x_sub.shape[0]
+    P, T = L.x_sub[:, :, IP], L.x_sub[:, :, IT]  # (K, n_sub+1, 3), (K, n_sub+1)
+    zeta = np.concatenate([X[:-1], U[:-1], U[1:]], 1)  # (K, NZ)
+    kk = np.arange(K)
+    G_all, b_all = [], []
+    for ko in prob.keepouts:
+        o_W, v_W = ko.at(T)
+        d = np.linalg.norm(P - o_W, axis=-1)  # (K, n_sub+1)
+        s = np.argmin(d, axis=1)
+        rel = P[kk, s] - o_W[kk, s]  # (K, 3)
+        dist = np.linalg.norm(rel, axis=1, keepdims=True)
+        n = np.where(dist > 1e-6, rel / np.maximum(dist, 1e-6), np.array([0.0, 0.0, 1.0]))
+        S = L.S_sub[kk, s]  # (K, 14, NZ)
+        G = np.einsum("ki,kiz->kz", n, S[:, IP, :]) - np.einsum("ki,ki->k", n, v_W[kk, s])[:, None] * S[:, IT, :]
+        b = ko.radius_m - np.einsum("ki,ki->k", n, rel) + np.einsum("kz,kz->k", G, zeta)
+        G_all.append(G)
+        b_all.append(b)
+    # rows ordered interval by interval, the flights within (the subproblem's row map)
+    G_rows = np.stack(G_all, 1).reshape(K * len(prob.keepouts), -1)
+    return G_rows, np.stack(b_all, 1).reshape(-1)
+
+
+def keepout_shortfall_m(prob: PhaseProblem, t_s: np.ndarray, p_W: np.ndarray) -> float:
+    """How far (m) the trajectory sampled at phase times `t_s` (N,) and positions `p_W` (N, 3)
+    comes inside the nearest keep-out's radius at worst (0: clear of all)."""
+    worst = 0.0
+    for ko in prob.keepouts:
+        o_W, _ = ko.at(t_s)
+        worst = max(worst, float(np.max(ko.radius_m - np.linalg.norm(p_W - o_W, axis=1), initial=0.0)))
+    return worst
 
 
 def _fov_rows(prob: PhaseProblem, X: np.ndarray, cfg: ScpConfig) -> Rows:
@@ -269,6 +307,7 @@ def _update(
         obstacles=_obstacle_rows(L, X, U, boxes, kb, cfg, dims) if dims.n_obs else None,
         path=_path_rows(L, X, U, cfg, dims) if dims.n_path else None,
         fov=_fov_rows(prob, X, cfg) if prob.captures else None,
+        keepouts=_keepout_rows(L, X, U, prob) if dims.keepouts else None,
     )
 
 

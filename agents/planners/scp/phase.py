@@ -18,9 +18,9 @@ import numpy as np
 from agents.planners.scp.api import PhaseReport
 from agents.planners.scp.config import ScpConfig
 from agents.planners.scp.guess import build_guess
-from agents.planners.scp.loop import PhaseSolution, ScpStatus, SubproblemCache, solve_phase
+from agents.planners.scp.loop import PhaseSolution, ScpStatus, SubproblemCache, keepout_shortfall_m, solve_phase
 from agents.planners.scp.model import IP, IQ, IV
-from agents.planners.scp.problem import PhaseProblem
+from agents.planners.scp.problem import KeepOut, PhaseProblem
 from agents.planners.scp.verify import CollisionChecker, Dense, hermite_positions, min_clearance_m, reintegrate
 from protocol.geometry import OrientedBox
 
@@ -45,6 +45,7 @@ class _Check:
     clearance_m: float = math.nan
     max_defect_m: float = math.nan
     max_defect_v_m_s: float = math.nan
+    keepout_shortfall_m: float = 0.0  # [m] deepest entry into another drone's keep-out
 
     @property
     def n_checked(self) -> int:
@@ -79,11 +80,15 @@ class PhaseSolver:
         yaw0: float,
         deadline_s: float,
         nodes_of: Callable[[int], PhaseProblem] | None = None,
+        keepouts: tuple[KeepOut, ...] = (),
     ) -> PhaseOutcome:
         """SCP from a guess along `legs`, then the continuous-time check; refine on a collision
-        (`nodes_of(n)` poses the same phase on n nodes; None: no refinement)."""
+        (`nodes_of(n)` poses the same phase on n nodes; None: no refinement). `keepouts`: other
+        drones' flights on this phase's clock, kept apart from at every instant."""
         cfg = self.cfg
         t0 = self.clock()
+        pose = (lambda p: replace(p, keepouts=keepouts)) if keepouts else (lambda p: p)
+        prob = pose(prob)
         X0, U0 = build_guess(legs, yaws, yaw0, prob.n_nodes, cfg)
         build = 0.0
         iters = 0
@@ -94,21 +99,28 @@ class PhaseSolver:
             build += build_s
             iters += n_iter
             retries += n_retry
-            check = self._check(sol)
+            check = self._check(sol, prob)
             status, reason = sol.status, sol.reason
-            if status == ScpStatus.CONVERGED and check.hit >= 0:
+            too_near = check.keepout_shortfall_m > cfg.keepout_tolerance_m
+            if status == ScpStatus.CONVERGED and (check.hit >= 0 or too_near):
                 if refinements < cfg.max_refinements and nodes_of is not None and self.clock() < deadline_s:
                     refinements += 1
                     n_new = int(round(1.5 * (prob.n_nodes - 1))) + 1
-                    prob = nodes_of(n_new)
+                    prob = pose(nodes_of(n_new))
                     X0, U0 = _resample(sol.X, sol.U, prob.n_nodes)
                     continue
                 assert check.pts is not None  # a hit means the samples were tested
                 status = ScpStatus.COLLISION
-                reason = (
-                    f"{prob.name}: the continuous trajectory comes within {cfg.clearance_m} m of a box "
-                    f"near {np.round(check.pts[check.hit], 1).tolist()} after {refinements} refinements"
-                )
+                if check.hit >= 0:
+                    reason = (
+                        f"{prob.name}: the continuous trajectory comes within {cfg.clearance_m} m of a box "
+                        f"near {np.round(check.pts[check.hit], 1).tolist()} after {refinements} refinements"
+                    )
+                else:
+                    reason = (
+                        f"{prob.name}: the continuous trajectory comes {check.keepout_shortfall_m:.2f} m inside "
+                        f"another drone's keep-out after {refinements} refinements"
+                    )
             elif status != ScpStatus.CONVERGED:
                 reason = f"{prob.name}: {reason}"
             report = PhaseReport(
@@ -124,9 +136,10 @@ class PhaseSolver:
                 retries,
                 check.max_defect_m,
                 check.max_defect_v_m_s,
-                status == ScpStatus.CONVERGED and check.hit < 0,
+                status == ScpStatus.CONVERGED and check.hit < 0 and not too_near,
                 check.clearance_m,
                 check.n_checked,
+                check.keepout_shortfall_m,
             )
             return PhaseOutcome(prob, sol, check.dense, report)
 
@@ -148,8 +161,9 @@ class PhaseSolver:
         sol.reason += f"; a cautious retry ended {retry.status.value} too"
         return sol, sol.build_s, iters, 1
 
-    def _check(self, sol: PhaseSolution) -> _Check:
-        """Re-integrate a converged solution and test its dense samples against the boxes."""
+    def _check(self, sol: PhaseSolution, prob: PhaseProblem) -> _Check:
+        """Re-integrate a converged solution and test its dense samples against the boxes and
+        the other drones' flights."""
         if sol.status != ScpStatus.CONVERGED:
             return _Check()
         dense = reintegrate(sol.X, sol.U, self.cfg.vehicle)
@@ -161,4 +175,5 @@ class PhaseSolver:
             min_clearance_m(pts, self.boxes),
             float(np.max(np.abs(dense.defect[:, IP]))),
             float(np.max(np.abs(dense.defect[:, IV]))),
+            keepout_shortfall_m(prob, dense.t_s, dense.x[:, IP]) if prob.keepouts else 0.0,
         )

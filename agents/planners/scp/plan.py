@@ -31,7 +31,7 @@ from agents.planners.scp.config import ScpConfig
 from agents.planners.scp.loop import ScpStatus, SubproblemCache, dims_for
 from agents.planners.scp.model import IP, IQ
 from agents.planners.scp.phase import PhaseOutcome, PhaseSolver
-from agents.planners.scp.problem import PhaseProblem, Region, prune_boxes, rest_state
+from agents.planners.scp.problem import KeepOut, PhaseProblem, Region, prune_boxes, rest_state
 from agents.planners.scp.verify import CollisionChecker
 from protocol.geometry import OrientedBox, min_signed_distance, yaw_of_quat
 
@@ -68,16 +68,21 @@ class ScpPlanner:
         self.checker = CollisionChecker(self.boxes, cfg.clearance_m)
         self.clock = clock
         if paths is None:
-            lo, hi = _bounds_of(self.boxes, [])
+            if lo_W is None or hi_W is None:
+                if not self.boxes:
+                    raise ValueError("ScpPlanner: without boxes, give lo_W and hi_W (the A* grid's bounds)")
+                lo, hi = _bounds_of(self.boxes, [])
+                lo_W, hi_W = (lo if lo_W is None else lo_W), (hi if hi_W is None else hi_W)
             paths = PathPlanner(
                 self.boxes,
-                lo if lo_W is None else lo_W,
-                hi if hi_W is None else hi_W,
+                lo_W,
+                hi_W,
                 margin_m=cfg.margin_m + 0.5,
                 resolution_m=2.0,
             )
         self.paths = paths
         self.phases = PhaseSolver(cfg, self.cache, self.checker, self.boxes, clock)
+        self._keepouts: tuple[KeepOut, ...] = ()  # the current call's (set by `_guarded`)
 
     def warm_up(self, max_pois: int = 3, store: CompiledStore | None = None) -> float:
         """Compile the subproblems of clusters of up to `max_pois` POIs ahead of time (cvxpy's
@@ -97,16 +102,20 @@ class ScpPlanner:
         home_W: np.ndarray | None,
         antenna_W: np.ndarray | None = None,
         d_comm_m: float | None = None,
+        keepouts: Sequence[KeepOut] = (),
     ) -> ScpPlan:
         """Plan the three phases of one assignment. Never raises: failures come back as a status.
 
         Phase 3 ends at rest inside the d_COMM ball around `antenna_W` when both are given, else at
         `home_W`; with neither (home_W None) the plan stops after phase 2. With one POI and no
-        home, only phase 1 is planned: a photographer can fly it while `plan_onward` plans the rest."""
+        home, only phase 1 is planned: a photographer can fly it while `plan_onward` plans the rest.
+        `keepouts`: other drones' flights on the plan's clock (0 = its start; `keepouts_of`), which
+        every phase keeps their radius from at every instant."""
         return self._guarded(
+            keepouts,
             lambda t0: self._plan_cluster(
                 np.asarray(start_W, float), float(start_yaw_rad), list(pois), home_W, antenna_W, d_comm_m, t0
-            )
+            ),
         )
 
     def plan_onward(
@@ -117,21 +126,26 @@ class ScpPlanner:
         home_W: np.ndarray | None,
         antenna_W: np.ndarray | None = None,
         d_comm_m: float | None = None,
+        keepouts: Sequence[KeepOut] = (),
     ) -> ScpPlan:
         """Phases 2 and 3 from rest at `start_W` (where phase 1 ended, its POI photographed): the
         `pois` in order (none: phase 3 only), then home as in `plan_cluster`. Never raises."""
         return self._guarded(
+            keepouts,
             lambda t0: self._plan_onward(
                 np.asarray(start_W, float), float(start_yaw_rad), list(pois), home_W, antenna_W, d_comm_m, t0
-            )
+            ),
         )
 
-    def _guarded(self, plan_from: Callable[[float], ScpPlan]) -> ScpPlan:
+    def _guarded(self, keepouts: Sequence[KeepOut], plan_from: Callable[[float], ScpPlan]) -> ScpPlan:
         t0, wall0 = self.clock(), time.perf_counter()
+        self._keepouts = tuple(keepouts)  # for this call's phases (`_phase_keepouts`)
         try:
             plan = plan_from(t0)
         except Exception as exc:  # a bug or a numerical failure must not take the photographer down
             plan = ScpPlan(ScpStatus.SOLVER_ERROR, f"{type(exc).__name__}: {exc}")
+        finally:
+            self._keepouts = ()
         plan.compute_s = self.clock() - t0
         plan.wall_s = time.perf_counter() - wall0
         return plan
@@ -177,7 +191,7 @@ class ScpPlanner:
             return ScpPlan(
                 ScpStatus.INFEASIBLE, f"to_cluster: no path from the start to the viewpoint of {first.poi_id}"
             )
-        solved = [self._visit("to_cluster", rest_state(start, yaw0), first, leg, deadline)]
+        solved = [self._visit("to_cluster", rest_state(start, yaw0), first, leg, deadline, self._phase_keepouts([]))]
         if not solved[-1].report.collision_free:
             return assemble(solved, cfg)
         return self._onward(solved, _rest_from(solved[-1]), pois[1:], home_W, antenna_W, d_comm_m, deadline)
@@ -237,7 +251,7 @@ class ScpPlanner:
         if layout.visits_apart(legs, cfg):
             # one phase per POI, each ending at rest on its capture, where phase 2 slows to eps_vel anyway
             for p, leg in zip(rest, legs):
-                solved.append(self._visit("in_cluster", x_end, p, leg, deadline))
+                solved.append(self._visit("in_cluster", x_end, p, leg, deadline, self._phase_keepouts(solved)))
                 if not solved[-1].report.collision_free:
                     return assemble(solved, cfg), x_end
                 x_end = _rest_from(solved[-1])
@@ -251,6 +265,7 @@ class ScpPlanner:
                 yaw_of_quat(x_end[IQ]),
                 deadline,
                 lambda n_total: layout.in_cluster_on(x2, rest, n_total, cfg, boxes),
+                self._phase_keepouts(solved),
             )
         )
         if not solved[-1].report.collision_free:
@@ -274,21 +289,37 @@ class ScpPlanner:
                 yaw_here,
                 deadline,
                 lambda n: layout.return_problem(x_end, end, n, boxes),
+                self._phase_keepouts(solved),
             )
         )
         return assemble(solved, self.cfg)
 
-    def _visit(self, name: str, x0: np.ndarray, poi: PoiRequest, leg: np.ndarray, deadline: float) -> PhaseOutcome:
+    def _visit(
+        self,
+        name: str,
+        x0: np.ndarray,
+        poi: PoiRequest,
+        leg: np.ndarray,
+        deadline: float,
+        keepouts: tuple[KeepOut, ...],
+    ) -> PhaseOutcome:
         """One phase from rest at x0 along the guiding `leg` to rest at the viewpoint of `poi`, its
-        capture on the last node (phase 1, or one POI of phase 2): more nodes for a long leg."""
+        capture on the last node (phase 1, or one POI of phase 2): more nodes for a long leg.
+        `keepouts` on this phase's clock."""
         cfg, boxes = self.cfg, self.plan_boxes
 
         def visit(n: int) -> PhaseProblem:
             return layout.visit_problem(name, x0, poi, n, cfg, boxes)
 
-        return self.phases.solve(
-            visit(layout.transfer_nodes(leg, cfg)), [leg], [poi.view.yaw_rad], yaw_of_quat(x0[IQ]), deadline, visit
-        )
+        n = layout.transfer_nodes(leg, cfg)
+        return self.phases.solve(visit(n), [leg], [poi.view.yaw_rad], yaw_of_quat(x0[IQ]), deadline, visit, keepouts)
+
+    def _phase_keepouts(self, solved: list[PhaseOutcome]) -> tuple[KeepOut, ...]:
+        """This call's keep-outs on the clock of the phase after `solved` (phases run back to back)."""
+        if not self._keepouts:
+            return ()
+        elapsed = sum(s.sol.t_f_s for s in solved)
+        return tuple(k.shifted(elapsed) for k in self._keepouts)
 
     def _guide(self, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
         """The A* path from a to b the guess follows (None: there is none)."""

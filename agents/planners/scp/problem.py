@@ -81,6 +81,48 @@ def ball_region(
 
 
 @dataclass(frozen=True)
+class KeepOut:
+    """Another drone's flight that this phase keeps `radius_m` from at every instant: at
+    `p_W[k]` at phase time `t_s[k]` (0 = the phase's start), linear in between, holding still
+    before the first and after the last point."""
+
+    t_s: np.ndarray  # (M,) [s] increasing
+    p_W: np.ndarray  # (M, 3) [m] [frame ENU]
+    radius_m: float  # [m] centre to centre
+
+    def at(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Position (..., 3) and velocity (..., 3) at the phase times `t_s` (...)."""
+        t = np.asarray(t_s, float)
+        if len(self.t_s) < 2:
+            shape = (*t.shape, 3)
+            return np.broadcast_to(self.p_W[0], shape).copy(), np.zeros(shape)
+        flat = t.reshape(-1)
+        k = np.clip(np.searchsorted(self.t_s, flat, side="right") - 1, 0, len(self.t_s) - 2)
+        span = self.t_s[k + 1] - self.t_s[k]
+        f = np.clip((flat - self.t_s[k]) / span, 0.0, 1.0)[:, None]
+        p = self.p_W[k] * (1.0 - f) + self.p_W[k + 1] * f
+        inside = ((flat >= self.t_s[0]) & (flat < self.t_s[-1]))[:, None]  # (moving on from the first point)
+        v = np.where(inside, (self.p_W[k + 1] - self.p_W[k]) / span[:, None], 0.0)
+        return p.reshape((*t.shape, 3)), v.reshape((*t.shape, 3))
+
+    def shifted(self, dt_s: float) -> KeepOut:
+        """The same flight on a clock `dt_s` later (for a phase starting `dt_s` after this one)."""
+        return KeepOut(self.t_s - dt_s, self.p_W, self.radius_m)
+
+
+def keepouts_of(paths, start_t_s: float, radius_m: float) -> tuple[KeepOut, ...]:
+    """Other drones' flights (protocol.messages.PlannedPath, on sim time) as keep-outs on the
+    clock of a plan that starts at sim time `start_t_s`."""
+    out = []
+    for path in paths:
+        pts = np.asarray(path.points_W, float).reshape(-1, 3)
+        if len(pts):
+            t = path.t0_s - start_t_s + path.dt_s * np.arange(len(pts))
+            out.append(KeepOut(t, pts, float(radius_m)))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
 class PhaseProblem:
     """One phase: start at rest at x0, end at rest in `end`, take `captures` on the way."""
 
@@ -91,11 +133,12 @@ class PhaseProblem:
     captures: tuple[Capture, ...] = ()
     boxes: tuple[OrientedBox, ...] = ()
     end_yaw_rad: float | None = None  # [rad] heading the guess should end with (None: keep)
+    keepouts: tuple[KeepOut, ...] = ()  # other drones' flights, on this phase's clock
 
     @property
-    def key(self) -> tuple[int, int, tuple[int, ...]]:
+    def key(self) -> tuple[int, int, tuple[int, ...], int]:
         """What fixes the convex subproblem's structure."""
-        return (self.n_nodes, len(self.boxes), tuple(c.node for c in self.captures))
+        return (self.n_nodes, len(self.boxes), tuple(c.node for c in self.captures), len(self.keepouts))
 
 
 def rest_state(p_W: np.ndarray, yaw_rad: float, t_s: float = 0.0) -> np.ndarray:

@@ -60,6 +60,7 @@ class Dims:
     path_per_interval: int  # [-] state-limit rows between the nodes of each interval
     cap_nodes: tuple[int, ...]
     free_inputs: tuple[int, ...]  # indices into u of the inputs the QP decides
+    keepouts: int = 0  # [-] other drones' flights kept apart from: one row each on every interval
 
     @property
     def n_obs(self) -> int:
@@ -149,7 +150,7 @@ class ScpSubproblem:
         self._parameters()
         Z = cp.hstack([self.X[:-1], self.U[:-1], self.U[1:]])  # (K, nzq)
         cons = self._dynamics(Z) + self._boundary()
-        cons += self._obstacles(Z) + self._captures() + self._path_limits(Z)
+        cons += self._obstacles(Z) + self._captures() + self._path_limits(Z) + self._keepouts(Z)
         self.problem: cp.Problem = cp.Problem(cp.Minimize(self._objective()), cons)
         assert self.problem.is_dpp(), "the SCP subproblem must be DPP"
         self._compile()
@@ -169,10 +170,12 @@ class ScpSubproblem:
         self.vn_ = cp.Variable((K, NX), bounds=[np.zeros((K, NX)), np.full((K, NX), np.inf)], name="nu_neg")
         n_cap = len(dims.cap_nodes)
         # one slack per interval for its obstacle rows, one for its path rows, one per FOV row
-        n_sl = (K if dims.n_obs else 0) + 4 * n_cap + (K if dims.n_path else 0)
+        # (and one per interval for its keep-out rows, last, so shapes without them keep their layout)
+        n_sl = (K if dims.n_obs else 0) + 4 * n_cap + (K if dims.n_path else 0) + (K if dims.keepouts else 0)
         self._sl_obs = 0
         self._sl_fov = K if dims.n_obs else 0
         self._sl_path = self._sl_fov + 4 * n_cap
+        self._sl_keepout = self._sl_path + (K if dims.n_path else 0)
         self.sl = cp.Variable(
             max(n_sl, 1), bounds=[np.zeros(max(n_sl, 1)), np.full(max(n_sl, 1), np.inf)], name="slack"
         )
@@ -264,6 +267,16 @@ class ScpSubproblem:
         o = self._sl_path
         return [g <= self.p_bpath + rep_p @ self.sl[o : o + K]]
 
+    def _keepouts(self, Z: cp.Expression) -> list[cp.Constraint]:
+        """One row per other drone's flight on every interval (its nearest point there, linearised
+        in position and time), sharing that interval's slack."""
+        dims, K = self.dims, self.dims.n_nodes - 1
+        if not dims.keepouts:
+            return []
+        self.p_gko, self.p_bko, rep_k, g = self._interval_rows(Z, dims.keepouts, "keepout")
+        o = self._sl_keepout
+        return [g + rep_k @ self.sl[o : o + K] >= self.p_bko]
+
     def _objective(self) -> cp.Expression:
         """Time, trust region as ||Z||^2 - 2 <Z_ref, Z>, L1 virtual control and slack."""
         return (
@@ -308,16 +321,21 @@ class ScpSubproblem:
         obstacles: Rows | None = None,
         path: Rows | None = None,
         fov: Rows | None = None,
+        keepouts: Rows | None = None,
     ) -> None:
         """The Parameters of one iteration: dynamics linearised about the reference (X, U), that
-        reference, the obstacle / path / FOV rows and the penalty weights."""
+        reference, the obstacle / path / FOV / keep-out rows and the penalty weights."""
         f, su, sx = self.free, self.u_scale, X_SCALE
         # dynamics rows in scaled variables: row (k, i) of [A Sx, Bm Su, Bp Su] / Sx_i
         G = np.concatenate([lin.A * sx[None, None, :], lin.Bm[:, :, f] * su, lin.Bp[:, :, f] * su], 2)
         self.set(self.p_dyn, (G / sx[None, :, None]).reshape(-1, self.dims.nzq))
         self.set(self.p_c, lin.c / sx)
         cols = self.dims.zeta_cols
-        for rows, p_g, p_b in ((obstacles, "p_gobs", "p_bobs"), (path, "p_gpath", "p_bpath")):
+        for rows, p_g, p_b in (
+            (obstacles, "p_gobs", "p_bobs"),
+            (path, "p_gpath", "p_bpath"),
+            (keepouts, "p_gko", "p_bko"),
+        ):
             if rows is not None:
                 self.set(getattr(self, p_g), rows[0][:, cols] * self.zeta_scale)
                 self.set(getattr(self, p_b), rows[1])
