@@ -15,12 +15,13 @@ from __future__ import annotations
 import logging
 import queue
 import threading
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
 from agents.planners.deconflict import heard
 from protocol import keys, topics
-from protocol.messages import Ack, Assignment, Command, DroneStatus, Traffic, TrafficEntry
+from protocol.messages import Ack, Assignment, Command, DroneStatus, PlanVerdict, Traffic, TrafficEntry
 from protocol.topics import Route, Topic
 from protocol.transport.bus import Bus
 from protocol.transport.lockstep import LockstepClock
@@ -48,7 +49,8 @@ class GcsLink:
         self._outbox = Outbox(resend_interval_s)
         self._lock = threading.Lock()
         self._orders: queue.Queue[Assignment | Command] = queue.Queue()
-        self._seen_orders: set[str] = set()
+        self._verdicts: deque[PlanVerdict] = deque(maxlen=64)  # the GCS's answers to our flight plans
+        self._seen_orders: set[tuple[str, str]] = set()  # (topic, id) of every order taken
         self._inbox = bus.subscribe(keys.down(bus.ns, drone_id, "*"), topics.carried(topics.DOWNLINK), capacity=256)
         self._traffic: Traffic | None = None
         self._stop = threading.Event()
@@ -84,6 +86,10 @@ class GcsLink:
         t = self._traffic
         return () if t is None else tuple(t.others)
 
+    def next_verdict(self) -> PlanVerdict | None:
+        """The oldest verdict on our flight plans not yet taken (each once), or None."""
+        return self._verdicts.popleft() if self._verdicts else None
+
     def next_order(self) -> Assignment | Command | None:
         try:
             return self._orders.get_nowait()
@@ -118,16 +124,21 @@ class GcsLink:
                 continue
             if msg.drone_id != self.drone_id:
                 continue
-            order_id = msg.assignment_id if isinstance(msg, Assignment) else msg.command_id
-            kind = topics.ASSIGNMENT.name if isinstance(msg, Assignment) else topics.COMMAND.name
+            if isinstance(msg, Assignment):
+                msg_id, kind = msg.assignment_id, topics.ASSIGNMENT.name
+            elif isinstance(msg, Command):
+                msg_id, kind = msg.command_id, topics.COMMAND.name
+            else:
+                msg_id, kind = msg.plan_id, topics.PLAN_VERDICT.name
             self.bus.publish(
-                topics.ACK_UP,
-                Ack(t_s=now_s, drone_id=self.drone_id, kind=kind, ids=(order_id,)),
-                drone_id=self.drone_id,
+                topics.ACK_UP, Ack(t_s=now_s, drone_id=self.drone_id, kind=kind, ids=(msg_id,)), drone_id=self.drone_id
             )
-            if order_id not in self._seen_orders:
-                self._seen_orders.add(order_id)
-                self._orders.put(msg)
+            if (kind, msg_id) not in self._seen_orders:
+                self._seen_orders.add((kind, msg_id))
+                if isinstance(msg, PlanVerdict):
+                    self._verdicts.append(msg)
+                else:
+                    self._orders.put(msg)
         with self._lock:
             due = self._outbox.due(now_s)
         for key, msg in due:

@@ -24,7 +24,6 @@ from protocol.errors import ConfigError
 from protocol.geometry import yaw_of_quat
 from protocol.keys import RunNamespace
 from protocol.messages import (
-    DRONE_ID_PATTERN,
     NO_PLAN,
     AgentReady,
     DroneStatus,
@@ -45,6 +44,7 @@ from protocol.transport.runtime import (
     stop_on_signals,
     wait_for_clock,
 )
+from protocol.vocabulary import DRONE_ID_PATTERN
 
 log = logging.getLogger(__name__)
 

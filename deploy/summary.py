@@ -106,8 +106,7 @@ def summarize(
         "collision_events": None if report is None else report["collisions"],
         "min_separation_m": world.get("min_separation_m"),
         "min_photographer_separation_m": world.get("min_photographer_separation_m"),
-        "closest_approach": world.get("closest_approach"),  # {t_s, pair, distance_m} or None
-        "closest_photographer_approach": world.get("closest_photographer_approach"),
+        **{k: world.get(k) for k in ("closest_approach", "closest_photographer_approach")},  # {t_s, pair, distance_m}
         "mean_separation_m": sum(means) / len(means) if means else None,
         "compute_per_assignment_s": [a.get("compute_s", 0.0) for a in assignments],  # CPU seconds
         "planning_hover_per_assignment_s": [a.get("planning_s", 0.0) for a in assignments],  # sim seconds

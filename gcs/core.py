@@ -32,6 +32,7 @@ import numpy as np
 
 from gcs import ledger as figures
 from gcs.assignment import batch_due, busy_points, plan_batch, too_close
+from gcs.plan_approval import PlanApprovals
 from gcs.records import AssignmentRecord, DroneRecord, GcsConfig, Outgoing, PoiRecord, Site
 from protocol import keys
 from protocol.messages import (
@@ -43,6 +44,7 @@ from protocol.messages import (
     Command,
     DetectedPoi,
     DroneStatus,
+    FlightPlan,
     MissionStatus,
     PhotoRecord,
     PoiDetections,
@@ -64,12 +66,15 @@ class GcsCore:
         self.ended_s: float | None = None
         self.end_reason = ""
         self.events: list[dict] = []  # what happened, in order; the node writes them to events.jsonl
+        self.approvals = PlanApprovals()  # the flights approved (strategic deconfliction)
         self._seq = 0
 
     # ---- inputs -------------------------------------------------------------------------------
     def on_status(self, msg: DroneStatus, now_s: float) -> None:
         rec = self.drones.setdefault(msg.drone_id, DroneRecord(msg.drone_id))
         rec.status, rec.heard_s = msg, now_s
+        if role_of(msg.drone_id) == "explorer":  # explorers fly without asking: their plans as told
+            self.approvals.note_plan(msg.drone_id, msg.plan)
         if msg.in_air and rec.first_in_air_s is None:
             rec.first_in_air_s = msg.t_s
             self._event(now_s, "first_heard_in_air", drone_id=msg.drone_id, t_status_s=msg.t_s)
@@ -113,9 +118,28 @@ class GcsCore:
                 rec.state, rec.acked_s = "active", now_s
             if msg.phase in ("completed", "failed") and rec.state in ("sent", "active"):
                 rec.state, rec.ended_s, rec.detail = msg.phase, msg.t_s, msg.detail
+                self.approvals.withdraw(msg.drone_id)  # back at its slot (or gone home): its flight is over
                 # POIs it has photos of wait for those photos; the rest can go to someone else now.
                 self._release(rec, keep_captured=True)
         return [self._ack(msg.drone_id, "progress", msg.report_id, now_s)]
+
+    def on_flight_plan(self, msg: FlightPlan, now_s: float) -> list[Outgoing]:
+        """A flight to approve: the verdict goes out queued (a withdrawal is only acknowledged)."""
+        out = [self._ack(msg.drone_id, keys.FLIGHT_PLAN, msg.plan_id, now_s)]
+        verdict = self.approvals.on_flight_plan(msg, now_s)
+        if verdict is not None:
+            if verdict.t_s == now_s:  # (a re-sent proposal's verdict is already queued)
+                self._event(
+                    now_s,
+                    "plan_verdict",
+                    drone_id=msg.drone_id,
+                    plan_id=msg.plan_id,
+                    verdict=verdict.verdict,
+                    delay_s=verdict.delay_s,
+                    conflicting=list(verdict.conflicting),
+                )
+            out.append(Outgoing(msg.drone_id, keys.PLAN_VERDICT, verdict, (keys.PLAN_VERDICT, msg.plan_id)))
+        return out
 
     def on_photo(self, msg: PhotoRecord, now_s: float) -> list[Outgoing]:
         for shown in msg.pois:
@@ -330,7 +354,7 @@ class GcsCore:
 
     def ledger(self) -> dict:
         """Everything the GCS knows, for the results folder (gcs.ledger)."""
-        return figures.ledger(
+        ledger = figures.ledger(
             self.pois,
             self.assignments,
             self.drones,
@@ -338,6 +362,8 @@ class GcsCore:
             end_reason=self.end_reason,
             ended_s=self.ended_s,
         )
+        ledger["plan_verdicts"] = dict(self.approvals.counts)
+        return ledger
 
     def _register(self, poi: DetectedPoi, drone_id: str, now_s: float) -> bool:
         rec = self.pois.get(poi.poi_id)

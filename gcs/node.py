@@ -23,7 +23,7 @@ from protocol.compute import charged_s
 from protocol.errors import ConfigError, DecodeError
 from protocol.home_slots import home_slots
 from protocol.keys import RunNamespace
-from protocol.messages import Ack, AssignmentProgress, DroneStatus, PhotoRecord, PoiDetections
+from protocol.messages import Ack, AssignmentProgress, DroneStatus, FlightPlan, PhotoRecord, PoiDetections
 from protocol.scenario import Scenario, load_scenario
 from protocol.topics import Route
 from protocol.transport.bus import Bus, BusConfig, open_bus
@@ -109,6 +109,8 @@ class GcsNode:
                 out += self.core.on_progress(msg, now_s)
             elif isinstance(msg, PhotoRecord):
                 out += self.core.on_photo(msg, now_s)
+            elif isinstance(msg, FlightPlan):
+                out += self.core.on_flight_plan(msg, now_s)
             elif isinstance(msg, Ack):
                 self.outbox.ack(msg.kind, msg.ids)
                 self.core.on_drone_ack(msg, now_s)

@@ -12,7 +12,7 @@ import re
 from dataclasses import dataclass
 
 from protocol.errors import ConfigError
-from protocol.messages import RUN_PATTERN
+from protocol.vocabulary import RUN_PATTERN
 
 # Topics on the drone <-> GCS link.
 STATUS = "status"
@@ -23,6 +23,8 @@ ACK = "ack"
 ASSIGNMENT = "assignment"
 COMMAND = "command"
 TRAFFIC = "traffic"
+FLIGHT_PLAN = "flight_plan"
+PLAN_VERDICT = "plan_verdict"
 
 
 @dataclass(frozen=True, slots=True)

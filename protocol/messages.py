@@ -14,6 +14,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import ClassVar
 
+from protocol import vocabulary as vocab  # what each string field may say
+
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
@@ -23,33 +25,6 @@ def vec3(v: Iterable[float]) -> Vec3:
     x, y, z = v
     return (float(x), float(y), float(z))
 
-
-DRONE_ID_PATTERN = r"^(explorer|photographer)-[0-9]{1,3}$"
-RUN_PATTERN = r"^[A-Za-z0-9_-]{1,48}$"
-MSG_ID_PATTERN = r"^[A-Za-z0-9_./:-]{1,96}$"
-
-ROLES = ("explorer", "photographer")
-# What a drone is doing, as reported in its status (latest value wins).
-ACTIVITIES = (
-    "boot",
-    "on_ground",
-    "taking_off",
-    "idle",
-    "planning",  # a photographer hovering while its SCP plans are computed
-    "exploring",
-    "to_cluster",
-    "in_cluster",
-    "returning",
-    "landing",
-    "landed",
-    "fault",
-)
-# Phases a drone reports: "takeoff" once (assignment id "<id>-flight"); photographers per
-# assignment; explorers for their coverage ("exploring", "returning", then "completed" once
-# landed at home).
-PHASES = ("accepted", "to_cluster", "in_cluster", "returning", "completed", "failed", "exploring", "takeoff")
-COMMANDS = ("land",)  # the GCS winds a mission up with it; both roles carry it out
-MISSION_STATES = ("waiting", "running", "ending", "ended")
 
 _POS_M = (-1.0e5, 1.0e5)  # sanity bound on any coordinate [m]
 _VEL_M_S = (-500.0, 500.0)
@@ -66,7 +41,7 @@ def _m(**kw) -> dict:
 
 # A drone id field is `field(metadata=_DRONE_ID)`: the field() call stays at the use site, where type
 # checkers' dataclass support recognises it as a field without a default.
-_DRONE_ID = _m(pattern=DRONE_ID_PATTERN)
+_DRONE_ID = _m(pattern=vocab.DRONE_ID_PATTERN)
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,7 +50,7 @@ class ClockInfo:
 
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s] sim time when sent
-    run: str = field(metadata=_m(pattern=RUN_PATTERN))  # [-] run namespace
+    run: str = field(metadata=_m(pattern=vocab.RUN_PATTERN))  # [-] run namespace
     epoch_wall_s: float = field(metadata=_m(rng=(0.0, 1.0e11)))  # [s] wall time of sim t = 0
     speed: float = field(metadata=_m(rng=(0.0, 100.0)))  # [-] sim s per wall s (lockstep: the cap, 0: none)
     # Lockstep (protocol/transport/lockstep.py): sim time advances in ticks of `tick_s` granted by the router
@@ -121,11 +96,11 @@ class DroneStatus:
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s]
     drone_id: str = field(metadata=_DRONE_ID)  # [-]
-    role: str = field(metadata=_m(choices=ROLES))  # [-]
+    role: str = field(metadata=_m(choices=vocab.ROLES))  # [-]
     p_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] position the drone believes
     v_W: Vec3 = field(metadata=_m(rng=_VEL_M_S))  # [m/s] [frame ENU]
     yaw_rad: float = field(metadata=_m(rng=(-7.0, 7.0)))  # [rad] heading, ENU (0 = +x)
-    activity: str = field(metadata=_m(choices=ACTIVITIES))  # [-]
+    activity: str = field(metadata=_m(choices=vocab.ACTIVITIES))  # [-]
     assignment_id: str = field(default="", metadata=_m(max_len=96))  # [-] "" when none
     coverage_done: bool = False  # [-] explorer: its coverage pattern is flown
     outbox_pending: int = field(default=0, metadata=_m(rng=_COUNT))  # [-] messages awaiting ack
@@ -133,14 +108,14 @@ class DroneStatus:
     plan: PlannedPath = NO_PLAN  # [-] the flight it is on, if planned ahead
     # [-] the drones it hovers for now, waiting for them to pass (so that two drones each waiting
     # for the other can tell, and one goes first)
-    giving_way_to: tuple[str, ...] = field(default=(), metadata=_m(max_len=32, pattern=DRONE_ID_PATTERN))
+    giving_way_to: tuple[str, ...] = field(default=(), metadata=_m(max_len=32, pattern=vocab.DRONE_ID_PATTERN))
 
 
 @dataclass(frozen=True, slots=True)
 class DetectedPoi:
     """One point of interest as an explorer saw it."""
 
-    poi_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
+    poi_id: str = field(metadata=_m(pattern=vocab.MSG_ID_PATTERN))  # [-]
     p_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] position
     n_W: Vec3 = field(metadata=_m(rng=(-1.0, 1.0), unit_norm=True))  # [-] [frame ENU] surface normal
     t_detected_s: float = field(metadata=_m(rng=_T_S))  # [s] first seen
@@ -162,7 +137,7 @@ class PoiDetections:
 class AssignedPoi:
     """One POI of a cluster, in visiting order."""
 
-    poi_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
+    poi_id: str = field(metadata=_m(pattern=vocab.MSG_ID_PATTERN))  # [-]
     p_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU]
     n_W: Vec3 = field(metadata=_m(rng=(-1.0, 1.0), unit_norm=True))  # [-] [frame ENU] surface normal
 
@@ -178,7 +153,7 @@ class Assignment:
 
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s]
-    assignment_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
+    assignment_id: str = field(metadata=_m(pattern=vocab.MSG_ID_PATTERN))  # [-]
     drone_id: str = field(metadata=_DRONE_ID)  # [-] the photographer
     pois: tuple[AssignedPoi, ...] = field(metadata=_m(max_len=64))  # [-] in visiting order
     home_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] where to wait afterwards
@@ -194,9 +169,9 @@ class AssignmentProgress:
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s] when the phase began
     drone_id: str = field(metadata=_DRONE_ID)  # [-]
-    report_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
-    assignment_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
-    phase: str = field(metadata=_m(choices=PHASES))  # [-]
+    report_id: str = field(metadata=_m(pattern=vocab.MSG_ID_PATTERN))  # [-]
+    assignment_id: str = field(metadata=_m(pattern=vocab.MSG_ID_PATTERN))  # [-]
+    phase: str = field(metadata=_m(choices=vocab.PHASES))  # [-]
     pois_captured: tuple[str, ...] = field(default=(), metadata=_m(max_len=64))  # [-] so far
     compute_s: float = field(default=0.0, metadata=_m(rng=(0.0, 1.0e4)))  # [s] CPU time spent planning
     detail: str = field(default="", metadata=_m(max_len=256))  # [-] e.g. why it failed
@@ -210,7 +185,7 @@ class CaptureRequest:
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s]
     drone_id: str = field(metadata=_DRONE_ID)  # [-]
-    photo_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
+    photo_id: str = field(metadata=_m(pattern=vocab.MSG_ID_PATTERN))  # [-]
 
 
 # [-] A POI is done once a photo of at least this quality reaches the GCS; poorer ones count but it
@@ -222,7 +197,7 @@ GOOD_PHOTO_Q = 0.7
 class PhotoPoi:
     """What one photo shows of one POI: its quality terms (FACTS.md scoring)."""
 
-    poi_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
+    poi_id: str = field(metadata=_m(pattern=vocab.MSG_ID_PATTERN))  # [-]
     q: float = field(metadata=_m(rng=_UNIT))  # [-] q_seen * q_blur * q_res * q_area (0 below 0.2)
     q_blur: float = field(metadata=_m(rng=_UNIT))  # [-]
     q_res: float = field(metadata=_m(rng=_UNIT))  # [-]
@@ -238,7 +213,7 @@ class PhotoRecord:
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s] capture time
     drone_id: str = field(metadata=_DRONE_ID)  # [-]
-    photo_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
+    photo_id: str = field(metadata=_m(pattern=vocab.MSG_ID_PATTERN))  # [-]
     p_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] vehicle position at capture
     v_W: Vec3 = field(metadata=_m(rng=_VEL_M_S))  # [m/s] [frame ENU]
     q_BW: Quat = field(metadata=_m(rng=(-1.0, 1.0), unit_norm=True))  # [-] attitude at capture
@@ -271,8 +246,8 @@ class Command:
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s]
     drone_id: str = field(metadata=_DRONE_ID)  # [-]
-    command_id: str = field(metadata=_m(pattern=MSG_ID_PATTERN))  # [-]
-    command: str = field(metadata=_m(choices=COMMANDS))  # [-]
+    command_id: str = field(metadata=_m(pattern=vocab.MSG_ID_PATTERN))  # [-]
+    command: str = field(metadata=_m(choices=vocab.COMMANDS))  # [-]
 
 
 @dataclass(frozen=True, slots=True)
@@ -284,7 +259,9 @@ class TrafficEntry:
     v_W: Vec3 = field(metadata=_m(rng=_VEL_M_S))  # [m/s] [frame ENU]
     t_s: float = field(metadata=_m(rng=_T_S))  # [s] time of that status
     plan: PlannedPath = NO_PLAN  # [-] its planned flight then, if any
-    giving_way_to: tuple[str, ...] = field(default=(), metadata=_m(max_len=32, pattern=DRONE_ID_PATTERN))  # [-] then
+    giving_way_to: tuple[str, ...] = field(
+        default=(), metadata=_m(max_len=32, pattern=vocab.DRONE_ID_PATTERN)
+    )  # [-] then
 
 
 @dataclass(frozen=True, slots=True)
@@ -304,7 +281,7 @@ class MissionStatus:
 
     VERSION: ClassVar[int] = 1
     t_s: float = field(metadata=_m(rng=_T_S))  # [s]
-    state: str = field(metadata=_m(choices=MISSION_STATES))  # [-]
+    state: str = field(metadata=_m(choices=vocab.MISSION_STATES))  # [-]
     pois_detected: int = field(metadata=_m(rng=_COUNT))  # [-]
     pois_credited: int = field(metadata=_m(rng=_COUNT))  # [-]
     quality_sum: float = field(metadata=_m(rng=(0.0, 1.0e6)))  # [-] sum of best q over credited POIs
@@ -369,6 +346,36 @@ class RelayStats:
     links: tuple[LinkCount, ...] = field(metadata=_m(max_len=256))  # [-]
 
 
+@dataclass(frozen=True, slots=True)
+class FlightPlan:
+    """A flight a drone asks the GCS to approve before flying it, on `up/<id>/flight_plan`
+    (queued until acknowledged): its timed plan on sim time. An empty plan withdraws the drone's
+    approved one (it is done with it)."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s]
+    drone_id: str = field(metadata=_DRONE_ID)  # [-]
+    plan_id: str = field(metadata=_m(pattern=vocab.MSG_ID_PATTERN))  # [-] unique per drone
+    assignment_id: str = field(default="", metadata=_m(max_len=96))  # [-] "" outside assignments
+    plan: PlannedPath = NO_PLAN  # [-] the flight, as it would start
+
+
+@dataclass(frozen=True, slots=True)
+class PlanVerdict:
+    """The GCS's answer to a FlightPlan, on `gcs/out/<id>/plan_verdict` (queued until
+    acknowledged): fly it as proposed, `delay_s` later, or re-plan it clear of `plans` (the
+    approved flights of `conflicting`, for keep-outs)."""
+
+    VERSION: ClassVar[int] = 1
+    t_s: float = field(metadata=_m(rng=_T_S))  # [s]
+    drone_id: str = field(metadata=_DRONE_ID)  # [-] the proposer
+    plan_id: str = field(metadata=_m(pattern=vocab.MSG_ID_PATTERN))  # [-] the FlightPlan answered
+    verdict: str = field(metadata=_m(choices=vocab.VERDICTS))  # [-]
+    delay_s: float = field(default=0.0, metadata=_m(rng=(0.0, 3600.0)))  # [s] "delay": start this much later
+    conflicting: tuple[str, ...] = field(default=(), metadata=_m(max_len=32, pattern=vocab.DRONE_ID_PATTERN))  # [-]
+    plans: tuple[PlannedPath, ...] = field(default=(), metadata=_m(max_len=32))  # [-] theirs, in that order
+
+
 MESSAGE_TYPES: tuple[type, ...] = (
     ClockInfo,
     Tick,
@@ -386,4 +393,6 @@ MESSAGE_TYPES: tuple[type, ...] = (
     RelayStats,
     Traffic,
     AgentReady,
+    FlightPlan,
+    PlanVerdict,
 )

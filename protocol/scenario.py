@@ -36,7 +36,8 @@ import numpy as np
 
 from protocol.errors import ConfigError
 from protocol.geometry import OrientedBox
-from protocol.messages import DRONE_ID_PATTERN, RUN_PATTERN, Vec3
+from protocol.messages import Vec3
+from protocol.vocabulary import DRONE_ID_PATTERN, RUN_PATTERN
 
 FORMAT = "flocksight-scenario/1"
 _TOP_KEYS = {

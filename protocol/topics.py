@@ -36,8 +36,10 @@ from protocol.messages import (
     ClockInfo,
     Command,
     DroneStatus,
+    FlightPlan,
     MissionStatus,
     PhotoRecord,
+    PlanVerdict,
     PoiDetections,
     RelayStats,
     Tick,
@@ -124,11 +126,13 @@ DETECTIONS = _link(keys.DETECTIONS, PoiDetections, Delivery.ACKED, Route.UP)
 PROGRESS = _link(keys.PROGRESS, AssignmentProgress, Delivery.ACKED, Route.UP)
 PHOTO = _link(keys.PHOTO, PhotoRecord, Delivery.ACKED, Route.UP)
 ACK_UP = _link(keys.ACK, Ack, Delivery.ONCE, Route.UP)  # the drone's receipt for an order
+FLIGHT_PLAN = _link(keys.FLIGHT_PLAN, FlightPlan, Delivery.ACKED, Route.UP)  # a flight to approve
 # GCS -> drone
 ASSIGNMENT = _link(keys.ASSIGNMENT, Assignment, Delivery.ACKED, Route.DOWN)
 COMMAND = _link(keys.COMMAND, Command, Delivery.ACKED, Route.DOWN)
 TRAFFIC = _link(keys.TRAFFIC, Traffic, Delivery.LATEST, Route.DOWN)
 ACK_DOWN = _link(keys.ACK, Ack, Delivery.ONCE, Route.DOWN)  # the GCS's receipt for a report
+PLAN_VERDICT = _link(keys.PLAN_VERDICT, PlanVerdict, Delivery.ACKED, Route.DOWN)  # its answer
 # not over the radio
 CLOCK = _local(keys.clock, ClockInfo, Delivery.LATEST, per_drone=False)
 LOCKSTEP_TICK = _local(keys.lockstep_tick, Tick, Delivery.ONCE, per_drone=False)
@@ -147,10 +151,12 @@ TOPICS: tuple[Topic, ...] = (
     PROGRESS,
     PHOTO,
     ACK_UP,
+    FLIGHT_PLAN,
     ASSIGNMENT,
     COMMAND,
     TRAFFIC,
     ACK_DOWN,
+    PLAN_VERDICT,
     CLOCK,
     LOCKSTEP_TICK,
     LOCKSTEP_DONE,

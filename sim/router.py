@@ -27,7 +27,7 @@ import numpy as np
 from protocol import keys, topics
 from protocol.errors import DecodeError
 from protocol.keys import RunNamespace
-from protocol.messages import DRONE_ID_PATTERN, ClockInfo, LinkCount, RelayStats
+from protocol.messages import ClockInfo, LinkCount, RelayStats
 from protocol.scenario import Scenario, load_scenario
 from protocol.topics import Route
 from protocol.transport.bus import Bus, open_router_bus, router_locators
@@ -43,6 +43,7 @@ from protocol.transport.runtime import (
     wait_for_clock,
     write_json_atomic,
 )
+from protocol.vocabulary import DRONE_ID_PATTERN
 from sim.relay import LinkGate, RelayConfig
 
 log = logging.getLogger(__name__)

@@ -73,7 +73,7 @@ class Report:
     """A phase change for the GCS (kept in the outbox until acknowledged)."""
 
     assignment_id: str
-    phase: str  # protocol.messages.PHASES
+    phase: str  # protocol.vocabulary.PHASES
     t_s: float  # [s] when the phase began
     captured: tuple[str, ...] = ()
     compute_s: float = 0.0  # [s] CPU time spent planning the assignment so far

@@ -20,6 +20,7 @@ from protocol.messages import (
     DetectedPoi,
     DroneStatus,
     PlannedPath,
+    PlanVerdict,
     PoiDetections,
     Traffic,
     TrafficEntry,
@@ -119,6 +120,18 @@ def test_a_duplicate_order_is_acked_again_but_acted_on_once():
     from_gcs(bus, keys.ASSIGNMENT, order(f"a0002-{ME}"))
     step(lk, clock, 4.0)
     assert lk.next_order().assignment_id == f"a0002-{ME}" and lk.next_order() is None
+
+
+def test_a_plan_verdict_is_acked_each_time_kept_apart_from_the_orders_and_taken_once():
+    lk, bus, clock = link()
+    verdict = PlanVerdict(t_s=2.0, drone_id=ME, plan_id=f"{ME}/plan-1", verdict="delay", delay_s=1.5)
+    from_gcs(bus, keys.PLAN_VERDICT, verdict)
+    step(lk, clock, 2.0)
+    from_gcs(bus, keys.PLAN_VERDICT, verdict)  # re-sent: our ack was lost
+    step(lk, clock, 3.0)
+    assert acks(bus) == [("plan_verdict", (f"{ME}/plan-1",))] * 2
+    assert lk.next_order() is None  # not an order
+    assert lk.next_verdict() == verdict and lk.next_verdict() is None
 
 
 def test_a_lost_ack_is_made_good_by_the_re_ack_of_the_next_delivery():

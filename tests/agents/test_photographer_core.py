@@ -143,7 +143,7 @@ def test_every_phase_of_both_cores_is_an_activity_the_status_may_carry():
     # A status whose activity the GCS does not know is rejected on decode: the drone would vanish
     # from the traffic while in that phase.
     from agents.core.explorer import Phase as ExplorerPhase
-    from protocol.messages import ACTIVITIES
+    from protocol.vocabulary import ACTIVITIES
 
     assert {p.value for p in Phase} <= set(ACTIVITIES)
     assert {p.value for p in ExplorerPhase} <= set(ACTIVITIES)

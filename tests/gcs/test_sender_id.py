@@ -21,8 +21,10 @@ from protocol.messages import (
     Command,
     DetectedPoi,
     DroneStatus,
+    FlightPlan,
     PhotoPoi,
     PhotoRecord,
+    PlannedPath,
     PoiDetections,
 )
 from protocol.scenario import load_scenario
@@ -76,6 +78,11 @@ def _ack(drone: str) -> Ack:
     return Ack(t_s=4.0, drone_id=drone, kind="command", ids=("c-photographer-1/land",))
 
 
+def _flight_plan(drone: str) -> FlightPlan:
+    plan = PlannedPath(t0_s=5.0, dt_s=1.0, points_W=((0.0, 0.0, 5.0), (10.0, 0.0, 5.0)))
+    return FlightPlan(t_s=4.0, drone_id=drone, plan_id=f"{drone}/plan-1", plan=plan)
+
+
 # (topic, message for a drone, the key's drone, the drone a forger claims to be)
 CASES = [
     (keys.STATUS, _status, "explorer-1", "explorer-2"),
@@ -83,6 +90,7 @@ CASES = [
     (keys.PROGRESS, _progress, "photographer-1", "photographer-2"),
     (keys.PHOTO, _photo, "photographer-1", "photographer-2"),
     (keys.ACK, _ack, "photographer-1", "photographer-2"),
+    (keys.FLIGHT_PLAN, _flight_plan, "photographer-1", "photographer-2"),
 ]
 
 

@@ -45,7 +45,18 @@ def test_every_key_protocol_keys_can_build_is_a_topics_and_maps_back_to_it():
         topic = topics.of_key(NS, fn(*args))
         assert topic is not None and topic.path is fn, f"keys.{fn.__name__} has no topic"
     names = _link_names()
-    assert names == {"status", "detections", "progress", "photo", "ack", "assignment", "command", "traffic"}
+    assert names == {
+        "status",
+        "detections",
+        "progress",
+        "photo",
+        "ack",
+        "flight_plan",
+        "assignment",
+        "command",
+        "traffic",
+        "plan_verdict",
+    }
     for name in names:
         up = topics.of_key(NS, keys.up(NS, DRONE, name))
         down = topics.of_key(NS, keys.down(NS, DRONE, name))
@@ -76,13 +87,16 @@ def test_delivery_and_route_of_the_link_topics():
         ("ack", Route.UP): Delivery.ONCE,
         ("assignment", Route.DOWN): Delivery.ACKED,
         ("command", Route.DOWN): Delivery.ACKED,
+        ("flight_plan", Route.UP): Delivery.ACKED,
+        ("plan_verdict", Route.DOWN): Delivery.ACKED,
         ("traffic", Route.DOWN): Delivery.LATEST,
         ("ack", Route.DOWN): Delivery.ONCE,
     }
 
 
 def test_ack_kinds_are_the_acked_topics_names_and_nothing_else():
-    assert topics.ACKED_NAMES == ("detections", "progress", "photo", "assignment", "command")
+    acked = ("detections", "progress", "photo", "flight_plan", "assignment", "command", "plan_verdict")
+    assert topics.ACKED_NAMES == acked
     for t in topics.TOPICS:
         ack = Ack(t_s=1.0, drone_id=DRONE, kind=t.name, ids=("x",))
         if t.delivery is Delivery.ACKED:

@@ -270,12 +270,10 @@ class ScpSubproblem:
     def _keepouts(self, Z: cp.Expression) -> list[cp.Constraint]:
         """One row per other drone's flight on every interval (its nearest point there, linearised
         in position and time), sharing that interval's slack."""
-        dims, K = self.dims, self.dims.n_nodes - 1
-        if not dims.keepouts:
+        if not self.dims.keepouts:
             return []
-        self.p_gko, self.p_bko, rep_k, g = self._interval_rows(Z, dims.keepouts, "keepout")
-        o = self._sl_keepout
-        return [g + rep_k @ self.sl[o : o + K] >= self.p_bko]
+        self.p_gko, self.p_bko, rep_k, g = self._interval_rows(Z, self.dims.keepouts, "keepout")
+        return [g + rep_k @ self.sl[self._sl_keepout : self._sl_keepout + self.dims.n_nodes - 1] >= self.p_bko]
 
     def _objective(self) -> cp.Expression:
         """Time, trust region as ||Z||^2 - 2 <Z_ref, Z>, L1 virtual control and slack."""

@@ -1,0 +1,73 @@
+"""The GCS's side of strategic deconfliction: every FlightPlan gets a PlanVerdict, and the approved
+plans are kept as the drones' contracts (pure; the check itself is gcs/deconfliction.py).
+
+    approvals = PlanApprovals(DeconflictionConfig())
+    verdict = approvals.on_flight_plan(msg, now_s)      # PlanVerdict, or None for a withdrawal
+    approvals.note_plan("explorer-1", status.plan)      # flights nobody asks for (explorers')
+    approvals.withdraw("photographer-2")                # done with its plan, or lost
+
+A re-sent proposal (our acknowledgement was lost) gets the same verdict again and changes nothing.
+An approved plan, or a delayed one as it will be flown, becomes its drone's contract and replaces
+the one before. A drone told to re-plan hovers where its proposal starts: it is entered as hovering
+there until its next proposal, so nobody is approved through it meanwhile.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from gcs.deconfliction import DeconflictionConfig, PlanBoard, Verdict, delayed
+from protocol.messages import FlightPlan, PlannedPath, PlanVerdict
+
+HOVER_HOLD_S = 600.0  # [s] how long a drone told to re-plan is taken to hover (until it proposes again)
+
+
+@dataclass
+class PlanApprovals:
+    cfg: DeconflictionConfig = field(default_factory=DeconflictionConfig)
+    board: PlanBoard = field(init=False)
+    counts: dict[str, int] = field(default_factory=lambda: {"approved": 0, "delay": 0, "replan": 0})
+    _answered: dict[tuple[str, str], PlanVerdict] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.board = PlanBoard(self.cfg)
+
+    def on_flight_plan(self, msg: FlightPlan, now_s: float) -> PlanVerdict | None:
+        """The verdict on `msg` (the same one again for a re-sent proposal); None for a withdrawal."""
+        key = (msg.drone_id, msg.plan_id)
+        if key in self._answered:
+            return self._answered[key]
+        if not msg.plan.points_W:
+            self.board.withdraw(msg.drone_id)
+            return None
+        v = self.board.check(msg.drone_id, msg.plan, now_s)
+        self._enter(msg.drone_id, msg.plan, v, now_s)
+        theirs = tuple(self.board.approved[d] for d in v.conflicting if d in self.board.approved)
+        verdict = PlanVerdict(
+            t_s=now_s,
+            drone_id=msg.drone_id,
+            plan_id=msg.plan_id,
+            verdict=v.kind,
+            delay_s=v.delay_s,
+            conflicting=v.conflicting,
+            plans=theirs,
+        )
+        self._answered[key] = verdict
+        self.counts[v.kind] += 1
+        return verdict
+
+    def note_plan(self, drone_id: str, plan: PlannedPath) -> None:
+        """A flight flown without asking (an explorer's), entered as it is (an empty one: none)."""
+        self.board.approve(drone_id, plan)
+
+    def withdraw(self, drone_id: str) -> None:
+        self.board.withdraw(drone_id)
+
+    def _enter(self, drone_id: str, plan: PlannedPath, v: Verdict, now_s: float) -> None:
+        if v.kind == "approved":
+            self.board.approve(drone_id, plan)
+        elif v.kind == "delay":
+            self.board.approve(drone_id, delayed(plan, v.delay_s))
+        else:
+            p0 = plan.points_W[0]
+            self.board.approve(drone_id, PlannedPath(t0_s=now_s, dt_s=HOVER_HOLD_S, points_W=(p0, p0)))

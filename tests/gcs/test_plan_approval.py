@@ -1,0 +1,102 @@
+"""The GCS answers flight plans: approved, delayed by the smallest clearing delta, or re-plan;
+the approved plans are the drones' contracts (gcs/plan_approval.py, through GcsCore and GcsNode)."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from gcs.core import GcsCore
+from gcs.node import GcsNode
+from gcs.records import AssignmentRecord, GcsConfig
+from protocol import keys
+from protocol.messages import Ack, FlightPlan, PlannedPath, PlanVerdict
+from tests.fake_bus import FakeBus
+from tests.gcs.test_core import SITE, progress, status
+
+
+def straight(start, end, t0_s=10.0, n=9) -> PlannedPath:
+    pts = np.linspace(np.asarray(start, float), np.asarray(end, float), n)
+    return PlannedPath(t0_s=t0_s, dt_s=1.0, points_W=tuple(tuple(map(float, p)) for p in pts))
+
+
+EAST = straight((-20.0, 0.0, 10.0), (20.0, 0.0, 10.0))  # through the origin at t = 14, 5 m/s
+NORTH = straight((0.0, -20.0, 10.0), (0.0, 20.0, 10.0))  # crossing it there at the same moment
+
+
+def proposal(drone, plan, n=1, assignment="a-1") -> FlightPlan:
+    return FlightPlan(t_s=10.0, drone_id=drone, plan_id=f"{drone}/plan-{n}", assignment_id=assignment, plan=plan)
+
+
+def verdict_of(out) -> PlanVerdict:
+    (v,) = [o.msg for o in out if isinstance(o.msg, PlanVerdict)]
+    return v
+
+
+@pytest.fixture
+def core():
+    return GcsCore(GcsConfig(), SITE)
+
+
+def test_the_first_plan_is_approved_and_a_crossing_one_delayed_until_it_clears(core):
+    out = core.on_flight_plan(proposal("photographer-2", EAST), 10.0)
+    assert [type(o.msg) for o in out] == [Ack, PlanVerdict]
+    assert out[0].msg.kind == keys.FLIGHT_PLAN and out[0].msg.ids == ("photographer-2/plan-1",)
+    assert verdict_of(out).verdict == "approved"
+    assert out[1].queue == (keys.PLAN_VERDICT, "photographer-2/plan-1")  # re-sent until acked
+    v = verdict_of(core.on_flight_plan(proposal("photographer-1", NORTH), 10.0))
+    assert v.verdict == "delay" and v.conflicting == ("photographer-2",) and v.plans == (EAST,)
+    # 4.5 m needed at the crossing (R_sep 4 m + 0.5 m) and more with the look-ahead allowance
+    assert 4.5 / (2.5 * math.sqrt(2.0)) < v.delay_s < 3.0
+    # the delayed plan is now photographer-1's contract, and clear of photographer-2's
+    contract = core.approvals.board.approved["photographer-1"]
+    assert contract.t0_s == pytest.approx(NORTH.t0_s + v.delay_s) and contract.points_W == NORTH.points_W
+    assert core.approvals.board.conflicts("photographer-1", contract, 10.0) == []
+    assert core.ledger()["plan_verdicts"] == {"approved": 1, "delay": 1, "replan": 0}
+
+
+def test_a_resent_proposal_gets_the_same_verdict_and_counts_once(core):
+    core.on_flight_plan(proposal("photographer-2", EAST), 10.0)
+    first = verdict_of(core.on_flight_plan(proposal("photographer-1", NORTH), 10.0))
+    again = verdict_of(core.on_flight_plan(proposal("photographer-1", NORTH), 11.0))
+    assert again == first
+    assert core.ledger()["plan_verdicts"]["delay"] == 1
+    assert sum(e["event"] == "plan_verdict" for e in core.events) == 2
+
+
+def test_a_drone_parked_on_the_way_means_replan_and_the_proposer_is_held_where_it_waits(core):
+    parked = PlannedPath(t0_s=0.0, dt_s=100.0, points_W=((0.0, 0.0, 10.0), (0.0, 0.0, 10.0)))
+    core.on_flight_plan(proposal("photographer-2", parked), 10.0)
+    v = verdict_of(core.on_flight_plan(proposal("photographer-1", NORTH), 10.0))
+    assert v.verdict == "replan" and v.plans == (parked,)
+    held = core.approvals.board.approved["photographer-1"]
+    assert held.points_W == (NORTH.points_W[0], NORTH.points_W[0])  # hovering where it starts
+
+
+def test_explorers_plans_count_and_a_finished_assignment_withdraws_its_flight(core):
+    core.on_status(replace(status("explorer-1", 10.0, activity="exploring"), plan=EAST), 10.0)
+    assert verdict_of(core.on_flight_plan(proposal("photographer-1", NORTH), 10.0)).verdict == "delay"
+    core.approvals.withdraw("explorer-1")
+    core.assignments["a-2"] = AssignmentRecord("a-2", "photographer-2", [], 9.0, state="active")
+    assert (
+        verdict_of(core.on_flight_plan(proposal("photographer-2", EAST, assignment="a-2"), 10.0)).verdict == "approved"
+    )
+    core.on_progress(progress("photographer-2", "a-2", "completed", 30.0), 30.0)
+    assert "photographer-2" not in core.approvals.board.approved  # back at its slot: the flight is over
+    core.on_flight_plan(proposal("photographer-2", EAST, n=2), 31.0)
+    empty = FlightPlan(t_s=32.0, drone_id="photographer-2", plan_id="photographer-2/plan-3")
+    assert [type(o.msg) for o in core.on_flight_plan(empty, 32.0)] == [Ack]  # a withdrawal: acked only
+    assert "photographer-2" not in core.approvals.board.approved
+
+
+def test_the_node_answers_on_the_drones_downlink_and_resends_until_acked():
+    bus = FakeBus()
+    node = GcsNode(bus, GcsCore(GcsConfig(), SITE), out_dir=None)
+    bus.deliver(keys.gcs_in(bus.ns, "photographer-2", keys.FLIGHT_PLAN), proposal("photographer-2", EAST))
+    node.step(10.0)
+    sent = dict(bus.take())
+    key = keys.gcs_out(bus.ns, "photographer-2", keys.PLAN_VERDICT)
+    assert sent[key].verdict == "approved"
+    node.step(12.0)  # not acknowledged: sent again
+    assert key in dict(bus.take())
