@@ -33,6 +33,7 @@ from agents.core.actions import (
     PauseLeg,
     PlanRequest,
     Pose,
+    ProposePlan,
     PublishPlan,
     Report,
     RequestPlan,
@@ -44,7 +45,7 @@ from agents.vehicle import Setpoint
 from protocol import topics
 from protocol.compute import charged_s, process_cpu_s
 from protocol.geometry import yaw_of_quat
-from protocol.messages import AssignmentProgress, PhotoRecord, TrafficEntry
+from protocol.messages import AssignmentProgress, FlightPlan, PhotoRecord, PlanVerdict, TrafficEntry
 from protocol.transport.lockstep import LockstepClock
 from protocol.transport.runtime import Stopped
 
@@ -78,6 +79,7 @@ class Core(Protocol):
 class PhotoCore(Core, Protocol):
     def on_photo(self, photo: PhotoRecord) -> None: ...
     def on_plan(self, request_id: int, plan) -> None: ...
+    def on_verdict(self, verdict: PlanVerdict, now_s: float) -> None: ...
 
 
 def pose_of(vehicle) -> Pose:
@@ -144,6 +146,9 @@ class Driver:
             ctx.link.step(now)
         while (order := ctx.link.next_order()) is not None:
             core.on_order(order, now)
+        while (verdict := ctx.link.next_verdict()) is not None:
+            if self.camera is not None:  # only a photographer proposes flights
+                cast(PhotoCore, core).on_verdict(verdict, now)
         core.on_traffic(ctx.link.latest_traffic())
         if self.camera is not None:
             for photo in self.camera.poll():
@@ -244,6 +249,9 @@ class Driver:
                 self._request(a.request)
             elif isinstance(a, Land):
                 self._land()
+            elif isinstance(a, ProposePlan):
+                msg = FlightPlan(self.ctx.clock.now_s(), self.ctx.drone_id, a.plan_id, a.assignment_id, a.plan)
+                self.ctx.link.queue(topics.FLIGHT_PLAN, a.plan_id, msg)
         self.ctx.board.set(self.core.status())
 
     def _request(self, req: PlanRequest) -> None:

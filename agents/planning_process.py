@@ -28,15 +28,21 @@ import numpy as np
 from agents.core.actions import PlanRequest
 from agents.planners.scp import PoiRequest, ScpConfig, ScpPlan, ScpPlanner, ScpStatus
 from agents.planners.scp.compiled_store import CompiledStore
+from agents.planners.scp.problem import keepouts_of
 from agents.site import known_boxes, parking_boxes, planning_bounds
 from protocol.compute import charged_s
+from protocol.messages import PlannedPath
 from protocol.scenario import load_scenario
+from protocol.separation import R_SEP_M
 
 log = logging.getLogger(__name__)
 
 START_TIMEOUT_S = 120.0  # [wall s] to start the child and compile its subproblems
 PLAN_TIMEOUT_S = 30.0  # [wall s] a plan taking longer than this (budget: ScpConfig.time_budget_s) has hung
 _PARENT_CHECK_S = 1.0  # [wall s]
+# [m] a re-plan round other drones' approved flights keeps this far from them: R_sep and the
+# GCS's allowance for tracking error and drift (gcs/deconfliction.py), so its check passes
+KEEPOUT_RADIUS_M = R_SEP_M + 1.5
 
 _planner: ScpPlanner | None = None  # the child's own planner (set by _start)
 
@@ -63,7 +69,16 @@ class PlanningProcess:
         """Start computing `req` in the child; the future's result is its ScpPlan (wait with
         `result_of`, which turns a dead, raising or hung child into a failed plan)."""
         try:
-            return self._pool.submit(_plan, req.kind, req.start_W, req.start_yaw_rad, tuple(req.pois), req.home_W)
+            return self._pool.submit(
+                _plan,
+                req.kind,
+                req.start_W,
+                req.start_yaw_rad,
+                tuple(req.pois),
+                req.home_W,
+                req.keepouts,
+                req.start_t_s,
+            )
         except Exception as exc:  # the child is gone (a broken pool refuses work): a failed future
             failed: Future = Future()
             failed.set_exception(exc)
@@ -133,11 +148,18 @@ def _warm_up(max_pois: int) -> float:
 
 
 def _plan(
-    kind: str, start_W: np.ndarray, start_yaw_rad: float, pois: tuple[PoiRequest, ...], home_W: np.ndarray | None
+    kind: str,
+    start_W: np.ndarray,
+    start_yaw_rad: float,
+    pois: tuple[PoiRequest, ...],
+    home_W: np.ndarray | None,
+    keepouts: tuple[PlannedPath, ...] = (),
+    start_t_s: float = 0.0,
 ) -> ScpPlan:
     assert _planner is not None
+    ko = keepouts_of(keepouts, start_t_s, KEEPOUT_RADIUS_M)
     if kind == "cluster":
-        return _planner.plan_cluster(start_W, start_yaw_rad, pois, home_W)
+        return _planner.plan_cluster(start_W, start_yaw_rad, pois, home_W, keepouts=ko)
     if kind == "onward":
-        return _planner.plan_onward(start_W, start_yaw_rad, pois, home_W)
+        return _planner.plan_onward(start_W, start_yaw_rad, pois, home_W, keepouts=ko)
     return failed_plan(f"no such plan kind: {kind!r}")

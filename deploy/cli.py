@@ -74,6 +74,11 @@ def _run(argv: Sequence[str]) -> int:
     p.add_argument("--timeout", type=positive_float_arg, default=3600.0, help="[wall s] give up after this")
     p.add_argument("--log-level", default="warning", help="child processes' log level")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument(
+        "--approve-plans",
+        action="store_true",
+        help="photographers fly only flights the GCS approved (issue 15, in progress)",
+    )
     args = p.parse_args(argv)
     scenario = resolve_scenario(args.scenario)
     scenario.pois(args.pois)
@@ -96,6 +101,7 @@ def _run(argv: Sequence[str]) -> int:
         out_dir=Path(args.out),
         team=tuple(team),
         mission_timeout_s=args.mission_timeout,
+        approve_plans=args.approve_plans,
         wall_timeout_s=args.timeout,
         log_level=args.log_level,
         progress=not args.quiet,

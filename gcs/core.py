@@ -238,6 +238,7 @@ class GcsCore:
             home_W=self.site.homes_W.get(drone_id, self.site.antenna_W),
             return_radius_m=self.site.d_comm_m,
             antenna_W=self.site.antenna_W,
+            approve_plans=self.cfg.approve_plans,
         )
         return Outgoing(drone_id, keys.ASSIGNMENT, msg, ("assignment", aid))
 

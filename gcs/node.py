@@ -207,6 +207,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--cluster-size", type=int, default=3, help="N_C, POIs per cluster")
     parser.add_argument("--mission-timeout", type=float, default=3600.0, help="[sim s] wind the mission up after this")
     parser.add_argument("--out", default=None, help="folder for gcs_ledger.json")
+    parser.add_argument("--approve-plans", action="store_true", help="photographers propose each flight for approval")
     args = parser.parse_args(argv)
     mark_run(args.run)
 
@@ -218,7 +219,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         for t in team:
             if t not in known:
                 raise ConfigError(f"--team: {t!r} is not a drone of scenario {scenario.name!r}")
-        cfg = GcsConfig(cluster_size=args.cluster_size, mission_timeout_s=args.mission_timeout)
+        cfg = GcsConfig(
+            cluster_size=args.cluster_size, mission_timeout_s=args.mission_timeout, approve_plans=args.approve_plans
+        )
         return run(args.run, args.router, scenario, team, cfg, Path(args.out) if args.out else None, stop_on_signals())
 
     return run_main(body, "gcs")

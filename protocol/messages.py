@@ -159,6 +159,7 @@ class Assignment:
     home_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] where to wait afterwards
     return_radius_m: float = field(metadata=_m(rng=(0.1, 1.0e4)))  # [m] d_COMM around the GCS antenna
     antenna_W: Vec3 = field(metadata=_m(rng=_POS_M))  # [m] [frame ENU] GCS antenna
+    approve_plans: bool = False  # [-] propose each flight (FlightPlan) and fly it once approved
 
 
 @dataclass(frozen=True, slots=True)

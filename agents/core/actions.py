@@ -96,6 +96,8 @@ class PlanRequest(NamedTuple):
     start_yaw_rad: float
     pois: tuple  # of agents.planners.scp.PoiRequest
     home_W: np.ndarray | None
+    keepouts: tuple[PlannedPath, ...] = ()  # other drones' approved flights to keep clear of
+    start_t_s: float = 0.0  # [s] sim time the plan is expected to start (the keep-outs' clock)
 
 
 @dataclass(frozen=True)
@@ -108,7 +110,17 @@ class Land:
     """Stop streaming, leave offboard and land where it stands."""
 
 
-Action = FlyLeg | PauseLeg | Trigger | Report | PublishPlan | RequestPlan | Land
+@dataclass(frozen=True)
+class ProposePlan:
+    """Ask the GCS to approve a flight (protocol.messages.FlightPlan); the answer comes back to the
+    core's `on_verdict` with this `plan_id`."""
+
+    plan_id: str
+    assignment_id: str
+    plan: PlannedPath
+
+
+Action = FlyLeg | PauseLeg | Trigger | Report | PublishPlan | RequestPlan | Land | ProposePlan
 
 
 @dataclass
@@ -121,6 +133,7 @@ class Controls:
     plan: PlannedPath = NO_PLAN  # what we told the others last
     _photos: int = 0
     _requests: int = 0
+    _proposals: int = 0
     _started: bool = False  # a leg was commanded in the tick under way...
     _started_last_tick: bool = False  # ...or in the last one taken
 
@@ -160,12 +173,24 @@ class Controls:
         self.actions.append(Trigger(photo_id))
         return photo_id
 
-    def request_plan(self, kind: str, start_W, start_yaw_rad: float, pois: tuple, home_W) -> int:
+    def request_plan(
+        self, kind: str, start_W, start_yaw_rad: float, pois: tuple, home_W, keepouts=(), start_t_s: float = 0.0
+    ) -> int:
         """Ask for an SCP plan; its answer comes back to the core's `on_plan` with this id."""
         self._requests += 1
-        req = PlanRequest(self._requests, kind, np.asarray(start_W, float), float(start_yaw_rad), tuple(pois), home_W)
+        start = np.asarray(start_W, float)
+        req = PlanRequest(
+            self._requests, kind, start, float(start_yaw_rad), tuple(pois), home_W, tuple(keepouts), start_t_s
+        )
         self.actions.append(RequestPlan(req))
         return self._requests
+
+    def propose(self, drone_id: str, assignment_id: str, plan: PlannedPath) -> str:
+        """Ask the GCS to approve `plan`; returns the proposal's id (its verdict names it)."""
+        self._proposals += 1
+        plan_id = f"{drone_id}/plan-{self._proposals:03d}"
+        self.actions.append(ProposePlan(plan_id, assignment_id, plan))
+        return plan_id
 
     def publish(self, plan: PlannedPath) -> None:
         self.plan = plan

@@ -36,7 +36,7 @@ from agents.planners.astar import PathPlanner
 from agents.planners.scp import PoiRequest
 from agents.planners.viewpoints import viewpoint_for
 from protocol.geometry import OrientedBox
-from protocol.messages import Assignment, Command, PhotoRecord, TrafficEntry
+from protocol.messages import Assignment, Command, PhotoRecord, PlanVerdict, TrafficEntry
 
 log = logging.getLogger(__name__)
 
@@ -118,6 +118,11 @@ class PhotographerCore:
         if self._flight is not None:
             self._flight.on_plan(request_id, plan, self._now if now_s is None else now_s)
 
+    def on_verdict(self, verdict: PlanVerdict, now_s: float) -> None:
+        """The GCS's answer to a flight we proposed (ignored unless the SCP flight waits for it)."""
+        if self._flight is not None:
+            self._flight.on_verdict(verdict, now_s)
+
     def on_late(self, delay_s: float) -> None:
         """The actions of the last tick were carried out `delay_s` after its `now`."""
         self.controls.started_late(delay_s)
@@ -172,7 +177,9 @@ class PhotographerCore:
                 views.append(PoiRequest(p.poi_id, np.asarray(p.p_W), view))
         self.compute_s += time.thread_time() - t0
         if self.scp:
-            self._flight = ScpFlight(self.fc, self.give_way, self.photos, views, self.home_W, self.yaw, a.assignment_id)
+            self._flight = ScpFlight(
+                self.fc, self.give_way, self.photos, views, self.home_W, self.yaw, a.assignment_id, a.approve_plans
+            )
             self._flight.begin(now_s, pose)
             self.stage = Stage.SCP
             self._enter(Phase.PLANNING, now_s)

@@ -5,6 +5,11 @@ One attempt, from where the drone hovers:
 
     PLAN_HEAD (phase 1 to the first POI: a plan request, answered by `on_plan`)
       -> PLAN_TAIL (phases 2 and 3 from rest where phase 1 ends, home to our own waiting slot)
+      [with `approve`: -> PROPOSED (the whole flight to the GCS as a FlightPlan, hovering for its
+       verdict) -> WAIT_START (until the approved start: as proposed, or delayed); a "replan"
+       verdict plans both again round the named drones' approved flights (keep-outs), at most
+       MAX_REPLANS times, then stop-and-go; no verdict within VERDICT_TIMEOUT_S (out of comm, a
+       silent GCS): flown unapproved, as without `approve`]
       -> SETTING_OFF (the flight told to the others; out of comm, first wait for a clear way)
       -> HEAD (ScpLeg) -> TAIL (ScpLeg) -> over: `completed`
     A stop for another drone, or no plan onward -> ANSWERS (every photo back: what is shot) and
@@ -36,16 +41,23 @@ from agents.core.scp_leg import SCP_CHECK_STEP_S, SCP_CONFLICT_RADIUS_M, ScpLeg,
 from agents.core.steps import HoldUntil, SetOff, Step
 from agents.planners.scp import PoiRequest, ScpPlan
 from agents.trajectory import Sampled, planned_path
+from protocol.messages import PlannedPath, PlanVerdict
 
 log = logging.getLogger(__name__)
 
 SCP_ATTEMPTS = 5  # [-] SCP plans per assignment (a flight stopped for another drone is re-planned)
+APPROVAL_LEAD_S = 0.5  # [s] a proposed flight starts this long after it is proposed (the round trip to the GCS)
+VERDICT_TIMEOUT_S = 3.0  # [s] no verdict by then: fly it unapproved
+MAX_REPLANS = 2  # [-] "replan" verdicts per attempt before the POIs go stop-and-go
+REPLAN_START_S = 1.0  # [s] a re-plan is expected to start this long after it is asked for (keep-outs' clock)
 TRAFFIC_SETTLE_S = 1.5  # [s] held after an SCP flight stops short, before the way is judged (status + traffic ~1 s)
 
 
 class State(Enum):
     PLAN_HEAD = "plan_head"
     PLAN_TAIL = "plan_tail"
+    PROPOSED = "proposed"
+    WAIT_START = "wait_start"
     SETTING_OFF = "setting_off"
     HEAD = "head"
     TAIL = "tail"
@@ -65,8 +77,17 @@ class ScpFlight:
         home_W: np.ndarray,
         yaw_rad: float,
         label: str,
+        approve: bool = False,
     ) -> None:
         self.fc, self.give_way, self.photos = fc, give_way, photos
+        self.approve = approve  # propose each flight to the GCS and fly it once approved
+        self.replans = 0  # [-] "replan" verdicts of this attempt
+        self._proposal: str | None = None  # the FlightPlan whose verdict we wait for
+        self._verdict: PlanVerdict | None = None
+        self._proposed_t0_s = 0.0  # [s] the start the proposal gave
+        self._here_W = np.zeros(3)  # where this attempt starts (we hover there until we set off)
+        self._start_s = 0.0  # [s] when the plans asked for are expected to start (their keep-outs' clock)
+        self._keepouts: tuple[PlannedPath, ...] = ()  # approved flights to plan round (from a verdict)
         self.home_W, self.yaw, self.label = np.asarray(home_W, float), yaw_rad, label
         self.remaining = list(views)  # the POIs still to photograph
         self.captured: list[str] = []
@@ -84,7 +105,7 @@ class ScpFlight:
 
     @property
     def planning(self) -> bool:
-        return self.state in (State.PLAN_HEAD, State.PLAN_TAIL)
+        return self.state in (State.PLAN_HEAD, State.PLAN_TAIL, State.PROPOSED, State.WAIT_START)
 
     @property
     def done(self) -> bool:
@@ -95,15 +116,25 @@ class ScpFlight:
         """Plan from where we hover (an attempt); every POI shot, but the way home cut short:
         phase 3 alone."""
         self.attempts += 1
-        self._head = self._head_leg = self._tail_leg = None
-        self.fc.controls.hover(pose.p_W, self.yaw, now_s)
-        if self.remaining:
-            self._ask("cluster", pose.p_W, self.yaw, self.remaining[:1], None, State.PLAN_HEAD)
-        else:
-            self._ask("onward", pose.p_W, self.yaw, [], self.home_W, State.PLAN_TAIL)
+        self.replans, self._keepouts = 0, ()
+        self._plan_from(pose.p_W, now_s)
 
-    def _ask(self, kind: str, start_W, yaw: float, pois: list[PoiRequest], home_W, state: State) -> None:
-        self._pending = self.fc.controls.request_plan(kind, start_W, yaw, tuple(pois), home_W)
+    def _plan_from(self, here_W: np.ndarray, now_s: float) -> None:
+        self._head = self._head_leg = self._tail_leg = None
+        self._here_W = np.asarray(here_W, float).copy()
+        self.fc.controls.hover(here_W, self.yaw, now_s)
+        self._start_s = now_s + REPLAN_START_S
+        if self.remaining:
+            self._ask("cluster", here_W, self.yaw, self.remaining[:1], None, State.PLAN_HEAD, self._start_s)
+        else:
+            self._ask("onward", here_W, self.yaw, [], self.home_W, State.PLAN_TAIL, self._start_s)
+
+    def _ask(
+        self, kind: str, start_W, yaw: float, pois: list[PoiRequest], home_W, state: State, start_t_s: float
+    ) -> None:
+        self._pending = self.fc.controls.request_plan(
+            kind, start_W, yaw, tuple(pois), home_W, self._keepouts, start_t_s
+        )
         self.state = state
 
     def on_plan(self, request_id: int, plan: ScpPlan, now_s: float) -> None:
@@ -121,7 +152,16 @@ class ScpFlight:
             self._head, self._head_leg = plan, scp_leg(plan)
             # Phase 3 ends at rest at our own waiting slot (inside the return sphere): a free end
             # point in the sphere may be another photographer's way home, and both would wait.
-            self._ask("onward", plan.p_W[-1], float(plan.yaw_rad[-1]), self.remaining[1:], self.home_W, State.PLAN_TAIL)
+            tail_start_s = self._start_s + plan.flight_time_s
+            self._ask(
+                "onward",
+                plan.p_W[-1],
+                float(plan.yaw_rad[-1]),
+                self.remaining[1:],
+                self.home_W,
+                State.PLAN_TAIL,
+                tail_start_s,
+            )
         elif self.state is State.PLAN_TAIL:
             head = self._head
             log.info(
@@ -132,12 +172,66 @@ class ScpFlight:
                 plan.compute_s,
             )
             self._tail, self._tail_leg = plan, (scp_leg(plan) if plan.ok else None)
-            legs = [leg for leg in (self._head_leg, self._tail_leg) if leg is not None]
-            self._step = SetOff(self.fc, self.give_way, legs, SCP_CONFLICT_RADIUS_M, now_s)
-            self.state = State.SETTING_OFF
+            if self.approve and self._legs():
+                self._propose(now_s)
+            else:
+                self._set_off(now_s)
+
+    def _legs(self) -> list[Sampled]:
+        return [leg for leg in (self._head_leg, self._tail_leg) if leg is not None]
+
+    def _set_off(self, now_s: float) -> None:
+        self._step = SetOff(self.fc, self.give_way, self._legs(), SCP_CONFLICT_RADIUS_M, now_s)
+        self.state = State.SETTING_OFF
+
+    # ---- approval (strategic deconfliction) ---------------------------------------------------
+    def _propose(self, now_s: float) -> None:
+        """The whole flight to the GCS, starting APPROVAL_LEAD_S from now; hover for the verdict."""
+        self._proposed_t0_s = now_s + APPROVAL_LEAD_S
+        plan = planned_path(self._legs(), self._proposed_t0_s)
+        self._proposal, self._verdict = self.fc.controls.propose(self.fc.drone_id, self.label, plan), None
+        self._step = HoldUntil(
+            self.fc.controls,
+            self._here_W,
+            self.yaw,
+            now_s,
+            VERDICT_TIMEOUT_S,
+            done=lambda _p: self._verdict is not None,
+        )
+        self.state = State.PROPOSED
+
+    def on_verdict(self, verdict: PlanVerdict, now_s: float) -> None:
+        if self.state is State.PROPOSED and verdict.plan_id == self._proposal:
+            self._verdict = verdict
+
+    def _after_verdict(self, now_s: float) -> None:
+        v = self._verdict
+        self._proposal = None
+        if v is None:
+            log.warning(
+                "%s: no verdict on the flight within %.0f s; flying it unapproved", self.label, VERDICT_TIMEOUT_S
+            )
+            self._set_off(now_s)
+        elif v.verdict == "replan":
+            self.replans += 1
+            if self.replans > MAX_REPLANS:
+                log.warning(
+                    "%s: %s still in the way after %d re-plans; going on stop-and-go",
+                    self.label,
+                    ", ".join(v.conflicting),
+                    MAX_REPLANS,
+                )
+                self.state = State.DONE
+                return
+            self._keepouts = v.plans
+            self._plan_from(self._here_W, now_s)
+        else:
+            start_s = self._proposed_t0_s + (v.delay_s if v.verdict == "delay" else 0.0)
+            self._step = HoldUntil(self.fc.controls, self._here_W, self.yaw, now_s, max(start_s - now_s, 0.0))
+            self.state = State.WAIT_START
 
     def tick(self, now_s: float, pose: Pose) -> bool:
-        for _ in range(4):  # a finished step starts the next at once
+        for _ in range(5):  # a finished step starts the next at once
             if self.state in (State.DONE, State.PLAN_HEAD, State.PLAN_TAIL) or self._step is None:
                 break
             if not self._step.tick(now_s, pose):
@@ -147,7 +241,11 @@ class ScpFlight:
 
     def _next(self, now_s: float, pose: Pose) -> None:
         s = self.state
-        if s is State.SETTING_OFF:
+        if s is State.PROPOSED:
+            self._after_verdict(now_s)
+        elif s is State.WAIT_START:
+            self._set_off(now_s)
+        elif s is State.SETTING_OFF:
             if self._head_leg is not None and self._head is not None:
                 self._fly(self._head, self._head_leg, False, State.HEAD, now_s)
             else:

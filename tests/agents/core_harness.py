@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.core.actions import FlyLeg, Land, PlanRequest, Pose, PublishPlan, Report, RequestPlan, Trigger
+from agents.core.actions import FlyLeg, Land, PlanRequest, Pose, ProposePlan, PublishPlan, Report, RequestPlan, Trigger
 from protocol.messages import PhotoPoi, PhotoRecord, TrafficEntry
 
 DT_S = 0.05  # [s] sim time per step
@@ -33,6 +33,10 @@ class CoreHarness:
         self.photo_shows: Callable[[Pose], tuple[PhotoPoi, ...]] = lambda pose: ()
         self.plan_for: Callable[[PlanRequest], Any] | None = None
         self.plan_delay_s = 0.5  # [s] of sim time a plan takes
+        self.proposals: list[tuple[float, ProposePlan]] = []  # (when, flight proposed to the GCS)
+        self.verdict_for: Callable[[ProposePlan, float], Any] | None = None  # the GCS (None: silent)
+        self.verdict_delay_s = 0.2  # [s] the round trip to the GCS
+        self._verdicts: list[tuple[float, Any]] = []
         self.landing_s = 2.0  # [s] from Land to on_landed
         self._photos: list[PhotoRecord] = []
         self._plans: list[tuple[float, int, Any]] = []
@@ -63,6 +67,10 @@ class CoreHarness:
         self._plans = [p for p in self._plans if p[0] > self.t]
         for _t, rid, plan in due:
             self.core.on_plan(rid, plan)
+        answers = [v for v in self._verdicts if v[0] <= self.t]
+        self._verdicts = [v for v in self._verdicts if v[0] > self.t]
+        for _t, verdict in answers:
+            self.core.on_verdict(verdict, self.t)
         if self._landed_at is not None and self.t >= self._landed_at:
             self._landed_at = np.inf
             self.core.on_landed(self.t)
@@ -100,6 +108,11 @@ class CoreHarness:
                 self.requests.append(a.request)
                 assert self.plan_for is not None, "the core asked for a plan, and this test has no planner"
                 self._plans.append((self.t + self.plan_delay_s, a.request.request_id, self.plan_for(a.request)))
+            elif isinstance(a, ProposePlan):
+                self.proposals.append((self.t, a))
+                verdict = None if self.verdict_for is None else self.verdict_for(a, self.t)
+                if verdict is not None:
+                    self._verdicts.append((self.t + self.verdict_delay_s, verdict))
             elif isinstance(a, Land):
                 self._landed_at = self.t + self.landing_s
                 self.pose = Pose(np.array([*self.pose.p_W[:2], 0.0]), np.zeros(3), self.pose.yaw_rad)

@@ -1,0 +1,95 @@
+"""A photographer that must have its flights approved (Assignment.approve_plans): it proposes the
+whole SCP flight, hovers for the verdict, and sets off as approved, later by the delay, or plans
+again round the drones the GCS names (issue 15's strategic deconfliction, the drone's side)."""
+
+from dataclasses import replace
+
+import numpy as np
+
+from agents.core.scp_flight import APPROVAL_LEAD_S, MAX_REPLANS, VERDICT_TIMEOUT_S
+from protocol.messages import PlannedPath, PlanVerdict
+from tests.agents.test_photographer_scp_flow import HOME, ME, Planning, assignment, photographer
+
+AID = "a0001-photographer-1"
+BLOCKER = PlannedPath(t0_s=0.0, dt_s=100.0, points_W=((0.0, -10.0, 8.0), (0.0, -10.0, 8.0)))
+
+
+def answering(*verdicts: str, delay_s: float = 0.0):
+    """A GCS that answers the proposals in turn with these verdicts (the last one repeats)."""
+    given = list(verdicts)
+
+    def answer(p, t):
+        kind = given.pop(0) if len(given) > 1 else given[0]
+        plans = (BLOCKER,) if kind == "replan" else ()
+        conflicting = ("photographer-2",) if kind != "approved" else ()
+        return PlanVerdict(t, ME, p.plan_id, kind, delay_s if kind == "delay" else 0.0, conflicting, plans)
+
+    return answer
+
+
+def fly(h, timeout_s: float = 200.0) -> list[str]:
+    h.order(replace(assignment(), approve_plans=True))
+    h.step()
+    assert h.run_until(lambda h: h.activity == "idle", timeout_s), f"still {h.activity}"
+    return h.phases(AID)
+
+
+def left_home_at(h) -> float:
+    return next(t for t, p in h.track if np.linalg.norm(p - HOME) > 0.05)
+
+
+def test_without_approval_nothing_is_proposed():
+    h = photographer(Planning())
+    h.order(assignment())
+    h.step()
+    assert h.run_until(lambda h: h.activity == "idle", 200.0)
+    assert h.proposals == []
+
+
+def test_an_approved_flight_sets_off_when_proposed_and_is_the_whole_flight():
+    h = photographer(Planning())
+    h.verdict_for = answering("approved")
+    assert fly(h) == ["accepted", "to_cluster", "in_cluster", "returning", "completed"]
+    ((t_proposed, p),) = h.proposals
+    assert p.assignment_id == AID and p.plan_id == f"{ME}/plan-001"
+    assert np.allclose(p.plan.points_W[0], HOME) and np.allclose(p.plan.points_W[-1], HOME)  # out and home
+    # (proposed at the time of the tick the plan came back in, one step before the harness records it)
+    assert t_proposed - h.dt_s + APPROVAL_LEAD_S - 1e-9 <= p.plan.t0_s <= t_proposed + APPROVAL_LEAD_S
+    assert p.plan.t0_s - 1e-9 <= left_home_at(h) <= p.plan.t0_s + 0.2
+
+
+def test_a_delayed_flight_waits_at_its_start_for_the_delay():
+    h = photographer(Planning())
+    h.verdict_for = answering("delay", delay_s=3.0)
+    assert fly(h)[-1] == "completed"
+    ((_t, p),) = h.proposals
+    assert p.plan.t0_s + 3.0 - 1e-9 <= left_home_at(h) <= p.plan.t0_s + 3.2
+
+
+def test_replan_plans_both_again_round_the_named_flights_then_flies_the_approved_one():
+    planning = Planning()
+    h = photographer(planning)
+    h.verdict_for = answering("replan", "approved")
+    assert fly(h)[-1] == "completed"
+    assert [c[0] for c in planning.calls] == ["head", "onward", "head", "onward"]
+    first, second = h.requests[:2], h.requests[2:4]
+    assert all(r.keepouts == () for r in first)
+    assert all(r.keepouts == (BLOCKER,) for r in second)
+    assert second[1].start_t_s > second[0].start_t_s  # the onward plan starts when phase 1 ends
+    assert len(h.proposals) == 2
+
+
+def test_still_in_the_way_after_the_replans_the_pois_go_stop_and_go():
+    planning = Planning()
+    h = photographer(planning)
+    h.verdict_for = answering("replan")
+    assert fly(h)[-1] == "completed"  # flown stop-and-go
+    assert len(h.proposals) == MAX_REPLANS + 1
+    assert [c[0] for c in planning.calls].count("head") == MAX_REPLANS + 1
+
+
+def test_no_verdict_the_flight_goes_unapproved_after_the_timeout():
+    h = photographer(Planning())  # a silent GCS (verdict_for None)
+    assert fly(h)[-1] == "completed"
+    ((t_proposed, _p),) = h.proposals
+    assert left_home_at(h) >= t_proposed + VERDICT_TIMEOUT_S - 1e-9
