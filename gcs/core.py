@@ -126,9 +126,9 @@ class GcsCore:
     def on_flight_plan(self, msg: FlightPlan, now_s: float) -> list[Outgoing]:
         """A flight to approve: the verdict goes out queued (a withdrawal is only acknowledged)."""
         out = [self._ack(msg.drone_id, keys.FLIGHT_PLAN, msg.plan_id, now_s)]
-        verdict = self.approvals.on_flight_plan(msg, now_s)
+        verdict, fresh = self.approvals.on_flight_plan(msg, now_s)
         if verdict is not None:
-            if verdict.t_s == now_s:  # (a re-sent proposal's verdict is already queued)
+            if fresh:
                 self._event(
                     now_s,
                     "plan_verdict",

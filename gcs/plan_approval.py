@@ -2,7 +2,7 @@
 plans are kept as the drones' contracts (pure; the check itself is gcs/deconfliction.py).
 
     approvals = PlanApprovals(DeconflictionConfig())
-    verdict = approvals.on_flight_plan(msg, now_s)      # PlanVerdict, or None for a withdrawal
+    verdict, fresh = approvals.on_flight_plan(msg, now_s)   # (PlanVerdict or None for a withdrawal, new?)
     approvals.note_plan("explorer-1", status.plan)      # flights nobody asks for (explorers')
     approvals.withdraw("photographer-2")                # done with its plan, or lost
 
@@ -32,14 +32,15 @@ class PlanApprovals:
     def __post_init__(self) -> None:
         self.board = PlanBoard(self.cfg)
 
-    def on_flight_plan(self, msg: FlightPlan, now_s: float) -> PlanVerdict | None:
-        """The verdict on `msg` (the same one again for a re-sent proposal); None for a withdrawal."""
+    def on_flight_plan(self, msg: FlightPlan, now_s: float) -> tuple[PlanVerdict | None, bool]:
+        """The verdict on `msg` (None for a withdrawal), and whether it is new (False: the same
+        one again, for a re-sent proposal)."""
         key = (msg.drone_id, msg.plan_id)
         if key in self._answered:
-            return self._answered[key]
+            return self._answered[key], False
         if not msg.plan.points_W:
             self.board.withdraw(msg.drone_id)
-            return None
+            return None, True
         v = self.board.check(msg.drone_id, msg.plan, now_s)
         self._enter(msg.drone_id, msg.plan, v, now_s)
         theirs = tuple(self.board.approved[d] for d in v.conflicting if d in self.board.approved)
@@ -54,7 +55,7 @@ class PlanApprovals:
         )
         self._answered[key] = verdict
         self.counts[v.kind] += 1
-        return verdict
+        return verdict, True
 
     def note_plan(self, drone_id: str, plan: PlannedPath) -> None:
         """A flight flown without asking (an explorer's), entered as it is (an empty one: none)."""
