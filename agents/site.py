@@ -14,7 +14,9 @@ from protocol.scenario import Scenario
 # A column kept clear round a waiting slot: with the planners' margins (SCP 1.5 m, A* 2 m) paths
 # keep >= 4 m from a drone parked there, the distance at which a photographer on an SCP flight
 # would stop for it (agents/photographer.py SCP_CONFLICT_RADIUS_M).
-PARKING_WIDTH_M = 5.0  # [m] square footprint
+# [m] square footprint: with the SCP margin (1.5 m) paths pass 4.5 m from a slot, R_sep plus the
+# GCS check's tracking allowance (gcs/deconfliction.py), so nobody is held up for a parked drone
+PARKING_WIDTH_M = 6.0
 PARKING_HEADROOM_M = 2.5  # [m] above the slot's altitude
 
 

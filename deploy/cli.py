@@ -10,6 +10,7 @@ router somewhere else (`--router tcp/HOST:PORT`), e.g. a new photographer joinin
 
 from __future__ import annotations
 
+import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -76,8 +77,9 @@ def _run(argv: Sequence[str]) -> int:
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument(
         "--approve-plans",
-        action="store_true",
-        help="photographers fly only flights the GCS approved (issue 15, in progress)",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="photographers fly only flights the GCS approved against every other (default on)",
     )
     args = p.parse_args(argv)
     scenario = resolve_scenario(args.scenario)

@@ -61,7 +61,7 @@ class MissionConfig:
     relay_loss: float = 0.0
     progress: bool = True
     planner: str = "scp"
-    approve_plans: bool = False  # photographers fly only flights the GCS approved (strategic deconfliction)
+    approve_plans: bool = True  # photographers fly only flights the GCS approved (strategic deconfliction)
     endpoint_timeout_s: float = 20.0  # [wall s] for the router or an autopilot to report its endpoint
     agents_ready_timeout_s: float = 300.0  # [wall s] for every agent to prepare (compile its planner)
 
@@ -148,7 +148,9 @@ class Launcher:
     def _start_gcs(self, common: list[str]) -> Child:
         cfg = self.cfg
         args = ["--scenario", cfg.scenario.path, "--team", ",".join(cfg.team), "--out", str(cfg.out_dir)]
-        args += ["--mission-timeout", str(cfg.mission_timeout_s)] + (["--approve-plans"] if cfg.approve_plans else [])
+        args += ["--mission-timeout", str(cfg.mission_timeout_s)] + (
+            ["--approve-plans"] if cfg.approve_plans else ["--no-approve-plans"]
+        )
         return self._spawn("gcs", "gcs", common + args)
 
     def _start_autopilot(self, common: list[str], index: int, drone_id: str) -> Child:

@@ -75,6 +75,8 @@ class GcsCore:
         rec.status, rec.heard_s = msg, now_s
         if role_of(msg.drone_id) == "explorer":  # explorers fly without asking: their plans as told
             self.approvals.note_plan(msg.drone_id, msg.plan)
+        else:  # a photographer's latest word on its flight (re-timed, or flown without approval)
+            self.approvals.note_update(msg.drone_id, msg.plan)
         if msg.in_air and rec.first_in_air_s is None:
             rec.first_in_air_s = msg.t_s
             self._event(now_s, "first_heard_in_air", drone_id=msg.drone_id, t_status_s=msg.t_s)
@@ -118,7 +120,11 @@ class GcsCore:
                 rec.state, rec.acked_s = "active", now_s
             if msg.phase in ("completed", "failed") and rec.state in ("sent", "active"):
                 rec.state, rec.ended_s, rec.detail = msg.phase, msg.t_s, msg.detail
-                self.approvals.withdraw(msg.drone_id)  # back at its slot (or gone home): its flight is over
+                # Its flight is over: at its slot (or wherever it stopped), hovering until it proposes again.
+                if drone.status is not None:
+                    self.approvals.rest(msg.drone_id, drone.status.p_W, now_s)
+                else:
+                    self.approvals.withdraw(msg.drone_id)
                 # POIs it has photos of wait for those photos; the rest can go to someone else now.
                 self._release(rec, keep_captured=True)
         return [self._ack(msg.drone_id, "progress", msg.report_id, now_s)]
@@ -137,6 +143,16 @@ class GcsCore:
                     verdict=verdict.verdict,
                     delay_s=verdict.delay_s,
                     conflicting=list(verdict.conflicting),
+                    worst=[
+                        {
+                            "other": c.other,
+                            "t_s": round(c.t_s, 2),
+                            "distance_m": round(c.distance_m, 2),
+                            "required_m": round(c.required_m, 2),
+                            "p_W": [round(x, 1) for x in c.p_W],
+                        }
+                        for c in self.approvals.last_conflicts
+                    ],
                 )
             out.append(Outgoing(msg.drone_id, keys.PLAN_VERDICT, verdict, (keys.PLAN_VERDICT, msg.plan_id)))
         return out

@@ -8,18 +8,22 @@ before it is flown (pure).
 
 A plan is a `PlannedPath`: the drone is at `points_W[k]` at `t0_s + k dt_s`, moves linearly in
 between, holds at the first point before the start and rests at the last point after the end.
-Two plans conflict when, at one instant, their drones are nearer than `R_sep` plus an allowance
-for tracking error and timing drift that grows with how far ahead the instant lies:
-`allowance_m + drift_m_per_s * (t - now)`. The check is exact for piecewise-linear plans: on the
-union of both plans' node times both move linearly, and each interval is judged on its closest
-approach (protocol.geometry), so no crossing between the nodes is missed.
+Two plans conflict when a drone's position at some instant t comes nearer than `R_sep` plus a
+tracking allowance to where the other's plan puts it at any instant within a timing window round
+t: the drones keep to their plans' paths, but either may run a little early or late, and more so
+the farther ahead t lies (`timing_s + drift_s_per_s * (t - now)`, at most `max_window_s`). A drone
+resting (at its slot, before its start, at a long capture) is thus not given a wider berth than
+one passing it on time: a timing slip only moves the mover along its own path. The check is on
+the union of both plans' node times, where both move linearly, and judges each interval on its
+closest approach (protocol.geometry), so no crossing between the nodes is missed; the timing
+window is scanned on a grid fine enough for the other's speed, its gaps added to the allowance.
 
 A conflicting plan is answered with the smallest start delay that clears it against every
 approved plan, waiting at its first point meanwhile (searched on a grid of `delay_step_s` up to
 `max_delay_s`, then narrowed by bisection to `delay_resolution_s`). A plan no delay clears within
 `max_delay_s` is to be re-planned with the conflicting plans as time-varying keep-outs, or given
-back. Approved plans are the drones' contract: each drone keeps at most one, replaced by its next
-approved plan and withdrawn when it is done or lost.
+back. Approved plans are the drones' contract: each drone keeps at most one entry, replaced by
+its next approved plan (what else is entered, and when: gcs/plan_approval.py).
 """
 
 from __future__ import annotations
@@ -37,9 +41,11 @@ from protocol.separation import R_SEP_M
 @dataclass(frozen=True, slots=True)
 class DeconflictionConfig:
     r_sep_m: float = R_SEP_M  # [m] centre to centre, at the instant of the check
-    allowance_m: float = 0.5  # [m] tracking error at once
-    drift_m_per_s: float = 0.05  # [m/s] growth of the allowance with look-ahead (timing drift)
-    max_allowance_m: float = 4.0  # [m] cap: a plan far ahead is re-checked when it is replaced
+    allowance_m: float = 0.5  # [m] tracking error (the vehicle a little behind its setpoints)
+    timing_s: float = 0.3  # [s] either drone this much early or late at once (start, round trip)
+    drift_s_per_s: float = 0.02  # [s/s] growth of the timing window with look-ahead
+    max_window_s: float = 1.5  # [s] cap: a drone later than this on its plan re-proposes its rest
+    window_step_m: float = 0.4  # [m] the window's grid moves the other drone at most this far
     delay_step_s: float = 0.5  # [s] grid of the delay search
     delay_resolution_s: float = 0.05  # [s] the delay found is this close to the smallest
     max_delay_s: float = 30.0  # [s] longer than this: re-plan or give back instead
@@ -51,6 +57,7 @@ class Conflict:
     t_s: float  # [s] sim time of the closest approach
     distance_m: float  # [m] centre to centre then
     required_m: float  # [m] separation plus allowance then
+    p_W: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [m] where the checked plan is then
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,7 +120,8 @@ class PlanBoard:
             if other != drone_id and theirs.points_W:
                 c = self._worst(plan, theirs, now_s)
                 if c is not None:
-                    found.append(Conflict(other, c[0], c[1], c[2]))
+                    p = position_at(plan, np.array([c[0]]))[0]
+                    found.append(Conflict(other, c[0], c[1], c[2], (float(p[0]), float(p[1]), float(p[2]))))
         return found
 
     def check(self, drone_id: str, plan: PlannedPath, now_s: float) -> Verdict:
@@ -142,22 +150,62 @@ class PlanBoard:
 
     def _worst(self, mine: PlannedPath, theirs: PlannedPath, now_s: float) -> tuple[float, float, float] | None:
         """(instant, distance, required) of the worst shortfall between two plans, or None. Both
-        hold still outside their nodes, so the times that matter are from now to the later end."""
-        end_s = max(_end_s(mine), _end_s(theirs))
-        inner = np.concatenate([_node_times(mine), _node_times(theirs)])
-        times = np.unique(np.concatenate([[now_s, end_s], inner[(inner > now_s) & (inner < end_s)]]))
-        if len(times) < 2:
-            times = np.array([now_s, now_s + 1e-3])
-        a, b = position_at(mine, times), position_at(theirs, times)
-        tau, dist = closest_approach(a[:-1], a[1:], b[:-1], b[1:])
-        t_c = times[:-1] + tau * np.diff(times)
-        # the allowance at the end of each interval: the largest within it (it grows with time)
+        hold still outside their nodes, so the times that matter are from now to the later end
+        (and a window past it)."""
         cfg = self.cfg
-        required = cfg.r_sep_m + np.minimum(
-            cfg.allowance_m + cfg.drift_m_per_s * (times[1:] - now_s), cfg.max_allowance_m
-        )
-        short = required - dist
-        k = int(np.argmax(short))
-        if short[k] <= 0.0:
+        lo, hi = now_s, max(_end_s(mine), _end_s(theirs)) + cfg.max_window_s
+        v_max = _top_speed(theirs)
+        step = cfg.max_window_s if v_max <= 1e-9 else min(cfg.window_step_m / v_max, cfg.max_window_s)
+        n_shift = int(math.ceil(cfg.max_window_s / step - 1e-9)) if step > 0.0 else 0
+        shifts = step * np.arange(-n_shift, n_shift + 1)  # (S,) the other this much ahead of its plan
+        # Unshifted first: only where that comes within the window's reach of too near
+        # (|b(t + s) - b(t)| <= v_max |s|) need the shifts be tried.
+        t0, t1, dist, _t, _v = _pair(mine, theirs, np.zeros(1), lo, hi)
+        reach = cfg.r_sep_m + cfg.allowance_m + v_max * (cfg.max_window_s + step)
+        near = dist[0] < reach
+        if not near.any():
             return None
-        return float(t_c[k]), float(dist[k]), float(required[k])
+        lo = max(lo, float(t0[0][near].min()) - cfg.max_window_s)
+        hi = min(hi, float(t1[0][near].max()) + cfg.max_window_s)
+        t0, t1, dist, t_c, v_b = _pair(mine, theirs, shifts, lo, hi)
+        window = np.minimum(cfg.timing_s + cfg.drift_s_per_s * (t1 - now_s), cfg.max_window_s)
+        # Between two shifts of the grid the other is at most v step / 2 from one of them (v its
+        # speed there: a drone at rest needs no more than on time).
+        required = cfg.r_sep_m + cfg.allowance_m + np.where(window > 1e-9, v_b * step / 2.0, 0.0)
+        short = np.where(np.abs(shifts)[:, None] <= window + 1e-9, required - dist, -np.inf)
+        s, k = np.unravel_index(int(np.argmax(short)), short.shape)
+        if short[s, k] <= 0.0:
+            return None
+        return float(t_c[s, k]), float(dist[s, k]), float(required[s, k])
+
+
+def _pair(mine: PlannedPath, theirs: PlannedPath, shifts: np.ndarray, lo: float, hi: float):
+    """Closest approach of `mine` to `theirs` run `shifts[j]` ahead, interval by interval over
+    [lo, hi]: on the union of both plans' node times (theirs shifted), where both move linearly.
+    Every row has as many intervals (times clipped to [lo, hi], so some are empty):
+    (t0, t1, distance, instant of it, their speed), each (S, N)."""
+    mine_t, theirs_t = _node_times(mine), _node_times(theirs)
+    rows = np.concatenate(
+        [
+            np.broadcast_to(np.concatenate([[lo, hi], mine_t]), (len(shifts), len(mine_t) + 2)),
+            theirs_t - shifts[:, None],
+        ],
+        axis=1,
+    )
+    times = np.sort(np.clip(rows, lo, hi), axis=1)
+    t0, t1 = times[:, :-1], times[:, 1:]
+    a0, a1 = position_at(mine, t0.ravel()), position_at(mine, t1.ravel())
+    b0 = position_at(theirs, (t0 + shifts[:, None]).ravel())
+    b1 = position_at(theirs, (t1 + shifts[:, None]).ravel())
+    tau, dist = closest_approach(a0, a1, b0, b1)
+    shape, span = t0.shape, (t1 - t0).ravel()
+    speed = np.linalg.norm(b1 - b0, axis=1) / np.maximum(span, 1e-9)
+    return t0, t1, dist.reshape(shape), (t0.ravel() + tau * span).reshape(shape), speed.reshape(shape)
+
+
+def _top_speed(plan: PlannedPath) -> float:
+    """The plan's top speed [m/s] (between two nodes)."""
+    pts = np.asarray(plan.points_W, float).reshape(-1, 3)
+    if len(pts) < 2 or plan.dt_s <= 0.0:
+        return 0.0
+    return float(np.max(np.linalg.norm(np.diff(pts, axis=0), axis=1)) / plan.dt_s)

@@ -8,6 +8,7 @@ It hears drones only on `gcs/in/<id>/...` (what the relay lets through) and spea
 
 from __future__ import annotations
 
+import argparse
 import json
 import logging
 import sys
@@ -207,7 +208,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--cluster-size", type=int, default=3, help="N_C, POIs per cluster")
     parser.add_argument("--mission-timeout", type=float, default=3600.0, help="[sim s] wind the mission up after this")
     parser.add_argument("--out", default=None, help="folder for gcs_ledger.json")
-    parser.add_argument("--approve-plans", action="store_true", help="photographers propose each flight for approval")
+    parser.add_argument(
+        "--approve-plans",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="photographers propose each flight for approval (default on)",
+    )
     args = parser.parse_args(argv)
     mark_run(args.run)
 

@@ -4,7 +4,9 @@ plans are kept as the drones' contracts (pure; the check itself is gcs/deconflic
     approvals = PlanApprovals(DeconflictionConfig())
     verdict, fresh = approvals.on_flight_plan(msg, now_s)   # (PlanVerdict or None for a withdrawal, new?)
     approvals.note_plan("explorer-1", status.plan)      # flights nobody asks for (explorers')
-    approvals.withdraw("photographer-2")                # done with its plan, or lost
+    approvals.note_update("photographer-1", status.plan)  # its own latest word (re-timed, unapproved)
+    approvals.rest("photographer-2", p_W, now_s)        # done with its plan: hovering there
+    approvals.withdraw("photographer-2")                # lost
 
 A re-sent proposal (our acknowledgement was lost) gets the same verdict again and changes nothing.
 An approved plan, or a delayed one as it will be flown, becomes its drone's contract and replaces
@@ -16,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from gcs.deconfliction import DeconflictionConfig, PlanBoard, Verdict, delayed
+from gcs.deconfliction import Conflict, DeconflictionConfig, PlanBoard, Verdict, delayed
 from protocol.messages import FlightPlan, PlannedPath, PlanVerdict
 
 HOVER_HOLD_S = 600.0  # [s] how long a drone told to re-plan is taken to hover (until it proposes again)
@@ -28,6 +30,7 @@ class PlanApprovals:
     board: PlanBoard = field(init=False)
     counts: dict[str, int] = field(default_factory=lambda: {"approved": 0, "delay": 0, "replan": 0})
     _answered: dict[tuple[str, str], PlanVerdict] = field(default_factory=dict)
+    last_conflicts: tuple[Conflict, ...] = ()  # of the last fresh verdict (for the event log)
 
     def __post_init__(self) -> None:
         self.board = PlanBoard(self.cfg)
@@ -42,6 +45,7 @@ class PlanApprovals:
             self.board.withdraw(msg.drone_id)
             return None, True
         v = self.board.check(msg.drone_id, msg.plan, now_s)
+        self.last_conflicts = v.conflicts
         self._enter(msg.drone_id, msg.plan, v, now_s)
         theirs = tuple(self.board.approved[d] for d in v.conflicting if d in self.board.approved)
         verdict = PlanVerdict(
@@ -61,6 +65,19 @@ class PlanApprovals:
         """A flight flown without asking (an explorer's), entered as it is (an empty one: none)."""
         self.board.approve(drone_id, plan)
 
+    def note_update(self, drone_id: str, plan: PlannedPath) -> None:
+        """A drone's own latest word on its flight (its status): re-timed from where it is, or a
+        flight it flies without approval. It replaces the approved plan if it is newer; an empty
+        one (hovering, giving way) leaves the approved plan in place, the safer of the two."""
+        mine = self.board.approved.get(drone_id)
+        if plan.points_W and (mine is None or plan.t0_s > mine.t0_s + 1e-6):
+            self.board.approve(drone_id, plan)
+
+    def rest(self, drone_id: str, p_W, now_s: float) -> None:
+        """`drone_id` hovers at `p_W` until it proposes again (its flight is over)."""
+        p = (float(p_W[0]), float(p_W[1]), float(p_W[2]))
+        self.board.approve(drone_id, PlannedPath(t0_s=now_s, dt_s=HOVER_HOLD_S, points_W=(p, p)))
+
     def withdraw(self, drone_id: str) -> None:
         self.board.withdraw(drone_id)
 
@@ -70,5 +87,4 @@ class PlanApprovals:
         elif v.kind == "delay":
             self.board.approve(drone_id, delayed(plan, v.delay_s))
         else:
-            p0 = plan.points_W[0]
-            self.board.approve(drone_id, PlannedPath(t0_s=now_s, dt_s=HOVER_HOLD_S, points_W=(p0, p0)))
+            self.rest(drone_id, plan.points_W[0], now_s)

@@ -30,7 +30,7 @@ class GcsConfig:
     max_wait_s: float = 20.0  # [s] a POI pending this long goes out even in a partial cluster
     batch_settle_s: float = 1.5  # [s] after a new POI, wait this long for the rest of a burst of reports...
     batch_settle_max_s: float = 4.0  # [s] ...but never hold a POI back longer than this for it
-    approve_plans: bool = False  # photographers propose each flight for approval (gcs/plan_approval.py)
+    approve_plans: bool = True  # photographers propose each flight for approval (gcs/plan_approval.py)
 
     def __post_init__(self) -> None:
         if not 1 <= self.cluster_size <= 64:

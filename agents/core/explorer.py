@@ -268,7 +268,9 @@ def explorer_core(drone_id: str, team: tuple[str, ...], scenario: Scenario) -> E
         CoverageConfig(survey_m_s=CRUISE_M_S, transit_m_s=TRANSIT_M_S),
     )
     home = np.asarray(home_slots(scenario, team)[drone_id])
-    pts = np.vstack([L.points_W for L in layers])
+    # The grid spans the pattern, the start and the slot: a GCS well away from the structure
+    # puts both outside the workspace.
+    pts = np.vstack([L.points_W for L in layers] + [home, np.asarray(scenario.drone(drone_id).start_W, float)])
     lo = np.minimum(np.asarray(scenario.workspace_min_W), pts.min(axis=0)) - 10
     hi = np.maximum(np.asarray(scenario.workspace_max_W), pts.max(axis=0)) + 10
     boxes = known_boxes(scenario) + parking_boxes(scenario, team, drone_id)

@@ -10,7 +10,8 @@ One attempt, from where the drone hovers:
        verdict plans both again round the named drones' approved flights (keep-outs), at most
        MAX_REPLANS times, then stop-and-go; no verdict within VERDICT_TIMEOUT_S (out of comm, a
        silent GCS): flown unapproved, as without `approve`]
-      -> SETTING_OFF (the flight told to the others; out of comm, first wait for a clear way)
+      -> SETTING_OFF (the flight told to the others; unapproved and out of comm, first wait for
+         a clear way; approved, at once: the GCS checked it against every approved flight)
       -> HEAD (ScpLeg) -> TAIL (ScpLeg) -> over: `completed`
     A stop for another drone, or no plan onward -> ANSWERS (every photo back: what is shot) and
     then, to plan afresh from here: AFTER_STOP (hover TRAFFIC_SETTLE_S: the drone we stopped for
@@ -88,6 +89,7 @@ class ScpFlight:
         self._here_W = np.zeros(3)  # where this attempt starts (we hover there until we set off)
         self._start_s = 0.0  # [s] when the plans asked for are expected to start (their keep-outs' clock)
         self._keepouts: tuple[PlannedPath, ...] = ()  # approved flights to plan round (from a verdict)
+        self._due_end_s: float | None = None  # [s] when the approved flight is to end
         self.home_W, self.yaw, self.label = np.asarray(home_W, float), yaw_rad, label
         self.remaining = list(views)  # the POIs still to photograph
         self.captured: list[str] = []
@@ -180,8 +182,9 @@ class ScpFlight:
     def _legs(self) -> list[Sampled]:
         return [leg for leg in (self._head_leg, self._tail_leg) if leg is not None]
 
-    def _set_off(self, now_s: float) -> None:
-        self._step = SetOff(self.fc, self.give_way, self._legs(), SCP_CONFLICT_RADIUS_M, now_s)
+    def _set_off(self, now_s: float, approved: bool = False) -> None:
+        self._step = SetOff(self.fc, self.give_way, self._legs(), SCP_CONFLICT_RADIUS_M, now_s, approved)
+        self._due_end_s = now_s + sum(leg.duration_s for leg in self._legs()) if approved else None
         self.state = State.SETTING_OFF
 
     # ---- approval (strategic deconfliction) ---------------------------------------------------
@@ -244,7 +247,7 @@ class ScpFlight:
         if s is State.PROPOSED:
             self._after_verdict(now_s)
         elif s is State.WAIT_START:
-            self._set_off(now_s)
+            self._set_off(now_s, approved=True)
         elif s is State.SETTING_OFF:
             if self._head_leg is not None and self._head is not None:
                 self._fly(self._head, self._head_leg, False, State.HEAD, now_s)
@@ -265,6 +268,8 @@ class ScpFlight:
                 self._stopped(True)
             else:
                 self.completed = True  # back inside the return sphere, at rest: the paper's phase 3 end
+                if self._due_end_s is not None:
+                    log.info("%s: home %+.2f s against the approved plan", self.label, now_s - self._due_end_s)
                 self._still_to_shoot()
                 self.state = State.DONE
         elif s is State.ANSWERS:

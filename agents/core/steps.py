@@ -107,14 +107,16 @@ class SetOff:
     same moment, the others allowed to run up to DEPARTURE_LATE_S later on their plans than now
     known; at most the patience. Then tell the others the flight, timed from the moment we set off."""
 
-    def __init__(self, fc: FlightContext, give_way: GiveWay, legs: list, radius_m: float, now_s: float) -> None:
+    def __init__(
+        self, fc: FlightContext, give_way: GiveWay, legs: list, radius_m: float, now_s: float, approved: bool = False
+    ) -> None:
         self.fc = fc
         self.give_way = give_way
         self.plan = planned_path(legs, now_s)
         self.left: list[TrafficEntry] = []  # the drones still in the way when it set off
         pts = np.asarray(self.plan.points_W, float)
         self._waiting = self._waited = False
-        if len(pts) == 0:
+        if len(pts) == 0 or approved:  # approved: the GCS checked it against every approved flight
             self._set_off(now_s)
             return
         outside = fc.comm.out_of_comm(pts)

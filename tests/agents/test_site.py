@@ -28,8 +28,8 @@ def test_parking_box_by_hand():
     s = load_scenario(BUNDLED / "small.json")  # antenna (0, -22, 3), d_comm 10 m, block at the origin
     (box,) = parking_boxes(s, ["explorer-1", "photographer-1"], "photographer-1")
     # The explorer waits 0.7 * 10 + 8 = 15 m straight away from the block, at 6 m: its column is
-    # 5 m square and reaches from the ground to 6 + 2.5 = 8.5 m.
+    # 6 m square and reaches from the ground to 6 + 2.5 = 8.5 m.
     assert box.name == "parking-explorer-1"
     assert box.center_W == pytest.approx((0.0, -37.0, 4.25))
-    assert box.half_m == pytest.approx((2.5, 2.5, 4.25))
+    assert box.half_m == pytest.approx((3.0, 3.0, 4.25))
     assert box.yaw_rad == 0.0

@@ -11,7 +11,7 @@ import pytest
 from gcs.deconfliction import DeconflictionConfig, PlanBoard, delayed, position_at
 from protocol.messages import PlannedPath
 
-NO_DRIFT = DeconflictionConfig(r_sep_m=4.0, allowance_m=0.5, drift_m_per_s=0.0)
+NO_DRIFT = DeconflictionConfig(r_sep_m=4.0, allowance_m=0.5, timing_s=0.0, drift_s_per_s=0.0, max_window_s=0.0)
 
 
 def straight(start, end, t0_s=0.0, n=9) -> PlannedPath:
@@ -73,13 +73,38 @@ def test_plans_apart_are_approved_and_a_drone_never_conflicts_with_itself():
     assert board.approved == {}
 
 
-def test_the_allowance_grows_with_look_ahead():
-    # Side by side 5 m apart: with 0.05 m/s of drift the 4.5 m needed now reach 5 m at t = 10 s.
-    cfg = DeconflictionConfig(r_sep_m=4.0, allowance_m=0.5, drift_m_per_s=0.05)
+def test_either_drone_may_run_early_or_late_by_the_timing_window():
+    # With a window w the other may be w ahead of its plan: the clearing delay grows by w (the
+    # 1.2728 s above), within the window grid's step (0.08 s at 5 m/s) and its 0.2 m allowance.
+    w = 1.0
+    cfg = DeconflictionConfig(r_sep_m=4.0, allowance_m=0.5, timing_s=w, drift_s_per_s=0.0, max_window_s=1.5)
     board = PlanBoard(cfg)
-    board.approve("photographer-2", straight((-20.0, 5.0, 10.0), (20.0, 5.0, 10.0), n=9))
-    assert board.conflicts("photographer-1", EAST, now_s=0.0) == []  # side by side until t = 8
-    later = straight((-20.0, 0.0, 10.0), (20.0, 0.0, 10.0), t0_s=12.0)  # photographer-2 rests at (20, 5)
-    board.approve("photographer-2", straight((-20.0, 5.0, 10.0), (20.0, 5.0, 10.0), t0_s=12.0))
-    (c,) = board.conflicts("photographer-1", later, now_s=0.0)
-    assert c.distance_m == pytest.approx(5.0) and c.required_m > 5.0
+    board.approve("photographer-2", EAST)
+    verdict = board.check("photographer-1", NORTH, now_s=0.0)
+    assert verdict.kind == "delay"
+    step = cfg.window_step_m / 5.0
+    assert 4.5 / (2.5 * math.sqrt(2.0)) + w - step <= verdict.delay_s
+    assert verdict.delay_s <= 4.7 / (2.5 * math.sqrt(2.0)) + w + cfg.delay_resolution_s
+
+
+def test_a_drone_at_rest_is_passed_as_close_as_on_time_whatever_the_window():
+    # A timing slip moves the passer along its own path: 5 m beside a hovering drone stays 5 m.
+    cfg = DeconflictionConfig(r_sep_m=4.0, allowance_m=0.5, timing_s=1.5, drift_s_per_s=0.0, max_window_s=1.5)
+    board = PlanBoard(cfg)
+    board.approve("photographer-3", hover((0.0, 5.0, 10.0), 0.0, 600.0))
+    assert board.check("photographer-1", EAST, now_s=0.0).kind == "approved"
+    board.approve("photographer-3", hover((0.0, 4.4, 10.0), 0.0, 600.0))
+    (c,) = board.conflicts("photographer-1", EAST, now_s=0.0)
+    assert c.t_s == pytest.approx(4.0) and c.distance_m == pytest.approx(4.4) and c.required_m == pytest.approx(4.5)
+
+
+def test_the_timing_window_grows_with_look_ahead():
+    # NORTH 2 s after EAST clears 1.27 s + the window: 0.25 s at the crossing at t = 4-6 (0.05 s
+    # per s of look-ahead) does, 1.25 s at the same crossing 20 s later does not.
+    cfg = DeconflictionConfig(r_sep_m=4.0, allowance_m=0.5, timing_s=0.0, drift_s_per_s=0.05, max_window_s=1.5)
+    board = PlanBoard(cfg)
+    board.approve("photographer-2", EAST)
+    assert board.conflicts("photographer-1", delayed(NORTH, 2.0), now_s=0.0) == []
+    board.approve("photographer-2", delayed(EAST, 20.0))
+    (c,) = board.conflicts("photographer-1", delayed(NORTH, 22.0), now_s=0.0)
+    assert c.other == "photographer-2" and c.distance_m < c.required_m

@@ -74,7 +74,7 @@ def test_a_drone_parked_on_the_way_means_replan_and_the_proposer_is_held_where_i
     assert held.points_W == (NORTH.points_W[0], NORTH.points_W[0])  # hovering where it starts
 
 
-def test_explorers_plans_count_and_a_finished_assignment_withdraws_its_flight(core):
+def test_explorers_plans_count_and_a_finished_assignment_leaves_its_drone_hovering_where_it_is(core):
     core.on_status(replace(status("explorer-1", 10.0, activity="exploring"), plan=EAST), 10.0)
     assert verdict_of(core.on_flight_plan(proposal("photographer-1", NORTH), 10.0)).verdict == "delay"
     core.approvals.withdraw("explorer-1")
@@ -82,12 +82,25 @@ def test_explorers_plans_count_and_a_finished_assignment_withdraws_its_flight(co
     assert (
         verdict_of(core.on_flight_plan(proposal("photographer-2", EAST, assignment="a-2"), 10.0)).verdict == "approved"
     )
+    core.on_status(replace(status("photographer-2", 29.0), p_W=(-8.0, -30.0, 6.0)), 29.0)
     core.on_progress(progress("photographer-2", "a-2", "completed", 30.0), 30.0)
-    assert "photographer-2" not in core.approvals.board.approved  # back at its slot: the flight is over
+    rest = core.approvals.board.approved["photographer-2"]  # at its slot until its next proposal
+    assert rest.t0_s == 30.0 and rest.points_W == ((-8.0, -30.0, 6.0), (-8.0, -30.0, 6.0))
     core.on_flight_plan(proposal("photographer-2", EAST, n=2), 31.0)
     empty = FlightPlan(t_s=32.0, drone_id="photographer-2", plan_id="photographer-2/plan-3")
     assert [type(o.msg) for o in core.on_flight_plan(empty, 32.0)] == [Ack]  # a withdrawal: acked only
     assert "photographer-2" not in core.approvals.board.approved
+
+
+def test_a_photographers_own_newer_word_replaces_its_contract_and_silence_keeps_it(core):
+    core.on_flight_plan(proposal("photographer-2", EAST), 10.0)
+    core.on_status(replace(status("photographer-2", 11.0), plan=PlannedPath()), 11.0)  # hovering, no plan
+    assert core.approvals.board.approved["photographer-2"] == EAST
+    late = replace(EAST, t0_s=12.5)  # re-timed: 2.5 s behind
+    core.on_status(replace(status("photographer-2", 13.0), plan=late), 13.0)
+    assert core.approvals.board.approved["photographer-2"] == late
+    core.on_status(replace(status("photographer-2", 13.5), plan=EAST), 13.5)  # an older word: ignored
+    assert core.approvals.board.approved["photographer-2"] == late
 
 
 def test_the_node_answers_on_the_drones_downlink_and_resends_until_acked():
