@@ -250,7 +250,9 @@ class Driver:
             elif isinstance(a, Land):
                 self._land()
             elif isinstance(a, ProposePlan):
-                msg = FlightPlan(self.ctx.clock.now_s(), self.ctx.drone_id, a.plan_id, a.assignment_id, a.plan)
+                msg = FlightPlan(
+                    self.ctx.clock.now_s(), self.ctx.drone_id, a.plan_id, a.assignment_id, a.plan, a.late_s_per_s
+                )
                 self.ctx.link.queue(topics.FLIGHT_PLAN, a.plan_id, msg)
         self.ctx.board.set(self.core.status())
 

@@ -49,6 +49,7 @@ class DeconflictionConfig:
     delay_step_s: float = 0.5  # [s] grid of the delay search
     delay_resolution_s: float = 0.05  # [s] the delay found is this close to the smallest
     max_delay_s: float = 30.0  # [s] longer than this: re-plan or give back instead
+    max_late_s: float = 30.0  # [s] cap of a plan's own lateness allowance (`late_s_per_s`)
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,39 +102,43 @@ class PlanBoard:
 
     cfg: DeconflictionConfig = field(default_factory=DeconflictionConfig)
     approved: dict[str, PlannedPath] = field(default_factory=dict)
+    late_s_per_s: dict[str, float] = field(default_factory=dict)  # [s/s] each entry's own lateness
 
-    def approve(self, drone_id: str, plan: PlannedPath) -> None:
-        """`plan` (as it will be flown, delay included) becomes `drone_id`'s contract."""
+    def approve(self, drone_id: str, plan: PlannedPath, late_s_per_s: float = 0.0) -> None:
+        """`plan` (as it will be flown, delay included) becomes `drone_id`'s contract; the drone
+        may fall behind it by `late_s_per_s` per second flown (a stop-and-go route's stops)."""
         if plan.points_W:
             self.approved[drone_id] = plan
+            self.late_s_per_s[drone_id] = max(float(late_s_per_s), 0.0)
         else:
-            self.approved.pop(drone_id, None)
+            self.withdraw(drone_id)
 
     def withdraw(self, drone_id: str) -> None:
         """`drone_id` is done with its plan (home, landed) or lost."""
         self.approved.pop(drone_id, None)
+        self.late_s_per_s.pop(drone_id, None)
 
-    def conflicts(self, drone_id: str, plan: PlannedPath, now_s: float) -> list[Conflict]:
+    def conflicts(self, drone_id: str, plan: PlannedPath, now_s: float, late_s_per_s: float = 0.0) -> list[Conflict]:
         """Each approved plan of another drone that `plan` comes too near, at its worst instant."""
         found = []
         for other, theirs in self.approved.items():
             if other != drone_id and theirs.points_W:
-                c = self._worst(plan, theirs, now_s)
+                c = self._worst(plan, theirs, now_s, late_s_per_s, self.late_s_per_s.get(other, 0.0))
                 if c is not None:
                     p = position_at(plan, np.array([c[0]]))[0]
                     found.append(Conflict(other, c[0], c[1], c[2], (float(p[0]), float(p[1]), float(p[2]))))
         return found
 
-    def check(self, drone_id: str, plan: PlannedPath, now_s: float) -> Verdict:
+    def check(self, drone_id: str, plan: PlannedPath, now_s: float, late_s_per_s: float = 0.0) -> Verdict:
         """Approved as it is, or the smallest clearing delay, or re-plan (see the module)."""
-        first = self.conflicts(drone_id, plan, now_s)
+        first = self.conflicts(drone_id, plan, now_s, late_s_per_s)
         if not first or not plan.points_W:
             return Verdict("approved")
         cfg = self.cfg
         blocked, clear = 0.0, None
         for k in range(1, int(math.floor(cfg.max_delay_s / cfg.delay_step_s)) + 1):
             d = k * cfg.delay_step_s
-            if self.conflicts(drone_id, delayed(plan, d), now_s):
+            if self.conflicts(drone_id, delayed(plan, d), now_s, late_s_per_s):
                 blocked = d
             else:
                 clear = d
@@ -142,41 +147,62 @@ class PlanBoard:
             return Verdict("replan", conflicts=tuple(first))
         while clear - blocked > cfg.delay_resolution_s:
             mid = 0.5 * (blocked + clear)
-            if self.conflicts(drone_id, delayed(plan, mid), now_s):
+            if self.conflicts(drone_id, delayed(plan, mid), now_s, late_s_per_s):
                 blocked = mid
             else:
                 clear = mid
         return Verdict("delay", delay_s=clear, conflicts=tuple(first))
 
-    def _worst(self, mine: PlannedPath, theirs: PlannedPath, now_s: float) -> tuple[float, float, float] | None:
+    def _worst(
+        self, mine: PlannedPath, theirs: PlannedPath, now_s: float, my_late: float, their_late: float
+    ) -> tuple[float, float, float] | None:
         """(instant, distance, required) of the worst shortfall between two plans, or None. Both
         hold still outside their nodes, so the times that matter are from now to the later end
-        (and a window past it)."""
+        (and a window past it). `my_late`, `their_late`: the plans' own lateness rates [s/s]."""
         cfg = self.cfg
-        lo, hi = now_s, max(_end_s(mine), _end_s(theirs)) + cfg.max_window_s
+        late_a = _lateness(mine, my_late, cfg.max_late_s)
+        late_b = _lateness(theirs, their_late, cfg.max_late_s)
+        lo = now_s
+        hi = max(_end_s(mine), _end_s(theirs)) + cfg.max_window_s
+        hi += float(max(late_a(hi), late_b(hi)))  # a late drone is still on its way after its end
         v_max = _top_speed(theirs)
-        step = cfg.max_window_s if v_max <= 1e-9 else min(cfg.window_step_m / v_max, cfg.max_window_s)
-        n_shift = int(math.ceil(cfg.max_window_s / step - 1e-9)) if step > 0.0 else 0
-        shifts = step * np.arange(-n_shift, n_shift + 1)  # (S,) the other this much ahead of its plan
+        # The other runs `s` ahead of us: s in [-(window + its lateness), window + ours].
+        back, ahead = cfg.max_window_s + float(late_b(hi)), cfg.max_window_s + float(late_a(hi))
+        step = max(back, ahead) if v_max <= 1e-9 else min(cfg.window_step_m / v_max, max(back, ahead))
+        shifts: np.ndarray = np.zeros(1)
+        if step > 0.0:
+            shifts = step * np.arange(-math.ceil(back / step - 1e-9), math.ceil(ahead / step - 1e-9) + 1)
         # Unshifted first: only where that comes within the window's reach of too near
         # (|b(t + s) - b(t)| <= v_max |s|) need the shifts be tried.
         t0, t1, dist, _t, _v = _pair(mine, theirs, np.zeros(1), lo, hi)
-        reach = cfg.r_sep_m + cfg.allowance_m + v_max * (cfg.max_window_s + step)
+        reach = cfg.r_sep_m + cfg.allowance_m + v_max * (max(back, ahead) + step)
         near = dist[0] < reach
         if not near.any():
             return None
-        lo = max(lo, float(t0[0][near].min()) - cfg.max_window_s)
-        hi = min(hi, float(t1[0][near].max()) + cfg.max_window_s)
+        lo = max(lo, float(t0[0][near].min()) - back)
+        hi = min(hi, float(t1[0][near].max()) + ahead)
         t0, t1, dist, t_c, v_b = _pair(mine, theirs, shifts, lo, hi)
         window = np.minimum(cfg.timing_s + cfg.drift_s_per_s * (t1 - now_s), cfg.max_window_s)
         # Between two shifts of the grid the other is at most v step / 2 from one of them (v its
         # speed there: a drone at rest needs no more than on time).
-        required = cfg.r_sep_m + cfg.allowance_m + np.where(window > 1e-9, v_b * step / 2.0, 0.0)
-        short = np.where(np.abs(shifts)[:, None] <= window + 1e-9, required - dist, -np.inf)
+        spread = (window > 1e-9) | (late_a(t1) + late_b(t1) > 1e-9)
+        required = cfg.r_sep_m + cfg.allowance_m + np.where(spread, v_b * step / 2.0, 0.0)
+        s_col = shifts[:, None]
+        inside = (s_col >= -(window + late_b(t1)) - 1e-9) & (s_col <= window + late_a(t1) + 1e-9)
+        short = np.where(inside, required - dist, -np.inf)
         s, k = np.unravel_index(int(np.argmax(short)), short.shape)
         if short[s, k] <= 0.0:
             return None
         return float(t_c[s, k]), float(dist[s, k]), float(required[s, k])
+
+
+def _lateness(plan: PlannedPath, rate: float, cap_s: float):
+    """How late [s] the drone may be at sim times t on `plan` at `rate` s per s flown (at most cap_s)."""
+
+    def late(t):
+        return np.minimum(rate * np.maximum(np.asarray(t, float) - plan.t0_s, 0.0), cap_s)
+
+    return late
 
 
 def _pair(mine: PlannedPath, theirs: PlannedPath, shifts: np.ndarray, lo: float, hi: float):

@@ -44,9 +44,9 @@ class PlanApprovals:
         if not msg.plan.points_W:
             self.board.withdraw(msg.drone_id)
             return None, True
-        v = self.board.check(msg.drone_id, msg.plan, now_s)
+        v = self.board.check(msg.drone_id, msg.plan, now_s, msg.late_s_per_s)
         self.last_conflicts = v.conflicts
-        self._enter(msg.drone_id, msg.plan, v, now_s)
+        self._enter(msg.drone_id, msg.plan, v, now_s, msg.late_s_per_s)
         theirs = tuple(self.board.approved[d] for d in v.conflicting if d in self.board.approved)
         verdict = PlanVerdict(
             t_s=now_s,
@@ -71,7 +71,7 @@ class PlanApprovals:
         one (hovering, giving way) leaves the approved plan in place, the safer of the two."""
         mine = self.board.approved.get(drone_id)
         if plan.points_W and (mine is None or plan.t0_s > mine.t0_s + 1e-6):
-            self.board.approve(drone_id, plan)
+            self.board.approve(drone_id, plan, self.board.late_s_per_s.get(drone_id, 0.0))
 
     def rest(self, drone_id: str, p_W, now_s: float) -> None:
         """`drone_id` hovers at `p_W` until it proposes again (its flight is over)."""
@@ -81,10 +81,10 @@ class PlanApprovals:
     def withdraw(self, drone_id: str) -> None:
         self.board.withdraw(drone_id)
 
-    def _enter(self, drone_id: str, plan: PlannedPath, v: Verdict, now_s: float) -> None:
+    def _enter(self, drone_id: str, plan: PlannedPath, v: Verdict, now_s: float, late_s_per_s: float) -> None:
         if v.kind == "approved":
-            self.board.approve(drone_id, plan)
+            self.board.approve(drone_id, plan, late_s_per_s)
         elif v.kind == "delay":
-            self.board.approve(drone_id, delayed(plan, v.delay_s))
+            self.board.approve(drone_id, delayed(plan, v.delay_s), late_s_per_s)
         else:
             self.rest(drone_id, plan.points_W[0], now_s)

@@ -359,6 +359,7 @@ class FlightPlan:
     plan_id: str = field(metadata=_m(pattern=vocab.MSG_ID_PATTERN))  # [-] unique per drone
     assignment_id: str = field(default="", metadata=_m(max_len=96))  # [-] "" outside assignments
     plan: PlannedPath = NO_PLAN  # [-] the flight, as it would start
+    late_s_per_s: float = field(default=0.0, metadata=_m(rng=(0.0, 10.0)))  # [s/s] it may fall behind by (stops)
 
 
 @dataclass(frozen=True, slots=True)

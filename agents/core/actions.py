@@ -118,6 +118,7 @@ class ProposePlan:
     plan_id: str
     assignment_id: str
     plan: PlannedPath
+    late_s_per_s: float = 0.0  # [s/s] it may fall behind the plan by this much per second (stops)
 
 
 Action = FlyLeg | PauseLeg | Trigger | Report | PublishPlan | RequestPlan | Land | ProposePlan
@@ -185,11 +186,11 @@ class Controls:
         self.actions.append(RequestPlan(req))
         return self._requests
 
-    def propose(self, drone_id: str, assignment_id: str, plan: PlannedPath) -> str:
+    def propose(self, drone_id: str, assignment_id: str, plan: PlannedPath, late_s_per_s: float = 0.0) -> str:
         """Ask the GCS to approve `plan`; returns the proposal's id (its verdict names it)."""
         self._proposals += 1
         plan_id = f"{drone_id}/plan-{self._proposals:03d}"
-        self.actions.append(ProposePlan(plan_id, assignment_id, plan))
+        self.actions.append(ProposePlan(plan_id, assignment_id, plan, late_s_per_s))
         return plan_id
 
     def publish(self, plan: PlannedPath) -> None:

@@ -119,9 +119,11 @@ class PhotographerCore:
             self._flight.on_plan(request_id, plan, self._now if now_s is None else now_s)
 
     def on_verdict(self, verdict: PlanVerdict, now_s: float) -> None:
-        """The GCS's answer to a flight we proposed (ignored unless the SCP flight waits for it)."""
+        """The GCS's answer to a flight we proposed (ignored unless a flight waits for it)."""
         if self._flight is not None:
             self._flight.on_verdict(verdict, now_s)
+        elif self._sng is not None:
+            self._sng.on_verdict(verdict)
 
     def on_late(self, delay_s: float) -> None:
         """The actions of the last tick were carried out `delay_s` after its `now`."""
@@ -246,7 +248,16 @@ class PhotographerCore:
         a = self.assignment
         assert a is not None
         self._sng = StopAndGo(
-            self.fc, self.give_way, self.photos, views, self.home_W, self.yaw, pose.p_W, now_s, a.assignment_id
+            self.fc,
+            self.give_way,
+            self.photos,
+            views,
+            self.home_W,
+            self.yaw,
+            pose.p_W,
+            now_s,
+            a.assignment_id,
+            a.approve_plans,
         )
         self.compute_s += self._sng.compute_s
         self.stage = Stage.STOP_AND_GO

@@ -35,6 +35,7 @@ from enum import Enum
 import numpy as np
 
 from agents.core.actions import Pose
+from agents.core.approval import VERDICT_TIMEOUT_S, Approval
 from agents.core.flight_context import FlightContext
 from agents.core.give_way import GiveWay, Outcome
 from agents.core.photos import AwaitAnswers, PhotoBook
@@ -47,8 +48,6 @@ from protocol.messages import PlannedPath, PlanVerdict
 log = logging.getLogger(__name__)
 
 SCP_ATTEMPTS = 5  # [-] SCP plans per assignment (a flight stopped for another drone is re-planned)
-APPROVAL_LEAD_S = 0.5  # [s] a proposed flight starts this long after it is proposed (the round trip to the GCS)
-VERDICT_TIMEOUT_S = 3.0  # [s] no verdict by then: fly it unapproved
 MAX_REPLANS = 2  # [-] "replan" verdicts per attempt before the POIs go stop-and-go
 REPLAN_START_S = 1.0  # [s] a re-plan is expected to start this long after it is asked for (keep-outs' clock)
 TRAFFIC_SETTLE_S = 1.5  # [s] held after an SCP flight stops short, before the way is judged (status + traffic ~1 s)
@@ -83,9 +82,7 @@ class ScpFlight:
         self.fc, self.give_way, self.photos = fc, give_way, photos
         self.approve = approve  # propose each flight to the GCS and fly it once approved
         self.replans = 0  # [-] "replan" verdicts of this attempt
-        self._proposal: str | None = None  # the FlightPlan whose verdict we wait for
-        self._verdict: PlanVerdict | None = None
-        self._proposed_t0_s = 0.0  # [s] the start the proposal gave
+        self._asking: Approval | None = None  # the proposal whose verdict we wait for
         self._here_W = np.zeros(3)  # where this attempt starts (we hover there until we set off)
         self._start_s = 0.0  # [s] when the plans asked for are expected to start (their keep-outs' clock)
         self._keepouts: tuple[PlannedPath, ...] = ()  # approved flights to plan round (from a verdict)
@@ -189,27 +186,17 @@ class ScpFlight:
 
     # ---- approval (strategic deconfliction) ---------------------------------------------------
     def _propose(self, now_s: float) -> None:
-        """The whole flight to the GCS, starting APPROVAL_LEAD_S from now; hover for the verdict."""
-        self._proposed_t0_s = now_s + APPROVAL_LEAD_S
-        plan = planned_path(self._legs(), self._proposed_t0_s)
-        self._proposal, self._verdict = self.fc.controls.propose(self.fc.drone_id, self.label, plan), None
-        self._step = HoldUntil(
-            self.fc.controls,
-            self._here_W,
-            self.yaw,
-            now_s,
-            VERDICT_TIMEOUT_S,
-            done=lambda _p: self._verdict is not None,
-        )
-        self.state = State.PROPOSED
+        """The whole flight to the GCS, starting shortly; hover for the verdict (agents/core/approval.py)."""
+        self._asking = Approval(self.fc, self.label, self._here_W, self.yaw, self._legs(), now_s)
+        self._step, self.state = self._asking, State.PROPOSED
 
     def on_verdict(self, verdict: PlanVerdict, now_s: float) -> None:
-        if self.state is State.PROPOSED and verdict.plan_id == self._proposal:
-            self._verdict = verdict
+        if self._asking is not None:  # (only while it waits for one)
+            self._asking.on_verdict(verdict)
 
     def _after_verdict(self, now_s: float) -> None:
-        v = self._verdict
-        self._proposal = None
+        asking, self._asking = self._asking, None
+        v = asking.verdict if asking is not None else None
         if v is None:
             log.warning(
                 "%s: no verdict on the flight within %.0f s; flying it unapproved", self.label, VERDICT_TIMEOUT_S
@@ -229,8 +216,8 @@ class ScpFlight:
             self._keepouts = v.plans
             self._plan_from(self._here_W, now_s)
         else:
-            start_s = self._proposed_t0_s + (v.delay_s if v.verdict == "delay" else 0.0)
-            self._step = HoldUntil(self.fc.controls, self._here_W, self.yaw, now_s, max(start_s - now_s, 0.0))
+            assert asking is not None
+            self._step = HoldUntil(self.fc.controls, self._here_W, self.yaw, now_s, max(asking.start_s - now_s, 0.0))
             self.state = State.WAIT_START
 
     def tick(self, now_s: float, pose: Pose) -> bool:

@@ -1,6 +1,10 @@
 """Flying an assignment stop-and-go (a step; see steps.py): A* paths between the viewpoints, a
 stop at each to photograph, then home. The paper's baseline, and the fallback of SCP flights.
 
+    [with `approve`: PROPOSED (the whole route to the GCS as a FlightPlan that may run up to
+     STOPS_LATE_S_PER_S behind, hovering for the verdict) -> WAIT_START (until the approved start:
+     as proposed, or delayed); "replan" (no delay clears it): REPROPOSE (hover REPROPOSE_WAIT_S)
+     and propose again, at most MAX_REPROPOSALS times; then, or with no verdict, flown unapproved]
     SETTING_OFF (the whole route told to the others; out of comm they cannot hear us)
       -> per POI: TO_VIEW (FlyPath) -> SETTLING (within eps_pos, slower than eps_vel; at most
          SETTLE_TIMEOUT_S) -> SHOOTING (CAPTURES_PER_POI shots, CAPTURE_SPACING_S apart)
@@ -21,6 +25,7 @@ from enum import Enum
 import numpy as np
 
 from agents.core.actions import Pose
+from agents.core.approval import Approval
 from agents.core.flight_context import FlightContext
 from agents.core.fly_path import FlyPath
 from agents.core.give_way import GiveWay
@@ -31,6 +36,7 @@ from agents.pilot import legs_along
 from agents.planners.scp import PoiRequest
 from agents.planners.viewpoints import Viewpoint
 from agents.trajectory import Hold
+from protocol.messages import PlanVerdict
 
 log = logging.getLogger(__name__)
 
@@ -43,9 +49,19 @@ CAPTURES_PER_POI = 3  # [-] shots per viewpoint, the best one counts
 CAPTURE_SPACING_S = 0.3  # [s]
 HOME_SETTLE_M_S = 0.3  # [m/s] at the home slot, this slow counts as arrived...
 HOME_SETTLE_TIMEOUT_S = 10.0  # [s] ...or after this long
+# [s/s] how far behind its told route a stop-and-go drone may fall per second of it (beyond the
+# GCS check's own timing window): each stop is told as its shots, and settling, the photos'
+# answers and giving way take longer. Measured on Powerline-50: 0.2-0.7 s late at home after
+# 40-60 s routes (0.02 s/s at most); a larger rate costs the check time and the drones delays
+STOPS_LATE_S_PER_S = 0.05
+REPROPOSE_WAIT_S = 5.0  # [s] hovered after a "replan" (A* cannot plan round moving drones) before asking again
+MAX_REPROPOSALS = 3  # [-] then the route is flown unapproved (the in-flight layers still watch it)
 
 
 class State(Enum):
+    PROPOSED = "proposed"
+    WAIT_START = "wait_start"
+    REPROPOSE = "repropose"
     SETTING_OFF = "setting_off"
     TO_VIEW = "to_view"
     SETTLING = "settling"
@@ -68,6 +84,7 @@ class StopAndGo:
         here_W: np.ndarray,
         now_s: float,
         label: str = "",
+        approve: bool = False,
     ) -> None:
         self.fc, self.give_way, self.photos, self.home_W = fc, give_way, photos, np.asarray(home_W, float)
         self.yaw = yaw_rad
@@ -89,8 +106,47 @@ class StopAndGo:
         self.compute_s = time.thread_time() - t0
         self._k = 0  # the route's stop being flown to
         self._shots_left = 0
-        self._step: Step = SetOff(fc, give_way, self._route_legs(), give_way.cfg.radius_m, now_s)
+        self.label, self._here_W = label, np.asarray(here_W, float)
+        self._asking: Approval | None = None
+        self._step: Step
+        self._proposals = 0
+        self._due_end_s: float | None = None  # [s] when the approved route is to end, on time
+        if approve and self._route_legs():
+            self._propose(now_s)
+        else:
+            self._set_off(now_s, approved=False)
+
+    def _set_off(self, now_s: float, approved: bool) -> None:
+        legs = self._route_legs()
+        self._step = SetOff(self.fc, self.give_way, legs, self.give_way.cfg.radius_m, now_s, approved)
+        self._due_end_s = now_s + sum(leg.duration_s for leg in legs) if approved else None
         self.state = State.SETTING_OFF
+
+    def _propose(self, now_s: float) -> None:
+        self._proposals += 1
+        self._asking = Approval(
+            self.fc, self.label, self._here_W, self.yaw, self._route_legs(), now_s, STOPS_LATE_S_PER_S
+        )
+        self._step, self.state = self._asking, State.PROPOSED
+
+    def on_verdict(self, verdict: PlanVerdict) -> None:
+        if self._asking is not None:  # (only while it waits for one)
+            self._asking.on_verdict(verdict)
+
+    def _after_verdict(self, now_s: float) -> None:
+        asking, self._asking = self._asking, None
+        v = asking.verdict if asking is not None else None
+        if v is None or (v.verdict == "replan" and self._proposals > MAX_REPROPOSALS):
+            why = "no verdict" if v is None else f"{', '.join(v.conflicting)} still in the way"
+            log.warning("%s: %s; flying the route unapproved", self.label, why)
+            self._set_off(now_s, approved=False)
+        elif v.verdict == "replan":
+            self._step = HoldUntil(self.fc.controls, self._here_W, self.yaw, now_s, REPROPOSE_WAIT_S)
+            self.state = State.REPROPOSE
+        else:
+            assert asking is not None
+            self._step = HoldUntil(self.fc.controls, self._here_W, self.yaw, now_s, max(asking.start_s - now_s, 0.0))
+            self.state = State.WAIT_START
 
     def _route_legs(self) -> list:
         """The route as legs to tell the others: each path at cruise speed, a short stop at each
@@ -117,7 +173,13 @@ class StopAndGo:
 
     def _next(self, now_s: float) -> None:
         s, controls = self.state, self.fc.controls
-        if s in (State.SETTING_OFF, State.ANSWERS):
+        if s is State.PROPOSED:
+            self._after_verdict(now_s)
+        elif s is State.REPROPOSE:
+            self._propose(now_s)
+        elif s is State.WAIT_START:
+            self._set_off(now_s, approved=True)
+        elif s in (State.SETTING_OFF, State.ANSWERS):
             if s is State.ANSWERS and self.photos.shows(self.route[self._k][0]):
                 self.captured.append(self.route[self._k][0])
             self._k += 1 if s is State.ANSWERS else 0
@@ -154,4 +216,6 @@ class StopAndGo:
             )
             self.state = State.AT_HOME
         elif s is State.AT_HOME:
+            if self._due_end_s is not None:
+                log.info("%s: home %+.1f s against the approved route", self.label, now_s - self._due_end_s)
             self.state = State.DONE

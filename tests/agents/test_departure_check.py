@@ -32,12 +32,12 @@ def crossing(x_m: float, at_x_s: float, heard_s: float) -> TrafficEntry:
     return TrafficEntry("photographer-1", tuple(here), (0.0, SPEED_M_S, 0.0), heard_s, plan)
 
 
-def departure(entries: list[TrafficEntry]) -> tuple[float, list]:
+def departure(entries: list[TrafficEntry], approved: bool = False) -> tuple[float, list]:
     """When it set off (sim time from 0), and the drones still in the way then."""
     planner = PathPlanner([], np.array([-10.0, -70.0, 0.0]), np.array([110.0, 70.0, 20.0]), 1.0, 2.0)
     comm = CommGeometry(np.array([0.0, 0.0, 5.0]), 50.0, ())
     fc = FlightContext("photographer-2", ("photographer-1", "photographer-2"), Controls(), planner, comm)
-    core = StepCore(fc, lambda now: SetOff(fc, GiveWay(fc), [OUT], RADIUS_M, now))
+    core = StepCore(fc, lambda now: SetOff(fc, GiveWay(fc), [OUT], RADIUS_M, now, approved))
     h = CoreHarness(core, OUT.sample(0.0).p_W)
     h.traffic = lambda t, pose: tuple(entries)
     fc.traffic = tuple(entries)
@@ -74,4 +74,11 @@ def test_a_plan_crossing_only_where_we_are_in_comm_is_left_to_the_checks_in_flig
 def test_a_plan_long_flown_is_no_reason_to_wait():
     # crossed x = 80 at t = -30 (its plan ended at t = -24), heard then: at most 10 s late, gone
     waited, left = departure([crossing(80.0, at_x_s=-30.0, heard_s=-30.0)])
+    assert waited == 0.0 and left == []
+
+
+def test_an_approved_flight_sets_off_at_once_whatever_it_heard():
+    # The crossing it waits 5 s for above: the GCS approved this flight against every approved
+    # one, so its timing is the contract (waiting here would break it).
+    waited, left = departure([crossing(80.0, at_x_s=-1.0, heard_s=-5.0)], approved=True)
     assert waited == 0.0 and left == []

@@ -6,7 +6,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from agents.core.scp_flight import APPROVAL_LEAD_S, MAX_REPLANS, VERDICT_TIMEOUT_S
+from agents.core.approval import APPROVAL_LEAD_S, VERDICT_TIMEOUT_S
+from agents.core.scp_flight import MAX_REPLANS
+from agents.core.stop_and_go import MAX_REPROPOSALS, REPROPOSE_WAIT_S, STOPS_LATE_S_PER_S
 from protocol.messages import PlannedPath, PlanVerdict
 from tests.agents.test_photographer_scp_flow import HOME, ME, Planning, assignment, photographer
 
@@ -84,8 +86,24 @@ def test_still_in_the_way_after_the_replans_the_pois_go_stop_and_go():
     h = photographer(planning)
     h.verdict_for = answering("replan")
     assert fly(h)[-1] == "completed"  # flown stop-and-go
-    assert len(h.proposals) == MAX_REPLANS + 1
+    scp = [p for _t, p in h.proposals if p.late_s_per_s == 0.0]
+    assert len(scp) == MAX_REPLANS + 1
     assert [c[0] for c in planning.calls].count("head") == MAX_REPLANS + 1
+    # the stop-and-go route is proposed too, REPROPOSE_WAIT_S apart, then flown unapproved
+    route = [(t, p) for t, p in h.proposals if p.late_s_per_s == STOPS_LATE_S_PER_S]
+    assert len(route) == MAX_REPROPOSALS + 1 == len(h.proposals) - len(scp)
+    gaps = np.diff([t for t, _p in route])
+    assert np.all(gaps >= REPROPOSE_WAIT_S) and np.all(gaps <= REPROPOSE_WAIT_S + 0.5)
+
+
+def test_a_stop_and_go_route_is_proposed_whole_and_flown_once_approved_after_the_delay():
+    h = photographer(Planning(), scp=False)
+    h.verdict_for = answering("delay", delay_s=4.0)
+    assert fly(h)[-1] == "completed"
+    ((_t, p),) = h.proposals
+    assert p.late_s_per_s == STOPS_LATE_S_PER_S
+    assert np.allclose(p.plan.points_W[0], HOME) and np.allclose(p.plan.points_W[-1], HOME)  # out and home
+    assert p.plan.t0_s + 4.0 - 1e-9 <= left_home_at(h) <= p.plan.t0_s + 4.4  # (5 cm at 2 m/s^2: 0.22 s)
 
 
 def test_no_verdict_the_flight_goes_unapproved_after_the_timeout():

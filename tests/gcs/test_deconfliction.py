@@ -108,3 +108,23 @@ def test_the_timing_window_grows_with_look_ahead():
     board.approve("photographer-2", delayed(EAST, 20.0))
     (c,) = board.conflicts("photographer-1", delayed(NORTH, 22.0), now_s=0.0)
     assert c.other == "photographer-2" and c.distance_m < c.required_m
+
+
+def test_a_stop_and_go_route_may_run_late_by_its_rate_and_is_cleared_for_that():
+    # EAST may fall 0.5 s behind per second flown (its stops may last longer than planned): at
+    # time t it is anywhere between x = 5 t - 20 and x = 2.5 t - 20. NORTH started D later is at
+    # y = 5 (t - D) - 20: EAST can be at the origin until t = 8, so D > 4; after t = 8 (lateness
+    # maxed at the crossing) with a = D - 4 the distance^2 6.25 e^2 + 25 (e - a)^2 (t = 8 + e) is
+    # smallest at e = 0.8 a: sqrt(5) a. Clear of 4.5 m from a = 2.012 s: D = 6.012 s (the
+    # window grid's 0.2 m and the lateness taken at each interval's end add a little).
+    board = PlanBoard(NO_DRIFT)
+    board.approve("photographer-2", EAST, late_s_per_s=0.5)
+    assert board.conflicts("photographer-1", delayed(NORTH, 2.0), 0.0) != []  # clear were it on time
+    verdict = board.check("photographer-1", NORTH, now_s=0.0)
+    assert verdict.kind == "delay"
+    assert 4.0 + 4.5 / math.sqrt(5.0) <= verdict.delay_s <= 4.0 + 4.7 / math.sqrt(5.0) + 0.3
+    # and the same when the late one is the plan checked
+    board = PlanBoard(NO_DRIFT)
+    board.approve("photographer-2", delayed(NORTH, 2.0))
+    assert board.conflicts("photographer-1", EAST, 0.0) == []
+    assert board.conflicts("photographer-1", EAST, 0.0, late_s_per_s=0.5) != []

@@ -1,0 +1,59 @@
+"""Asking the GCS to approve a flight before flying it (a step; see steps.py): propose it as a
+FlightPlan timed to start APPROVAL_LEAD_S from now, hover where it starts until the PlanVerdict
+comes (or VERDICT_TIMEOUT_S passes: out of comm, a silent GCS), then `verdict` says what to do.
+
+    ask = Approval(fc, label, here_W, yaw, legs, now_s)     # proposes at once
+    ... ask.on_verdict(v) as verdicts come; ask.tick(now, pose) until True ...
+    ask.verdict            # None (no answer: fly it unapproved, after the out-of-comm check)
+    ask.start_s            # approved or delayed: set off then (the contract)
+
+Both the SCP flight (agents/core/scp_flight.py) and the stop-and-go route
+(agents/core/stop_and_go.py) ask this way; what each does with a "replan" is its own.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from agents.core.actions import Pose
+from agents.core.flight_context import FlightContext
+from agents.core.steps import HoldUntil
+from agents.trajectory import planned_path
+from protocol.messages import PlannedPath, PlanVerdict
+
+APPROVAL_LEAD_S = 0.5  # [s] a proposed flight starts this long after it is proposed (the round trip to the GCS)
+VERDICT_TIMEOUT_S = 3.0  # [s] no verdict by then: fly it unapproved
+
+
+class Approval:
+    def __init__(
+        self,
+        fc: FlightContext,
+        label: str,
+        here_W: np.ndarray,
+        yaw_rad: float,
+        legs: list,
+        now_s: float,
+        late_s_per_s: float = 0.0,
+    ) -> None:
+        self.t0_s = now_s + APPROVAL_LEAD_S  # [s] the start proposed
+        self.plan: PlannedPath = planned_path(legs, self.t0_s)
+        self.plan_id = fc.controls.propose(fc.drone_id, label, self.plan, late_s_per_s)
+        self.verdict: PlanVerdict | None = None
+        self.p_W, self.yaw_rad = np.asarray(here_W, float), float(yaw_rad)
+        self._hold = HoldUntil(
+            fc.controls, self.p_W, self.yaw_rad, now_s, VERDICT_TIMEOUT_S, done=lambda _p: self.verdict is not None
+        )
+
+    def on_verdict(self, verdict: PlanVerdict) -> None:
+        if verdict.plan_id == self.plan_id:
+            self.verdict = verdict
+
+    def tick(self, now_s: float, pose: Pose) -> bool:
+        return self._hold.tick(now_s, pose)
+
+    @property
+    def start_s(self) -> float:
+        """When to set off: as proposed, or later by the delay."""
+        v = self.verdict
+        return self.t0_s + (v.delay_s if v is not None and v.verdict == "delay" else 0.0)
