@@ -143,16 +143,7 @@ class GcsCore:
                     verdict=verdict.verdict,
                     delay_s=verdict.delay_s,
                     conflicting=list(verdict.conflicting),
-                    worst=[
-                        {
-                            "other": c.other,
-                            "t_s": round(c.t_s, 2),
-                            "distance_m": round(c.distance_m, 2),
-                            "required_m": round(c.required_m, 2),
-                            "p_W": [round(x, 1) for x in c.p_W],
-                        }
-                        for c in self.approvals.last_conflicts
-                    ],
+                    worst=self.approvals.last_conflicts_logged(),
                 )
             out.append(Outgoing(msg.drone_id, keys.PLAN_VERDICT, verdict, (keys.PLAN_VERDICT, msg.plan_id)))
         return out

@@ -61,6 +61,19 @@ class PlanApprovals:
         self.counts[v.kind] += 1
         return verdict, True
 
+    def last_conflicts_logged(self) -> list[dict]:
+        """The last fresh verdict's conflicts, for the event log."""
+        return [
+            {
+                "other": c.other,
+                "t_s": round(c.t_s, 2),
+                "distance_m": round(c.distance_m, 2),
+                "required_m": round(c.required_m, 2),
+                "p_W": [round(x, 1) for x in c.p_W],
+            }
+            for c in self.last_conflicts
+        ]
+
     def note_plan(self, drone_id: str, plan: PlannedPath) -> None:
         """A flight flown without asking (an explorer's), entered as it is (an empty one: none)."""
         self.board.approve(drone_id, plan)

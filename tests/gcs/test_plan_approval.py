@@ -54,6 +54,10 @@ def test_the_first_plan_is_approved_and_a_crossing_one_delayed_until_it_clears(c
     assert contract.t0_s == pytest.approx(NORTH.t0_s + v.delay_s) and contract.points_W == NORTH.points_W
     assert core.approvals.board.conflicts("photographer-1", contract, 10.0) == []
     assert core.ledger()["plan_verdicts"] == {"approved": 1, "delay": 1, "replan": 0}
+    # the event log names the conflict as proposed: where, when and how near
+    (worst,) = [e for e in core.events if e["event"] == "plan_verdict"][-1]["worst"]
+    assert worst["other"] == "photographer-2" and worst["t_s"] == 14.0 and worst["distance_m"] == 0.0
+    assert worst["p_W"] == [0.0, 0.0, 10.0] and worst["required_m"] >= 4.5
 
 
 def test_a_resent_proposal_gets_the_same_verdict_and_counts_once(core):
