@@ -6,6 +6,7 @@ comes (or VERDICT_TIMEOUT_S passes: out of comm, a silent GCS), then `verdict` s
     ... ask.on_verdict(v) as verdicts come; ask.tick(now, pose) until True ...
     ask.verdict            # None (no answer: fly it unapproved, after the out-of-comm check)
     ask.start_s            # approved or delayed: set off then (the contract)
+    step = ask.wait_for_start(fc, now_s)   # hover until then
 
 Both the SCP flight (agents/core/scp_flight.py) and the stop-and-go route
 (agents/core/stop_and_go.py) ask this way; what each does with a "replan" is its own.
@@ -57,3 +58,7 @@ class Approval:
         """When to set off: as proposed, or later by the delay."""
         v = self.verdict
         return self.t0_s + (v.delay_s if v is not None and v.verdict == "delay" else 0.0)
+
+    def wait_for_start(self, fc: FlightContext, now_s: float) -> HoldUntil:
+        """Approved or delayed: hover where the flight starts until `start_s` (the contract's start)."""
+        return HoldUntil(fc.controls, self.p_W, self.yaw_rad, now_s, max(self.start_s - now_s, 0.0))

@@ -217,8 +217,7 @@ class ScpFlight:
             self._plan_from(self._here_W, now_s)
         else:
             assert asking is not None
-            self._step = HoldUntil(self.fc.controls, self._here_W, self.yaw, now_s, max(asking.start_s - now_s, 0.0))
-            self.state = State.WAIT_START
+            self._step, self.state = asking.wait_for_start(self.fc, now_s), State.WAIT_START
 
     def tick(self, now_s: float, pose: Pose) -> bool:
         for _ in range(5):  # a finished step starts the next at once

@@ -145,8 +145,7 @@ class StopAndGo:
             self.state = State.REPROPOSE
         else:
             assert asking is not None
-            self._step = HoldUntil(self.fc.controls, self._here_W, self.yaw, now_s, max(asking.start_s - now_s, 0.0))
-            self.state = State.WAIT_START
+            self._step, self.state = asking.wait_for_start(self.fc, now_s), State.WAIT_START
 
     def _route_legs(self) -> list:
         """The route as legs to tell the others: each path at cruise speed, a short stop at each
