@@ -86,6 +86,7 @@ class CoreStatus(NamedTuple):
     coverage_done: bool = False
     plan: PlannedPath = NO_PLAN  # the flight it is on, told to the GCS (and through it the others)
     giving_way_to: tuple[str, ...] = ()  # the drones it hovers for now (told likewise)
+    on_contract: bool = False  # keeping to what the GCS approved for it
 
 
 class StatusBoard:
@@ -153,6 +154,7 @@ def drone_status(drone_id: str, clock: Clock, vehicle, core: CoreStatus, outbox_
         in_air=bool(vehicle.in_air),
         plan=core.plan,
         giving_way_to=core.giving_way_to,
+        on_contract=core.on_contract,
     )
 
 

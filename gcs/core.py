@@ -76,7 +76,7 @@ class GcsCore:
         if role_of(msg.drone_id) == "explorer":  # explorers fly without asking: their plans as told
             self.approvals.note_plan(msg.drone_id, msg.plan)
         else:  # a photographer's latest word on its flight (re-timed, or flown without approval)
-            self.approvals.note_update(msg.drone_id, msg.plan)
+            self.approvals.note_update(msg)
         if msg.in_air and rec.first_in_air_s is None:
             rec.first_in_air_s = msg.t_s
             self._event(now_s, "first_heard_in_air", drone_id=msg.drone_id, t_status_s=msg.t_s)
@@ -144,6 +144,7 @@ class GcsCore:
                     delay_s=verdict.delay_s,
                     conflicting=list(verdict.conflicting),
                     worst=self.approvals.last_conflicts_logged(),
+                    check_cpu_s=round(self.approvals.last_check_cpu_s, 3),
                 )
             out.append(Outgoing(msg.drone_id, keys.PLAN_VERDICT, verdict, (keys.PLAN_VERDICT, msg.plan_id)))
         return out
@@ -323,9 +324,8 @@ class GcsCore:
         )
 
     def traffic(self, now_s: float) -> list[Outgoing]:
-        """For every drone in comm, where the other drones it might meet were last heard, and the
-        flights they had planned: also for drones out of comm now, whose plans still say where
-        they will be."""
+        """For every drone in comm, where the others were last heard, their plans (also of drones
+        out of comm now: the plans still say where they are) and who keeps to a contract."""
         heard = {
             d: r for d, r in self.drones.items() if r.status is not None and r.status.in_air and self.in_comm(r, now_s)
         }
@@ -334,10 +334,11 @@ class GcsCore:
             for d, r in self.drones.items()
             if r.status is not None and r.status.in_air and (d in heard or r.status.plan.points_W)
         }
+        kept = {d: s.on_contract and self.approvals.on_contract(d, s.p_W, s.t_s) for d, s in known.items()}
         out = []
         for d in heard:
             others = tuple(
-                TrafficEntry(o, s.p_W, s.v_W, s.t_s, s.plan, s.giving_way_to)
+                TrafficEntry(o, s.p_W, s.v_W, s.t_s, s.plan, s.giving_way_to, kept[o])
                 for o, s in sorted(known.items())
                 if o != d
             )

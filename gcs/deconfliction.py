@@ -118,6 +118,23 @@ class PlanBoard:
         self.approved.pop(drone_id, None)
         self.late_s_per_s.pop(drone_id, None)
 
+    def keeps_to(self, drone_id: str, p_W, t_s: float) -> bool:
+        """Whether a drone at `p_W` at sim time `t_s` keeps to its entry as the check allows it
+        to: within `allowance_m` + `window_step_m` of where the entry puts it at some instant of
+        the widest timing window round `t_s` (its own lateness included)."""
+        plan = self.approved.get(drone_id)
+        if plan is None or not plan.points_W:
+            return False
+        cfg = self.cfg
+        late = float(_lateness(plan, self.late_s_per_s.get(drone_id, 0.0), cfg.max_late_s)(t_s))
+        lo, hi = t_s - cfg.max_window_s - late, t_s + cfg.max_window_s
+        nodes = _node_times(plan)
+        times = np.concatenate([[lo, hi], nodes[(nodes > lo) & (nodes < hi)]])
+        pts = position_at(plan, np.sort(times))
+        p = np.broadcast_to(np.asarray(p_W, float), pts[:-1].shape)
+        _tau, dist = closest_approach(p, p, pts[:-1], pts[1:])
+        return bool(np.min(dist) <= cfg.allowance_m + cfg.window_step_m)
+
     def conflicts(self, drone_id: str, plan: PlannedPath, now_s: float, late_s_per_s: float = 0.0) -> list[Conflict]:
         """Each approved plan of another drone that `plan` comes too near, at its worst instant."""
         found = []

@@ -109,6 +109,7 @@ class DroneStatus:
     # [-] the drones it hovers for now, waiting for them to pass (so that two drones each waiting
     # for the other can tell, and one goes first)
     giving_way_to: tuple[str, ...] = field(default=(), metadata=_m(max_len=32, pattern=vocab.DRONE_ID_PATTERN))
+    on_contract: bool = False  # [-] keeping to what the GCS approved for it (flight, delayed start, rest)
 
 
 @dataclass(frozen=True, slots=True)
@@ -260,9 +261,8 @@ class TrafficEntry:
     v_W: Vec3 = field(metadata=_m(rng=_VEL_M_S))  # [m/s] [frame ENU]
     t_s: float = field(metadata=_m(rng=_T_S))  # [s] time of that status
     plan: PlannedPath = NO_PLAN  # [-] its planned flight then, if any
-    giving_way_to: tuple[str, ...] = field(
-        default=(), metadata=_m(max_len=32, pattern=vocab.DRONE_ID_PATTERN)
-    )  # [-] then
+    giving_way_to: tuple[str, ...] = field(default=(), metadata=_m(max_len=32, pattern=vocab.DRONE_ID_PATTERN))
+    on_contract: bool = False  # [-] then keeping to its contract, as it says and as the GCS finds it
 
 
 @dataclass(frozen=True, slots=True)

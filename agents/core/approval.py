@@ -1,6 +1,8 @@
 """Asking the GCS to approve a flight before flying it (a step; see steps.py): propose it as a
 FlightPlan timed to start APPROVAL_LEAD_S from now, hover where it starts until the PlanVerdict
-comes (or VERDICT_TIMEOUT_S passes: out of comm, a silent GCS), then `verdict` says what to do.
+comes (or VERDICT_TIMEOUT_S passes: a silent GCS, a link lost), then `verdict` says what to do.
+Where it starts out of comm (range and line of sight, as the drone knows them) nothing is asked:
+no answer could come, so `verdict` is None at once.
 
     ask = Approval(fc, label, here_W, yaw, legs, now_s)     # proposes at once
     ... ask.on_verdict(v) as verdicts come; ask.tick(now, pose) until True ...
@@ -39,19 +41,33 @@ class Approval:
     ) -> None:
         self.t0_s = now_s + APPROVAL_LEAD_S  # [s] the start proposed
         self.plan: PlannedPath = planned_path(legs, self.t0_s)
-        self.plan_id = fc.controls.propose(fc.drone_id, label, self.plan, late_s_per_s)
-        self.verdict: PlanVerdict | None = None
         self.p_W, self.yaw_rad = np.asarray(here_W, float), float(yaw_rad)
+        self.asked = not fc.comm.out_of_comm(self.p_W[None, :])[0]
+        self.plan_id = fc.controls.propose(fc.drone_id, label, self.plan, late_s_per_s) if self.asked else ""
+        self.verdict: PlanVerdict | None = None
+        self._fc = fc
         self._hold = HoldUntil(
-            fc.controls, self.p_W, self.yaw_rad, now_s, VERDICT_TIMEOUT_S, done=lambda _p: self.verdict is not None
+            fc.controls,
+            self.p_W,
+            self.yaw_rad,
+            now_s,
+            VERDICT_TIMEOUT_S if self.asked else 0.0,
+            done=lambda _p: self.verdict is not None,
         )
 
     def on_verdict(self, verdict: PlanVerdict) -> None:
-        if verdict.plan_id == self.plan_id:
+        if self.asked and verdict.plan_id == self.plan_id:
             self.verdict = verdict
+            # The GCS has entered what we do next (the flight from its start, or hovering here
+            # for a re-plan) against every other contract.
+            self._fc.on_contract = True
 
     def tick(self, now_s: float, pose: Pose) -> bool:
         return self._hold.tick(now_s, pose)
+
+    @property
+    def why_unanswered(self) -> str:
+        return f"no verdict within {VERDICT_TIMEOUT_S:.0f} s" if self.asked else "out of comm where it starts"
 
     @property
     def start_s(self) -> float:

@@ -7,6 +7,7 @@ pure checks of agents.planners.deconflict with this drone's id and the traffic l
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,6 +17,8 @@ from agents.planners.astar import PathPlanner
 from agents.planners.deconflict import DeconflictConfig, blockers, conflicts_in_time, heard
 from protocol.geometry import OrientedBox, link_open
 from protocol.messages import TrafficEntry
+
+log = logging.getLogger(__name__)
 
 COMM_RANGE_USE = 0.9  # [-] of the comm range counted on when judging where a flight is in comm
 
@@ -47,10 +50,22 @@ class FlightContext:
     waits: int = 0  # [-] times we gave way
     detours: int = 0  # [-] times we flew round a drone
     heard_max_age_s: float = field(default=DeconflictConfig().max_age_s)
+    # Keeping to what the GCS approved for us (a flight, its delayed start, the rest after it):
+    # set by a verdict, cleared by any stop, wait or detour off it and by a flight flown unapproved.
+    on_contract: bool = False
 
     def others(self, now_s: float) -> list[TrafficEntry]:
-        """The other drones usable now: heard recently, or (from an older report) on a plan."""
-        return heard(self.traffic, now_s, self.heard_max_age_s)
+        """The other drones usable now: heard recently, or (from an older report) on a plan; on
+        our contract, not those on theirs (the GCS checked the contracts against each other:
+        stopping for one of them would take us off ours, into its way)."""
+        found = heard(self.traffic, now_s, self.heard_max_age_s)
+        return [e for e in found if not e.on_contract] if self.on_contract else found
+
+    def leave_contract(self, why: str) -> None:
+        """An in-flight layer takes us off our approved plan (the others then give way to us)."""
+        if self.on_contract:
+            log.info("off the approved plan: %s", why)
+        self.on_contract = False
 
     def in_way(
         self, a_W: np.ndarray, b_W: np.ndarray, now_s: float, cfg: DeconflictConfig, yield_to_all: bool = False

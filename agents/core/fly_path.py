@@ -161,6 +161,7 @@ class FlyPath(Chained):
         start, yaw = position_yaw(self.legs[self._i], 0.0)
         if around is not None:
             self.fc.detours += 1
+            self.fc.leave_contract(f"flying round {_names(self._blocked)}")
             log.info("flying round %s", _names(self._blocked))
             # (off a longer published plan, the others predict us from our velocity)
             self.detour = False
@@ -203,6 +204,7 @@ class FlyPath(Chained):
         entries = self.fc.in_way(here, self.legs[self._i].end_W, now_s, self.give_way.cfg)
         if entries:
             log.info("stopping for %s", _names(entries))
+            self.fc.leave_contract(f"stopping for {_names(entries)}")
             stop, yaw = stop_ahead(controls, now_s, pose)
             self._settle = settle_at(controls, stop, yaw, now_s, 0.5, 0.2, SETTLE_AFTER_STOP_S)
             self.state = State.SETTLING

@@ -80,6 +80,7 @@ class GiveWay:
         if gave_up is not None and now_s - gave_up[1] <= REWAIT_S and np.linalg.norm(self._at - gave_up[0]) < 0.5:
             return self._end(Outcome.GAVE_UP, now_s, remember=False)
         self.fc.waits += 1
+        self.fc.leave_contract(f"giving way to {_names(self.entries)}")
         log.info("giving way to %s", _names(self.entries))
         self.fc.controls.hover(self._at, yaw_rad, now_s)
         return self._look(now_s)

@@ -139,6 +139,7 @@ class PhotographerCore:
             assignment_id=a.assignment_id if a is not None else "",
             plan=self.controls.plan,
             giving_way_to=self.fc.giving_way_to,
+            on_contract=self.fc.on_contract,
         )
 
     # ---- the tick ----------------------------------------------------------------------------
@@ -270,6 +271,7 @@ class PhotographerCore:
                 f"no collision-free path from {np.round(pose.p_W, 1)} to {np.round(self.home_W, 1)}", now_s, pose
             )
             return
+        self.fc.leave_contract("going home unapproved")
         self._step = FlyPath(self.fc, self.give_way, path, self.yaw, self.yaw, CRUISE_M_S, ACCEL_M_S2, now_s)
         self.stage = Stage.HOME
 
@@ -278,6 +280,7 @@ class PhotographerCore:
         assert a is not None
         self._report(a.assignment_id, "completed", now_s)
         self._end_assignment(now_s)
+        self.fc.on_contract = True  # the GCS enters us resting here, against every contract
 
     def _fail(self, why: str, now_s: float, pose: Pose) -> None:
         """The assignment cannot be flown: tell the GCS why and go home (or hover, if no way)."""
@@ -295,6 +298,7 @@ class PhotographerCore:
 
     # ---- outside assignments -----------------------------------------------------------------
     def _go_home(self, now_s: float, pose: Pose, then: Phase) -> None:
+        self.fc.leave_contract("going home unapproved")
         path = self.fc.planner.plan(pose.p_W, self.home_W)
         if path is None:
             log.error("cannot get home from %s: no collision-free path; holding", np.round(pose.p_W, 1))

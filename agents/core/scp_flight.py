@@ -35,7 +35,7 @@ from enum import Enum
 import numpy as np
 
 from agents.core.actions import Pose
-from agents.core.approval import VERDICT_TIMEOUT_S, Approval
+from agents.core.approval import Approval
 from agents.core.flight_context import FlightContext
 from agents.core.give_way import GiveWay, Outcome
 from agents.core.photos import AwaitAnswers, PhotoBook
@@ -198,9 +198,8 @@ class ScpFlight:
         asking, self._asking = self._asking, None
         v = asking.verdict if asking is not None else None
         if v is None:
-            log.warning(
-                "%s: no verdict on the flight within %.0f s; flying it unapproved", self.label, VERDICT_TIMEOUT_S
-            )
+            why = asking.why_unanswered if asking is not None else "no proposal"
+            log.warning("%s: %s; flying the flight unapproved", self.label, why)
             self._set_off(now_s)
         elif v.verdict == "replan":
             self.replans += 1
@@ -292,6 +291,7 @@ class ScpFlight:
         self._fly(tail, self._tail_leg, True, State.TAIL, now_s)
 
     def _stopped(self, replan: bool) -> None:
+        self.fc.leave_contract("stopped short")
         self.fc.controls.clear_plan()
         self._replan = replan
         self._step, self.state = AwaitAnswers(self.photos), State.ANSWERS

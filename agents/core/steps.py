@@ -113,6 +113,8 @@ class SetOff:
         self.fc = fc
         self.give_way = give_way
         self.plan = planned_path(legs, now_s)
+        if not approved:
+            fc.leave_contract("flying unapproved")
         self.left: list[TrafficEntry] = []  # the drones still in the way when it set off
         pts = np.asarray(self.plan.points_W, float)
         self._waiting = self._waited = False

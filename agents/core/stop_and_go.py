@@ -50,10 +50,11 @@ CAPTURE_SPACING_S = 0.3  # [s]
 HOME_SETTLE_M_S = 0.3  # [m/s] at the home slot, this slow counts as arrived...
 HOME_SETTLE_TIMEOUT_S = 10.0  # [s] ...or after this long
 # [s/s] how far behind its told route a stop-and-go drone may fall per second of it (beyond the
-# GCS check's own timing window): each stop is told as its shots, and settling, the photos'
-# answers and giving way take longer. Measured on Powerline-50: 0.2-0.7 s late at home after
-# 40-60 s routes (0.02 s/s at most); a larger rate costs the check time and the drones delays
-STOPS_LATE_S_PER_S = 0.05
+# GCS check's own timing window): each stop is told as its shots, and settling and the photos'
+# answers take longer. Measured on Powerline-50 A* (36 routes, drones on contract not stopping
+# for each other): 0.1-0.7 s late at home. A larger rate costs the check time and the drones
+# delays; a drone later than this is off its contract, and the others give way to it
+STOPS_LATE_S_PER_S = 0.02
 REPROPOSE_WAIT_S = 5.0  # [s] hovered after a "replan" (A* cannot plan round moving drones) before asking again
 MAX_REPROPOSALS = 3  # [-] then the route is flown unapproved (the in-flight layers still watch it)
 
@@ -137,7 +138,8 @@ class StopAndGo:
         asking, self._asking = self._asking, None
         v = asking.verdict if asking is not None else None
         if v is None or (v.verdict == "replan" and self._proposals > MAX_REPROPOSALS):
-            why = "no verdict" if v is None else f"{', '.join(v.conflicting)} still in the way"
+            why = f"{', '.join(v.conflicting)} still in the way" if v is not None else "no proposal"
+            why = asking.why_unanswered if v is None and asking is not None else why
             log.warning("%s: %s; flying the route unapproved", self.label, why)
             self._set_off(now_s, approved=False)
         elif v.verdict == "replan":

@@ -7,9 +7,10 @@ from dataclasses import replace
 import numpy as np
 
 from agents.core.approval import APPROVAL_LEAD_S, VERDICT_TIMEOUT_S
+from agents.core.flight_context import CommGeometry
 from agents.core.scp_flight import MAX_REPLANS
 from agents.core.stop_and_go import MAX_REPROPOSALS, REPROPOSE_WAIT_S, STOPS_LATE_S_PER_S
-from protocol.messages import PlannedPath, PlanVerdict
+from protocol.messages import PlannedPath, PlanVerdict, TrafficEntry
 from tests.agents.test_photographer_scp_flow import HOME, ME, Planning, assignment, photographer
 
 AID = "a0001-photographer-1"
@@ -111,3 +112,42 @@ def test_no_verdict_the_flight_goes_unapproved_after_the_timeout():
     assert fly(h)[-1] == "completed"
     ((t_proposed, _p),) = h.proposals
     assert left_home_at(h) >= t_proposed + VERDICT_TIMEOUT_S - 1e-9
+
+
+def beside_the_route(h, on_contract: bool):
+    """Traffic: photographer-2 hovering 2 m above the proposed route, 5 s into it (in the way of
+    the in-flight give-way, 3 m), keeping to its own contract or not."""
+
+    def traffic(t, pose):
+        if not h.proposals:
+            return ()
+        p = np.asarray(h.proposals[0][1].plan.points_W[20]) + (0.0, 0.0, 2.0)
+        return (TrafficEntry("photographer-2", tuple(p), (0.0, 0.0, 0.0), t, on_contract=on_contract),)
+
+    return traffic
+
+
+def test_on_its_contract_a_route_does_not_stop_for_a_drone_on_its_own_but_does_for_one_off_it():
+    kept = photographer(Planning(), scp=False)
+    kept.verdict_for = answering("approved")
+    kept.traffic = beside_the_route(kept, on_contract=True)
+    assert fly(kept)[-1] == "completed"
+    assert kept.core.fc.waits == 0 and kept.core.status().on_contract  # resting at its slot: still on it
+    off = photographer(Planning(), scp=False)
+    off.verdict_for = answering("approved")
+    off.traffic = beside_the_route(off, on_contract=False)
+    off.order(replace(assignment(), approve_plans=True))
+    assert off.run_until(lambda h: h.core.fc.waits >= 1, 60.0)  # gave way to it...
+    assert not off.core.status().on_contract  # ...so it has left its contract, and says so
+    assert off.run_until(lambda h: h.activity == "idle", 200.0) and off.phases(AID)[-1] == "completed"
+    assert off.core.status().on_contract  # home: resting where the GCS enters it
+
+
+def test_out_of_comm_where_it_starts_nothing_is_asked_and_it_does_not_wait_for_an_answer():
+    h = photographer(Planning(), scp=False)
+    h.verdict_for = answering("approved")  # (would answer, were it asked)
+    h.core.fc.comm = CommGeometry(np.array([500.0, 500.0, 5.0]), 50.0, ())  # the antenna far out of reach
+    t0 = h.t
+    assert fly(h)[-1] == "completed"
+    assert h.proposals == []
+    assert left_home_at(h) < t0 + 1.0  # (the route's A* paths; not the verdict's 3 s timeout)

@@ -128,3 +128,24 @@ def test_a_stop_and_go_route_may_run_late_by_its_rate_and_is_cleared_for_that():
     board.approve("photographer-2", delayed(NORTH, 2.0))
     assert board.conflicts("photographer-1", EAST, 0.0) == []
     assert board.conflicts("photographer-1", EAST, 0.0, late_s_per_s=0.5) != []
+
+
+def test_a_drone_keeps_to_its_entry_within_the_allowance_of_the_widest_window():
+    # EAST is at x = 5 (t - 4); the window at most 1.5 s: x in [-7.5, 7.5] at t = 4, and the
+    # allowance 0.5 m + the grid's 0.4 m.
+    cfg = DeconflictionConfig(r_sep_m=4.0, allowance_m=0.5, window_step_m=0.4, max_window_s=1.5)
+    board = PlanBoard(cfg)
+    assert not board.keeps_to("photographer-1", (0.0, 0.0, 10.0), 4.0)  # no entry at all
+    board.approve("photographer-1", EAST)
+    assert board.keeps_to("photographer-1", (0.0, 0.0, 10.0), 4.0)  # on time
+    assert board.keeps_to("photographer-1", (8.0, 0.0, 10.0), 4.0)  # 1.5 s early and 0.5 m on
+    assert not board.keeps_to("photographer-1", (8.5, 0.0, 10.0), 4.0)  # 1.0 m past the window's reach
+    assert board.keeps_to("photographer-1", (0.0, 0.8, 10.0), 4.0)
+    assert not board.keeps_to("photographer-1", (0.0, 1.0, 10.0), 4.0)  # 1.0 m off the path
+    assert not board.keeps_to("photographer-1", (-13.0, 0.0, 10.0), 4.0)  # 2.6 s late
+    # Allowed 0.25 s/s of lateness, at t = 4 it may be 1 s later still: x from -12.5.
+    board.approve("photographer-1", EAST, late_s_per_s=0.25)
+    assert board.keeps_to("photographer-1", (-13.0, 0.0, 10.0), 4.0)
+    assert not board.keeps_to("photographer-1", (-13.5, 0.0, 10.0), 4.0)
+    # At rest after its end, where it ended.
+    assert board.keeps_to("photographer-1", (20.0, 0.0, 10.0), 60.0)

@@ -97,14 +97,33 @@ def test_explorers_plans_count_and_a_finished_assignment_leaves_its_drone_hoveri
 
 
 def test_a_photographers_own_newer_word_replaces_its_contract_and_silence_keeps_it(core):
+    def says(t, plan, on_contract=True):
+        core.on_status(replace(status("photographer-2", t), plan=plan, on_contract=on_contract), t)
+
     core.on_flight_plan(proposal("photographer-2", EAST), 10.0)
-    core.on_status(replace(status("photographer-2", 11.0), plan=PlannedPath()), 11.0)  # hovering, no plan
+    says(11.0, PlannedPath())  # hovering, no plan
     assert core.approvals.board.approved["photographer-2"] == EAST
     late = replace(EAST, t0_s=12.5)  # re-timed: 2.5 s behind
-    core.on_status(replace(status("photographer-2", 13.0), plan=late), 13.0)
+    says(13.0, late)
     assert core.approvals.board.approved["photographer-2"] == late
-    core.on_status(replace(status("photographer-2", 13.5), plan=EAST), 13.5)  # an older word: ignored
+    says(13.5, EAST)  # an older word: ignored
     assert core.approvals.board.approved["photographer-2"] == late
+
+
+def test_a_drone_that_set_off_unapproved_before_its_delay_came_is_entered_as_it_flies(core):
+    core.on_flight_plan(proposal("photographer-1", EAST), 10.0)
+    assert verdict_of(core.on_flight_plan(proposal("photographer-2", NORTH), 10.0)).verdict == "delay"
+    # Its verdict came after its timeout: it flies NORTH from t = 13, before the delayed start
+    # we entered, and says it is off any contract.
+    early = replace(NORTH, t0_s=13.0)
+    core.on_status(replace(status("photographer-2", 13.5), plan=early, on_contract=False), 13.5)
+    assert core.approvals.board.approved["photographer-2"] == early
+    assert not core.approvals.on_contract("photographer-2", early.points_W[1], 14.0)
+    # A status older than a verdict (sent before it came) changes nothing.
+    core.on_flight_plan(proposal("photographer-2", replace(NORTH, t0_s=20.5), n=2), 20.0)
+    entered = core.approvals.board.approved["photographer-2"]
+    core.on_status(replace(status("photographer-2", 19.9), plan=early, on_contract=False), 20.0)
+    assert core.approvals.board.approved["photographer-2"] == entered
 
 
 def test_the_node_answers_on_the_drones_downlink_and_resends_until_acked():
@@ -117,3 +136,37 @@ def test_the_node_answers_on_the_drones_downlink_and_resends_until_acked():
     assert sent[key].verdict == "approved"
     node.step(12.0)  # not acknowledged: sent again
     assert key in dict(bus.take())
+
+
+def test_only_checked_entries_are_contracts_and_a_drone_keeps_to_one_only_where_it_says(core):
+    a = core.approvals
+    core.on_flight_plan(proposal("photographer-2", EAST), 10.0)  # approved: a contract
+    assert a.on_contract("photographer-2", (-15.0, 0.0, 10.0), 11.0)  # EAST puts it at x = -15 then
+    assert not a.on_contract("photographer-2", (-15.0, 5.0, 10.0), 11.0)  # 5 m off it
+    # The same flight told again 0.2 s later (set off a tick late): still the contract.
+    on_it = replace(status("photographer-2", 11.0), plan=replace(EAST, t0_s=10.2), on_contract=True)
+    core.on_status(on_it, 11.0)
+    assert a.on_contract("photographer-2", (-15.0, 0.0, 10.0), 11.0)
+    # A flight of its own (re-timed far behind, not checked against anyone): no contract.
+    core.on_status(replace(on_it, t_s=12.0, plan=replace(EAST, t0_s=20.0)), 12.0)
+    assert not a.on_contract("photographer-2", (-20.0, 0.0, 10.0), 21.0)
+    # A rest is one; an explorer's plan, entered as told, is not.
+    a.rest("photographer-2", (-8.0, -30.0, 6.0), 30.0)
+    assert a.on_contract("photographer-2", (-8.0, -30.0, 6.0), 40.0)
+    core.on_status(replace(status("explorer-1", 10.0, activity="exploring"), plan=NORTH), 10.0)
+    assert not a.on_contract("explorer-1", (0.0, -20.0, 10.0), 10.0)
+
+
+def test_traffic_tells_who_keeps_to_a_contract_as_it_says_and_as_the_gcs_finds_it(core):
+    core.on_flight_plan(proposal("photographer-2", EAST), 10.0)
+    core.on_status(replace(status("photographer-1", 11.0, (-5.0, 0.0, 5.0)), in_air=True), 11.0)
+
+    def entry(p_W, says):
+        core.on_status(replace(status("photographer-2", 11.0), p_W=p_W, on_contract=says, in_air=True), 11.0)
+        (out,) = [o for o in core.traffic(11.0) if o.drone_id == "photographer-1"]
+        (e,) = [e for e in out.msg.others if e.drone_id == "photographer-2"]
+        return e.on_contract
+
+    assert entry((-15.0, 0.0, 10.0), says=True)
+    assert not entry((-15.0, 0.0, 10.0), says=False)  # it knows it left it (stopped for someone)
+    assert not entry((-15.0, 4.0, 10.0), says=True)  # it says so, but is not where the contract puts it
