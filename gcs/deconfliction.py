@@ -152,10 +152,21 @@ class PlanBoard:
         if not first or not plan.points_W:
             return Verdict("approved")
         cfg = self.cfg
+        # Whether a delay clears needs only the first entry it meets: the one met last is tried first.
+        order = [c.other for c in first] + [o for o in self.approved if o not in {c.other for c in first}]
+
+        def blocked_at(delay_s: float) -> bool:
+            moved = delayed(plan, delay_s)
+            for i, other in enumerate(order):
+                if other != drone_id and self._meets(moved, other, now_s, late_s_per_s):
+                    order.insert(0, order.pop(i))
+                    return True
+            return False
+
         blocked, clear = 0.0, None
         for k in range(1, int(math.floor(cfg.max_delay_s / cfg.delay_step_s)) + 1):
             d = k * cfg.delay_step_s
-            if self.conflicts(drone_id, delayed(plan, d), now_s, late_s_per_s):
+            if blocked_at(d):
                 blocked = d
             else:
                 clear = d
@@ -164,11 +175,17 @@ class PlanBoard:
             return Verdict("replan", conflicts=tuple(first))
         while clear - blocked > cfg.delay_resolution_s:
             mid = 0.5 * (blocked + clear)
-            if self.conflicts(drone_id, delayed(plan, mid), now_s, late_s_per_s):
+            if blocked_at(mid):
                 blocked = mid
             else:
                 clear = mid
         return Verdict("delay", delay_s=clear, conflicts=tuple(first))
+
+    def _meets(self, plan: PlannedPath, other: str, now_s: float, late_s_per_s: float) -> bool:
+        theirs = self.approved.get(other)
+        if theirs is None or not theirs.points_W:
+            return False
+        return self._worst(plan, theirs, now_s, late_s_per_s, self.late_s_per_s.get(other, 0.0)) is not None
 
     def _worst(
         self, mine: PlannedPath, theirs: PlannedPath, now_s: float, my_late: float, their_late: float

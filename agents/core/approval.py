@@ -25,7 +25,9 @@ from agents.trajectory import planned_path
 from protocol.messages import PlannedPath, PlanVerdict
 
 APPROVAL_LEAD_S = 0.5  # [s] a proposed flight starts this long after it is proposed (the round trip to the GCS)
-VERDICT_TIMEOUT_S = 3.0  # [s] no verdict by then: fly it unapproved
+# [s] no verdict by then: fly it unapproved. The GCS's check costs it sim time (its CPU, charged):
+# up to 4 s measured on MBS-50 A* for a long delay search, and two proposals at once add up
+VERDICT_TIMEOUT_S = 6.0
 
 
 class Approval:

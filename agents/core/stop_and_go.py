@@ -9,6 +9,10 @@ stop at each to photograph, then home. The paper's baseline, and the fallback of
       -> per POI: TO_VIEW (FlyPath) -> SETTLING (within eps_pos, slower than eps_vel; at most
          SETTLE_TIMEOUT_S) -> SHOOTING (CAPTURES_PER_POI shots, CAPTURE_SPACING_S apart)
          -> ANSWERS (every photo back: is the POI shown?)
+         [with `approve`, off the contract (an in-flight layer stopped us, or the route went
+          unapproved): the rest of the route from this viewpoint is proposed as above, PROPOSED
+          -> ... -> SETTING_OFF, and flown on from there; not again after a GCS that did not
+          answer or after the re-proposals ran out]
       -> HOME (FlyPath) -> AT_HOME (settled at the slot) -> DONE
 
 The core reads `reached_cluster` (the first viewpoint reached), `returning` (the last photo
@@ -111,6 +115,7 @@ class StopAndGo:
         self._asking: Approval | None = None
         self._step: Step
         self._proposals = 0
+        self._ask_again = approve  # off the contract at a viewpoint: propose the rest of the route
         self._due_end_s: float | None = None  # [s] when the approved route is to end, on time
         if approve and self._route_legs():
             self._propose(now_s)
@@ -141,6 +146,8 @@ class StopAndGo:
             why = f"{', '.join(v.conflicting)} still in the way" if v is not None else "no proposal"
             why = asking.why_unanswered if v is None and asking is not None else why
             log.warning("%s: %s; flying the route unapproved", self.label, why)
+            # (out of comm nothing was asked: at a viewpoint back in comm, ask then)
+            self._ask_again = self._ask_again and v is None and asking is not None and not asking.asked
             self._set_off(now_s, approved=False)
         elif v.verdict == "replan":
             self._step = HoldUntil(self.fc.controls, self._here_W, self.yaw, now_s, REPROPOSE_WAIT_S)
@@ -150,11 +157,12 @@ class StopAndGo:
             self._step, self.state = asking.wait_for_start(self.fc, now_s), State.WAIT_START
 
     def _route_legs(self) -> list:
-        """The route as legs to tell the others: each path at cruise speed, a short stop at each
-        viewpoint (the photos; settling may take longer: the others allow for that)."""
+        """The rest of the route, from the stop being flown to, as legs to tell the others: each
+        path at cruise speed, a short stop at each viewpoint (the photos; settling may take
+        longer: the others allow for that)."""
         legs: list = []
         yaw = self.yaw
-        for _poi_id, view, path in self.route:
+        for _poi_id, view, path in self.route[self._k :]:
             legs += legs_along(path, yaw, view.yaw_rad, CRUISE_M_S, ACCEL_M_S2)
             legs.append(Hold(view.p_W, view.yaw_rad, CAPTURES_PER_POI * CAPTURE_SPACING_S))
             yaw = view.yaw_rad
@@ -184,6 +192,11 @@ class StopAndGo:
             if s is State.ANSWERS and self.photos.shows(self.route[self._k][0]):
                 self.captured.append(self.route[self._k][0])
             self._k += 1 if s is State.ANSWERS else 0
+            if s is State.ANSWERS and self._ask_again and not self.fc.on_contract and self._route_legs():
+                log.info("%s: off the approved route; proposing the rest from here", self.label)
+                self._here_W, self._proposals = self.route[self._k - 1][1].p_W, 0
+                self._propose(now_s)
+                return
             if self._k < len(self.route):
                 _pid, view, path = self.route[self._k]
                 self._step, self.state = self._fly(path, view.yaw_rad, now_s), State.TO_VIEW

@@ -150,4 +150,18 @@ def test_out_of_comm_where_it_starts_nothing_is_asked_and_it_does_not_wait_for_a
     t0 = h.t
     assert fly(h)[-1] == "completed"
     assert h.proposals == []
-    assert left_home_at(h) < t0 + 1.0  # (the route's A* paths; not the verdict's 3 s timeout)
+    assert left_home_at(h) < t0 + 1.0  # (the route's A* paths; not the verdict's timeout)
+
+
+def test_off_its_contract_a_route_proposes_the_rest_of_it_at_the_next_viewpoint():
+    h = photographer(Planning(), scp=False)
+    h.verdict_for = answering("approved")
+    h.traffic = beside_the_route(h, on_contract=False)  # it gives way to this one, leaving its contract
+    assert fly(h)[-1] == "completed"
+    assert h.core.fc.waits >= 1
+    (_t1, whole), (t2, rest) = h.proposals[:2]  # the whole route, then the rest of it (and again later:
+    # the drone it gave way to stays in the way of the next leg too)
+    first_shot = h.shots[0]
+    assert t2 > first_shot[0]  # proposed after the first viewpoint's photos...
+    assert np.allclose(rest.plan.points_W[0], first_shot[2], atol=0.5)  # ...from that viewpoint
+    assert np.allclose(rest.plan.points_W[-1], HOME) and len(rest.plan.points_W) < len(whole.plan.points_W)
