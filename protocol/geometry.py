@@ -153,6 +153,11 @@ class OrientedBox:
     def segments_intersect(self, a_W: np.ndarray, b_W: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
         """The slab test of `segment_intersects` for many segments at once: a_W, b_W (N, 3) or (3,)
         -> (N,) bool. (The one-segment version stays scalar: the A* planner calls it in its inner loop.)"""
+        return np.isfinite(self.segments_entry(a_W, b_W, margin_m))
+
+    def segments_entry(self, a_W: np.ndarray, b_W: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
+        """Where each segment a->b first touches the box grown by `margin_m`, as the fraction of
+        the way from a (0 for a inside it), inf where it does not: (N,) (a ray cast, e.g. LiDAR)."""
         a_L = np.atleast_2d(self.to_local(a_W))
         d_L = np.atleast_2d(self.to_local(b_W)) - a_L
         a_L, d_L = np.broadcast_arrays(a_L, d_L)
@@ -162,7 +167,8 @@ class OrientedBox:
             t1, t2 = (-half - a_L) / d_L, (half - a_L) / d_L
         t_lo = np.max(np.where(flat, -np.inf, np.minimum(t1, t2)), axis=-1, initial=0.0)
         t_hi = np.min(np.where(flat, np.inf, np.maximum(t1, t2)), axis=-1, initial=1.0)
-        return (t_lo <= t_hi) & ~np.any(flat & (np.abs(a_L) > half), axis=-1)
+        hit = (t_lo <= t_hi) & ~np.any(flat & (np.abs(a_L) > half), axis=-1)
+        return np.where(hit, t_lo, np.inf)
 
 
 def segment_crosses_polygon_2d(a: np.ndarray, b: np.ndarray, poly_ccw: np.ndarray) -> bool:
