@@ -138,12 +138,11 @@ class PlanBoard:
     def conflicts(self, drone_id: str, plan: PlannedPath, now_s: float, late_s_per_s: float = 0.0) -> list[Conflict]:
         """Each approved plan of another drone that `plan` comes too near, at its worst instant."""
         found = []
-        for other, theirs in self.approved.items():
-            if other != drone_id and theirs.points_W:
-                c = self._worst(plan, theirs, now_s, late_s_per_s, self.late_s_per_s.get(other, 0.0))
-                if c is not None:
-                    p = position_at(plan, np.array([c[0]]))[0]
-                    found.append(Conflict(other, c[0], c[1], c[2], (float(p[0]), float(p[1]), float(p[2]))))
+        for other in self.approved:
+            c = self._worst_with(drone_id, plan, other, now_s, late_s_per_s)
+            if c is not None:
+                p = position_at(plan, np.array([c[0]]))[0]
+                found.append(Conflict(other, c[0], c[1], c[2], (float(p[0]), float(p[1]), float(p[2]))))
         return found
 
     def check(self, drone_id: str, plan: PlannedPath, now_s: float, late_s_per_s: float = 0.0) -> Verdict:
@@ -158,7 +157,7 @@ class PlanBoard:
         def blocked_at(delay_s: float) -> bool:
             moved = delayed(plan, delay_s)
             for i, other in enumerate(order):
-                if other != drone_id and self._meets(moved, other, now_s, late_s_per_s):
+                if self._worst_with(drone_id, moved, other, now_s, late_s_per_s) is not None:
                     order.insert(0, order.pop(i))
                     return True
             return False
@@ -181,11 +180,14 @@ class PlanBoard:
                 clear = mid
         return Verdict("delay", delay_s=clear, conflicts=tuple(first))
 
-    def _meets(self, plan: PlannedPath, other: str, now_s: float, late_s_per_s: float) -> bool:
+    def _worst_with(
+        self, drone_id: str, plan: PlannedPath, other: str, now_s: float, late_s_per_s: float
+    ) -> tuple[float, float, float] | None:
+        """`_worst` of `drone_id`'s `plan` against `other`'s entry (None: clear, or no entry to meet)."""
         theirs = self.approved.get(other)
-        if theirs is None or not theirs.points_W:
-            return False
-        return self._worst(plan, theirs, now_s, late_s_per_s, self.late_s_per_s.get(other, 0.0)) is not None
+        if other == drone_id or theirs is None or not theirs.points_W:
+            return None
+        return self._worst(plan, theirs, now_s, late_s_per_s, self.late_s_per_s.get(other, 0.0))
 
     def _worst(
         self, mine: PlannedPath, theirs: PlannedPath, now_s: float, my_late: float, their_late: float

@@ -143,8 +143,8 @@ class StopAndGo:
         asking, self._asking = self._asking, None
         v = asking.verdict if asking is not None else None
         if v is None or (v.verdict == "replan" and self._proposals > MAX_REPROPOSALS):
-            why = f"{', '.join(v.conflicting)} still in the way" if v is not None else "no proposal"
-            why = asking.why_unanswered if v is None and asking is not None else why
+            unanswered = asking.why_unanswered if asking is not None else "no proposal"
+            why = f"{', '.join(v.conflicting)} still in the way" if v is not None else unanswered
             log.warning("%s: %s; flying the route unapproved", self.label, why)
             # (out of comm nothing was asked: at a viewpoint back in comm, ask then)
             self._ask_again = self._ask_again and v is None and asking is not None and not asking.asked

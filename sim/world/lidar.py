@@ -70,7 +70,9 @@ def _directions(rings: int, el_min_deg: float, el_max_deg: float, az_step_deg: f
     az = np.radians(np.arange(0.0, 360.0 - 1e-9, az_step_deg))
     el_g, az_g = np.meshgrid(el, az, indexing="ij")
     cos_el = np.cos(el_g)
-    return np.stack([cos_el * np.cos(az_g), cos_el * np.sin(az_g), np.sin(el_g)], axis=-1).reshape(-1, 3)
+    dirs = np.stack([cos_el * np.cos(az_g), cos_el * np.sin(az_g), np.sin(el_g)], axis=-1).reshape(-1, 3)
+    dirs.setflags(write=False)  # (cached: shared by every scan)
+    return dirs
 
 
 def lidar_scan(
